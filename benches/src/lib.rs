@@ -1,0 +1,1 @@
+//! Benchmarks of velcontact live in `benches/`.

@@ -1,0 +1,41 @@
+//! # velcontact-core
+//!
+//! Proprioceptive contact localization for robots, from joint positions and
+//! velocities: a point `c` of a rigid link in sustained contact with a
+//! stationary object has zero velocity along the surface normal `n`, so the
+//! candidate contact set on the link surface is
+//! `{c : |n(c) . (v + w x c)| < eps}` for the link's body twist `[v; w]`
+//! (Algorithm 1 of *Contact Localization using Velocity Constraints*).
+//!
+//! This crate holds the math, with no Python in it:
+//! * [`spatial`]: twists `[v; w]`, wrenches, adjoints (eq. 2), exp/log;
+//! * [`model`]: URDF robot models (fixed or floating base, mimic joints,
+//!   loop closures, collision geometry);
+//! * [`kinematics`]: forward kinematics, body Jacobians (eq. 1), link
+//!   twists (eq. 5), batch evaluation and loop-closure solving.
+//!
+//! ```
+//! use velcontact_core::model::{LoadOptions, Model};
+//! use velcontact_core::kinematics::{Data, link_twist};
+//!
+//! let urdf = r#"<robot name="arm">
+//!   <link name="base"/><link name="tip"/>
+//!   <joint name="j" type="revolute">
+//!     <parent link="base"/><child link="tip"/>
+//!     <origin xyz="0 0 0.5"/><axis xyz="0 0 1"/>
+//!     <limit lower="-3" upper="3" effort="1" velocity="1"/>
+//!   </joint></robot>"#;
+//! let model = Model::from_urdf_str(urdf, &LoadOptions::default())?;
+//! let mut data = Data::new(&model);
+//! let tip = model.link_id("tip")?;
+//! let twist = link_twist(&model, &mut data, tip, &[0.3], &[2.0], None, None)?;
+//! assert!((twist.angular.z - 2.0).abs() < 1e-12);
+//! # Ok::<(), velcontact_core::Error>(())
+//! ```
+
+pub mod error;
+pub mod kinematics;
+pub mod model;
+pub mod spatial;
+
+pub use error::{Error, Result};

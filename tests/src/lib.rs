@@ -1,0 +1,66 @@
+//! Shared helpers of velcontact's cross-crate integration tests (the tests
+//! themselves are in `tests/`).
+
+use std::path::PathBuf;
+
+use nalgebra::{Isometry3, Vector3};
+use velcontact_core::spatial::{Twist, se3_log};
+
+/// Path of a fixture file in `tests/fixtures/`.
+pub fn fixture(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("fixtures")
+        .join(name)
+}
+
+/// A small deterministic generator (SplitMix64) for seeded test inputs.
+pub struct Rng(pub u64);
+
+impl Rng {
+    /// Next value uniform in `[lo, hi)`.
+    pub fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        lo + (hi - lo) * ((z >> 11) as f64 / (1u64 << 53) as f64)
+    }
+
+    /// A vector of `n` values uniform in `[lo, hi)`.
+    pub fn vec(&mut self, n: usize, lo: f64, hi: f64) -> Vec<f64> {
+        (0..n).map(|_| self.uniform(lo, hi)).collect()
+    }
+
+    /// A random pose with translation in `[-1, 1)^3` and any rotation.
+    pub fn pose(&mut self) -> Isometry3<f64> {
+        let t = Vector3::new(
+            self.uniform(-1.0, 1.0),
+            self.uniform(-1.0, 1.0),
+            self.uniform(-1.0, 1.0),
+        );
+        let w = Vector3::new(
+            self.uniform(-2.0, 2.0),
+            self.uniform(-2.0, 2.0),
+            self.uniform(-2.0, 2.0),
+        );
+        Isometry3::new(t, w)
+    }
+
+    /// A random twist with parts in `[-s, s)`.
+    pub fn twist(&mut self, s: f64) -> Twist {
+        let v = self.vec(6, -s, s);
+        Twist::from_slice(&v)
+    }
+}
+
+/// Body twist by central differences of a pose trajectory:
+/// `log(H(-h)^-1 H(+h)) / (2h)`, second-order accurate.
+pub fn body_twist_fd(minus: &Isometry3<f64>, plus: &Isometry3<f64>, h: f64) -> Twist {
+    se3_log(&minus.inv_mul(plus)) * (0.5 / h)
+}
+
+/// Spatial (world) twist by central differences: `log(H(+h) H(-h)^-1) / (2h)`.
+pub fn spatial_twist_fd(minus: &Isometry3<f64>, plus: &Isometry3<f64>, h: f64) -> Twist {
+    se3_log(&(plus * minus.inverse())) * (0.5 / h)
+}
