@@ -1,0 +1,84 @@
+//! The hot path allocates nothing once a `Data` exists: forward kinematics,
+//! Jacobians, link twists and loop-closure solves are counted with a
+//! counting global allocator.
+#![allow(unsafe_code)]
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use nalgebra::Vector3;
+use velcontact_core::kinematics::{
+    Data, ReferenceFrame, compute_link_jacobian, forward_kinematics, link_twist,
+    solve_loop_positions, solve_loop_velocities,
+};
+use velcontact_core::model::{LoadOptions, Model};
+use velcontact_core::spatial::Twist;
+use velcontact_tests::fixture;
+
+struct Counting;
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+// SAFETY: forwards to the system allocator, only counting calls.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn hot_path_allocates_nothing() {
+    let model = Model::from_urdf_file(
+        fixture("solo12.urdf"),
+        &LoadOptions {
+            floating_base: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let mut data = Data::new(&model);
+    let foot = model.link_id("HR_FOOT").unwrap();
+    let q = [0.1; 12];
+    let qd = [0.5; 12];
+    let base = nalgebra::Isometry3::new(Vector3::new(0.1, 0.2, 0.3), Vector3::new(0.0, 0.1, 0.0));
+    let bt = Twist::new(Vector3::new(0.1, 0.0, 0.0), Vector3::new(0.0, 0.0, 0.2));
+
+    let fivebar = Model::from_urdf_file(fixture("fivebar.urdf"), &LoadOptions::default())
+        .unwrap()
+        .with_loop_closure(
+            "distal_a",
+            Vector3::new(0.15, 0.0, 0.0),
+            "distal_b",
+            Vector3::new(0.15, 0.0, 0.0),
+            &["knee_a", "knee_b"],
+        )
+        .unwrap();
+    let mut fdata = Data::new(&fivebar);
+    let mut fq = vec![0.9, 1.2, -0.9, -1.2];
+    let mut fqd = vec![0.3, 0.0, -0.2, 0.0];
+
+    let before = ALLOCS.load(Ordering::SeqCst);
+    for _ in 0..100 {
+        forward_kinematics(&model, &mut data, &q, Some(&base)).unwrap();
+        compute_link_jacobian(&model, &mut data, foot, ReferenceFrame::Local).unwrap();
+        let t = link_twist(&model, &mut data, foot, &q, &qd, Some(&base), Some(&bt)).unwrap();
+        std::hint::black_box(t);
+        solve_loop_positions(&fivebar, &mut fdata, &mut fq, 1e-12, 50).unwrap();
+        solve_loop_velocities(&fivebar, &mut fdata, &fq, &mut fqd).unwrap();
+    }
+    let after = ALLOCS.load(Ordering::SeqCst);
+    assert_eq!(after - before, 0, "allocations on the hot path");
+}
