@@ -1,1 +1,19 @@
-//! py
+//! Python bindings of velcontact: a thin pyo3 layer over `velcontact-core`.
+//!
+//! The compiled module is `velcontact._velcontact`; users import
+//! `velcontact`, whose `__init__.py` re-exports it beside the exception
+//! classes of `velcontact.errors`.
+
+mod arrays;
+mod errors;
+mod robot;
+
+use pyo3::prelude::*;
+
+/// The compiled core of the `velcontact` package.
+#[pymodule]
+fn _velcontact(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_class::<robot::RobotModel>()?;
+    Ok(())
+}

@@ -49,13 +49,18 @@ impl Data {
         }
     }
 
+    /// Whether this workspace is sized for `model` (same `nq`, bodies and
+    /// loop closures).
+    pub fn is_for(&self, model: &Model) -> bool {
+        self.nq == model.nq()
+            && self.num_bodies == model.num_bodies()
+            && self.num_loop_rows == 3 * model.loops.len()
+            && self.num_passive == model.passive.len()
+    }
+
     /// Checks that this workspace was made for `model`'s shape.
     pub(crate) fn check(&self, model: &Model) -> Result<()> {
-        if self.nq != model.nq()
-            || self.num_bodies != model.num_bodies()
-            || self.num_loop_rows != 3 * model.loops.len()
-            || self.num_passive != model.passive.len()
-        {
+        if !self.is_for(model) {
             return Err(Error::InvalidArgument {
                 what: "data".into(),
                 expected: format!(

@@ -1,0 +1,63 @@
+//! The one place where core errors become Python exceptions.
+//!
+//! The exception classes live in `velcontact/errors.py` (so they can inherit
+//! from both `VelcontactError` and a builtin such as `ValueError` or
+//! `FileNotFoundError`); this module looks them up when raising.
+
+use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyType;
+use velcontact_core::Error;
+
+fn class<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyType>> {
+    let m = py.import("velcontact.errors")?;
+    Ok(m.getattr(name)?.cast_into::<PyType>()?)
+}
+
+/// Converts a core error into the matching `velcontact.errors` exception.
+pub fn to_py(err: Error) -> PyErr {
+    Python::attach(|py| {
+        let msg = err.to_string();
+        let name = match &err {
+            Error::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound => {
+                return PyFileNotFoundError::new_err(msg);
+            }
+            Error::Io { .. } => return PyOSError::new_err(msg),
+            Error::Urdf { .. } => "UrdfError",
+            Error::UnknownLink { .. } => "UnknownLinkError",
+            Error::UnknownJoint { .. } => "UnknownJointError",
+            Error::Dimension { .. } => "ShapeError",
+            Error::NonFinite { .. } => "NonFiniteError",
+            Error::InvalidArgument { .. } => "InvalidInputError",
+            Error::MeshNotFound { .. } => "MeshNotFoundError",
+            Error::NoConvergence { .. } => "ConvergenceError",
+            _ => "VelcontactError",
+        };
+        match class(py, name) {
+            Ok(ty) => PyErr::from_type(ty, msg),
+            Err(_) => PyValueError::new_err(msg),
+        }
+    })
+}
+
+/// A `ShapeError` raised by the bindings themselves.
+pub fn shape(what: &str, expected: &str, got: String) -> PyErr {
+    to_py(Error::Dimension { what: what.to_string(), expected: expected.to_string(), got })
+}
+
+/// An `InvalidInputError` raised by the bindings themselves.
+pub fn invalid(what: &str, expected: &str, got: String) -> PyErr {
+    to_py(Error::InvalidArgument { what: what.to_string(), expected: expected.to_string(), got })
+}
+
+/// Extension to map `Result<T, Error>` into `PyResult<T>`.
+pub trait IntoPy<T> {
+    /// Maps the error with [`to_py`].
+    fn py(self) -> PyResult<T>;
+}
+
+impl<T> IntoPy<T> for Result<T, Error> {
+    fn py(self) -> PyResult<T> {
+        self.map_err(to_py)
+    }
+}

@@ -1,0 +1,43 @@
+"""velcontact: proprioceptive contact localization for robots.
+
+A point ``c`` of a rigid link in sustained contact with a stationary object
+has zero velocity along the surface normal ``n``, so the candidate contact
+set on the link surface is ``{c : |n(c) . (v + w x c)| < eps}`` for the
+link's body twist ``[v; w]``.
+
+Twists are ordered ``[v; w]`` (linear first), poses are ``(4, 4)``
+world-from-frame matrices, and all arrays are ``float64``.
+"""
+
+from __future__ import annotations
+
+from . import errors
+from ._velcontact import RobotModel, __version__
+from .errors import (
+    ConvergenceError,
+    InvalidInputError,
+    MeshNotFoundError,
+    NonFiniteError,
+    ShapeError,
+    UnknownJointError,
+    UnknownLinkError,
+    UnknownNameError,
+    UrdfError,
+    VelcontactError,
+)
+
+__all__ = [
+    "RobotModel",
+    "__version__",
+    "errors",
+    "VelcontactError",
+    "InvalidInputError",
+    "UrdfError",
+    "UnknownNameError",
+    "UnknownLinkError",
+    "UnknownJointError",
+    "ShapeError",
+    "NonFiniteError",
+    "MeshNotFoundError",
+    "ConvergenceError",
+]

@@ -1,0 +1,63 @@
+"""Exceptions raised by velcontact.
+
+Every exception derives from :class:`VelcontactError`. Bad input raises a
+:class:`InvalidInputError`, which is also a :class:`ValueError`; a missing
+mesh raises :class:`MeshNotFoundError`, which is also a
+:class:`FileNotFoundError`. A missing URDF file raises the builtin
+:class:`FileNotFoundError`.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "VelcontactError",
+    "InvalidInputError",
+    "UrdfError",
+    "UnknownNameError",
+    "UnknownLinkError",
+    "UnknownJointError",
+    "ShapeError",
+    "NonFiniteError",
+    "MeshNotFoundError",
+    "ConvergenceError",
+]
+
+
+class VelcontactError(Exception):
+    """Base class of every velcontact exception."""
+
+
+class InvalidInputError(VelcontactError, ValueError):
+    """An argument is outside what the call accepts."""
+
+
+class UrdfError(InvalidInputError):
+    """A URDF document is malformed or unsupported; the message names the file and element."""
+
+
+class UnknownNameError(InvalidInputError):
+    """A link or joint name the model does not have; the message suggests close names."""
+
+
+class UnknownLinkError(UnknownNameError):
+    """A link name the model does not have."""
+
+
+class UnknownJointError(UnknownNameError):
+    """A joint name the model does not have."""
+
+
+class ShapeError(InvalidInputError):
+    """An array has the wrong shape or length ("expected N, got M")."""
+
+
+class NonFiniteError(InvalidInputError):
+    """An array holds NaN or an infinity; the message gives the first index."""
+
+
+class MeshNotFoundError(VelcontactError, FileNotFoundError):
+    """A collision mesh file could not be found; the message lists every place searched."""
+
+
+class ConvergenceError(VelcontactError, RuntimeError):
+    """An iterative solve (a loop closure) did not converge."""
