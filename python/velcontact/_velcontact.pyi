@@ -5,12 +5,16 @@ from typing import Any, Sequence
 
 import numpy as np
 import numpy.typing as npt
+from pathlib import Path
+from typing import final
 
+__all__ = ["RobotModel", "__version__"]
 __version__: str
 
 _ArrayLike = npt.ArrayLike
 _F64 = npt.NDArray[np.float64]
 
+@final
 class RobotModel:
     @staticmethod
     def from_urdf(
@@ -81,4 +85,4 @@ class RobotModel:
     def solve_loop(self, q: _ArrayLike, *, tol: float = 1e-10, max_iter: int = 50) -> _F64: ...
     def solve_loop_velocities(self, q: _ArrayLike, qd: _ArrayLike) -> _F64: ...
     def collisions(self, link: str) -> list[dict[str, Any]]: ...
-    def resolve_mesh(self, link: str, filename: str) -> str: ...
+    def resolve_mesh(self, link: str, filename: str) -> Path: ...
