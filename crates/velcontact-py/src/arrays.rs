@@ -17,7 +17,13 @@ pub type AnyArray<'py> = PyArrayLikeDyn<'py, f64, AllowTypeChange>;
 fn fmt_shape(s: &[usize]) -> String {
     match s {
         [n] => format!("shape ({n},)"),
-        _ => format!("shape ({})", s.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(", ")),
+        _ => format!(
+            "shape ({})",
+            s.iter()
+                .map(|d| d.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
     }
 }
 
@@ -56,21 +62,39 @@ fn pose_from_values(what: &str, v: &[f64], is_matrix: bool) -> PyResult<Isometry
         let m = Matrix3::new(v[0], v[1], v[2], v[4], v[5], v[6], v[8], v[9], v[10]);
         let bottom = [v[12], v[13], v[14], v[15]];
         if bottom != [0.0, 0.0, 0.0, 1.0] {
-            return Err(invalid(what, "a homogeneous matrix with last row [0, 0, 0, 1]", format!("{bottom:?}")));
+            return Err(invalid(
+                what,
+                "a homogeneous matrix with last row [0, 0, 0, 1]",
+                format!("{bottom:?}"),
+            ));
         }
         let err = (m.transpose() * m - Matrix3::identity()).abs().max();
         if err > 1e-6 || m.determinant() < 0.0 {
-            return Err(invalid(what, "a rotation block with R^T R = I and det R = +1", format!("|R^T R - I| = {err:.2e}, det {:.3}", m.determinant())));
+            return Err(invalid(
+                what,
+                "a rotation block with R^T R = I and det R = +1",
+                format!("|R^T R - I| = {err:.2e}, det {:.3}", m.determinant()),
+            ));
         }
         let rot = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m));
-        Ok(Isometry3::from_parts(Translation3::new(v[3], v[7], v[11]), rot))
+        Ok(Isometry3::from_parts(
+            Translation3::new(v[3], v[7], v[11]),
+            rot,
+        ))
     } else {
         let q = nalgebra::Quaternion::new(v[6], v[3], v[4], v[5]);
         let n = q.norm();
         if (n - 1.0).abs() > 1e-6 {
-            return Err(invalid(what, "a unit quaternion [qx, qy, qz, qw] (norm 1 within 1e-6)", format!("norm {n:.9}")));
+            return Err(invalid(
+                what,
+                "a unit quaternion [qx, qy, qz, qw] (norm 1 within 1e-6)",
+                format!("norm {n:.9}"),
+            ));
         }
-        Ok(Isometry3::from_parts(Translation3::new(v[0], v[1], v[2]), UnitQuaternion::new_normalize(q)))
+        Ok(Isometry3::from_parts(
+            Translation3::new(v[0], v[1], v[2]),
+            UnitQuaternion::new_normalize(q),
+        ))
     }
 }
 
@@ -80,7 +104,11 @@ pub fn pose(what: &str, a: &AnyArray<'_>) -> PyResult<Isometry3<f64>> {
     match s.as_slice() {
         [4, 4] => pose_from_values(what, &d, true),
         [7] => pose_from_values(what, &d, false),
-        _ => Err(shape(what, "shape (4, 4) or (7,) [x, y, z, qx, qy, qz, qw]", fmt_shape(&s))),
+        _ => Err(shape(
+            what,
+            "shape (4, 4) or (7,) [x, y, z, qx, qy, qz, qw]",
+            fmt_shape(&s),
+        )),
     }
 }
 
@@ -90,9 +118,18 @@ pub fn poses(what: &str, a: &AnyArray<'_>, t: usize) -> PyResult<Vec<Isometry3<f
     let (per, matrix) = match s.as_slice() {
         [n, 4, 4] if *n == t => (16, true),
         [n, 7] if *n == t => (7, false),
-        _ => return Err(shape(what, &format!("shape ({t}, 4, 4) or ({t}, 7)"), fmt_shape(&s))),
+        _ => {
+            return Err(shape(
+                what,
+                &format!("shape ({t}, 4, 4) or ({t}, 7)"),
+                fmt_shape(&s),
+            ));
+        }
     };
-    d.chunks(per).enumerate().map(|(i, c)| pose_from_values(&format!("{what}[{i}]"), c, matrix)).collect()
+    d.chunks(per)
+        .enumerate()
+        .map(|(i, c)| pose_from_values(&format!("{what}[{i}]"), c, matrix))
+        .collect()
 }
 
 /// A twist `(6,)` `[v; w]`.
@@ -105,9 +142,16 @@ pub fn twist(what: &str, a: &AnyArray<'_>) -> PyResult<Twist> {
 pub fn twists(what: &str, a: &AnyArray<'_>, t: usize) -> PyResult<Vec<Twist>> {
     let (n, d) = rows(what, a, 6)?;
     if n != t {
-        return Err(shape(what, &format!("shape ({t}, 6)"), format!("shape ({n}, 6)")));
+        return Err(shape(
+            what,
+            &format!("shape ({t}, 6)"),
+            format!("shape ({n}, 6)"),
+        ));
     }
-    d.chunks(6).enumerate().map(|(i, c)| Twist::try_from_slice(&format!("{what}[{i}]"), c).map_err(to_py)).collect()
+    d.chunks(6)
+        .enumerate()
+        .map(|(i, c)| Twist::try_from_slice(&format!("{what}[{i}]"), c).map_err(to_py))
+        .collect()
 }
 
 /// A 3-vector point.

@@ -42,12 +42,20 @@ pub fn to_py(err: Error) -> PyErr {
 
 /// A `ShapeError` raised by the bindings themselves.
 pub fn shape(what: &str, expected: &str, got: String) -> PyErr {
-    to_py(Error::Dimension { what: what.to_string(), expected: expected.to_string(), got })
+    to_py(Error::Dimension {
+        what: what.to_string(),
+        expected: expected.to_string(),
+        got,
+    })
 }
 
 /// An `InvalidInputError` raised by the bindings themselves.
 pub fn invalid(what: &str, expected: &str, got: String) -> PyErr {
-    to_py(Error::InvalidArgument { what: what.to_string(), expected: expected.to_string(), got })
+    to_py(Error::InvalidArgument {
+        what: what.to_string(),
+        expected: expected.to_string(),
+        got,
+    })
 }
 
 /// Extension to map `Result<T, Error>` into `PyResult<T>`.

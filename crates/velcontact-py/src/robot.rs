@@ -29,7 +29,11 @@ fn frame_of(s: &str) -> PyResult<ReferenceFrame> {
         "local" => Ok(ReferenceFrame::Local),
         "world" => Ok(ReferenceFrame::World),
         "local_world_aligned" => Ok(ReferenceFrame::LocalWorldAligned),
-        other => Err(invalid("frame", "'local', 'world' or 'local_world_aligned'", format!("'{other}'"))),
+        other => Err(invalid(
+            "frame",
+            "'local', 'world' or 'local_world_aligned'",
+            format!("'{other}'"),
+        )),
     }
 }
 
@@ -41,13 +45,18 @@ fn mat4<'py>(py: Python<'py>, h: &Isometry3<f64>) -> Bound<'py, PyArray2<f64>> {
             v.push(m[(r, c)]);
         }
     }
-    PyArray1::from_vec(py, v).reshape([4, 4]).expect("16 values reshape to (4, 4)")
+    PyArray1::from_vec(py, v)
+        .reshape([4, 4])
+        .expect("16 values reshape to (4, 4)")
 }
 
 impl RobotModel {
     fn new(model: Model) -> Self {
         let data = Data::new(&model);
-        Self { model: RwLock::new(Arc::new(model)), data: Mutex::new(data) }
+        Self {
+            model: RwLock::new(Arc::new(model)),
+            data: Mutex::new(data),
+        }
     }
 
     /// A snapshot of the model (cheap: an `Arc` clone).
@@ -82,8 +91,17 @@ impl RobotModel {
     /// meshes are only read when geometry is used.
     #[staticmethod]
     #[pyo3(signature = (path, *, floating_base = false, package_dirs = Vec::new()))]
-    fn from_urdf(py: Python<'_>, path: PathBuf, floating_base: bool, package_dirs: Vec<PathBuf>) -> PyResult<Self> {
-        let opts = LoadOptions { floating_base, package_dirs, base_dir: None };
+    fn from_urdf(
+        py: Python<'_>,
+        path: PathBuf,
+        floating_base: bool,
+        package_dirs: Vec<PathBuf>,
+    ) -> PyResult<Self> {
+        let opts = LoadOptions {
+            floating_base,
+            package_dirs,
+            base_dir: None,
+        };
         let model = py.detach(|| Model::from_urdf_file(&path, &opts)).py()?;
         Ok(Self::new(model))
     }
@@ -92,8 +110,17 @@ impl RobotModel {
     /// against ``base_dir`` (default: the working directory).
     #[staticmethod]
     #[pyo3(signature = (xml, *, floating_base = false, base_dir = None, package_dirs = Vec::new()))]
-    fn from_urdf_string(xml: &str, floating_base: bool, base_dir: Option<PathBuf>, package_dirs: Vec<PathBuf>) -> PyResult<Self> {
-        let opts = LoadOptions { floating_base, package_dirs, base_dir };
+    fn from_urdf_string(
+        xml: &str,
+        floating_base: bool,
+        base_dir: Option<PathBuf>,
+        package_dirs: Vec<PathBuf>,
+    ) -> PyResult<Self> {
+        let opts = LoadOptions {
+            floating_base,
+            package_dirs,
+            base_dir,
+        };
         Ok(Self::new(Model::from_urdf_str(xml, &opts).py()?))
     }
 
@@ -145,20 +172,31 @@ impl RobotModel {
     fn position_limits<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
         let l = self.model().position_limits();
         let v: Vec<f64> = l.iter().flat_map(|(a, b)| [*a, *b]).collect();
-        PyArray1::from_vec(py, v).reshape([l.len(), 2]).expect("2 values per joint")
+        PyArray1::from_vec(py, v)
+            .reshape([l.len(), 2])
+            .expect("2 values per joint")
     }
 
     /// Names of the passive joints solved by the loop closures.
     #[getter]
     fn passive_joints(&self) -> Vec<String> {
         let m = self.model();
-        m.passive_joints().iter().map(|&i| m.joint_names()[i].clone()).collect()
+        m.passive_joints()
+            .iter()
+            .map(|&i| m.joint_names()[i].clone())
+            .collect()
     }
 
     /// ``(4, 4)`` world-from-link pose at ``q``. ``base_pose`` is ``(4, 4)``
     /// or ``(7,)`` ``[x, y, z, qx, qy, qz, qw]`` (default identity).
     #[pyo3(signature = (link, q, *, base_pose = None))]
-    fn link_pose<'py>(&self, py: Python<'py>, link: &str, q: AnyArray<'py>, base_pose: Option<AnyArray<'py>>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn link_pose<'py>(
+        &self,
+        py: Python<'py>,
+        link: &str,
+        q: AnyArray<'py>,
+        base_pose: Option<AnyArray<'py>>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let base = base_pose.map(|b| pose("base_pose", &b)).transpose()?;
         let h = self.with(|m, d| {
             let id = Self::link(m, link)?;
@@ -174,7 +212,13 @@ impl RobotModel {
     /// Jacobian of eq. 1, Pinocchio's LOCAL; also ``"world"`` and
     /// ``"local_world_aligned"``.
     #[pyo3(signature = (link, q, *, frame = "local"))]
-    fn body_jacobian<'py>(&self, py: Python<'py>, link: &str, q: AnyArray<'py>, frame: &str) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn body_jacobian<'py>(
+        &self,
+        py: Python<'py>,
+        link: &str,
+        q: AnyArray<'py>,
+        frame: &str,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let frame = frame_of(frame)?;
         let (v, nv) = self.with(|m, d| {
             let id = Self::link(m, link)?;
@@ -195,7 +239,14 @@ impl RobotModel {
     /// ``(3, nv)`` Jacobian of the velocity of ``point`` (link frame) fixed
     /// to ``link``: ``v + w x c``, in the link frame or world-aligned.
     #[pyo3(signature = (link, point, q, *, world_aligned = false))]
-    fn point_jacobian<'py>(&self, py: Python<'py>, link: &str, point: AnyArray<'py>, q: AnyArray<'py>, world_aligned: bool) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn point_jacobian<'py>(
+        &self,
+        py: Python<'py>,
+        link: &str,
+        point: AnyArray<'py>,
+        q: AnyArray<'py>,
+        world_aligned: bool,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let c = crate::arrays::point("point", &point)?;
         let (v, nv) = self.with(|m, d| {
             let id = Self::link(m, link)?;
@@ -242,31 +293,47 @@ impl RobotModel {
     /// ``base_poses`` ``(T, 4, 4)`` or ``(T, 7)``. Releases the GIL and runs
     /// on all cores.
     #[pyo3(signature = (link, q, *, base_poses = None))]
-    fn link_poses<'py>(&self, py: Python<'py>, link: &str, q: AnyArray<'py>, base_poses: Option<AnyArray<'py>>) -> PyResult<Bound<'py, PyAny>> {
+    fn link_poses<'py>(
+        &self,
+        py: Python<'py>,
+        link: &str,
+        q: AnyArray<'py>,
+        base_poses: Option<AnyArray<'py>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
         let m = self.model();
         let id = Self::link(&m, link)?;
         let (t, qs) = rows("q", &q, m.nq())?;
         let bases = base_poses.map(|b| poses("base_poses", &b, t)).transpose()?;
-        let out = py.detach(|| {
-            let mut out = vec![0.0; 16 * t];
-            kin::link_poses_batch(&m, id, &qs, bases.as_deref(), &mut out).map(|_| out)
-        }).py()?;
+        let out = py
+            .detach(|| {
+                let mut out = vec![0.0; 16 * t];
+                kin::link_poses_batch(&m, id, &qs, bases.as_deref(), &mut out).map(|_| out)
+            })
+            .py()?;
         Ok(PyArray1::from_vec(py, out).reshape([t, 4, 4])?.into_any())
     }
 
     /// ``(T, 6, nv)`` Jacobians for ``q`` of shape ``(T, nq)`` (see
     /// ``body_jacobian``). Releases the GIL and runs on all cores.
     #[pyo3(signature = (link, q, *, frame = "local"))]
-    fn body_jacobians<'py>(&self, py: Python<'py>, link: &str, q: AnyArray<'py>, frame: &str) -> PyResult<Bound<'py, PyAny>> {
+    fn body_jacobians<'py>(
+        &self,
+        py: Python<'py>,
+        link: &str,
+        q: AnyArray<'py>,
+        frame: &str,
+    ) -> PyResult<Bound<'py, PyAny>> {
         let frame = frame_of(frame)?;
         let m = self.model();
         let id = Self::link(&m, link)?;
         let (t, qs) = rows("q", &q, m.nq())?;
         let nv = m.nv();
-        let out = py.detach(|| {
-            let mut out = vec![0.0; 6 * nv * t];
-            kin::link_jacobians_batch(&m, id, &qs, frame, &mut out).map(|_| out)
-        }).py()?;
+        let out = py
+            .detach(|| {
+                let mut out = vec![0.0; 6 * nv * t];
+                kin::link_jacobians_batch(&m, id, &qs, frame, &mut out).map(|_| out)
+            })
+            .py()?;
         Ok(PyArray1::from_vec(py, out).reshape([t, 6, nv])?.into_any())
     }
 
@@ -288,26 +355,53 @@ impl RobotModel {
         let (t, qs) = rows("q", &q, m.nq())?;
         let (tq, qds) = rows("qd", &qd, m.nv())?;
         if tq != t {
-            return Err(crate::errors::shape("qd", &format!("shape ({t}, {}) like q", m.nv()), format!("shape ({tq}, {})", m.nv())));
+            return Err(crate::errors::shape(
+                "qd",
+                &format!("shape ({t}, {}) like q", m.nv()),
+                format!("shape ({tq}, {})", m.nv()),
+            ));
         }
         let bases = base_poses.map(|b| poses("base_poses", &b, t)).transpose()?;
-        let bts = base_twists.map(|b| twists("base_twists", &b, t)).transpose()?;
-        let out = py.detach(|| {
-            let mut out = vec![0.0; 6 * t];
-            kin::link_twists_batch(&m, id, &qs, &qds, bases.as_deref(), bts.as_deref(), &mut out).map(|_| out)
-        }).py()?;
+        let bts = base_twists
+            .map(|b| twists("base_twists", &b, t))
+            .transpose()?;
+        let out = py
+            .detach(|| {
+                let mut out = vec![0.0; 6 * t];
+                kin::link_twists_batch(
+                    &m,
+                    id,
+                    &qs,
+                    &qds,
+                    bases.as_deref(),
+                    bts.as_deref(),
+                    &mut out,
+                )
+                .map(|_| out)
+            })
+            .py()?;
         Ok(PyArray1::from_vec(py, out).reshape([t, 6])?.into_any())
     }
 
     /// Declares that ``point_a`` on ``link_a`` and ``point_b`` on ``link_b``
     /// (each in its link frame) coincide, and which joints the loop
     /// determines (``passive_joints``).
-    fn add_loop_closure(&self, link_a: &str, point_a: AnyArray<'_>, link_b: &str, point_b: AnyArray<'_>, passive_joints: Vec<String>) -> PyResult<()> {
+    fn add_loop_closure(
+        &self,
+        link_a: &str,
+        point_a: AnyArray<'_>,
+        link_b: &str,
+        point_b: AnyArray<'_>,
+        passive_joints: Vec<String>,
+    ) -> PyResult<()> {
         let pa = point("point_a", &point_a)?;
         let pb = point("point_b", &point_b)?;
         let names: Vec<&str> = passive_joints.iter().map(String::as_str).collect();
         let mut guard = self.model.write().unwrap_or_else(|e| e.into_inner());
-        let new = (**guard).clone().with_loop_closure(link_a, pa, link_b, pb, &names).py()?;
+        let new = (**guard)
+            .clone()
+            .with_loop_closure(link_a, pa, link_b, pb, &names)
+            .py()?;
         *self.data.lock().unwrap_or_else(|e| e.into_inner()) = Data::new(&new);
         *guard = Arc::new(new);
         Ok(())
@@ -317,7 +411,13 @@ impl RobotModel {
     /// in ``q`` are the warm start. Returns the completed ``(nq,)`` ``q``.
     /// Raises ``ConvergenceError`` when the loop cannot close.
     #[pyo3(signature = (q, *, tol = 1e-10, max_iter = 50))]
-    fn solve_loop<'py>(&self, py: Python<'py>, q: AnyArray<'py>, tol: f64, max_iter: usize) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn solve_loop<'py>(
+        &self,
+        py: Python<'py>,
+        q: AnyArray<'py>,
+        tol: f64,
+        max_iter: usize,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let out = self.with(|m, d| {
             let mut q = vector("q", &q, m.nq())?.into_owned();
             kin::solve_loop_positions(m, d, &mut q, tol, max_iter).py()?;
@@ -328,7 +428,12 @@ impl RobotModel {
 
     /// Fills the passive entries of ``qd`` so the loops stay closed at
     /// ``q`` (which must satisfy them). Returns the completed ``(nv,)`` ``qd``.
-    fn solve_loop_velocities<'py>(&self, py: Python<'py>, q: AnyArray<'py>, qd: AnyArray<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn solve_loop_velocities<'py>(
+        &self,
+        py: Python<'py>,
+        q: AnyArray<'py>,
+        qd: AnyArray<'py>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let out = self.with(|m, d| {
             let q = vector("q", &q, m.nq())?;
             let mut qd = vector("qd", &qd, m.nv())?.into_owned();
@@ -396,7 +501,11 @@ impl RobotModel {
             m.name(),
             m.nq(),
             m.links().len(),
-            if m.is_floating_base() { "True" } else { "False" }
+            if m.is_floating_base() {
+                "True"
+            } else {
+                "False"
+            }
         )
     }
 }

@@ -335,7 +335,8 @@ pub(super) fn build(xml: &str, origin: &str, options: &LoadOptions) -> Result<Mo
             (l.body, l.placement)
         };
         let kids = children.get(parent).cloned().unwrap_or_default();
-        for &ji in kids.iter().rev() {
+        let depth_first_next = stack.len();
+        for &ji in &kids {
             let j = &robot.joints[ji];
             let what = format!("joint '{}'", j.name);
             let placement = pplace * pose(&j.origin, origin, &what)?;
@@ -429,6 +430,8 @@ pub(super) fn build(xml: &str, origin: &str, options: &LoadOptions) -> Result<Mo
             });
             stack.push(child);
         }
+        // Visit the first child next: reverse the children just pushed.
+        stack[depth_first_next..].reverse();
     }
     let mut out_links = Vec::with_capacity(links.len());
     for (i, l) in links.into_iter().enumerate() {
