@@ -233,7 +233,7 @@ impl RobotModel {
             }
             Ok((v, m.nv()))
         })?;
-        Ok(PyArray1::from_vec(py, v).reshape([6, nv])?)
+        PyArray1::from_vec(py, v).reshape([6, nv])
     }
 
     /// ``(3, nv)`` Jacobian of the velocity of ``point`` (link frame) fixed
@@ -262,7 +262,7 @@ impl RobotModel {
             }
             Ok((v, m.nv()))
         })?;
-        Ok(PyArray1::from_vec(py, v).reshape([3, nv])?)
+        PyArray1::from_vec(py, v).reshape([3, nv])
     }
 
     /// ``(6,)`` body twist ``[v; w]`` of ``link`` relative to the world, in
