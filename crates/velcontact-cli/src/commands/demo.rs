@@ -65,7 +65,7 @@ pub fn run(args: &Args) -> Result<()> {
     );
     println!(
         "{:>7} {:>9} {:>9} {:>10} {:>10} {:>10} {:>10} {:>10}",
-        "t [s]", "q_a", "q_b", "foot x", "foot y", "|err| [m]", "v_n [m/s]", "w_z [1/s]"
+        "t [s]", "q_a", "q_b", "foot x", "foot y", "|err| [m]", "|v| [m/s]", "w_z [1/s]"
     );
     let (mut max_pos, mut max_vel) = (0.0f64, 0.0f64);
     for k in 0..args.steps {
