@@ -34,8 +34,10 @@
 //! ```
 
 pub mod error;
+pub mod geometry;
 pub mod kinematics;
 pub mod model;
+pub mod rng;
 pub mod spatial;
 
 pub use error::{Error, Result};

@@ -1,0 +1,30 @@
+//! Link surfaces: samples of a link's collision geometry in the link frame,
+//! with outward normals and the precomputed rows `a = [n; c x n]`.
+//!
+//! A [`Surface`] is what Algorithm 1 reads: for a link body twist
+//! `V = [v; w]` the normal velocity of sample `i` is `c_n = a_i . V`
+//! (eq. 7, rewritten; see `../shared/seed/READING-NOTES.md`). It also keeps
+//! the exact geometry as [`Piece`]s (flat triangles, segments, edges,
+//! spheres, cylinders), from which the exact zero set of `c_n` is extracted
+//! independently of the sampling (see [`crate::localize`]).
+//!
+//! # Samples
+//! * **Faces** carry one normal.
+//! * **Edges and corners** of boxes, cylinder rims and sharp mesh edges carry a
+//!   *cone* of normals (the normals of the faces that meet there): a point
+//!   there is a candidate when some normal of its cone has zero normal
+//!   velocity, that is when `min_k a_k . V <= 0 <= max_k a_k . V`.
+//!
+//! Primitives are sampled on their true surface with true normals (no
+//! facets); meshes with face normals or smoothed vertex normals.
+
+mod build;
+mod mesh;
+mod pieces;
+mod sampling;
+mod surface;
+
+pub use mesh::{TriMesh, load_mesh};
+pub use pieces::Piece;
+pub use sampling::{SamplingMode, SamplingOptions};
+pub use surface::{Restriction, SampleKind, Surface, SurfaceStats};

@@ -1,0 +1,606 @@
+//! The [`Surface`] type: structure-of-arrays samples with normal cones.
+
+use std::sync::OnceLock;
+
+use nalgebra::{Vector3, Vector6};
+
+use super::pieces::Piece;
+use crate::spatial::normal_velocity_row;
+use crate::{Error, Result};
+
+/// What a sample stands for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum SampleKind {
+    /// A point of a smooth face: one normal.
+    Face,
+    /// A point of a convex edge: a cone (arc) of two normals.
+    Edge,
+    /// A convex corner: a cone of three or more normals.
+    Vertex,
+}
+
+/// Counts gathered while building a surface.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SurfaceStats {
+    /// Mesh triangles skipped because their area was (near) zero.
+    pub degenerate_triangles: usize,
+    /// Samples whose normal velocity is zero for every motion the link can
+    /// make (see [`Surface::mark_unobservable`]).
+    pub unobservable: usize,
+}
+
+/// A restriction of a surface to the part expected to make contact (the
+/// paper's set `B`).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Restriction {
+    /// Keep points inside the axis-aligned box `[min, max]` of the link frame.
+    Box {
+        /// Lower corner (m).
+        min: Vector3<f64>,
+        /// Upper corner (m).
+        max: Vector3<f64>,
+    },
+    /// Keep points with a normal within `half_angle` (rad) of `axis`.
+    NormalCone {
+        /// Cone axis (any length > 0).
+        axis: Vector3<f64>,
+        /// Half angle (rad).
+        half_angle: f64,
+    },
+    /// Keep points of these collision elements.
+    Elements(Vec<u32>),
+    /// Keep the samples whose mask entry is true (one per sample). The exact
+    /// geometry cannot follow an arbitrary mask, so exact zero sets are not
+    /// available on the result.
+    Mask(Vec<bool>),
+}
+
+impl Restriction {
+    /// Whether the point `c` with unit normal `n` of element `e` is kept
+    /// (always true for [`Restriction::Mask`], which acts per sample).
+    pub fn keeps(&self, c: &Vector3<f64>, n: &Vector3<f64>, e: u32) -> bool {
+        match self {
+            Restriction::Box { min, max } => (0..3).all(|k| c[k] >= min[k] && c[k] <= max[k]),
+            Restriction::NormalCone { axis, half_angle } => {
+                n.dot(axis) >= axis.norm() * half_angle.cos() - 1e-12
+            }
+            Restriction::Elements(list) => list.contains(&e),
+            Restriction::Mask(_) => true,
+        }
+    }
+}
+
+/// Interval bounds of the rows `a` over a block of consecutive face samples,
+/// for skipping blocks whose `a . V` is far from zero.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Block {
+    pub lo: [f64; 6],
+    pub hi: [f64; 6],
+}
+
+/// Face samples per block of the skipping hierarchy.
+pub(crate) const BLOCK: usize = 64;
+
+/// Samples of a link's surface in the link frame, structure of arrays.
+///
+/// Face samples come first (`0..num_faces()`), then edge and corner samples
+/// with their cones of normals. Within each group samples are sorted along
+/// a Morton curve, so that consecutive samples are close in space and in
+/// normal, which the block bounds of the candidate search rely on.
+#[derive(Debug)]
+pub struct Surface {
+    pub(crate) points: Vec<Vector3<f64>>,
+    pub(crate) normals: Vec<Vector3<f64>>,
+    /// `a = [n; c x n]` per sample, one array per component.
+    pub(crate) rows: [Vec<f64>; 6],
+    pub(crate) weights: Vec<f64>,
+    pub(crate) elements: Vec<u32>,
+    pub(crate) kinds: Vec<SampleKind>,
+    pub(crate) num_faces: usize,
+    /// For sample `num_faces + j`: its cone rows are `cone_rows[cone_start[j]..cone_start[j + 1]]`.
+    pub(crate) cone_start: Vec<u32>,
+    pub(crate) cone_rows: Vec<Vector6<f64>>,
+    pub(crate) cone_normals: Vec<Vector3<f64>>,
+    pub(crate) observable: Vec<bool>,
+    pub(crate) pieces: Vec<Piece>,
+    pub(crate) clip: Vec<Restriction>,
+    pub(crate) exact_available: bool,
+    pub(crate) spacing: f64,
+    pub(crate) radius: f64,
+    pub(crate) blocks: Vec<Block>,
+    pub(crate) neighbors: OnceLock<(Vec<u32>, Vec<u32>)>,
+    pub(crate) stats: SurfaceStats,
+}
+
+impl Clone for Surface {
+    fn clone(&self) -> Self {
+        Self {
+            points: self.points.clone(),
+            normals: self.normals.clone(),
+            rows: self.rows.clone(),
+            weights: self.weights.clone(),
+            elements: self.elements.clone(),
+            kinds: self.kinds.clone(),
+            num_faces: self.num_faces,
+            cone_start: self.cone_start.clone(),
+            cone_rows: self.cone_rows.clone(),
+            cone_normals: self.cone_normals.clone(),
+            observable: self.observable.clone(),
+            pieces: self.pieces.clone(),
+            clip: self.clip.clone(),
+            exact_available: self.exact_available,
+            spacing: self.spacing,
+            radius: self.radius,
+            blocks: self.blocks.clone(),
+            neighbors: OnceLock::new(),
+            stats: self.stats,
+        }
+    }
+}
+
+/// Collects samples before they are sorted into a [`Surface`].
+#[derive(Default)]
+pub(crate) struct SurfaceBuilder {
+    pub points: Vec<Vector3<f64>>,
+    pub normals: Vec<Vector3<f64>>,
+    pub weights: Vec<f64>,
+    pub elements: Vec<u32>,
+    pub kinds: Vec<SampleKind>,
+    /// Cone normals per sample (empty for faces).
+    pub cones: Vec<Vec<Vector3<f64>>>,
+    pub pieces: Vec<Piece>,
+    pub spacing: f64,
+    pub degenerate_triangles: usize,
+}
+
+impl SurfaceBuilder {
+    pub fn face(&mut self, c: Vector3<f64>, n: Vector3<f64>, weight: f64, element: u32) {
+        self.points.push(c);
+        self.normals.push(n);
+        self.weights.push(weight);
+        self.elements.push(element);
+        self.kinds.push(SampleKind::Face);
+        self.cones.push(Vec::new());
+    }
+
+    pub fn cone(&mut self, c: Vector3<f64>, normals: &[Vector3<f64>], weight: f64, element: u32) {
+        let mean = normals.iter().sum::<Vector3<f64>>();
+        let n = if mean.norm() > 1e-12 {
+            mean.normalize()
+        } else {
+            normals[0]
+        };
+        self.points.push(c);
+        self.normals.push(n);
+        self.weights.push(weight);
+        self.elements.push(element);
+        self.kinds.push(if normals.len() == 2 {
+            SampleKind::Edge
+        } else {
+            SampleKind::Vertex
+        });
+        self.cones.push(normals.to_vec());
+    }
+
+    /// Sorts, precomputes rows and block bounds.
+    pub fn finish(self) -> Result<Surface> {
+        let n = self.points.len();
+        if n == 0 {
+            return Err(Error::InvalidArgument {
+                what: "surface".into(),
+                expected: "at least one sample".into(),
+                got: "none (no collision geometry, or a restriction that keeps nothing)".into(),
+            });
+        }
+        for (i, (c, nn)) in self.points.iter().zip(&self.normals).enumerate() {
+            if !c.iter().chain(nn.iter()).all(|v| v.is_finite()) {
+                return Err(Error::NonFinite {
+                    what: format!("surface sample {i}"),
+                    index: i,
+                    value: f64::NAN,
+                });
+            }
+        }
+        let (mut lo, mut hi) = (
+            Vector3::repeat(f64::INFINITY),
+            Vector3::repeat(f64::NEG_INFINITY),
+        );
+        for c in &self.points {
+            lo = lo.inf(c);
+            hi = hi.sup(c);
+        }
+        let ext = (hi - lo).max().max(1e-12);
+        let morton = |c: &Vector3<f64>| -> u64 {
+            let q = |x: f64, l: f64| (((x - l) / ext) * 2_097_151.0).clamp(0.0, 2_097_151.0) as u64;
+            let spread = |mut v: u64| {
+                v &= 0x1f_ffff;
+                v = (v | v << 32) & 0x1f_0000_0000_ffff;
+                v = (v | v << 16) & 0x1f_0000_ff00_00ff;
+                v = (v | v << 8) & 0x100f_00f0_0f00_f00f;
+                v = (v | v << 4) & 0x10c3_0c30_c30c_30c3;
+                (v | v << 2) & 0x1249_2492_4924_9249
+            };
+            spread(q(c.x, lo.x)) | spread(q(c.y, lo.y)) << 1 | spread(q(c.z, lo.z)) << 2
+        };
+        let mut order: Vec<usize> = (0..n).collect();
+        let keys: Vec<(bool, u64)> = (0..n)
+            .map(|i| (self.kinds[i] != SampleKind::Face, morton(&self.points[i])))
+            .collect();
+        order.sort_by_key(|&i| keys[i]);
+        let num_faces = order
+            .iter()
+            .take_while(|&&i| self.kinds[i] == SampleKind::Face)
+            .count();
+        let mut s = Surface {
+            points: Vec::with_capacity(n),
+            normals: Vec::with_capacity(n),
+            rows: Default::default(),
+            weights: Vec::with_capacity(n),
+            elements: Vec::with_capacity(n),
+            kinds: Vec::with_capacity(n),
+            num_faces,
+            cone_start: vec![0],
+            cone_rows: Vec::new(),
+            cone_normals: Vec::new(),
+            observable: vec![true; n],
+            pieces: self.pieces,
+            clip: Vec::new(),
+            exact_available: true,
+            spacing: self.spacing,
+            radius: 0.0,
+            blocks: Vec::new(),
+            neighbors: OnceLock::new(),
+            stats: SurfaceStats {
+                degenerate_triangles: self.degenerate_triangles,
+                unobservable: 0,
+            },
+        };
+        for &i in &order {
+            let (c, nn) = (self.points[i], self.normals[i]);
+            s.points.push(c);
+            s.normals.push(nn);
+            let a = normal_velocity_row(&c, &nn);
+            for k in 0..6 {
+                s.rows[k].push(a[k]);
+            }
+            s.weights.push(self.weights[i]);
+            s.elements.push(self.elements[i]);
+            s.kinds.push(self.kinds[i]);
+            s.radius = s.radius.max(c.norm());
+            if self.kinds[i] != SampleKind::Face {
+                for m in &self.cones[i] {
+                    s.cone_rows.push(normal_velocity_row(&c, m));
+                    s.cone_normals.push(*m);
+                }
+                s.cone_start.push(s.cone_rows.len() as u32);
+            }
+        }
+        if s.spacing <= 0.0 {
+            let area: f64 = s.weights[..num_faces].iter().sum();
+            s.spacing = if num_faces > 0 && area > 0.0 {
+                (area / num_faces as f64).sqrt()
+            } else {
+                ext / (n as f64).sqrt()
+            };
+        }
+        s.build_blocks();
+        Ok(s)
+    }
+}
+
+impl Surface {
+    pub(crate) fn build_blocks(&mut self) {
+        self.blocks.clear();
+        for start in (0..self.num_faces).step_by(BLOCK) {
+            let end = (start + BLOCK).min(self.num_faces);
+            let mut b = Block {
+                lo: [f64::INFINITY; 6],
+                hi: [f64::NEG_INFINITY; 6],
+            };
+            for k in 0..6 {
+                for &v in &self.rows[k][start..end] {
+                    b.lo[k] = b.lo[k].min(v);
+                    b.hi[k] = b.hi[k].max(v);
+                }
+            }
+            self.blocks.push(b);
+        }
+    }
+
+    /// A surface from given samples (link frame): points `(k, 3)` and outward
+    /// normals (normalized here), each standing for `weight` m^2.
+    pub fn from_samples(points: &[Vector3<f64>], normals: &[Vector3<f64>]) -> Result<Surface> {
+        if points.len() != normals.len() {
+            return Err(Error::dim(
+                "normals",
+                format!("{} normals, one per point", points.len()),
+                format!("{}", normals.len()),
+            ));
+        }
+        let mut b = SurfaceBuilder::default();
+        for (i, (c, n)) in points.iter().zip(normals).enumerate() {
+            crate::error::check_finite("points", c.as_slice()).map_err(|_| Error::NonFinite {
+                what: format!("points[{i}]"),
+                index: i,
+                value: f64::NAN,
+            })?;
+            let len = n.norm();
+            if !len.is_finite() || len < 1e-12 {
+                return Err(Error::InvalidArgument {
+                    what: format!("normals[{i}]"),
+                    expected: "a non-zero finite normal".into(),
+                    got: format!("{n:?}"),
+                });
+            }
+            b.face(*c, n / len, 0.0, u32::MAX);
+        }
+        let mut s = b.finish()?;
+        s.exact_available = false;
+        Ok(s)
+    }
+
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.points.len()
+    }
+
+    /// Whether the surface has no samples (never true for a built surface).
+    pub fn is_empty(&self) -> bool {
+        self.points.is_empty()
+    }
+
+    /// Number of face samples; they are the first `num_faces()` samples.
+    pub fn num_faces(&self) -> usize {
+        self.num_faces
+    }
+
+    /// Sample points in the link frame (m).
+    pub fn points(&self) -> &[Vector3<f64>] {
+        &self.points
+    }
+
+    /// Outward unit normals; for edge and corner samples the normalized mean
+    /// of their cone.
+    pub fn normals(&self) -> &[Vector3<f64>] {
+        &self.normals
+    }
+
+    /// The row `a_i = [n_i; c_i x n_i]` of sample `i`.
+    pub fn row(&self, i: usize) -> Vector6<f64> {
+        Vector6::from_fn(|k, _| self.rows[k][i])
+    }
+
+    /// Area (faces, m^2) or length (edges, m) each sample stands for; zero
+    /// for corners and for surfaces made from bare samples.
+    pub fn weights(&self) -> &[f64] {
+        &self.weights
+    }
+
+    /// Collision element per sample (`u32::MAX` when not from a URDF).
+    pub fn elements(&self) -> &[u32] {
+        &self.elements
+    }
+
+    /// Kind per sample.
+    pub fn kinds(&self) -> &[SampleKind] {
+        &self.kinds
+    }
+
+    /// The cone normals of sample `i` (one normal for a face sample).
+    pub fn cone_normals(&self, i: usize) -> &[Vector3<f64>] {
+        if i < self.num_faces {
+            std::slice::from_ref(&self.normals[i])
+        } else {
+            let j = i - self.num_faces;
+            &self.cone_normals[self.cone_start[j] as usize..self.cone_start[j + 1] as usize]
+        }
+    }
+
+    /// Whether each sample can be seen by the motion (see
+    /// [`Surface::mark_unobservable`]).
+    pub fn observable(&self) -> &[bool] {
+        &self.observable
+    }
+
+    /// The exact pieces of the surface.
+    pub fn pieces(&self) -> &[Piece] {
+        &self.pieces
+    }
+
+    /// Whether exact zero sets can be extracted (false for bare samples or
+    /// after a mask restriction).
+    pub fn exact_available(&self) -> bool {
+        self.exact_available && !self.pieces.is_empty()
+    }
+
+    /// Nominal distance between neighbouring samples (m).
+    pub fn spacing(&self) -> f64 {
+        self.spacing
+    }
+
+    /// Largest distance of a sample from the link origin (m).
+    pub fn radius(&self) -> f64 {
+        self.radius
+    }
+
+    /// Build counts.
+    pub fn stats(&self) -> SurfaceStats {
+        self.stats
+    }
+
+    /// The restrictions the surface was cut by; zero-set points are filtered
+    /// by them.
+    pub fn clip(&self) -> &[Restriction] {
+        &self.clip
+    }
+
+    /// Marks as unobservable the samples whose rows are orthogonal to every
+    /// twist the link can have: `|P a_i| <= tol |a_i|` with `P` the
+    /// projector onto the span of `twists` (e.g. the Jacobian's columns).
+    /// A planar mechanism's faces parallel to the plane have `c_n = 0` for
+    /// every motion; they carry no information and are kept out of
+    /// estimates. Returns how many samples were marked.
+    pub fn mark_unobservable(&mut self, twists: &[Vector6<f64>], tol: f64) -> usize {
+        // Orthonormal basis of the twist span (Gram-Schmidt with re-orthogonalization).
+        let mut basis: Vec<Vector6<f64>> = Vec::new();
+        let scale = twists.iter().map(|t| t.norm()).fold(0.0, f64::max);
+        for t in twists {
+            let mut u = *t;
+            for _ in 0..2 {
+                for b in &basis {
+                    u -= b * b.dot(&u);
+                }
+            }
+            let nu = u.norm();
+            if nu > 1e-9 * scale.max(1e-300) {
+                basis.push(u / nu);
+            }
+        }
+        let mut count = 0;
+        for i in 0..self.len() {
+            let rows: Vec<Vector6<f64>> = if i < self.num_faces {
+                vec![self.row(i)]
+            } else {
+                let j = i - self.num_faces;
+                self.cone_rows[self.cone_start[j] as usize..self.cone_start[j + 1] as usize]
+                    .to_vec()
+            };
+            let seen = rows.iter().any(|a| {
+                let proj: f64 = basis.iter().map(|b| b.dot(a).powi(2)).sum::<f64>().sqrt();
+                proj > tol * a.norm().max(1e-300)
+            });
+            self.observable[i] = seen;
+            if !seen {
+                count += 1;
+            }
+        }
+        self.stats.unobservable = count;
+        count
+    }
+
+    /// The part of the surface that `r` keeps (the paper's set `B`).
+    pub fn restrict(&self, r: &Restriction) -> Result<Surface> {
+        if let Restriction::Mask(m) = r {
+            if m.len() != self.len() {
+                return Err(Error::dim(
+                    "mask",
+                    format!("{} entries, one per sample", self.len()),
+                    m.len(),
+                ));
+            }
+        }
+        if let Restriction::NormalCone { axis, half_angle } = r {
+            if axis.norm() < 1e-12 || !half_angle.is_finite() {
+                return Err(Error::InvalidArgument {
+                    what: "normal_cone".into(),
+                    expected: "a non-zero axis and a finite angle".into(),
+                    got: format!("{axis:?}, {half_angle}"),
+                });
+            }
+        }
+        let mut b = SurfaceBuilder {
+            spacing: self.spacing,
+            degenerate_triangles: self.stats.degenerate_triangles,
+            ..Default::default()
+        };
+        let mut kept_observable = Vec::new();
+        for i in 0..self.len() {
+            let keep = match r {
+                Restriction::Mask(m) => m[i],
+                _ => self
+                    .cone_normals(i)
+                    .iter()
+                    .any(|n| r.keeps(&self.points[i], n, self.elements[i])),
+            };
+            if !keep {
+                continue;
+            }
+            kept_observable.push((self.points[i], self.observable[i]));
+            if self.kinds[i] == SampleKind::Face {
+                b.face(
+                    self.points[i],
+                    self.normals[i],
+                    self.weights[i],
+                    self.elements[i],
+                );
+            } else {
+                b.cone(
+                    self.points[i],
+                    self.cone_normals(i),
+                    self.weights[i],
+                    self.elements[i],
+                );
+            }
+        }
+        b.pieces = match r {
+            Restriction::Mask(_) => Vec::new(),
+            Restriction::Elements(list) => self
+                .pieces
+                .iter()
+                .filter(|p| list.contains(&p.element()))
+                .cloned()
+                .collect(),
+            _ => self.pieces.clone(),
+        };
+        let mut s = b.finish()?;
+        s.clip = self.clip.clone();
+        if !matches!(r, Restriction::Mask(_)) {
+            s.clip.push(r.clone());
+        }
+        s.exact_available = self.exact_available && !matches!(r, Restriction::Mask(_));
+        // Carry observability over (samples were re-sorted: match by position).
+        let lookup: std::collections::HashMap<[u64; 3], bool> = kept_observable
+            .iter()
+            .map(|(c, o)| ([c.x.to_bits(), c.y.to_bits(), c.z.to_bits()], *o))
+            .collect();
+        for i in 0..s.len() {
+            let c = s.points[i];
+            s.observable[i] = *lookup
+                .get(&[c.x.to_bits(), c.y.to_bits(), c.z.to_bits()])
+                .unwrap_or(&true);
+        }
+        s.stats.unobservable = s.observable.iter().filter(|o| !**o).count();
+        Ok(s)
+    }
+
+    /// Neighbour lists (CSR: offsets, indices): samples within `1.75 *
+    /// spacing`, computed once on first use.
+    pub(crate) fn neighbors(&self) -> &(Vec<u32>, Vec<u32>) {
+        self.neighbors.get_or_init(|| {
+            let r = 1.75 * self.spacing;
+            let cell = |c: &Vector3<f64>| {
+                [
+                    (c.x / r).floor() as i64,
+                    (c.y / r).floor() as i64,
+                    (c.z / r).floor() as i64,
+                ]
+            };
+            let mut grid: std::collections::HashMap<[i64; 3], Vec<u32>> =
+                std::collections::HashMap::new();
+            for (i, c) in self.points.iter().enumerate() {
+                grid.entry(cell(c)).or_default().push(i as u32);
+            }
+            let mut offsets = Vec::with_capacity(self.len() + 1);
+            let mut list = Vec::new();
+            offsets.push(0u32);
+            for c in &self.points {
+                let k = cell(c);
+                for dx in -1..=1 {
+                    for dy in -1..=1 {
+                        for dz in -1..=1 {
+                            if let Some(v) = grid.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) {
+                                for &j in v {
+                                    if (self.points[j as usize] - c).norm() <= r {
+                                        list.push(j);
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+                offsets.push(list.len() as u32);
+            }
+            (offsets, list)
+        })
+    }
+}
