@@ -36,6 +36,7 @@
 pub mod error;
 pub mod geometry;
 pub mod kinematics;
+pub mod localize;
 pub mod model;
 pub mod rng;
 pub mod spatial;

@@ -28,3 +28,8 @@ pub use mesh::{TriMesh, load_mesh};
 pub use pieces::Piece;
 pub use sampling::{SamplingMode, SamplingOptions};
 pub use surface::{Restriction, SampleKind, Surface, SurfaceStats};
+
+/// Internals shared with `localize`.
+pub(crate) mod surface_internals {
+    pub(crate) use super::surface::{BLOCK, Block};
+}

@@ -102,6 +102,8 @@ pub struct Surface {
     pub(crate) cone_rows: Vec<Vector6<f64>>,
     pub(crate) cone_normals: Vec<Vector3<f64>>,
     pub(crate) observable: Vec<bool>,
+    /// Orthonormal basis of the twists the link can have (empty: all).
+    pub(crate) motion_basis: Vec<Vector6<f64>>,
     pub(crate) pieces: Vec<Piece>,
     pub(crate) clip: Vec<Restriction>,
     pub(crate) exact_available: bool,
@@ -126,6 +128,7 @@ impl Clone for Surface {
             cone_rows: self.cone_rows.clone(),
             cone_normals: self.cone_normals.clone(),
             observable: self.observable.clone(),
+            motion_basis: self.motion_basis.clone(),
             pieces: self.pieces.clone(),
             clip: self.clip.clone(),
             exact_available: self.exact_available,
@@ -243,6 +246,7 @@ impl SurfaceBuilder {
             cone_rows: Vec::new(),
             cone_normals: Vec::new(),
             observable: vec![true; n],
+            motion_basis: Vec::new(),
             pieces: self.pieces,
             clip: Vec::new(),
             exact_available: true,
@@ -435,13 +439,15 @@ impl Surface {
     }
 
     /// Marks as unobservable the samples whose rows are orthogonal to every
-    /// twist the link can have: `|P a_i| <= tol |a_i|` with `P` the
-    /// projector onto the span of `twists` (e.g. the Jacobian's columns).
-    /// A planar mechanism's faces parallel to the plane have `c_n = 0` for
-    /// every motion; they carry no information and are kept out of
-    /// estimates. Returns how many samples were marked.
+    /// twist the link can have: `|P a| <= tol |a|` with `P` the projector
+    /// onto the span of `twists` (e.g. the Jacobian's columns). A planar
+    /// mechanism's faces parallel to the plane have `c_n = 0` for every
+    /// motion; they carry no information and are kept out of estimates. At
+    /// edges and corners the unobservable normals are dropped from the cone
+    /// (a box edge between such a face and a side face acts like the side
+    /// face). The basis is kept for the exact zero sets. Returns how many
+    /// samples were marked.
     pub fn mark_unobservable(&mut self, twists: &[Vector6<f64>], tol: f64) -> usize {
-        // Orthonormal basis of the twist span (Gram-Schmidt with re-orthogonalization).
         let mut basis: Vec<Vector6<f64>> = Vec::new();
         let scale = twists.iter().map(|t| t.norm()).fold(0.0, f64::max);
         for t in twists {
@@ -456,26 +462,55 @@ impl Surface {
                 basis.push(u / nu);
             }
         }
-        let mut count = 0;
-        for i in 0..self.len() {
-            let rows: Vec<Vector6<f64>> = if i < self.num_faces {
-                vec![self.row(i)]
-            } else {
-                let j = i - self.num_faces;
-                self.cone_rows[self.cone_start[j] as usize..self.cone_start[j + 1] as usize]
-                    .to_vec()
-            };
-            let seen = rows.iter().any(|a| {
-                let proj: f64 = basis.iter().map(|b| b.dot(a).powi(2)).sum::<f64>().sqrt();
-                proj > tol * a.norm().max(1e-300)
-            });
-            self.observable[i] = seen;
-            if !seen {
-                count += 1;
-            }
+        if basis.len() == 6 {
+            basis.clear();
         }
+        self.motion_basis = basis;
+        let mut count = 0;
+        for i in 0..self.num_faces {
+            let seen = self.row_observable(&self.row(i), tol);
+            self.observable[i] = seen;
+            count += usize::from(!seen);
+        }
+        // Prune unobservable normals from the cones.
+        let (mut start, mut rows, mut normals) = (vec![0u32], Vec::new(), Vec::new());
+        for j in 0..self.len() - self.num_faces {
+            let (a, b) = (self.cone_start[j] as usize, self.cone_start[j + 1] as usize);
+            let keep: Vec<usize> = (a..b)
+                .filter(|&k| self.row_observable(&self.cone_rows[k], tol))
+                .collect();
+            let i = self.num_faces + j;
+            if keep.is_empty() {
+                self.observable[i] = false;
+                count += 1;
+                rows.extend_from_slice(&self.cone_rows[a..b]);
+                normals.extend_from_slice(&self.cone_normals[a..b]);
+            } else {
+                self.observable[i] = true;
+                rows.extend(keep.iter().map(|&k| self.cone_rows[k]));
+                normals.extend(keep.iter().map(|&k| self.cone_normals[k]));
+            }
+            start.push(rows.len() as u32);
+        }
+        self.cone_start = start;
+        self.cone_rows = rows;
+        self.cone_normals = normals;
         self.stats.unobservable = count;
         count
+    }
+
+    /// Whether the row `a` can have a non-zero `a . V` under the motion basis.
+    pub(crate) fn row_observable(&self, a: &Vector6<f64>, tol: f64) -> bool {
+        if self.motion_basis.is_empty() {
+            return true;
+        }
+        let proj: f64 = self
+            .motion_basis
+            .iter()
+            .map(|b| b.dot(a).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        proj > tol * a.norm().max(1e-300)
     }
 
     /// The part of the surface that `r` keeps (the paper's set `B`).
@@ -548,6 +583,7 @@ impl Surface {
             s.clip.push(r.clone());
         }
         s.exact_available = self.exact_available && !matches!(r, Restriction::Mask(_));
+        s.motion_basis = self.motion_basis.clone();
         // Carry observability over (samples were re-sorted: match by position).
         let lookup: std::collections::HashMap<[u64; 3], bool> = kept_observable
             .iter()

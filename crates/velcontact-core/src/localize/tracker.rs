@@ -1,0 +1,264 @@
+//! Tracking a contact through time (Sec. IV, the DD Hand experiment).
+
+use nalgebra::Vector3;
+
+use super::velocity::{Candidates, MotionStatus, VelocityLocalizer};
+use crate::spatial::Twist;
+use crate::{Error, Result};
+
+/// Options of a [`ContactTracker`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrackerOptions {
+    /// In-contact steps during which the contact is acquired afresh each
+    /// step (still with the sign test against the twist before contact),
+    /// because the first samples flagged as contact may still carry the
+    /// motion from before impact. Default 3.
+    pub settle_steps: usize,
+    /// The largest jump (m) between steps that is followed; farther
+    /// candidates are ignored and the estimate held. Default: 25 sample
+    /// spacings.
+    pub max_jump: Option<f64>,
+    /// Below this fraction of the contact's largest point speed so far the
+    /// link counts as paused and the estimate is held. Default 0.02.
+    pub pause_fraction: f64,
+    /// A second cluster within this factor of the nearest one's distance
+    /// makes the step ambiguous. Default 1.5.
+    pub ambiguity_ratio: f64,
+}
+
+impl Default for TrackerOptions {
+    fn default() -> Self {
+        Self {
+            settle_steps: 3,
+            max_jump: None,
+            pause_fraction: 0.02,
+            ambiguity_ratio: 1.5,
+        }
+    }
+}
+
+/// What happened at a step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum TrackFlag {
+    /// Not in contact.
+    #[default]
+    NoContact,
+    /// Acquired at (or re-acquired while settling after) first contact.
+    Acquired,
+    /// Followed from the previous estimate.
+    Tracked,
+    /// Held: the link paused (near-zero twist).
+    Paused,
+    /// Held: no candidate within reach (or none at all).
+    Held,
+    /// Chosen, but another cluster was about as close (or, at first contact,
+    /// several passed the sign test).
+    Ambiguous,
+}
+
+/// One step's outcome.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct TrackStep {
+    /// The estimate (link frame, m), if any.
+    pub estimate: Option<Vector3<f64>>,
+    /// The normal at the estimate.
+    pub normal: Option<Vector3<f64>>,
+    /// Number of candidate samples this step.
+    pub num_candidates: usize,
+    /// Number of clusters this step.
+    pub num_clusters: usize,
+    /// What happened.
+    pub flag: TrackFlag,
+}
+
+/// Follows one contact on one link: at first contact eq. 9 picks the
+/// branch; afterwards the cluster continuous with the previous estimate is
+/// followed, through pauses and soft-contact transients.
+#[derive(Clone, Debug)]
+pub struct ContactTracker {
+    localizer: VelocityLocalizer,
+    options: TrackerOptions,
+    candidates: Candidates,
+    before: Option<Twist>,
+    estimate: Option<(Vector3<f64>, Vector3<f64>)>,
+    steps_in_contact: usize,
+    max_speed: f64,
+}
+
+impl ContactTracker {
+    /// A tracker over a localizer.
+    pub fn new(localizer: VelocityLocalizer, options: TrackerOptions) -> Self {
+        Self {
+            localizer,
+            options,
+            candidates: Candidates::default(),
+            before: None,
+            estimate: None,
+            steps_in_contact: 0,
+            max_speed: 0.0,
+        }
+    }
+
+    /// The localizer.
+    pub fn localizer(&self) -> &VelocityLocalizer {
+        &self.localizer
+    }
+
+    /// The last step's candidates.
+    pub fn candidates(&self) -> &Candidates {
+        &self.candidates
+    }
+
+    /// Forgets the contact and the twist before it.
+    pub fn reset(&mut self) {
+        self.before = None;
+        self.estimate = None;
+        self.steps_in_contact = 0;
+        self.max_speed = 0.0;
+    }
+
+    /// Advances by one sample: the link's body twist and whether it is in
+    /// contact.
+    pub fn step(&mut self, twist: &Twist, in_contact: bool) -> Result<TrackStep> {
+        crate::error::check_finite("twist", twist.to_vector().as_slice())?;
+        if !in_contact {
+            self.before = Some(*twist);
+            self.estimate = None;
+            self.steps_in_contact = 0;
+            self.max_speed = 0.0;
+            return Ok(TrackStep::default());
+        }
+        self.steps_in_contact += 1;
+        let s = self.localizer.surface();
+        let speed = twist.linear.norm() + twist.angular.norm() * s.radius();
+        self.max_speed = self.max_speed.max(speed);
+        let settling =
+            self.steps_in_contact <= self.options.settle_steps || self.estimate.is_none();
+        let before = if settling { self.before } else { None };
+        self.localizer
+            .candidates_into(twist, before.as_ref(), None, &mut self.candidates)?;
+        let mut out = TrackStep {
+            num_candidates: self.candidates.indices.len(),
+            num_clusters: self.candidates.clusters.len(),
+            ..Default::default()
+        };
+        let paused = self.candidates.status == MotionStatus::ZeroMotion
+            || speed < self.options.pause_fraction * self.max_speed;
+        let clusters = &self.candidates.clusters;
+        if paused || self.candidates.status == MotionStatus::TranslationOnly {
+            out.flag = if paused {
+                TrackFlag::Paused
+            } else {
+                TrackFlag::Held
+            };
+        } else if settling {
+            // First contact: among clusters passing eq. 9, prefer the one
+            // approaching fastest before contact (or, with no twist before,
+            // the one nearest the previous estimate, or the largest).
+            let score = |c: &super::Cluster| match (&self.before, &self.estimate) {
+                (Some(b), _) => c.normal.dot(&b.point_velocity(&c.point)),
+                (None, Some((p, _))) => -(c.point - p).norm(),
+                (None, None) => c.size as f64,
+            };
+            if let Some(best) = clusters.iter().max_by(|a, b| score(a).total_cmp(&score(b))) {
+                self.estimate = Some((best.point, best.normal));
+                out.flag = if clusters.len() > 1 {
+                    TrackFlag::Ambiguous
+                } else {
+                    TrackFlag::Acquired
+                };
+            } else {
+                out.flag = TrackFlag::Held;
+            }
+        } else if let Some((prev, _)) = self.estimate {
+            let reach = self.options.max_jump.unwrap_or(25.0 * s.spacing());
+            let (mut best, mut second) = ((f64::INFINITY, usize::MAX), f64::INFINITY);
+            for (k, c) in clusters.iter().enumerate() {
+                let dist = (c.point - prev).norm();
+                if dist < best.0 {
+                    second = best.0;
+                    best = (dist, k);
+                } else if dist < second {
+                    second = dist;
+                }
+            }
+            if best.1 != usize::MAX && best.0 <= reach {
+                let c = &clusters[best.1];
+                self.estimate = Some((c.point, c.normal));
+                out.flag = if second <= reach
+                    && second <= self.options.ambiguity_ratio * best.0.max(0.5 * s.spacing())
+                {
+                    TrackFlag::Ambiguous
+                } else {
+                    TrackFlag::Tracked
+                };
+            } else {
+                out.flag = TrackFlag::Held;
+            }
+        }
+        if let Some((p, n)) = self.estimate {
+            out.estimate = Some(p);
+            out.normal = Some(n);
+        }
+        Ok(out)
+    }
+
+    /// Runs the tracker over a series: `twists` (one per step), `in_contact`
+    /// flags, and optional sample times `t` (s, increasing; a gap longer than
+    /// five median steps ends the contact). Starts from a reset state.
+    pub fn track_series(
+        &mut self,
+        twists: &[Twist],
+        in_contact: &[bool],
+        t: Option<&[f64]>,
+    ) -> Result<Vec<TrackStep>> {
+        if in_contact.len() != twists.len() {
+            return Err(Error::dim(
+                "in_contact",
+                format!("{} flags, one per twist", twists.len()),
+                in_contact.len(),
+            ));
+        }
+        let mut gap = f64::INFINITY;
+        if let Some(t) = t {
+            if t.len() != twists.len() {
+                return Err(Error::dim(
+                    "t",
+                    format!("{} times, one per twist", twists.len()),
+                    t.len(),
+                ));
+            }
+            crate::error::check_finite("t", t)?;
+            if let Some(i) = t.windows(2).position(|w| w[1] <= w[0]) {
+                return Err(Error::InvalidArgument {
+                    what: "t".into(),
+                    expected: "strictly increasing times".into(),
+                    got: format!("t[{}] = {} after t[{i}] = {}", i + 1, t[i + 1], t[i]),
+                });
+            }
+            let mut dts: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
+            if !dts.is_empty() {
+                dts.sort_by(f64::total_cmp);
+                gap = 5.0 * dts[dts.len() / 2];
+            }
+        }
+        self.reset();
+        let mut out = Vec::with_capacity(twists.len());
+        for i in 0..twists.len() {
+            if let Some(t) = t {
+                if i > 0 && t[i] - t[i - 1] > gap {
+                    self.reset();
+                }
+            }
+            out.push(self.step(&twists[i], in_contact[i]).map_err(|e| match e {
+                Error::NonFinite { index, value, .. } => Error::NonFinite {
+                    what: format!("twists[{i}]"),
+                    index,
+                    value,
+                },
+                e => e,
+            })?);
+        }
+        Ok(out)
+    }
+}

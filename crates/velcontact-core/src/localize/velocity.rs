@@ -1,0 +1,422 @@
+//! Algorithm 1: the candidate set `{c : |a(c) . V| < eps}`, its sign test
+//! at first contact (eq. 9), the statistical gate, and exact zero sets.
+
+use nalgebra::{Matrix6, Vector3, Vector6};
+use rayon::prelude::*;
+
+use super::cluster::{Cluster, ClusterScratch, cluster_samples, cluster_zero_set};
+use super::zero_set::{ZeroSet, extract};
+use crate::geometry::Surface;
+use crate::geometry::surface_internals::{BLOCK, Block};
+use crate::spatial::Twist;
+use crate::{Error, Result};
+
+/// Options of a [`VelocityLocalizer`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LocalizerOptions {
+    /// Algorithm 1's fixed threshold `eps` (m/s). `None`: a threshold
+    /// relative to the motion, `relative_eps * spacing * (|w| + |v_max| / R)`
+    /// with `|v_max| = |v| + |w| R` the largest point speed over the surface
+    /// of radius `R`; the band `|c_n| < eps` is then about
+    /// `2 relative_eps` sample spacings wide at any link speed.
+    pub eps: Option<f64>,
+    /// The statistical gate's `k`: with a twist covariance `Sigma_V`, accept
+    /// `|c_n| <= k sqrt(a^T Sigma_V a)`. Used whenever a covariance is
+    /// given; default 3.
+    pub gate_sigma: Option<f64>,
+    /// Extract the exact zero set (and cluster it) rather than clustering
+    /// the thresholded samples.
+    pub exact: bool,
+    /// Factor of the relative threshold (default 0.75).
+    pub relative_eps: f64,
+    /// Below this largest point speed (m/s) the motion is treated as zero.
+    pub zero_speed: f64,
+    /// Use the block bounds to skip samples far from the zero set (same
+    /// result as a full scan).
+    pub hierarchy: bool,
+}
+
+impl Default for LocalizerOptions {
+    fn default() -> Self {
+        Self {
+            eps: None,
+            gate_sigma: None,
+            exact: true,
+            relative_eps: 0.75,
+            zero_speed: 1e-9,
+            hierarchy: true,
+        }
+    }
+}
+
+/// What kind of motion the twist is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum MotionStatus {
+    /// A motion that localizes.
+    #[default]
+    Ok,
+    /// (Near-)zero twist: no point has a meaningful normal velocity; the
+    /// candidate set is empty.
+    ZeroMotion,
+    /// (Near-)pure translation: every point of every face parallel to `v`
+    /// qualifies; the set is whole faces and does not localize.
+    TranslationOnly,
+}
+
+/// A candidate set for one twist. Reused across calls: buffers keep their
+/// capacity, so a steady loop allocates nothing.
+#[derive(Clone, Debug, Default)]
+pub struct Candidates {
+    /// Indices of the candidate samples (observable ones).
+    pub indices: Vec<u32>,
+    /// `c_n` (m/s) of each candidate sample (0 for an edge or corner whose
+    /// cone straddles zero).
+    pub normal_velocity: Vec<f64>,
+    /// Candidate samples that no motion of the link can observe, reported
+    /// apart and kept out of clusters.
+    pub unobservable: Vec<u32>,
+    /// The exact zero set (when `exact` and the surface has exact pieces).
+    pub zero_set: ZeroSet,
+    /// Connected clusters of the candidates (of the zero set when exact).
+    pub clusters: Vec<Cluster>,
+    /// Kind of motion.
+    pub status: MotionStatus,
+    /// The threshold used (m/s); NaN under the statistical gate.
+    pub threshold: f64,
+    scratch: ClusterScratch,
+    pts: Vec<Vector3<f64>>,
+    nrm: Vec<Vector3<f64>>,
+}
+
+impl Candidates {
+    /// Candidate points (link frame).
+    pub fn points<'a>(&'a self, surface: &'a Surface) -> impl Iterator<Item = Vector3<f64>> + 'a {
+        self.indices.iter().map(|&i| surface.points()[i as usize])
+    }
+
+    fn clear(&mut self) {
+        self.indices.clear();
+        self.normal_velocity.clear();
+        self.unobservable.clear();
+        self.zero_set.clear();
+        self.clusters.clear();
+        self.status = MotionStatus::Ok;
+        self.threshold = f64::NAN;
+    }
+}
+
+/// Velocity-based contact localization on one link surface (Sec. IV).
+#[derive(Clone, Debug)]
+pub struct VelocityLocalizer {
+    surface: Surface,
+    options: LocalizerOptions,
+}
+
+#[inline]
+fn block_bounds(b: &Block, v: &[f64; 6]) -> (f64, f64) {
+    let (mut lo, mut hi) = (0.0, 0.0);
+    for k in 0..6 {
+        let (x, y) = (b.lo[k] * v[k], b.hi[k] * v[k]);
+        lo += x.min(y);
+        hi += x.max(y);
+    }
+    (lo, hi)
+}
+
+#[inline]
+fn quad(a: &Vector6<f64>, cov: &Matrix6<f64>) -> f64 {
+    (a.transpose() * cov * a)[(0, 0)].max(0.0)
+}
+
+impl VelocityLocalizer {
+    /// A localizer over `surface` (which it owns; clone a surface to share it).
+    pub fn new(surface: Surface, options: LocalizerOptions) -> Result<Self> {
+        if let Some(e) = options.eps {
+            if !(e > 0.0 && e.is_finite()) {
+                return Err(Error::InvalidArgument {
+                    what: "eps".into(),
+                    expected: "a positive threshold in m/s".into(),
+                    got: format!("{e}"),
+                });
+            }
+        }
+        if let Some(k) = options.gate_sigma {
+            if !(k > 0.0 && k.is_finite()) {
+                return Err(Error::InvalidArgument {
+                    what: "gate_sigma".into(),
+                    expected: "a positive number of standard deviations".into(),
+                    got: format!("{k}"),
+                });
+            }
+        }
+        Ok(Self { surface, options })
+    }
+
+    /// The surface.
+    pub fn surface(&self) -> &Surface {
+        &self.surface
+    }
+
+    /// The options.
+    pub fn options(&self) -> &LocalizerOptions {
+        &self.options
+    }
+
+    /// The threshold (m/s) Algorithm 1 uses for `twist` without a covariance.
+    pub fn threshold_for(&self, twist: &Twist) -> f64 {
+        match self.options.eps {
+            Some(e) => e,
+            None => {
+                let r = self.surface.radius().max(self.surface.spacing());
+                let w = twist.angular.norm();
+                let vmax = twist.linear.norm() + w * r;
+                self.options.relative_eps * self.surface.spacing() * (w + vmax / r)
+            }
+        }
+    }
+
+    /// Computes the candidate set of body twist `twist` (`[v; w]`, link
+    /// frame) into `out`.
+    ///
+    /// * `twist_before`: the twist just before first contact; when given,
+    ///   only points with `c_n(t0-) > 0` stay (eq. 9: the contact point was
+    ///   moving into the object).
+    /// * `twist_cov`: the twist's 6x6 covariance; when given, the
+    ///   statistical gate `|c_n| <= k sigma` replaces the threshold.
+    pub fn candidates_into(
+        &self,
+        twist: &Twist,
+        twist_before: Option<&Twist>,
+        twist_cov: Option<&Matrix6<f64>>,
+        out: &mut Candidates,
+    ) -> Result<()> {
+        crate::error::check_finite("twist", twist.to_vector().as_slice())?;
+        if let Some(tb) = twist_before {
+            crate::error::check_finite("twist_before", tb.to_vector().as_slice())?;
+        }
+        if let Some(c) = twist_cov {
+            crate::error::check_finite("twist_cov", c.as_slice())?;
+        }
+        out.clear();
+        let s = &self.surface;
+        let r = s.radius().max(s.spacing());
+        let w = twist.angular.norm();
+        let vmax = twist.linear.norm() + w * r;
+        if vmax <= self.options.zero_speed {
+            out.status = MotionStatus::ZeroMotion;
+            return Ok(());
+        }
+        if w * r <= 1e-9 * vmax {
+            out.status = MotionStatus::TranslationOnly;
+        }
+        let v = twist.to_vector();
+        let va: [f64; 6] = [v[0], v[1], v[2], v[3], v[4], v[5]];
+        let before = twist_before.map(|t| t.to_vector());
+        let gate = twist_cov.map(|c| (c, self.options.gate_sigma.unwrap_or(3.0)));
+        let eps = self.threshold_for(twist);
+        out.threshold = if gate.is_some() { f64::NAN } else { eps };
+        let rows = &s.rows;
+        let nf = s.num_faces;
+        let accept_face = |i: usize, out: &mut Candidates| {
+            let c = rows[0][i] * va[0]
+                + rows[1][i] * va[1]
+                + rows[2][i] * va[2]
+                + rows[3][i] * va[3]
+                + rows[4][i] * va[4]
+                + rows[5][i] * va[5];
+            let thr = match gate {
+                None => eps,
+                Some((cov, k)) => k * quad(&s.row(i), cov).sqrt(),
+            };
+            if c.abs() < thr || (gate.is_some() && c.abs() <= thr) {
+                if !s.observable[i] {
+                    out.unobservable.push(i as u32);
+                    return;
+                }
+                if let Some(b) = &before {
+                    if s.row(i).dot(b) <= 0.0 {
+                        return;
+                    }
+                }
+                out.indices.push(i as u32);
+                out.normal_velocity.push(c);
+            }
+        };
+        if self.options.hierarchy && gate.is_none() {
+            for (bi, b) in s.blocks.iter().enumerate() {
+                let (lo, hi) = block_bounds(b, &va);
+                if lo >= eps || hi <= -eps {
+                    continue;
+                }
+                for i in bi * BLOCK..((bi + 1) * BLOCK).min(nf) {
+                    accept_face(i, out);
+                }
+            }
+        } else {
+            for i in 0..nf {
+                accept_face(i, out);
+            }
+        }
+        // Edges and corners: some normal of the cone has |c_n| within the threshold.
+        for j in 0..s.len() - nf {
+            let i = nf + j;
+            let (a0, a1) = (s.cone_start[j] as usize, s.cone_start[j + 1] as usize);
+            let (mut lo, mut hi, mut sig, mut any_before) =
+                (f64::INFINITY, f64::NEG_INFINITY, 0.0f64, before.is_none());
+            for a in &s.cone_rows[a0..a1] {
+                let c = a.dot(&v);
+                lo = lo.min(c);
+                hi = hi.max(c);
+                if let Some((cov, _)) = gate {
+                    sig = sig.max(quad(a, cov).sqrt());
+                }
+                if let Some(b) = &before {
+                    any_before |= a.dot(b) > 0.0;
+                }
+            }
+            let thr = match gate {
+                None => eps,
+                Some((_, k)) => k * sig,
+            };
+            if lo <= thr && hi >= -thr && (any_before || !s.observable[i]) {
+                if s.observable[i] {
+                    out.indices.push(i as u32);
+                    out.normal_velocity.push(if lo <= 0.0 && hi >= 0.0 {
+                        0.0
+                    } else if lo > 0.0 {
+                        lo
+                    } else {
+                        hi
+                    });
+                } else {
+                    out.unobservable.push(i as u32);
+                }
+            }
+        }
+        if self.options.exact && s.exact_available() && out.status == MotionStatus::Ok {
+            let tiny = 1e-12 * vmax;
+            extract(s, twist, tiny, &mut out.zero_set);
+            if let Some(tb) = twist_before {
+                filter_zero_set_before(&mut out.zero_set, tb);
+            }
+            cluster_zero_set(
+                &out.zero_set,
+                0.5 * s.spacing(),
+                &mut out.scratch,
+                &mut out.clusters,
+            );
+        } else if !out.indices.is_empty() {
+            let idx = std::mem::take(&mut out.indices);
+            cluster_samples(
+                s,
+                &idx,
+                &mut out.scratch,
+                &mut out.clusters,
+                &mut out.pts,
+                &mut out.nrm,
+            );
+            out.indices = idx;
+        }
+        Ok(())
+    }
+
+    /// [`VelocityLocalizer::candidates_into`] into a new [`Candidates`].
+    pub fn candidates(
+        &self,
+        twist: &Twist,
+        twist_before: Option<&Twist>,
+        twist_cov: Option<&Matrix6<f64>>,
+    ) -> Result<Candidates> {
+        let mut c = Candidates::default();
+        self.candidates_into(twist, twist_before, twist_cov, &mut c)?;
+        Ok(c)
+    }
+
+    /// Candidate sets of `T` twists, in parallel (no sign test).
+    pub fn candidates_batch(&self, twists: &[Twist]) -> Result<Vec<Candidates>> {
+        twists
+            .par_iter()
+            .map(|t| self.candidates(t, None, None))
+            .collect()
+    }
+
+    /// The number of samples with `|a . V| < eps` (no sign test, no
+    /// clusters): the bare inner loop of Algorithm 1, for benchmarks and
+    /// callers that only count.
+    pub fn count_within(&self, twist: &Twist, eps: f64) -> usize {
+        let s = &self.surface;
+        let v = twist.to_vector();
+        let va: [f64; 6] = [v[0], v[1], v[2], v[3], v[4], v[5]];
+        let r = &s.rows;
+        let mut n = 0;
+        if self.options.hierarchy {
+            for (bi, b) in s.blocks.iter().enumerate() {
+                let (lo, hi) = block_bounds(b, &va);
+                if lo >= eps || hi <= -eps {
+                    continue;
+                }
+                let (a, e) = (bi * BLOCK, ((bi + 1) * BLOCK).min(s.num_faces));
+                n += count_range(r, &va, a, e, eps);
+            }
+        } else {
+            n = count_range(r, &va, 0, s.num_faces, eps);
+        }
+        n
+    }
+}
+
+#[inline]
+fn count_range(r: &[Vec<f64>; 6], va: &[f64; 6], a: usize, e: usize, eps: f64) -> usize {
+    let (r0, r1, r2, r3, r4, r5) = (
+        &r[0][a..e],
+        &r[1][a..e],
+        &r[2][a..e],
+        &r[3][a..e],
+        &r[4][a..e],
+        &r[5][a..e],
+    );
+    let mut n = 0;
+    for i in 0..r0.len() {
+        let c = r0[i] * va[0]
+            + r1[i] * va[1]
+            + r2[i] * va[2]
+            + r3[i] * va[3]
+            + r4[i] * va[4]
+            + r5[i] * va[5];
+        n += usize::from(c.abs() < eps);
+    }
+    n
+}
+
+/// Keeps the zero-set points with `c_n(t0-) > 0` (eq. 9).
+fn filter_zero_set_before(zs: &mut ZeroSet, tb: &Twist) {
+    let keep = |i: usize| zs.normals[i].dot(&(tb.linear + tb.angular.cross(&zs.points[i]))) > 0.0;
+    let n = zs.points.len();
+    let mut remap: Vec<u32> = Vec::with_capacity(n);
+    let mut w = 0u32;
+    for i in 0..n {
+        if keep(i) {
+            remap.push(w);
+            w += 1;
+        } else {
+            remap.push(u32::MAX);
+        }
+    }
+    let mut k = 0;
+    for i in 0..n {
+        if remap[i] != u32::MAX {
+            zs.points[k] = zs.points[i];
+            zs.normals[k] = zs.normals[i];
+            zs.elements[k] = zs.elements[i];
+            k += 1;
+        }
+    }
+    zs.points.truncate(k);
+    zs.normals.truncate(k);
+    zs.elements.truncate(k);
+    zs.segments.retain_mut(|s| {
+        let (a, b) = (remap[s[0] as usize], remap[s[1] as usize]);
+        *s = [a, b];
+        a != u32::MAX && b != u32::MAX
+    });
+}

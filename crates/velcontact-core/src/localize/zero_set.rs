@@ -1,0 +1,478 @@
+//! Exact zero sets of the normal velocity on a surface's pieces.
+//!
+//! `c_n(c) = n . (v + w x c)` is affine in `c` wherever the normal is
+//! constant, so on a flat triangle its zero set is a segment (marching
+//! triangles), on a planar outline segment a point, on a disk a chord; on a
+//! sphere about `o` it is the great circle `n . (v + w x o) = 0`, and on a
+//! cylinder side (axis z, `c = (r cos t, r sin t, z)`) the curve
+//! `z(t) = -(v_x cos t + v_y sin t) / (w_y cos t - w_x sin t)`. At a convex
+//! edge with normals `n1, n2` a point is a candidate where
+//! `(n1 . u)(n2 . u) <= 0` for its velocity `u`, an interval of the edge.
+//! None of this depends on a threshold or on the sample density.
+
+use nalgebra::{Isometry3, Point3, Vector3};
+
+use crate::geometry::{Piece, Surface};
+use crate::spatial::{Twist, transform_twist_inverse};
+
+/// The exact zero set: points (link frame) with the normal at which
+/// `c_n = 0`, joined by segments into polylines; a point in no segment is
+/// isolated (the planar case).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ZeroSet {
+    /// Points on the zero set (m, link frame).
+    pub points: Vec<Vector3<f64>>,
+    /// The unit normal at each point for which `c_n = 0`.
+    pub normals: Vec<Vector3<f64>>,
+    /// Collision element of each point.
+    pub elements: Vec<u32>,
+    /// Index pairs of points joined by the zero set.
+    pub segments: Vec<[u32; 2]>,
+    /// Pieces skipped because `c_n` vanishes on the whole piece (pure
+    /// translation along a face, or an unobservable face).
+    pub degenerate_pieces: usize,
+}
+
+impl ZeroSet {
+    /// Empties the set, keeping its buffers.
+    pub fn clear(&mut self) {
+        self.points.clear();
+        self.normals.clear();
+        self.elements.clear();
+        self.segments.clear();
+        self.degenerate_pieces = 0;
+    }
+
+    fn push(&mut self, c: Vector3<f64>, n: Vector3<f64>, e: u32) -> u32 {
+        self.points.push(c);
+        self.normals.push(n);
+        self.elements.push(e);
+        (self.points.len() - 1) as u32
+    }
+
+    fn seg(&mut self, a: u32, b: u32) {
+        self.segments.push([a, b]);
+    }
+
+    /// Total length of the segments (m).
+    pub fn length(&self) -> f64 {
+        self.segments
+            .iter()
+            .map(|s| (self.points[s[1] as usize] - self.points[s[0] as usize]).norm())
+            .sum()
+    }
+}
+
+#[inline]
+fn cn(t: &Twist, c: &Vector3<f64>, n: &Vector3<f64>) -> f64 {
+    n.dot(&(t.linear + t.angular.cross(c)))
+}
+
+/// Extracts the zero set of `twist` on every piece of `surface` into `out`
+/// (cleared first). `tiny` (m/s) is the magnitude under which `c_n` counts
+/// as zero at a vertex. Points outside the surface's restrictions are
+/// dropped, and pieces the motion cannot observe are skipped.
+pub fn extract(surface: &Surface, twist: &Twist, tiny: f64, out: &mut ZeroSet) {
+    out.clear();
+    let fine = surface.spacing() * 0.5;
+    for piece in surface.pieces() {
+        match piece {
+            Piece::Triangle {
+                vertices,
+                normal,
+                element,
+            } => {
+                let f = vertices.map(|v| cn(twist, &v, normal));
+                if f.iter().all(|x| x.abs() <= tiny) || !observable(surface, vertices, normal) {
+                    out.degenerate_pieces += 1;
+                    continue;
+                }
+                let mut pts = [Vector3::zeros(); 3];
+                let mut k = 0;
+                for e in 0..3 {
+                    let (a, b) = (e, (e + 1) % 3);
+                    let (fa, fb) = (f[a], f[b]);
+                    if fa.abs() <= tiny && k < 3 {
+                        // A vertex on the zero set: take it once (as edge start).
+                        if !pts[..k].iter().any(|p| (p - vertices[a]).norm() < 1e-15) {
+                            pts[k] = vertices[a];
+                            k += 1;
+                        }
+                    } else if fa * fb < 0.0 && fb.abs() > tiny && k < 3 {
+                        let s = fa / (fa - fb);
+                        pts[k] = vertices[a] + (vertices[b] - vertices[a]) * s;
+                        k += 1;
+                    }
+                }
+                if k >= 2 {
+                    let i0 = out.push(pts[0], *normal, *element);
+                    let i1 = out.push(pts[1], *normal, *element);
+                    out.seg(i0, i1);
+                } else if k == 1 {
+                    out.push(pts[0], *normal, *element);
+                }
+            }
+            Piece::Segment {
+                ends,
+                normal,
+                element,
+            } => {
+                let (f0, f1) = (cn(twist, &ends[0], normal), cn(twist, &ends[1], normal));
+                if f0.abs() <= tiny && f1.abs() <= tiny {
+                    out.degenerate_pieces += 1;
+                } else if f0 * f1 <= 0.0 {
+                    let s = if (f0 - f1).abs() > 0.0 {
+                        f0 / (f0 - f1)
+                    } else {
+                        0.5
+                    };
+                    out.push(ends[0] + (ends[1] - ends[0]) * s, *normal, *element);
+                }
+            }
+            Piece::Edge {
+                ends,
+                normals,
+                element,
+            } => {
+                let active: Vec<Vector3<f64>> = normals
+                    .iter()
+                    .copied()
+                    .filter(|n| observable(surface, ends, n))
+                    .collect();
+                edge_zero_set(twist, ends, &active, *element, tiny, fine, out);
+            }
+            Piece::Sphere {
+                center,
+                radius,
+                axis,
+                element,
+            } => {
+                let u = twist.linear + twist.angular.cross(center);
+                if u.norm() <= tiny {
+                    out.degenerate_pieces += 1;
+                    continue;
+                }
+                let d = u.normalize();
+                let e1 = d
+                    .cross(&if d.x.abs() < 0.9 {
+                        Vector3::x()
+                    } else {
+                        Vector3::y()
+                    })
+                    .normalize();
+                let e2 = d.cross(&e1);
+                let m = ((2.0 * std::f64::consts::PI * radius / fine).ceil() as usize).max(48);
+                let mut prev: Option<u32> = None;
+                let mut first: Option<u32> = None;
+                for k in 0..m {
+                    let phi = 2.0 * std::f64::consts::PI * k as f64 / m as f64;
+                    let n = e1 * phi.cos() + e2 * phi.sin();
+                    if axis.is_some_and(|a| n.dot(&a) < 0.0) {
+                        prev = None;
+                        continue;
+                    }
+                    let i = out.push(center + n * *radius, n, *element);
+                    if let Some(p) = prev {
+                        out.seg(p, i);
+                    }
+                    if k == 0 {
+                        first = Some(i);
+                    }
+                    if k == m - 1 && axis.is_none() {
+                        if let Some(f) = first {
+                            out.seg(i, f);
+                        }
+                    }
+                    prev = Some(i);
+                }
+            }
+            Piece::CylinderSide {
+                pose,
+                radius,
+                length,
+                element,
+            } => {
+                let tc = transform_twist_inverse(pose, twist);
+                let m = ((2.0 * std::f64::consts::PI * radius / fine).ceil() as usize).max(96);
+                let (v, w) = (tc.linear, tc.angular);
+                let mut prev: Option<(u32, f64)> = None;
+                let mut first: Option<(u32, f64)> = None;
+                for k in 0..=m {
+                    let th = 2.0 * std::f64::consts::PI * k as f64 / m as f64;
+                    let (s, c) = th.sin_cos();
+                    let num = -(v.x * c + v.y * s);
+                    let den = w.y * c - w.x * s;
+                    let z = if den.abs() > 1e-300 {
+                        num / den
+                    } else {
+                        f64::INFINITY
+                    };
+                    if z.is_nan()
+                        || z.abs() > length / 2.0
+                        || (den.abs() <= tiny / radius.max(1e-300) && num.abs() <= tiny)
+                    {
+                        prev = None;
+                        continue;
+                    }
+                    if k == m {
+                        // Closes the loop onto the first point.
+                        if let (Some((p, dp)), Some((f, df))) = (prev, first) {
+                            if dp.signum() == df.signum() {
+                                out.seg(p, f);
+                            }
+                        }
+                        break;
+                    }
+                    let n_c = Vector3::new(c, s, 0.0);
+                    let p = pose * Point3::new(radius * c, radius * s, z);
+                    let i = out.push(p.coords, pose.rotation * n_c, *element);
+                    if let Some((pi, pd)) = prev {
+                        if pd.signum() == den.signum() {
+                            out.seg(pi, i);
+                        }
+                    }
+                    if k == 0 {
+                        first = Some((i, den));
+                    }
+                    prev = Some((i, den));
+                }
+                // The same curve parametrized by z: c_n = A cos t + B sin t with
+                // A = v_x + z w_y, B = v_y - z w_x, so t = atan2(-A, B) (+ pi).
+                // This catches the steep (axial) parts the t grid misses.
+                let nz = ((length / fine).ceil() as usize).max(24);
+                for branch in [0.0, std::f64::consts::PI] {
+                    let mut prev: Option<(u32, f64)> = None;
+                    for j in 0..=nz {
+                        let z = -length / 2.0 + length * j as f64 / nz as f64;
+                        let (a, b) = (v.x + z * w.y, v.y - z * w.x);
+                        if a.hypot(b) <= tiny {
+                            prev = None;
+                            continue;
+                        }
+                        let th = (-a).atan2(b) + branch;
+                        let (s, c) = th.sin_cos();
+                        let p = pose * Point3::new(radius * c, radius * s, z);
+                        let i =
+                            out.push(p.coords, pose.rotation * Vector3::new(c, s, 0.0), *element);
+                        if let Some((pi, pt)) = prev {
+                            let dth = (th - pt + std::f64::consts::PI)
+                                .rem_euclid(2.0 * std::f64::consts::PI)
+                                - std::f64::consts::PI;
+                            if dth.abs() < 0.5 {
+                                out.seg(pi, i);
+                            }
+                        }
+                        prev = Some((i, th));
+                    }
+                }
+            }
+            Piece::Disk {
+                center,
+                normal,
+                radius,
+                element,
+            } => {
+                let e1 = normal
+                    .cross(&if normal.x.abs() < 0.9 {
+                        Vector3::x()
+                    } else {
+                        Vector3::y()
+                    })
+                    .normalize();
+                let e2 = normal.cross(&e1);
+                let f0 = cn(twist, center, normal);
+                let (g1, g2) = (
+                    normal.dot(&twist.angular.cross(&e1)),
+                    normal.dot(&twist.angular.cross(&e2)),
+                );
+                let g = (g1 * g1 + g2 * g2).sqrt();
+                if g * radius <= tiny {
+                    if f0.abs() <= tiny {
+                        out.degenerate_pieces += 1;
+                    }
+                    continue;
+                }
+                // Line f0 + x g1 + y g2 = 0 clipped to the disk.
+                let dist = -f0 / g;
+                if dist.abs() > *radius {
+                    continue;
+                }
+                let foot = center + (e1 * g1 + e2 * g2) * (dist / g);
+                let along = (e1 * -g2 + e2 * g1) / g;
+                let half = (radius * radius - dist * dist).max(0.0).sqrt();
+                let i0 = out.push(foot - along * half, *normal, *element);
+                let i1 = out.push(foot + along * half, *normal, *element);
+                out.seg(i0, i1);
+            }
+            Piece::Rim {
+                pose,
+                radius,
+                z,
+                element,
+            } => {
+                let axial = pose.rotation * (Vector3::z() * z.signum());
+                let m = ((2.0 * std::f64::consts::PI * radius / fine).ceil() as usize).max(96);
+                let mut prev: Option<u32> = None;
+                for k in 0..=m {
+                    let th = 2.0 * std::f64::consts::PI * k as f64 / m as f64;
+                    let radial = pose.rotation * Vector3::new(th.cos(), th.sin(), 0.0);
+                    let c = (pose * Point3::new(radius * th.cos(), radius * th.sin(), *z)).coords;
+                    let act: Vec<Vector3<f64>> = [radial, axial]
+                        .into_iter()
+                        .filter(|n| observable(surface, &[c], n))
+                        .collect();
+                    match cone_zero_normal(twist, &c, &act, tiny) {
+                        Some(n) if k < m => {
+                            let i = out.push(c, n, *element);
+                            if let Some(p) = prev {
+                                out.seg(p, i);
+                            }
+                            prev = Some(i);
+                        }
+                        _ => prev = None,
+                    }
+                }
+            }
+        }
+    }
+    apply_clip(surface, out);
+}
+
+/// The normal of the cone `normals` at `c` with zero normal velocity, if any.
+fn cone_zero_normal(
+    t: &Twist,
+    c: &Vector3<f64>,
+    normals: &[Vector3<f64>],
+    tiny: f64,
+) -> Option<Vector3<f64>> {
+    match normals {
+        [] => None,
+        [n] => (cn(t, c, n).abs() <= tiny).then_some(*n),
+        [n1, n2, ..] => {
+            let (f1, f2) = (cn(t, c, n1), cn(t, c, n2));
+            if f1.abs() <= tiny && f2.abs() <= tiny {
+                None
+            } else if f1 * f2 <= 0.0 {
+                (n1 * f2.abs() + n2 * f1.abs()).try_normalize(1e-300)
+            } else {
+                None
+            }
+        }
+    }
+}
+
+/// The cone normal with zero normal velocity at `c`, assuming one exists:
+/// `n ~ |f2| n1 + |f1| n2` for `f_i = n_i . u`.
+fn tangent_cone_normal(t: &Twist, c: &Vector3<f64>, normals: &[Vector3<f64>]) -> Vector3<f64> {
+    match normals {
+        [n1, n2, ..] => {
+            let (f1, f2) = (cn(t, c, n1), cn(t, c, n2));
+            (n1 * f2.abs() + n2 * f1.abs())
+                .try_normalize(1e-300)
+                .unwrap_or(*n1)
+        }
+        [n] => *n,
+        [] => Vector3::z(),
+    }
+}
+
+fn edge_zero_set(
+    t: &Twist,
+    ends: &[Vector3<f64>; 2],
+    normals: &[Vector3<f64>],
+    element: u32,
+    tiny: f64,
+    fine: f64,
+    out: &mut ZeroSet,
+) {
+    let len = (ends[1] - ends[0]).norm();
+    if len < 1e-15 {
+        // A planar corner: a point.
+        if let Some(n) = cone_zero_normal(t, &ends[0], normals, tiny) {
+            out.push(ends[0], n, element);
+        }
+        return;
+    }
+    // f_i(s) is linear along the edge: find the sub-intervals where a cone
+    // normal has c_n = 0, splitting at the zeros of each f_i.
+    let at = |s: f64| ends[0] + (ends[1] - ends[0]) * s;
+    let mut cuts = vec![0.0, 1.0];
+    for n in normals {
+        let (f0, f1) = (cn(t, &ends[0], n), cn(t, &ends[1], n));
+        if f0 * f1 < 0.0 {
+            cuts.push(f0 / (f0 - f1));
+        }
+    }
+    cuts.sort_by(f64::total_cmp);
+    let m = ((len / fine).ceil() as usize).max(1);
+    for w in cuts.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        if b - a <= 1e-12 {
+            continue;
+        }
+        let mid = at(0.5 * (a + b));
+        if cone_zero_normal(t, &mid, normals, tiny).is_none() {
+            continue;
+        }
+        // Sample the interval finely (its normal varies along it).
+        let k = ((m as f64 * (b - a)).ceil() as usize).max(1);
+        let mut prev = None;
+        for q in 0..=k {
+            let s = a + (b - a) * q as f64 / k as f64;
+            let c = at(s);
+            let n = tangent_cone_normal(t, &c, normals);
+            let i = out.push(c, n, element);
+            if let Some(p) = prev {
+                out.seg(p, i);
+            }
+            prev = Some(i);
+        }
+    }
+}
+
+fn observable(surface: &Surface, pts: &[Vector3<f64>], n: &Vector3<f64>) -> bool {
+    pts.iter()
+        .any(|c| surface.row_observable(&crate::spatial::normal_velocity_row(c, n), 1e-9))
+}
+
+/// Drops points outside the surface's restrictions, and their segments.
+fn apply_clip(surface: &Surface, out: &mut ZeroSet) {
+    if surface.clip().is_empty() {
+        return;
+    }
+    let keep: Vec<bool> = (0..out.points.len())
+        .map(|i| {
+            surface
+                .clip()
+                .iter()
+                .all(|r| r.keeps(&out.points[i], &out.normals[i], out.elements[i]))
+        })
+        .collect();
+    let mut remap = vec![u32::MAX; keep.len()];
+    let mut w = 0;
+    for i in 0..keep.len() {
+        if keep[i] {
+            out.points[w] = out.points[i];
+            out.normals[w] = out.normals[i];
+            out.elements[w] = out.elements[i];
+            remap[i] = w as u32;
+            w += 1;
+        }
+    }
+    out.points.truncate(w);
+    out.normals.truncate(w);
+    out.elements.truncate(w);
+    out.segments.retain_mut(|s| {
+        let (a, b) = (remap[s[0] as usize], remap[s[1] as usize]);
+        *s = [a, b];
+        a != u32::MAX && b != u32::MAX
+    });
+}
+
+/// Maps zero-set points to the world with `pose_world_link`.
+pub fn to_world(zs: &ZeroSet, pose_world_link: &Isometry3<f64>) -> Vec<Vector3<f64>> {
+    zs.points
+        .iter()
+        .map(|p| (pose_world_link * Point3::from(*p)).coords)
+        .collect()
+}
