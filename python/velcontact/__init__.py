@@ -12,7 +12,7 @@ world-from-frame matrices, and all arrays are ``float64``.
 from __future__ import annotations
 
 from . import errors
-from ._velcontact import RobotModel, __version__
+from ._velcontact import Candidates, Cluster, RobotModel, Surface, VelocityLocalizer, __version__
 from .errors import (
     ConvergenceError,
     InvalidInputError,
@@ -28,6 +28,10 @@ from .errors import (
 
 __all__ = [
     "RobotModel",
+    "Surface",
+    "VelocityLocalizer",
+    "Candidates",
+    "Cluster",
     "__version__",
     "errors",
     "VelcontactError",

@@ -6,7 +6,9 @@
 
 mod arrays;
 mod errors;
-mod robot;
+mod localize;
+pub(crate) mod robot;
+mod surface;
 
 use pyo3::prelude::*;
 
@@ -15,5 +17,9 @@ use pyo3::prelude::*;
 fn _velcontact(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_class::<robot::RobotModel>()?;
+    m.add_class::<surface::Surface>()?;
+    m.add_class::<localize::VelocityLocalizer>()?;
+    m.add_class::<localize::Candidates>()?;
+    m.add_class::<localize::Cluster>()?;
     Ok(())
 }

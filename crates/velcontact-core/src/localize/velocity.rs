@@ -420,3 +420,52 @@ fn filter_zero_set_before(zs: &mut ZeroSet, tb: &Twist) {
         a != u32::MAX && b != u32::MAX
     });
 }
+
+impl VelocityLocalizer {
+    /// The indices of the face and cone samples with `|a . V| < eps` (no
+    /// sign test, no clusters), in sample order.
+    pub fn indices_within(&self, twist: &Twist, eps: f64) -> Vec<u32> {
+        let s = &self.surface;
+        let v = twist.to_vector();
+        let va: [f64; 6] = [v[0], v[1], v[2], v[3], v[4], v[5]];
+        let r = &s.rows;
+        let mut out = Vec::new();
+        let scan = |a: usize, e: usize, out: &mut Vec<u32>| {
+            for i in a..e {
+                let c = r[0][i] * va[0]
+                    + r[1][i] * va[1]
+                    + r[2][i] * va[2]
+                    + r[3][i] * va[3]
+                    + r[4][i] * va[4]
+                    + r[5][i] * va[5];
+                if c.abs() < eps {
+                    out.push(i as u32);
+                }
+            }
+        };
+        if self.options.hierarchy {
+            for (bi, b) in s.blocks.iter().enumerate() {
+                let (lo, hi) = block_bounds(b, &va);
+                if lo >= eps || hi <= -eps {
+                    continue;
+                }
+                scan(bi * BLOCK, ((bi + 1) * BLOCK).min(s.num_faces), &mut out);
+            }
+        } else {
+            scan(0, s.num_faces, &mut out);
+        }
+        for j in 0..s.len() - s.num_faces {
+            let (a0, a1) = (s.cone_start[j] as usize, s.cone_start[j + 1] as usize);
+            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+            for a in &s.cone_rows[a0..a1] {
+                let c = a.dot(&v);
+                lo = lo.min(c);
+                hi = hi.max(c);
+            }
+            if lo < eps && hi > -eps {
+                out.push((s.num_faces + j) as u32);
+            }
+        }
+        out
+    }
+}

@@ -1,0 +1,339 @@
+//! `velcontact.VelocityLocalizer` and `velcontact.Candidates`.
+
+use nalgebra::{Matrix6, Vector3};
+use numpy::{PyArray1, PyArray2, PyArrayMethods};
+use pyo3::prelude::*;
+use rayon::prelude::*;
+use velcontact_core::localize::{
+    self as loc, ContactTracker, LocalizerOptions, MotionStatus, TrackFlag, TrackerOptions,
+};
+use velcontact_core::spatial::Twist;
+
+use crate::arrays::{AnyArray, data, rows};
+use crate::errors::{IntoPy, shape};
+use crate::surface::{Surface, vec3s};
+
+/// One connected group of candidates.
+#[pyclass(module = "velcontact", frozen, get_all)]
+pub struct Cluster {
+    /// ``(3,)`` representative point (link frame, m), on the surface.
+    pub point: Py<PyArray1<f64>>,
+    /// ``(3,)`` normal at the point.
+    pub normal: Py<PyArray1<f64>>,
+    /// RMS distance of the members from their mean (m).
+    pub spread: f64,
+    /// Number of members.
+    pub size: usize,
+    /// Length of the cluster's zero-set curve (m; 0 for isolated points).
+    pub length: f64,
+}
+
+#[pymethods]
+impl Cluster {
+    fn __repr__(&self, py: Python<'_>) -> String {
+        let p = self.point.bind(py).to_vec().unwrap_or_default();
+        format!(
+            "Cluster(point={p:?}, size={}, spread={:.3e}, length={:.3e})",
+            self.size, self.spread, self.length
+        )
+    }
+}
+
+/// The candidate set of one twist.
+#[pyclass(module = "velcontact", frozen)]
+pub struct Candidates {
+    inner: loc::Candidates,
+    points: Vec<Vector3<f64>>,
+    normals: Vec<Vector3<f64>>,
+}
+
+#[pymethods]
+impl Candidates {
+    /// ``(n, 3)`` candidate sample points (link frame).
+    #[getter]
+    fn points<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        vec3s(py, self.points.iter().copied())
+    }
+    /// ``(n, 3)`` their normals.
+    #[getter]
+    fn normals<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        vec3s(py, self.normals.iter().copied())
+    }
+    /// ``(n,)`` their sample indices.
+    #[getter]
+    fn indices<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
+        PyArray1::from_vec(
+            py,
+            self.inner.indices.iter().map(|&i| i64::from(i)).collect(),
+        )
+    }
+    /// ``(n,)`` their normal velocity ``c_n`` (m/s).
+    #[getter]
+    fn normal_velocity<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.inner.normal_velocity)
+    }
+    /// ``(m,)`` indices of candidate samples no motion can observe (kept apart).
+    #[getter]
+    fn unobservable<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
+        PyArray1::from_vec(
+            py,
+            self.inner
+                .unobservable
+                .iter()
+                .map(|&i| i64::from(i))
+                .collect(),
+        )
+    }
+    /// Connected clusters (of the exact zero set when available).
+    #[getter]
+    fn clusters(&self, py: Python<'_>) -> Vec<Cluster> {
+        self.inner
+            .clusters
+            .iter()
+            .map(|c| Cluster {
+                point: PyArray1::from_slice(py, c.point.as_slice()).unbind(),
+                normal: PyArray1::from_slice(py, c.normal.as_slice()).unbind(),
+                spread: c.spread,
+                size: c.size,
+                length: c.length,
+            })
+            .collect()
+    }
+    /// ``(z, 3)`` points of the exact zero set ``c_n = 0`` (link frame).
+    #[getter]
+    fn zero_set_points<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        vec3s(py, self.inner.zero_set.points.iter().copied())
+    }
+    /// ``(z, 3)`` the normal at which ``c_n = 0`` at each zero-set point.
+    #[getter]
+    fn zero_set_normals<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        vec3s(py, self.inner.zero_set.normals.iter().copied())
+    }
+    /// ``(s, 2)`` index pairs of zero-set points joined by the curve.
+    #[getter]
+    fn zero_set_segments<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<i64>> {
+        let s = &self.inner.zero_set.segments;
+        let flat: Vec<i64> = s
+            .iter()
+            .flat_map(|p| [i64::from(p[0]), i64::from(p[1])])
+            .collect();
+        PyArray1::from_vec(py, flat)
+            .reshape([s.len(), 2])
+            .expect("2 per segment")
+    }
+    /// ``"ok"``, ``"zero_motion"`` or ``"translation_only"``.
+    #[getter]
+    fn status(&self) -> &'static str {
+        match self.inner.status {
+            MotionStatus::Ok => "ok",
+            MotionStatus::ZeroMotion => "zero_motion",
+            MotionStatus::TranslationOnly => "translation_only",
+        }
+    }
+    /// The threshold used (m/s); NaN under the statistical gate.
+    #[getter]
+    fn threshold(&self) -> f64 {
+        self.inner.threshold
+    }
+    fn __len__(&self) -> usize {
+        self.inner.indices.len()
+    }
+    fn __repr__(&self) -> String {
+        format!(
+            "Candidates(n={}, clusters={}, zero_set_points={}, status='{}')",
+            self.inner.indices.len(),
+            self.inner.clusters.len(),
+            self.inner.zero_set.points.len(),
+            self.status()
+        )
+    }
+}
+
+fn flag_name(f: TrackFlag) -> &'static str {
+    match f {
+        TrackFlag::NoContact => "no_contact",
+        TrackFlag::Acquired => "acquired",
+        TrackFlag::Tracked => "tracked",
+        TrackFlag::Paused => "paused",
+        TrackFlag::Held => "held",
+        TrackFlag::Ambiguous => "ambiguous",
+    }
+}
+
+/// Velocity-based contact localization on one surface (Algorithm 1, eq. 9,
+/// exact zero sets). With no options it works at any link speed: exact zero
+/// sets, and a threshold relative to the motion where one is needed.
+#[pyclass(module = "velcontact", frozen)]
+pub struct VelocityLocalizer {
+    inner: loc::VelocityLocalizer,
+}
+
+#[pymethods]
+impl VelocityLocalizer {
+    /// ``eps``: Algorithm 1's fixed threshold (m/s); ``gate_sigma``: ``k`` of
+    /// the statistical gate used when ``twist_cov`` is given (default 3);
+    /// ``exact``: extract exact zero sets.
+    #[new]
+    #[pyo3(signature = (surface, *, eps = None, gate_sigma = None, exact = true))]
+    fn new(
+        surface: &Surface,
+        eps: Option<f64>,
+        gate_sigma: Option<f64>,
+        exact: bool,
+    ) -> PyResult<Self> {
+        let opts = LocalizerOptions {
+            eps,
+            gate_sigma,
+            exact,
+            ..Default::default()
+        };
+        Ok(Self {
+            inner: loc::VelocityLocalizer::new((*surface.inner).clone(), opts).py()?,
+        })
+    }
+
+    /// The surface.
+    #[getter]
+    fn surface(&self) -> Surface {
+        Surface {
+            inner: std::sync::Arc::new(self.inner.surface().clone()),
+        }
+    }
+
+    /// Candidates for the body twist ``[v; w]`` ``(6,)`` (link frame).
+    /// ``twist_before``: the twist just before first contact (eq. 9);
+    /// ``twist_cov``: ``(6, 6)`` twist covariance for the statistical gate.
+    #[pyo3(signature = (twist, *, twist_before = None, twist_cov = None))]
+    fn candidates(
+        &self,
+        py: Python<'_>,
+        twist: AnyArray<'_>,
+        twist_before: Option<AnyArray<'_>>,
+        twist_cov: Option<AnyArray<'_>>,
+    ) -> PyResult<Candidates> {
+        let t = crate::arrays::twist("twist", &twist)?;
+        let tb = twist_before
+            .map(|b| crate::arrays::twist("twist_before", &b))
+            .transpose()?;
+        let cov = match twist_cov {
+            None => None,
+            Some(c) => {
+                let (s, d) = data(&c);
+                if s.as_slice() != [6, 6] {
+                    return Err(shape("twist_cov", "shape (6, 6)", format!("shape {s:?}")));
+                }
+                Some(Matrix6::from_row_slice(&d))
+            }
+        };
+        let c = py
+            .detach(|| self.inner.candidates(&t, tb.as_ref(), cov.as_ref()))
+            .py()?;
+        let s = self.inner.surface();
+        let points = c.indices.iter().map(|&i| s.points()[i as usize]).collect();
+        let normals = c.indices.iter().map(|&i| s.normals()[i as usize]).collect();
+        Ok(Candidates {
+            inner: c,
+            points,
+            normals,
+        })
+    }
+
+    /// The indices of the samples with ``|a . V| < eps`` (Algorithm 1's
+    /// inner loop: no sign test, no clusters); ``eps`` defaults to the
+    /// localizer's threshold for this twist.
+    #[pyo3(signature = (twist, *, eps = None))]
+    fn indices_within<'py>(
+        &self,
+        py: Python<'py>,
+        twist: AnyArray<'py>,
+        eps: Option<f64>,
+    ) -> PyResult<Bound<'py, PyArray1<i64>>> {
+        let t = crate::arrays::twist("twist", &twist)?;
+        let e = eps.unwrap_or_else(|| self.inner.threshold_for(&t));
+        let idx = py.detach(|| self.inner.indices_within(&t, e));
+        Ok(PyArray1::from_vec(
+            py,
+            idx.into_iter().map(i64::from).collect(),
+        ))
+    }
+
+    /// Tracks the contact over a series: ``twists`` ``(T, 6)`` body twists,
+    /// ``in_contact`` ``(T,)`` bools, ``t`` ``(T,)`` times (s). Returns
+    /// ``(estimates (T, 3), counts (T,))``: link-frame estimates (NaN where
+    /// there is none) and candidate counts; with ``return_flags`` also a
+    /// list of per-step flags (``"acquired"``, ``"tracked"``, ``"paused"``,
+    /// ``"held"``, ``"ambiguous"``, ``"no_contact"``).
+    #[pyo3(signature = (twists, in_contact, *, t = None, return_flags = false))]
+    fn localize_series<'py>(
+        &self,
+        py: Python<'py>,
+        twists: AnyArray<'py>,
+        in_contact: Vec<bool>,
+        t: Option<AnyArray<'py>>,
+        return_flags: bool,
+    ) -> PyResult<Bound<'py, pyo3::types::PyTuple>> {
+        let (n, d) = rows("twists", &twists, 6)?;
+        if in_contact.len() != n {
+            return Err(shape(
+                "in_contact",
+                &format!("shape ({n},)"),
+                format!("shape ({},)", in_contact.len()),
+            ));
+        }
+        let times = t
+            .map(|a| crate::arrays::vector("t", &a, n).map(|c| c.into_owned()))
+            .transpose()?;
+        let tw: Vec<Twist> = d.chunks(6).map(Twist::from_slice).collect();
+        let mut tracker = ContactTracker::new(self.inner.clone(), TrackerOptions::default());
+        let steps = py
+            .detach(|| tracker.track_series(&tw, &in_contact, times.as_deref()))
+            .py()?;
+        let est: Vec<f64> = steps
+            .iter()
+            .flat_map(|s| s.estimate.map(|p| [p.x, p.y, p.z]).unwrap_or([f64::NAN; 3]))
+            .collect();
+        let counts: Vec<i64> = steps.iter().map(|s| s.num_candidates as i64).collect();
+        let e = PyArray1::from_vec(py, est).reshape([n, 3])?;
+        let c = PyArray1::from_vec(py, counts);
+        if return_flags {
+            let flags: Vec<&str> = steps.iter().map(|s| flag_name(s.flag)).collect();
+            pyo3::types::PyTuple::new(
+                py,
+                [
+                    e.into_any(),
+                    c.into_any(),
+                    flags.into_pyobject(py)?.into_any(),
+                ],
+            )
+        } else {
+            pyo3::types::PyTuple::new(py, [e.into_any(), c.into_any()])
+        }
+    }
+
+    /// Counts ``|a . V| < eps`` for each of ``twists`` ``(T, 6)`` in
+    /// parallel (GIL released); ``eps`` defaults per twist as in ``candidates``.
+    #[pyo3(signature = (twists, *, eps = None))]
+    fn count_within<'py>(
+        &self,
+        py: Python<'py>,
+        twists: AnyArray<'py>,
+        eps: Option<f64>,
+    ) -> PyResult<Bound<'py, PyArray1<i64>>> {
+        let (_, d) = rows("twists", &twists, 6)?;
+        let tw: Vec<Twist> = d.chunks(6).map(Twist::from_slice).collect();
+        for (i, t) in tw.iter().enumerate() {
+            velcontact_core::error::check_finite(&format!("twists[{i}]"), t.to_vector().as_slice())
+                .py()?;
+        }
+        let out: Vec<i64> = py.detach(|| {
+            tw.par_iter()
+                .map(|t| {
+                    self.inner
+                        .count_within(t, eps.unwrap_or_else(|| self.inner.threshold_for(t)))
+                        as i64
+                })
+                .collect()
+        });
+        Ok(PyArray1::from_vec(py, out))
+    }
+}
