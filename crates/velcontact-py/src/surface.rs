@@ -83,6 +83,7 @@ impl Surface {
     /// with a target ``spacing`` (m) or ``count``; default 2000 samples.
     /// Samples no motion of the link can see are marked unobservable.
     #[staticmethod]
+    #[allow(clippy::too_many_arguments)]
     #[pyo3(signature = (model, link, *, spacing = None, count = None, seed = 0, mode = "even", smooth_normals = false))]
     fn from_link(
         py: Python<'_>,
