@@ -31,5 +31,5 @@ pub use surface::{Restriction, SampleKind, Surface, SurfaceStats};
 
 /// Internals shared with `localize`.
 pub(crate) mod surface_internals {
-    pub(crate) use super::surface::{BLOCK, Block};
+    pub(crate) use super::surface::{BLOCK, block_live};
 }

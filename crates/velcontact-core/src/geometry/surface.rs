@@ -80,6 +80,8 @@ pub(crate) struct Block {
 
 /// Face samples per block of the skipping hierarchy.
 pub(crate) const BLOCK: usize = 64;
+/// Blocks per superblock (the hierarchy's upper level).
+pub(crate) const SUPER: usize = 16;
 
 /// Samples of a link's surface in the link frame, structure of arrays.
 ///
@@ -110,6 +112,7 @@ pub struct Surface {
     pub(crate) spacing: f64,
     pub(crate) radius: f64,
     pub(crate) blocks: Vec<Block>,
+    pub(crate) superblocks: Vec<Block>,
     pub(crate) neighbors: OnceLock<(Vec<u32>, Vec<u32>)>,
     pub(crate) stats: SurfaceStats,
 }
@@ -135,6 +138,7 @@ impl Clone for Surface {
             spacing: self.spacing,
             radius: self.radius,
             blocks: self.blocks.clone(),
+            superblocks: self.superblocks.clone(),
             neighbors: OnceLock::new(),
             stats: self.stats,
         }
@@ -253,6 +257,7 @@ impl SurfaceBuilder {
             spacing: self.spacing,
             radius: 0.0,
             blocks: Vec::new(),
+            superblocks: Vec::new(),
             neighbors: OnceLock::new(),
             stats: SurfaceStats {
                 degenerate_triangles: self.degenerate_triangles,
@@ -292,6 +297,18 @@ impl SurfaceBuilder {
     }
 }
 
+/// Whether the interval bound of `a . V` over a block meets `(-eps, eps)`.
+#[inline]
+pub(crate) fn block_live(b: &Block, v: &[f64; 6], eps: f64) -> bool {
+    let (mut lo, mut hi) = (0.0, 0.0);
+    for k in 0..6 {
+        let (x, y) = (b.lo[k] * v[k], b.hi[k] * v[k]);
+        lo += x.min(y);
+        hi += x.max(y);
+    }
+    lo < eps && hi > -eps
+}
+
 impl Surface {
     pub(crate) fn build_blocks(&mut self) {
         self.blocks.clear();
@@ -308,6 +325,49 @@ impl Surface {
                 }
             }
             self.blocks.push(b);
+        }
+        self.superblocks = self
+            .blocks
+            .chunks(SUPER)
+            .map(|c| {
+                let mut u = Block {
+                    lo: [f64::INFINITY; 6],
+                    hi: [f64::NEG_INFINITY; 6],
+                };
+                for b in c {
+                    for k in 0..6 {
+                        u.lo[k] = u.lo[k].min(b.lo[k]);
+                        u.hi[k] = u.hi[k].max(b.hi[k]);
+                    }
+                }
+                u
+            })
+            .collect();
+    }
+
+    /// Calls `f(start, end)` for each block of face samples whose bounds of
+    /// `a . V` reach into `(-eps, eps)`, skipping superblocks first.
+    #[inline]
+    pub(crate) fn for_each_live_block(
+        &self,
+        va: &[f64; 6],
+        eps: f64,
+        mut f: impl FnMut(usize, usize),
+    ) {
+        for (si, sb) in self.superblocks.iter().enumerate() {
+            if !block_live(sb, va, eps) {
+                continue;
+            }
+            let first = si * SUPER;
+            for (k, b) in self.blocks[first..(first + SUPER).min(self.blocks.len())]
+                .iter()
+                .enumerate()
+            {
+                if block_live(b, va, eps) {
+                    let bi = first + k;
+                    f(bi * BLOCK, ((bi + 1) * BLOCK).min(self.num_faces));
+                }
+            }
         }
     }
 

@@ -7,7 +7,7 @@ use rayon::prelude::*;
 use super::cluster::{Cluster, ClusterScratch, cluster_samples, cluster_zero_set};
 use super::zero_set::{ZeroSet, extract};
 use crate::geometry::Surface;
-use crate::geometry::surface_internals::{BLOCK, Block};
+use crate::geometry::surface_internals::{BLOCK, block_live};
 use crate::spatial::Twist;
 use crate::{Error, Result};
 
@@ -110,17 +110,6 @@ impl Candidates {
 pub struct VelocityLocalizer {
     surface: Surface,
     options: LocalizerOptions,
-}
-
-#[inline]
-fn block_bounds(b: &Block, v: &[f64; 6]) -> (f64, f64) {
-    let (mut lo, mut hi) = (0.0, 0.0);
-    for k in 0..6 {
-        let (x, y) = (b.lo[k] * v[k], b.hi[k] * v[k]);
-        lo += x.min(y);
-        hi += x.max(y);
-    }
-    (lo, hi)
 }
 
 #[inline]
@@ -243,15 +232,11 @@ impl VelocityLocalizer {
             }
         };
         if self.options.hierarchy && gate.is_none() {
-            for (bi, b) in s.blocks.iter().enumerate() {
-                let (lo, hi) = block_bounds(b, &va);
-                if lo >= eps || hi <= -eps {
-                    continue;
-                }
-                for i in bi * BLOCK..((bi + 1) * BLOCK).min(nf) {
+            s.for_each_live_block(&va, eps, |a, e| {
+                for i in a..e {
                     accept_face(i, out);
                 }
-            }
+            });
         } else {
             for i in 0..nf {
                 accept_face(i, out);
@@ -350,14 +335,7 @@ impl VelocityLocalizer {
         let r = &s.rows;
         let mut n = 0;
         if self.options.hierarchy {
-            for (bi, b) in s.blocks.iter().enumerate() {
-                let (lo, hi) = block_bounds(b, &va);
-                if lo >= eps || hi <= -eps {
-                    continue;
-                }
-                let (a, e) = (bi * BLOCK, ((bi + 1) * BLOCK).min(s.num_faces));
-                n += count_range(r, &va, a, e, eps);
-            }
+            s.for_each_live_block(&va, eps, |a, e| n += count_range(r, &va, a, e, eps));
         } else {
             n = count_range(r, &va, 0, s.num_faces, eps);
         }
@@ -425,34 +403,39 @@ impl VelocityLocalizer {
     /// The indices of the face and cone samples with `|a . V| < eps` (no
     /// sign test, no clusters), in sample order.
     pub fn indices_within(&self, twist: &Twist, eps: f64) -> Vec<u32> {
+        let mut out = Vec::new();
+        self.indices_within_into(twist, eps, &mut out);
+        out
+    }
+
+    /// [`VelocityLocalizer::indices_within`] into a reused buffer (cleared
+    /// first): allocation-free once the buffer has grown.
+    pub fn indices_within_into(&self, twist: &Twist, eps: f64, out: &mut Vec<u32>) {
+        out.clear();
         let s = &self.surface;
         let v = twist.to_vector();
         let va: [f64; 6] = [v[0], v[1], v[2], v[3], v[4], v[5]];
-        let r = &s.rows;
-        let mut out = Vec::new();
-        let scan = |a: usize, e: usize, out: &mut Vec<u32>| {
-            for i in a..e {
-                let c = r[0][i] * va[0]
-                    + r[1][i] * va[1]
-                    + r[2][i] * va[2]
-                    + r[3][i] * va[3]
-                    + r[4][i] * va[4]
-                    + r[5][i] * va[5];
-                if c.abs() < eps {
-                    out.push(i as u32);
+        let mut mask = [0u8; BLOCK];
+        let mut visit = |a: usize, e: usize| {
+            if mask_block(&s.rows, &va, a, e, eps, &mut mask) > 0 {
+                // Candidates are few: skip the mask eight samples at a time.
+                for (k, chunk) in mask[..e - a].chunks(8).enumerate() {
+                    if chunk.iter().any(|&m| m != 0) {
+                        for (j, &m) in chunk.iter().enumerate() {
+                            if m != 0 {
+                                out.push((a + 8 * k + j) as u32);
+                            }
+                        }
+                    }
                 }
             }
         };
         if self.options.hierarchy {
-            for (bi, b) in s.blocks.iter().enumerate() {
-                let (lo, hi) = block_bounds(b, &va);
-                if lo >= eps || hi <= -eps {
-                    continue;
-                }
-                scan(bi * BLOCK, ((bi + 1) * BLOCK).min(s.num_faces), &mut out);
-            }
+            s.for_each_live_block(&va, eps, &mut visit);
         } else {
-            scan(0, s.num_faces, &mut out);
+            for a in (0..s.num_faces).step_by(BLOCK) {
+                visit(a, (a + BLOCK).min(s.num_faces));
+            }
         }
         for j in 0..s.len() - s.num_faces {
             let (a0, a1) = (s.cone_start[j] as usize, s.cone_start[j + 1] as usize);
@@ -466,6 +449,71 @@ impl VelocityLocalizer {
                 out.push((s.num_faces + j) as u32);
             }
         }
-        out
+    }
+}
+
+/// Writes `|a . V| < eps` for the samples `a..e` (at most one block) into
+/// `mask` and returns how many hold: one vectorizable pass.
+#[inline]
+fn mask_block(
+    r: &[Vec<f64>; 6],
+    va: &[f64; 6],
+    a: usize,
+    e: usize,
+    eps: f64,
+    mask: &mut [u8; BLOCK],
+) -> usize {
+    let (r0, r1, r2, r3, r4, r5) = (
+        &r[0][a..e],
+        &r[1][a..e],
+        &r[2][a..e],
+        &r[3][a..e],
+        &r[4][a..e],
+        &r[5][a..e],
+    );
+    let mut n = 0usize;
+    for i in 0..r0.len() {
+        let c = r0[i] * va[0]
+            + r1[i] * va[1]
+            + r2[i] * va[2]
+            + r3[i] * va[3]
+            + r4[i] * va[4]
+            + r5[i] * va[5];
+        let m = u8::from(c.abs() < eps);
+        mask[i] = m;
+        n += usize::from(m);
+    }
+    n
+}
+
+impl VelocityLocalizer {
+    /// [`VelocityLocalizer::count_within`] split over rayon tasks of 256
+    /// blocks each (one twist, many samples: use it from about 1e5 samples).
+    pub fn count_within_par(&self, twist: &Twist, eps: f64) -> usize {
+        let s = &self.surface;
+        let v = twist.to_vector();
+        let va: [f64; 6] = [v[0], v[1], v[2], v[3], v[4], v[5]];
+        let hierarchy = self.options.hierarchy;
+        s.blocks
+            .par_chunks(256)
+            .enumerate()
+            .map(|(ci, chunk)| {
+                let mut n = 0;
+                for (k, b) in chunk.iter().enumerate() {
+                    let bi = ci * 256 + k;
+                    if hierarchy && !block_live(b, &va, eps) {
+                        continue;
+                    }
+                    n += count_range(
+                        &s.rows,
+                        &va,
+                        bi * BLOCK,
+                        ((bi + 1) * BLOCK).min(s.num_faces),
+                        eps,
+                    );
+                }
+                n
+            })
+            .sum()
     }
 }
