@@ -7,10 +7,15 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use nalgebra::Vector3;
+use velcontact_core::geometry::{SamplingOptions, Surface};
 use velcontact_core::kinematics::{
     Data, ReferenceFrame, compute_link_jacobian, forward_kinematics, link_twist,
     solve_loop_positions, solve_loop_velocities,
 };
+use velcontact_core::localize::{
+    Candidates, ContactTracker, LocalizerOptions, TrackerOptions, VelocityLocalizer,
+};
+use velcontact_core::model::CollisionShape;
 use velcontact_core::model::{LoadOptions, Model};
 use velcontact_core::spatial::Twist;
 use velcontact_tests::fixture;
@@ -39,8 +44,12 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+/// The counter is global: tests in this binary take turns.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 #[test]
 fn hot_path_allocates_nothing() {
+    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let model = Model::from_urdf_file(
         fixture("solo12.urdf"),
         &LoadOptions {
@@ -81,4 +90,88 @@ fn hot_path_allocates_nothing() {
     }
     let after = ALLOCS.load(Ordering::SeqCst);
     assert_eq!(after - before, 0, "allocations on the hot path");
+}
+
+#[test]
+fn localization_allocates_nothing_in_steady_state() {
+    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let opts = SamplingOptions {
+        spacing: Some(0.003),
+        ..Default::default()
+    };
+    let shapes = [
+        CollisionShape::Box {
+            size: Vector3::new(0.1, 0.04, 0.03),
+        },
+        CollisionShape::Cylinder {
+            radius: 0.02,
+            length: 0.1,
+        },
+        CollisionShape::Capsule {
+            radius: 0.02,
+            length: 0.1,
+        },
+    ];
+    let twists: Vec<Twist> = (0..20)
+        .map(|k| {
+            let a = f64::from(k) * 0.37;
+            Twist::new(
+                Vector3::new(a.sin(), a.cos(), 0.3) * 0.1,
+                Vector3::new(0.2 * a.cos(), 1.0, -0.5 * a.sin()),
+            )
+        })
+        .collect();
+    for shape in &shapes {
+        let s = Surface::from_shape(shape, &nalgebra::Isometry3::identity(), &opts).unwrap();
+        for exact in [true, false] {
+            let loc = VelocityLocalizer::new(
+                s.clone(),
+                LocalizerOptions {
+                    exact,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
+            let mut c = Candidates::default();
+            let mut idx = Vec::new();
+            let run = |c: &mut Candidates, idx: &mut Vec<u32>| {
+                for (i, t) in twists.iter().enumerate() {
+                    loc.candidates_into(
+                        t,
+                        if i % 2 == 0 { Some(&twists[0]) } else { None },
+                        None,
+                        c,
+                    )
+                    .unwrap();
+                    loc.indices_within_into(t, 0.01, idx);
+                }
+            };
+            run(&mut c, &mut idx); // buffers grow once
+            let before = ALLOCS.load(Ordering::SeqCst);
+            run(&mut c, &mut idx);
+            assert_eq!(
+                ALLOCS.load(Ordering::SeqCst) - before,
+                0,
+                "{shape:?}, exact {exact}"
+            );
+        }
+        let mut tr = ContactTracker::new(
+            VelocityLocalizer::new(s.clone(), LocalizerOptions::default()).unwrap(),
+            TrackerOptions::default(),
+        );
+        let flags: Vec<bool> = (0..twists.len()).map(|i| i > 3).collect();
+        for (t, f) in twists.iter().zip(&flags) {
+            tr.step(t, *f).unwrap();
+        }
+        tr.reset();
+        let before = ALLOCS.load(Ordering::SeqCst);
+        for (t, f) in twists.iter().zip(&flags) {
+            tr.step(t, *f).unwrap();
+        }
+        assert_eq!(
+            ALLOCS.load(Ordering::SeqCst) - before,
+            0,
+            "tracker on {shape:?}"
+        );
+    }
 }

@@ -84,6 +84,7 @@ pub struct Candidates {
     /// The threshold used (m/s); NaN under the statistical gate.
     pub threshold: f64,
     scratch: ClusterScratch,
+    remap: Vec<u32>,
     pts: Vec<Vector3<f64>>,
     nrm: Vec<Vector3<f64>>,
 }
@@ -282,7 +283,7 @@ impl VelocityLocalizer {
             let tiny = 1e-12 * vmax;
             extract(s, twist, tiny, &mut out.zero_set);
             if let Some(tb) = twist_before {
-                filter_zero_set_before(&mut out.zero_set, tb);
+                filter_zero_set_before(&mut out.zero_set, tb, &mut out.remap);
             }
             cluster_zero_set(
                 &out.zero_set,
@@ -367,10 +368,10 @@ fn count_range(r: &[Vec<f64>; 6], va: &[f64; 6], a: usize, e: usize, eps: f64) -
 }
 
 /// Keeps the zero-set points with `c_n(t0-) > 0` (eq. 9).
-fn filter_zero_set_before(zs: &mut ZeroSet, tb: &Twist) {
+fn filter_zero_set_before(zs: &mut ZeroSet, tb: &Twist, remap: &mut Vec<u32>) {
     let keep = |i: usize| zs.normals[i].dot(&(tb.linear + tb.angular.cross(&zs.points[i]))) > 0.0;
     let n = zs.points.len();
-    let mut remap: Vec<u32> = Vec::with_capacity(n);
+    remap.clear();
     let mut w = 0u32;
     for i in 0..n {
         if keep(i) {

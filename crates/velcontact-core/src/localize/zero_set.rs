@@ -134,12 +134,8 @@ pub fn extract(surface: &Surface, twist: &Twist, tiny: f64, out: &mut ZeroSet) {
                 normals,
                 element,
             } => {
-                let active: Vec<Vector3<f64>> = normals
-                    .iter()
-                    .copied()
-                    .filter(|n| observable(surface, ends, n))
-                    .collect();
-                edge_zero_set(twist, ends, &active, *element, tiny, fine, out);
+                let (active, k) = observable_normals(surface, ends, normals);
+                edge_zero_set(twist, ends, &active[..k], *element, tiny, fine, out);
             }
             Piece::Sphere {
                 center,
@@ -317,11 +313,8 @@ pub fn extract(surface: &Surface, twist: &Twist, tiny: f64, out: &mut ZeroSet) {
                     let th = 2.0 * std::f64::consts::PI * k as f64 / m as f64;
                     let radial = pose.rotation * Vector3::new(th.cos(), th.sin(), 0.0);
                     let c = (pose * Point3::new(radius * th.cos(), radius * th.sin(), *z)).coords;
-                    let act: Vec<Vector3<f64>> = [radial, axial]
-                        .into_iter()
-                        .filter(|n| observable(surface, &[c], n))
-                        .collect();
-                    match cone_zero_normal(twist, &c, &act, tiny) {
+                    let (act, na) = observable_normals(surface, &[c], &[radial, axial]);
+                    match cone_zero_normal(twist, &c, &act[..na], tiny) {
                         Some(n) if k < m => {
                             let i = out.push(c, n, *element);
                             if let Some(p) = prev {
@@ -396,13 +389,16 @@ fn edge_zero_set(
     // f_i(s) is linear along the edge: find the sub-intervals where a cone
     // normal has c_n = 0, splitting at the zeros of each f_i.
     let at = |s: f64| ends[0] + (ends[1] - ends[0]) * s;
-    let mut cuts = vec![0.0, 1.0];
-    for n in normals {
+    let mut cuts = [0.0, 1.0, 1.0, 1.0];
+    let mut nc = 2;
+    for n in normals.iter().take(2) {
         let (f0, f1) = (cn(t, &ends[0], n), cn(t, &ends[1], n));
         if f0 * f1 < 0.0 {
-            cuts.push(f0 / (f0 - f1));
+            cuts[nc] = f0 / (f0 - f1);
+            nc += 1;
         }
     }
+    let cuts = &mut cuts[..nc];
     cuts.sort_by(f64::total_cmp);
     let m = ((len / fine).ceil() as usize).max(1);
     for w in cuts.windows(2) {
@@ -428,6 +424,23 @@ fn edge_zero_set(
             prev = Some(i);
         }
     }
+}
+
+/// The normals (at most two) that the motion can observe at `pts`.
+fn observable_normals(
+    surface: &Surface,
+    pts: &[Vector3<f64>],
+    normals: &[Vector3<f64>; 2],
+) -> ([Vector3<f64>; 2], usize) {
+    let mut out = [Vector3::zeros(); 2];
+    let mut k = 0;
+    for n in normals {
+        if observable(surface, pts, n) {
+            out[k] = *n;
+            k += 1;
+        }
+    }
+    (out, k)
 }
 
 fn observable(surface: &Surface, pts: &[Vector3<f64>], n: &Vector3<f64>) -> bool {
