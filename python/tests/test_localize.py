@@ -129,3 +129,12 @@ def test_gate_uses_the_twist_covariance() -> None:
     a = loc.candidates(v, twist_cov=np.eye(6) * 1e-8)
     b = loc.candidates(v, twist_cov=np.eye(6) * 1e-4)
     assert np.isnan(a.threshold) and len(b) > 5 * len(a) > 0
+
+
+def test_planar_outline_of_a_urdf_link() -> None:
+    m = vc.RobotModel.from_urdf(EXAMPLES / "fivebar" / "fivebar.urdf")
+    s = vc.Surface.planar_from_link(m, "distal_b", spacing=0.001)
+    assert np.all(s.points[:, 2] == 0.0)
+    np.testing.assert_allclose(s.weights.sum(), 2 * (0.15 + 0.01), atol=1e-12)
+    c = vc.VelocityLocalizer(s).candidates(planar(0.05, -0.11 * 1.3, 1.3), twist_before=planar(0.0, 0.3, 0.1))
+    np.testing.assert_allclose(c.clusters[0].point, [0.11, 0.005, 0.0], atol=1e-12)

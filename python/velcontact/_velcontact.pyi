@@ -101,6 +101,8 @@ class Surface:
         smooth_normals: bool = False,
     ) -> Surface: ...
     @staticmethod
+    def planar_from_link(model: RobotModel, link: str, *, spacing: float | None = None) -> Surface: ...
+    @staticmethod
     def from_mesh(
         vertices: _ArrayLike,
         triangles: _ArrayLike,

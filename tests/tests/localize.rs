@@ -572,3 +572,92 @@ fn tracker_follows_a_sliding_contact_through_a_pause() {
     }
     assert_eq!(held, 10);
 }
+
+#[test]
+fn urdf_shapes_cut_by_the_plane_of_motion() {
+    let model = Model::from_urdf_file(fixture("fivebar.urdf"), &LoadOptions::default()).unwrap();
+    let link = model.link_id("distal_a").unwrap();
+    let s = Surface::planar_from_link(&model, link, Some(0.001)).unwrap();
+    // The box 0.15 x 0.01 centred at x = 0.075 cut at z = 0: the rectangle of eq. 10.
+    for p in s.points() {
+        assert!(p.z == 0.0 && p.x >= -1e-12 && p.x <= 0.15 + 1e-12 && p.y.abs() <= 0.005 + 1e-12);
+    }
+    let perimeter: f64 = s.weights().iter().sum();
+    assert_relative_eq!(perimeter, 2.0 * (0.15 + 0.01), epsilon = 1e-12);
+    let tw = Twist2::new(0.05, -0.11 * 1.3, 1.3).to_spatial();
+    let before = Twist2::new(0.0, 0.3, 0.1).to_spatial();
+    let c = localizer(s).candidates(&tw, Some(&before), None).unwrap();
+    assert_eq!(c.clusters.len(), 1);
+    assert_relative_eq!(
+        c.clusters[0].point,
+        Vector3::new(0.11, 0.005, 0.0),
+        epsilon = 1e-12
+    );
+
+    // A cylinder across the plane cuts to a circle; a capsule's too.
+    let g = Model::from_urdf_file(fixture("mimic_gripper.urdf"), &LoadOptions::default()).unwrap();
+    let upper = Surface::planar_from_link(&g, g.link_id("upper").unwrap(), Some(0.002)).unwrap();
+    for p in upper.points() {
+        assert_relative_eq!(p.xy().norm(), 0.03, max_relative = 0.01);
+    }
+    // A box that misses the plane is an error naming the link.
+    let xml = r#"<robot name="r"><link name="a"><collision><origin xyz="0 0 1"/><geometry><box size="0.1 0.1 0.1"/></geometry></collision></link></robot>"#;
+    let m = Model::from_urdf_str(xml, &LoadOptions::default()).unwrap();
+    let e = Surface::planar_from_link(&m, m.link_id("a").unwrap(), None)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("link 'a'") && e.contains("no cross-section"),
+        "{e}"
+    );
+    // An inclined cylinder's section is an ellipse: refused with the angle.
+    let xml = r#"<robot name="r"><link name="a"><collision><origin rpy="0.5 0 0"/><geometry><cylinder radius="0.02" length="0.1"/></geometry></collision></link></robot>"#;
+    let m = Model::from_urdf_str(xml, &LoadOptions::default()).unwrap();
+    let e = Surface::planar_from_link(&m, m.link_id("a").unwrap(), None)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("ellipse"), "{e}");
+}
+
+#[test]
+fn mesh_cut_by_the_plane_is_a_closed_outline() {
+    let oct = octahedron(0.05);
+    // Through a URDF-free path: slice via a temporary STL file.
+    let dir = std::env::temp_dir().join(format!("velcontact-oct-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut stl = String::from("solid o\n");
+    for t in &oct.triangles {
+        let [a, b, c] = t.map(|k| oct.vertices[k as usize]);
+        let n = (b - a).cross(&(c - a)).normalize();
+        stl += &format!(
+            "facet normal {} {} {}\nouter loop\nvertex {} {} {}\nvertex {} {} {}\nvertex {} {} {}\nendloop\nendfacet\n",
+            n.x, n.y, n.z, a.x, a.y, a.z, b.x, b.y, b.z, c.x, c.y, c.z
+        );
+    }
+    stl += "endsolid o\n";
+    std::fs::write(dir.join("oct.stl"), stl).unwrap();
+    let xml = r#"<robot name="r"><link name="a"><collision><origin xyz="0 0 0.01"/><geometry><mesh filename="oct.stl"/></geometry></collision></link></robot>"#;
+    let m = Model::from_urdf_str(
+        xml,
+        &LoadOptions {
+            base_dir: Some(dir.clone()),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let s = Surface::planar_from_link(&m, m.link_id("a").unwrap(), Some(0.002)).unwrap();
+    // The section at 0.01 below the apex plane is a square of half-diagonal 0.04.
+    for p in s.points() {
+        assert_relative_eq!(p.x.abs() + p.y.abs(), 0.04, epsilon = 1e-9);
+    }
+    // Outward normals: along (sgn x, sgn y) / sqrt 2.
+    for (p, n) in s.points().iter().zip(s.normals()).take(s.num_faces()) {
+        assert!(n.x * p.x >= 0.0 && n.y * p.y >= 0.0, "{p:?} {n:?}");
+    }
+    // The same mesh sampled in 3D from the file: normals point out.
+    let s3 = Surface::from_link(&m, m.link_id("a").unwrap(), &opts(0.004)).unwrap();
+    for (p, n) in s3.points().iter().zip(s3.normals()).take(s3.num_faces()) {
+        assert!((p - Vector3::new(0.0, 0.0, 0.01)).dot(n) > 0.0);
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -102,6 +102,18 @@ impl Surface {
         Ok(Self::wrap(s))
     }
 
+    /// The outline of ``link``'s collision geometry cut by the plane of
+    /// motion (the link frame's ``z = 0`` plane), for planar mechanisms.
+    #[staticmethod]
+    #[pyo3(signature = (model, link, *, spacing = None))]
+    fn planar_from_link(model: &RobotModel, link: &str, spacing: Option<f64>) -> PyResult<Self> {
+        let m = model.model();
+        let id = m.link_id(link).py()?;
+        Ok(Self::wrap(
+            CoreSurface::planar_from_link(&m, id, spacing).py()?,
+        ))
+    }
+
     /// Samples a triangle mesh given in the link frame: ``vertices`` ``(n, 3)``
     /// (m), ``triangles`` ``(m, 3)`` vertex indices, counter-clockwise seen
     /// from outside. Degenerate triangles are skipped and counted.
