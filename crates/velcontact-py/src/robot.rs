@@ -225,13 +225,8 @@ impl RobotModel {
             let q = vector("q", &q, m.nq())?;
             kin::forward_kinematics(m, d, &q, None).py()?;
             let j = kin::compute_link_jacobian(m, d, id, frame).py()?;
-            let mut v = Vec::with_capacity(6 * m.nv());
-            for r in 0..6 {
-                for c in 0..m.nv() {
-                    v.push(j[(r, c)]);
-                }
-            }
-            Ok((v, m.nv()))
+            // Column-major storage of the transpose is the row-major matrix.
+            Ok((j.transpose().as_slice().to_vec(), m.nv()))
         })?;
         PyArray1::from_vec(py, v).reshape([6, nv])
     }
@@ -254,13 +249,7 @@ impl RobotModel {
             kin::forward_kinematics(m, d, &q, None).py()?;
             let mut out = Matrix3xX::zeros(m.nv());
             kin::link_point_jacobian(m, d, id, &c, world_aligned, &mut out).py()?;
-            let mut v = Vec::with_capacity(3 * m.nv());
-            for r in 0..3 {
-                for k in 0..m.nv() {
-                    v.push(out[(r, k)]);
-                }
-            }
-            Ok((v, m.nv()))
+            Ok((out.transpose().as_slice().to_vec(), m.nv()))
         })?;
         PyArray1::from_vec(py, v).reshape([3, nv])
     }

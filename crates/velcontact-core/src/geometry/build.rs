@@ -21,14 +21,7 @@ impl Surface {
     /// the link's Jacobian at 16 seeded configurations within the joint
     /// limits (all twists for a floating base).
     pub fn from_link(model: &Model, link: LinkId, opts: &SamplingOptions) -> Result<Surface> {
-        let l = model.link(link);
-        if l.collisions.is_empty() {
-            return Err(Error::InvalidArgument {
-                what: format!("link '{}'", l.name),
-                expected: "at least one <collision> element".into(),
-                got: "none (the link has no collision geometry)".into(),
-            });
-        }
+        let l = with_collisions(model, link)?;
         let mut meshes = Vec::new();
         for c in &l.collisions {
             if let CollisionShape::Mesh { filename, scale } = &c.shape {
@@ -39,25 +32,13 @@ impl Surface {
         let mut mi = 0;
         let mut elements = Vec::new();
         for c in &l.collisions {
-            let el = match &c.shape {
-                CollisionShape::Box { size } => Element::Box { half: size / 2.0 },
-                CollisionShape::Sphere { radius } => Element::Sphere { radius: *radius },
-                CollisionShape::Cylinder { radius, length } => Element::Cylinder {
-                    radius: *radius,
-                    length: *length,
-                },
-                CollisionShape::Capsule { radius, length } => Element::Capsule {
-                    radius: *radius,
-                    length: *length,
-                },
-                CollisionShape::Mesh { .. } => {
-                    mi += 1;
-                    Element::Mesh {
-                        mesh: &meshes[mi - 1],
-                    }
-                }
+            let mesh = if matches!(c.shape, CollisionShape::Mesh { .. }) {
+                mi += 1;
+                Some(&meshes[mi - 1])
+            } else {
+                None
             };
-            elements.push((el, c.origin));
+            elements.push((Element::of(&c.shape, mesh)?, c.origin));
         }
         let mut s = sample_elements(&elements, opts)?;
         let mut twists = Vec::new();
@@ -115,25 +96,7 @@ impl Surface {
         origin: &Isometry3<f64>,
         opts: &SamplingOptions,
     ) -> Result<Surface> {
-        let el = match shape {
-            CollisionShape::Box { size } => Element::Box { half: size / 2.0 },
-            CollisionShape::Sphere { radius } => Element::Sphere { radius: *radius },
-            CollisionShape::Cylinder { radius, length } => Element::Cylinder {
-                radius: *radius,
-                length: *length,
-            },
-            CollisionShape::Capsule { radius, length } => Element::Capsule {
-                radius: *radius,
-                length: *length,
-            },
-            CollisionShape::Mesh { filename, .. } => {
-                return Err(Error::InvalidArgument {
-                    what: "shape".into(),
-                    expected: "a primitive".into(),
-                    got: format!("mesh '{filename}' (load it and use from_mesh)"),
-                });
-            }
-        };
+        let el = Element::of(shape, None)?;
         sample_elements(&[(el, *origin)], opts)
     }
 
@@ -260,6 +223,48 @@ fn add_outline(
         }
     }
     Ok(())
+}
+
+impl<'a> Element<'a> {
+    /// The element to sample for a URDF shape; `mesh` holds the loaded mesh
+    /// of a mesh shape.
+    fn of(shape: &CollisionShape, mesh: Option<&'a TriMesh>) -> Result<Element<'a>> {
+        Ok(match shape {
+            CollisionShape::Box { size } => Element::Box { half: size / 2.0 },
+            CollisionShape::Sphere { radius } => Element::Sphere { radius: *radius },
+            CollisionShape::Cylinder { radius, length } => Element::Cylinder {
+                radius: *radius,
+                length: *length,
+            },
+            CollisionShape::Capsule { radius, length } => Element::Capsule {
+                radius: *radius,
+                length: *length,
+            },
+            CollisionShape::Mesh { filename, .. } => match mesh {
+                Some(mesh) => Element::Mesh { mesh },
+                None => {
+                    return Err(Error::InvalidArgument {
+                        what: "shape".into(),
+                        expected: "a primitive".into(),
+                        got: format!("mesh '{filename}' (load it and use from_mesh)"),
+                    });
+                }
+            },
+        })
+    }
+}
+
+/// The link, or an error naming it when it has no collision geometry.
+fn with_collisions(model: &Model, link: LinkId) -> Result<&crate::model::Link> {
+    let l = model.link(link);
+    if l.collisions.is_empty() {
+        return Err(Error::InvalidArgument {
+            what: format!("link '{}'", l.name),
+            expected: "at least one <collision> element".into(),
+            got: "none (the link has no collision geometry)".into(),
+        });
+    }
+    Ok(l)
 }
 
 fn sample_elements(
@@ -484,14 +489,7 @@ impl Surface {
     /// per element; circles are polygons with edges of half the spacing).
     /// For planar mechanisms whose links move in their x-y plane.
     pub fn planar_from_link(model: &Model, link: LinkId, spacing: Option<f64>) -> Result<Surface> {
-        let l = model.link(link);
-        if l.collisions.is_empty() {
-            return Err(Error::InvalidArgument {
-                what: format!("link '{}'", l.name),
-                expected: "at least one <collision> element".into(),
-                got: "none (the link has no collision geometry)".into(),
-            });
-        }
+        let l = with_collisions(model, link)?;
         let mut loops: Vec<(Vec<Vector2<f64>>, u32)> = Vec::new();
         let h_guess = spacing.unwrap_or(1e-3);
         for (i, c) in l.collisions.iter().enumerate() {

@@ -5,7 +5,7 @@ use nalgebra::{Matrix6, Vector3, Vector6};
 use rayon::prelude::*;
 
 use super::cluster::{Cluster, ClusterScratch, cluster_samples, cluster_zero_set};
-use super::zero_set::{ZeroSet, extract};
+use super::zero_set::{ZeroSet, extract_with};
 use crate::geometry::Surface;
 use crate::geometry::surface_internals::{BLOCK, block_live};
 use crate::spatial::Twist;
@@ -281,7 +281,7 @@ impl VelocityLocalizer {
         }
         if self.options.exact && s.exact_available() && out.status == MotionStatus::Ok {
             let tiny = 1e-12 * vmax;
-            extract(s, twist, tiny, &mut out.zero_set);
+            extract_with(s, twist, tiny, &mut out.zero_set, &mut out.remap);
             if let Some(tb) = twist_before {
                 filter_zero_set_before(&mut out.zero_set, tb, &mut out.remap);
             }
@@ -369,35 +369,10 @@ fn count_range(r: &[Vec<f64>; 6], va: &[f64; 6], a: usize, e: usize, eps: f64) -
 
 /// Keeps the zero-set points with `c_n(t0-) > 0` (eq. 9).
 fn filter_zero_set_before(zs: &mut ZeroSet, tb: &Twist, remap: &mut Vec<u32>) {
-    let keep = |i: usize| zs.normals[i].dot(&(tb.linear + tb.angular.cross(&zs.points[i]))) > 0.0;
-    let n = zs.points.len();
-    remap.clear();
-    let mut w = 0u32;
-    for i in 0..n {
-        if keep(i) {
-            remap.push(w);
-            w += 1;
-        } else {
-            remap.push(u32::MAX);
-        }
-    }
-    let mut k = 0;
-    for i in 0..n {
-        if remap[i] != u32::MAX {
-            zs.points[k] = zs.points[i];
-            zs.normals[k] = zs.normals[i];
-            zs.elements[k] = zs.elements[i];
-            k += 1;
-        }
-    }
-    zs.points.truncate(k);
-    zs.normals.truncate(k);
-    zs.elements.truncate(k);
-    zs.segments.retain_mut(|s| {
-        let (a, b) = (remap[s[0] as usize], remap[s[1] as usize]);
-        *s = [a, b];
-        a != u32::MAX && b != u32::MAX
-    });
+    zs.retain(
+        |z, i| z.normals[i].dot(&(tb.linear + tb.angular.cross(&z.points[i]))) > 0.0,
+        remap,
+    );
 }
 
 impl VelocityLocalizer {

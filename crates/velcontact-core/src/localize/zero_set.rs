@@ -54,6 +54,38 @@ impl ZeroSet {
         self.segments.push([a, b]);
     }
 
+    /// Keeps the points for which `keep(i)` holds and the segments between
+    /// kept points; `remap` is scratch.
+    pub(crate) fn retain(&mut self, keep: impl Fn(&ZeroSet, usize) -> bool, remap: &mut Vec<u32>) {
+        remap.clear();
+        let mut w = 0u32;
+        for i in 0..self.points.len() {
+            if keep(self, i) {
+                remap.push(w);
+                w += 1;
+            } else {
+                remap.push(u32::MAX);
+            }
+        }
+        let mut k = 0;
+        for i in 0..self.points.len() {
+            if remap[i] != u32::MAX {
+                self.points[k] = self.points[i];
+                self.normals[k] = self.normals[i];
+                self.elements[k] = self.elements[i];
+                k += 1;
+            }
+        }
+        self.points.truncate(k);
+        self.normals.truncate(k);
+        self.elements.truncate(k);
+        self.segments.retain_mut(|s| {
+            let (a, b) = (remap[s[0] as usize], remap[s[1] as usize]);
+            *s = [a, b];
+            a != u32::MAX && b != u32::MAX
+        });
+    }
+
     /// Total length of the segments (m).
     pub fn length(&self) -> f64 {
         self.segments
@@ -73,6 +105,18 @@ fn cn(t: &Twist, c: &Vector3<f64>, n: &Vector3<f64>) -> f64 {
 /// as zero at a vertex. Points outside the surface's restrictions are
 /// dropped, and pieces the motion cannot observe are skipped.
 pub fn extract(surface: &Surface, twist: &Twist, tiny: f64, out: &mut ZeroSet) {
+    let mut remap = Vec::new();
+    extract_with(surface, twist, tiny, out, &mut remap);
+}
+
+/// [`extract`] with caller-owned scratch (allocation-free once grown).
+pub(crate) fn extract_with(
+    surface: &Surface,
+    twist: &Twist,
+    tiny: f64,
+    out: &mut ZeroSet,
+    remap: &mut Vec<u32>,
+) {
     out.clear();
     let fine = surface.spacing() * 0.5;
     for piece in surface.pieces() {
@@ -328,7 +372,7 @@ pub fn extract(surface: &Surface, twist: &Twist, tiny: f64, out: &mut ZeroSet) {
             }
         }
     }
-    apply_clip(surface, out);
+    apply_clip(surface, out, remap);
 }
 
 /// The normal of the cone `normals` at `c` with zero normal velocity, if any.
@@ -449,37 +493,19 @@ fn observable(surface: &Surface, pts: &[Vector3<f64>], n: &Vector3<f64>) -> bool
 }
 
 /// Drops points outside the surface's restrictions, and their segments.
-fn apply_clip(surface: &Surface, out: &mut ZeroSet) {
+fn apply_clip(surface: &Surface, out: &mut ZeroSet, remap: &mut Vec<u32>) {
     if surface.clip().is_empty() {
         return;
     }
-    let keep: Vec<bool> = (0..out.points.len())
-        .map(|i| {
+    out.retain(
+        |z, i| {
             surface
                 .clip()
                 .iter()
-                .all(|r| r.keeps(&out.points[i], &out.normals[i], out.elements[i]))
-        })
-        .collect();
-    let mut remap = vec![u32::MAX; keep.len()];
-    let mut w = 0;
-    for i in 0..keep.len() {
-        if keep[i] {
-            out.points[w] = out.points[i];
-            out.normals[w] = out.normals[i];
-            out.elements[w] = out.elements[i];
-            remap[i] = w as u32;
-            w += 1;
-        }
-    }
-    out.points.truncate(w);
-    out.normals.truncate(w);
-    out.elements.truncate(w);
-    out.segments.retain_mut(|s| {
-        let (a, b) = (remap[s[0] as usize], remap[s[1] as usize]);
-        *s = [a, b];
-        a != u32::MAX && b != u32::MAX
-    });
+                .all(|r| r.keeps(&z.points[i], &z.normals[i], z.elements[i]))
+        },
+        remap,
+    );
 }
 
 /// Maps zero-set points to the world with `pose_world_link`.
