@@ -34,6 +34,7 @@
 //! ```
 
 pub mod error;
+pub mod filter;
 pub mod geometry;
 pub mod kinematics;
 pub mod localize;

@@ -26,11 +26,13 @@
 
 mod cluster;
 pub mod planar;
+mod spatial;
 mod tracker;
 mod velocity;
 mod zero_set;
 
 pub use cluster::Cluster;
+pub use spatial::SpatialLocalizer;
 pub use tracker::{ContactTracker, TrackFlag, TrackStep, TrackerOptions};
 pub use velocity::{Candidates, LocalizerOptions, MotionStatus, VelocityLocalizer};
 pub use zero_set::{ZeroSet, extract as extract_zero_set, to_world as zero_set_to_world};

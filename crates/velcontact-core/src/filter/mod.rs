@@ -1,0 +1,30 @@
+//! Spatial contact localization: a particle filter over the candidate
+//! curves (Sec. VI-B), rayon-parallel and deterministic for a seed.
+//!
+//! In space the velocity constraint leaves a curve of possible contact
+//! points at each step; for a contact that does not move in the world the
+//! curves of successive steps all pass through it. Particles live in the
+//! world frame:
+//!
+//! * **motion** (eq. 13): `x_{t+1} ~ N(x_t, sigma_mo^2 I)` for a stationary
+//!   contact; for a contact that moves over the link, particles are first
+//!   carried by the link's motion (`x <- H_W,L(t+1) H_W,L(t)^-1 x`) and
+//!   diffuse more; a mixture keeps both hypotheses per particle;
+//! * **measurement** (eq. 14 as corrected in READING-NOTES): a particle is
+//!   scored by the candidate nearest to it,
+//!   `w = max_c exp(-|c - x|^2 / (2 sigma_me^2))`, the distance taken to the
+//!   candidate polyline's segments, not only its points;
+//! * systematic resampling when the effective sample size falls below a
+//!   fraction of the particle count.
+//!
+//! Every particle draws from its own stream, seeded by `(seed, step,
+//! particle)`, and reductions run in a fixed order, so results are the same
+//! bits for any number of threads.
+
+mod kdtree;
+mod particle;
+
+pub use kdtree::KdTree;
+pub use particle::{
+    CandidateSet, FilterEstimate, FilterOptions, MotionModel, ParticleFilter, systematic_resample,
+};

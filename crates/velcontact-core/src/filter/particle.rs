@@ -1,0 +1,495 @@
+//! The particle filter.
+
+use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
+use rayon::prelude::*;
+
+use super::kdtree::KdTree;
+use crate::rng::SplitMix64;
+use crate::{Error, Result};
+
+/// How the contact may move between steps.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum MotionModel {
+    /// The contact is fixed in the world (eq. 13): a Gaussian step of
+    /// `motion_std`.
+    Stationary,
+    /// The contact moves with the link (rolling, or the link sliding along a
+    /// stationary edge so the contact moves over it): particles are carried
+    /// by the link's motion, then take a Gaussian step of `moving_std`.
+    Moving,
+    /// Both: each particle carries a hypothesis and switches it with
+    /// probability `switch_prob` per step.
+    Mixture {
+        /// Probability per step of switching hypothesis.
+        switch_prob: f64,
+    },
+}
+
+/// Options of a [`ParticleFilter`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FilterOptions {
+    /// Number of particles.
+    pub num_particles: usize,
+    /// Standard deviation of the stationary motion step (m), eq. 13.
+    pub motion_std: f64,
+    /// Standard deviation of the measurement (m), eq. 14.
+    pub measurement_std: f64,
+    /// Motion model.
+    pub motion_model: MotionModel,
+    /// Step standard deviation of the moving hypothesis (m); default 3x
+    /// `motion_std`.
+    pub moving_std: Option<f64>,
+    /// Seed of every random draw.
+    pub seed: u64,
+    /// Resample when the effective sample size falls below this fraction of
+    /// the particle count.
+    pub resample_threshold: f64,
+    /// Converged when the largest standard deviation of the particle cloud
+    /// is below this (m); default `measurement_std`.
+    pub converge_std: Option<f64>,
+}
+
+impl Default for FilterOptions {
+    fn default() -> Self {
+        Self {
+            num_particles: 2000,
+            motion_std: 5e-4,
+            measurement_std: 2e-3,
+            motion_model: MotionModel::Stationary,
+            moving_std: None,
+            seed: 0,
+            resample_threshold: 0.5,
+            converge_std: None,
+        }
+    }
+}
+
+/// One step's candidate set in the world frame: points, optionally joined
+/// by segments (index pairs) into polylines.
+#[derive(Clone, Debug, Default)]
+pub struct CandidateSet {
+    /// Candidate points (world, m).
+    pub points: Vec<Vector3<f64>>,
+    /// Index pairs of points joined by the candidate curve.
+    pub segments: Vec<[u32; 2]>,
+}
+
+impl CandidateSet {
+    /// Empties the set, keeping its buffers.
+    pub fn clear(&mut self) {
+        self.points.clear();
+        self.segments.clear();
+    }
+}
+
+/// The filter's estimate.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FilterEstimate {
+    /// Weighted mean of the particles (world, m).
+    pub mean: Vector3<f64>,
+    /// Weighted covariance (m^2).
+    pub covariance: Matrix3<f64>,
+    /// The particle of largest weight.
+    pub mode: Vector3<f64>,
+    /// Effective sample size before resampling.
+    pub ess: f64,
+    /// Whether the cloud's largest standard deviation is below `converge_std`.
+    pub converged: bool,
+    /// Fraction of weight on the moving hypothesis (mixture model).
+    pub moving_fraction: f64,
+}
+
+/// A particle filter over candidate sets (Sec. VI-B).
+#[derive(Clone, Debug)]
+pub struct ParticleFilter {
+    opts: FilterOptions,
+    particles: Vec<Vector3<f64>>,
+    moving: Vec<bool>,
+    logw: Vec<f64>,
+    weights: Vec<f64>,
+    step: u64,
+    estimate: Option<FilterEstimate>,
+    // Scratch, reused every step.
+    tree: KdTree,
+    seg_tree: KdTree,
+    max_seg: f64,
+    scratch_p: Vec<Vector3<f64>>,
+    scratch_m: Vec<bool>,
+}
+
+fn stream(seed: u64, step: u64, i: u64) -> SplitMix64 {
+    let mut s = SplitMix64::new(
+        seed ^ step.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ i.wrapping_mul(0xD1B5_4A32_D192_ED03),
+    );
+    s.next_u64();
+    s
+}
+
+fn gauss(r: &mut SplitMix64) -> f64 {
+    // Box-Muller; u1 in (0, 1].
+    let u1 = 1.0 - r.uniform();
+    let u2 = r.uniform();
+    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+}
+
+fn point_segment_d2(p: &Vector3<f64>, a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
+    let d = b - a;
+    let l2 = d.norm_squared();
+    let t = if l2 > 0.0 {
+        ((p - a).dot(&d) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (a + d * t - p).norm_squared()
+}
+
+impl ParticleFilter {
+    /// A filter with `opts`; call [`ParticleFilter::reset`] before stepping.
+    pub fn new(opts: FilterOptions) -> Result<Self> {
+        let pos = |what: &str, v: f64| -> Result<()> {
+            if v > 0.0 && v.is_finite() {
+                Ok(())
+            } else {
+                Err(Error::InvalidArgument {
+                    what: what.into(),
+                    expected: "a positive length in m".into(),
+                    got: format!("{v}"),
+                })
+            }
+        };
+        if opts.num_particles == 0 {
+            return Err(Error::InvalidArgument {
+                what: "num_particles".into(),
+                expected: "at least 1".into(),
+                got: "0".into(),
+            });
+        }
+        pos("motion_std", opts.motion_std)?;
+        pos("measurement_std", opts.measurement_std)?;
+        if let Some(m) = opts.moving_std {
+            pos("moving_std", m)?;
+        }
+        if !(opts.resample_threshold >= 0.0 && opts.resample_threshold <= 1.0) {
+            return Err(Error::InvalidArgument {
+                what: "resample_threshold".into(),
+                expected: "a fraction in [0, 1]".into(),
+                got: format!("{}", opts.resample_threshold),
+            });
+        }
+        if let MotionModel::Mixture { switch_prob } = opts.motion_model {
+            if !(0.0..=1.0).contains(&switch_prob) {
+                return Err(Error::InvalidArgument {
+                    what: "switch_prob".into(),
+                    expected: "a probability".into(),
+                    got: format!("{switch_prob}"),
+                });
+            }
+        }
+        let n = opts.num_particles;
+        Ok(Self {
+            opts,
+            particles: vec![Vector3::zeros(); n],
+            moving: vec![false; n],
+            logw: vec![0.0; n],
+            weights: vec![1.0 / n as f64; n],
+            step: 0,
+            estimate: None,
+            tree: KdTree::default(),
+            seg_tree: KdTree::default(),
+            max_seg: 0.0,
+            scratch_p: vec![Vector3::zeros(); n],
+            scratch_m: vec![false; n],
+        })
+    }
+
+    /// The options.
+    pub fn options(&self) -> &FilterOptions {
+        &self.opts
+    }
+
+    /// Particles (world, m).
+    pub fn particles(&self) -> &[Vector3<f64>] {
+        &self.particles
+    }
+
+    /// Normalized weights.
+    pub fn weights(&self) -> &[f64] {
+        &self.weights
+    }
+
+    /// Whether each particle holds the moving hypothesis.
+    pub fn moving(&self) -> &[bool] {
+        &self.moving
+    }
+
+    /// The last estimate (`None` before the first reset).
+    pub fn estimate(&self) -> Option<&FilterEstimate> {
+        self.estimate.as_ref()
+    }
+
+    /// Initializes the particles on the first candidate set (the time of
+    /// impact): particle `i` sits on candidate point `i mod k`, moved along
+    /// its segment by a uniform fraction when the set has segments, so the
+    /// curve is covered evenly. Weights become uniform.
+    pub fn reset(&mut self, candidates: &CandidateSet) -> Result<FilterEstimate> {
+        if candidates.points.is_empty() {
+            return Err(Error::InvalidArgument {
+                what: "points_world".into(),
+                expected: "at least one candidate point".into(),
+                got: "none".into(),
+            });
+        }
+        check_set(candidates)?;
+        self.step = 0;
+        let n = self.opts.num_particles;
+        let (seed, pts, segs) = (self.opts.seed, &candidates.points, &candidates.segments);
+        let mixture = matches!(self.opts.motion_model, MotionModel::Mixture { .. });
+        let moving_all = matches!(self.opts.motion_model, MotionModel::Moving);
+        self.particles
+            .par_iter_mut()
+            .zip(self.moving.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, (x, m))| {
+                let mut r = stream(seed, u64::MAX, i as u64);
+                *x = if segs.is_empty() {
+                    pts[i % pts.len()]
+                } else {
+                    let s = segs[i % segs.len()];
+                    let (a, b) = (pts[s[0] as usize], pts[s[1] as usize]);
+                    a + (b - a) * r.uniform()
+                };
+                *m = moving_all || (mixture && i % 2 == 1);
+            });
+        self.logw.iter_mut().for_each(|w| *w = 0.0);
+        self.weights.iter_mut().for_each(|w| *w = 1.0 / n as f64);
+        let e = self.summarize(n as f64);
+        self.estimate = Some(e);
+        Ok(e)
+    }
+
+    /// One step: motion, then measurement against `candidates` (world),
+    /// then resampling if needed. `link_motion` is `H_W,L(t) H_W,L(t-1)^-1`,
+    /// the link's displacement since the last step, used by the moving
+    /// hypothesis (identity when `None`). With no candidates the step only
+    /// applies the motion (the weights carry over).
+    pub fn step(
+        &mut self,
+        candidates: &CandidateSet,
+        link_motion: Option<&Isometry3<f64>>,
+    ) -> Result<FilterEstimate> {
+        if self.estimate.is_none() {
+            return Err(Error::InvalidArgument {
+                what: "filter".into(),
+                expected: "reset() before step()".into(),
+                got: "a filter never reset".into(),
+            });
+        }
+        check_set(candidates)?;
+        self.step += 1;
+        let (seed, step) = (self.opts.seed, self.step);
+        let s_mo = self.opts.motion_std;
+        let s_mv = self.opts.moving_std.unwrap_or(3.0 * s_mo);
+        let switch = match self.opts.motion_model {
+            MotionModel::Mixture { switch_prob } => switch_prob,
+            _ => 0.0,
+        };
+        let motion = link_motion.copied().unwrap_or_else(Isometry3::identity);
+        // Index the candidates: points, and segment midpoints for exact
+        // point-to-segment distances.
+        let pts = &candidates.points;
+        let segs = &candidates.segments;
+        self.tree.rebuild(pts.iter().copied());
+        self.max_seg = segs
+            .iter()
+            .map(|s| (pts[s[1] as usize] - pts[s[0] as usize]).norm())
+            .fold(0.0, f64::max);
+        self.seg_tree.rebuild(
+            segs.iter()
+                .map(|s| (pts[s[0] as usize] + pts[s[1] as usize]) * 0.5),
+        );
+        let (tree, seg_tree, max_seg) = (&self.tree, &self.seg_tree, self.max_seg);
+        let inv2 = 0.5 / (self.opts.measurement_std * self.opts.measurement_std);
+        let have = !pts.is_empty();
+        self.particles
+            .par_iter_mut()
+            .zip(self.moving.par_iter_mut())
+            .zip(self.logw.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, ((x, m), lw))| {
+                let mut r = stream(seed, step, i as u64);
+                if switch > 0.0 && r.uniform() < switch {
+                    *m = !*m;
+                }
+                let s = if *m {
+                    *x = (motion * Point3::from(*x)).coords;
+                    s_mv
+                } else {
+                    s_mo
+                };
+                *x += Vector3::new(gauss(&mut r), gauss(&mut r), gauss(&mut r)) * s;
+                if have {
+                    let mut d2 = tree.nearest(x).map(|(_, d)| d).unwrap_or(f64::INFINITY);
+                    if !seg_tree.is_empty() {
+                        if let Some((_, dm)) = seg_tree.nearest(x) {
+                            // Any segment nearer than d2 has its midpoint within sqrt(d2) + max_seg / 2.
+                            let reach = dm.sqrt().min(d2.sqrt()) + 0.5 * max_seg;
+                            seg_tree.within(x, reach, &mut |k| {
+                                let sg = segs[k];
+                                d2 = d2.min(point_segment_d2(
+                                    x,
+                                    &pts[sg[0] as usize],
+                                    &pts[sg[1] as usize],
+                                ));
+                            });
+                        }
+                    }
+                    *lw -= d2 * inv2;
+                }
+            });
+        // Normalize in a fixed order (deterministic for any thread count).
+        let mx = self.logw.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let mut sum = 0.0;
+        for (w, lw) in self.weights.iter_mut().zip(&self.logw) {
+            *w = (lw - mx).exp();
+            sum += *w;
+        }
+        let mut ess_den = 0.0;
+        for (w, lw) in self.weights.iter_mut().zip(self.logw.iter_mut()) {
+            *w /= sum;
+            *lw = w.ln();
+            ess_den += *w * *w;
+        }
+        let ess = 1.0 / ess_den;
+        let e = self.summarize(ess);
+        if ess < self.opts.resample_threshold * self.opts.num_particles as f64 {
+            self.resample();
+        }
+        self.estimate = Some(e);
+        Ok(e)
+    }
+
+    /// Systematic resampling: one uniform offset, `n` evenly spaced
+    /// pointers into the cumulative weights (unbiased, low variance).
+    fn resample(&mut self) {
+        let n = self.opts.num_particles;
+        let mut r = stream(self.opts.seed, self.step, u64::MAX - 1);
+        let u0 = r.uniform();
+        let (particles, moving) = (&self.particles, &self.moving);
+        let (sp, sm) = (&mut self.scratch_p, &mut self.scratch_m);
+        systematic_resample(&self.weights, u0, |k, j| {
+            sp[k] = particles[j];
+            sm[k] = moving[j];
+        });
+        std::mem::swap(&mut self.particles, &mut self.scratch_p);
+        std::mem::swap(&mut self.moving, &mut self.scratch_m);
+        let lw = -(n as f64).ln();
+        self.logw.iter_mut().for_each(|w| *w = lw);
+        self.weights.iter_mut().for_each(|w| *w = 1.0 / n as f64);
+    }
+
+    fn summarize(&self, ess: f64) -> FilterEstimate {
+        let mut mean = Vector3::zeros();
+        let mut moving = 0.0;
+        let (mut best, mut bw) = (0usize, f64::NEG_INFINITY);
+        for (i, (x, w)) in self.particles.iter().zip(&self.weights).enumerate() {
+            mean += x * *w;
+            if self.moving[i] {
+                moving += w;
+            }
+            if *w > bw {
+                bw = *w;
+                best = i;
+            }
+        }
+        let mut cov = Matrix3::zeros();
+        for (x, w) in self.particles.iter().zip(&self.weights) {
+            let d = x - mean;
+            cov += d * d.transpose() * *w;
+        }
+        let largest = cov.symmetric_eigenvalues().max().max(0.0).sqrt();
+        let tol = self.opts.converge_std.unwrap_or(self.opts.measurement_std);
+        FilterEstimate {
+            mean,
+            covariance: cov,
+            mode: self.particles[best],
+            ess,
+            converged: largest < tol,
+            moving_fraction: moving,
+        }
+    }
+
+    /// Separate modes of the particle cloud (several contacts on one link):
+    /// particles taken by weight, each joining the first mode within
+    /// `radius` (m) of its seed. Returns `(centre, weight)` for modes above
+    /// `min_weight`, heaviest first.
+    pub fn modes(&self, radius: f64, min_weight: f64) -> Vec<(Vector3<f64>, f64)> {
+        let mut order: Vec<usize> = (0..self.particles.len()).collect();
+        order.sort_by(|&a, &b| self.weights[b].total_cmp(&self.weights[a]).then(a.cmp(&b)));
+        let mut seeds: Vec<(Vector3<f64>, Vector3<f64>, f64)> = Vec::new();
+        for i in order {
+            let x = self.particles[i];
+            let w = self.weights[i];
+            match seeds.iter_mut().find(|(s, _, _)| (s - x).norm() <= radius) {
+                Some(m) => {
+                    m.1 += x * w;
+                    m.2 += w;
+                }
+                None => seeds.push((x, x * w, w)),
+            }
+        }
+        let mut out: Vec<(Vector3<f64>, f64)> = seeds
+            .into_iter()
+            .filter(|m| m.2 >= min_weight)
+            .map(|m| (m.1 / m.2, m.2))
+            .collect();
+        out.sort_by(|a, b| b.1.total_cmp(&a.1));
+        out
+    }
+}
+
+fn check_set(c: &CandidateSet) -> Result<()> {
+    for (i, p) in c.points.iter().enumerate() {
+        if !p.iter().all(|v| v.is_finite()) {
+            return Err(Error::NonFinite {
+                what: format!("candidates_world[{i}]"),
+                index: i,
+                value: f64::NAN,
+            });
+        }
+    }
+    let n = c.points.len() as u32;
+    if let Some((i, s)) = c
+        .segments
+        .iter()
+        .enumerate()
+        .find(|(_, s)| s[0] >= n || s[1] >= n)
+    {
+        return Err(Error::InvalidArgument {
+            what: format!("segments[{i}]"),
+            expected: format!("point indices below {n}"),
+            got: format!("{s:?}"),
+        });
+    }
+    Ok(())
+}
+
+/// Systematic resampling of normalized `weights` with offset `u0` in
+/// `[0, 1)`: calls `take(k, j)` for `k = 0..n`, meaning new particle `k` is
+/// a copy of old particle `j`. The pointers are `(u0 + k) / n`, so particle
+/// `j` is copied `floor` or `ceil` of `n w_j` times, `n w_j` on average over
+/// `u0` (unbiased).
+pub fn systematic_resample(weights: &[f64], u0: f64, mut take: impl FnMut(usize, usize)) {
+    let n = weights.len();
+    if n == 0 {
+        return;
+    }
+    let (mut acc, mut j) = (weights[0], 0usize);
+    for k in 0..n {
+        let u = (u0 + k as f64) / n as f64;
+        while u > acc && j + 1 < n {
+            j += 1;
+            acc += weights[j];
+        }
+        take(k, j);
+    }
+}

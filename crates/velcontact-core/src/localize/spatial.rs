@@ -1,0 +1,171 @@
+//! The whole spatial pipeline: joint states to a world-frame contact
+//! estimate per step (Sec. VI-B).
+
+use nalgebra::{Isometry3, Point3, Vector3};
+
+use super::velocity::{Candidates, LocalizerOptions, MotionStatus, VelocityLocalizer};
+use crate::filter::{CandidateSet, FilterOptions, ParticleFilter};
+use crate::geometry::Surface;
+use crate::kinematics::{Data, forward_kinematics, link_twist_in};
+use crate::model::{LinkId, Model};
+use crate::spatial::Twist;
+use crate::{Error, Result};
+
+/// Joint states to a contact estimate in the world, for one link: the link
+/// twist from kinematics (eq. 5), the exact candidate curve of the velocity
+/// constraint (eq. 8, with eq. 9 at first contact), mapped to the world, and
+/// a particle filter that collapses the curves over time.
+#[derive(Clone, Debug)]
+pub struct SpatialLocalizer {
+    localizer: VelocityLocalizer,
+    link: LinkId,
+    filter_options: FilterOptions,
+}
+
+impl SpatialLocalizer {
+    /// A localizer for `link` over `surface`. `filter_options` of `None`
+    /// chooses defaults from the surface: `measurement_std` twice the sample
+    /// spacing (at least 0.5 mm), `motion_std` a quarter of it, 2000
+    /// particles, which work untuned on links from about 1 to 50 cm.
+    pub fn new(
+        surface: Surface,
+        link: LinkId,
+        filter_options: Option<FilterOptions>,
+    ) -> Result<Self> {
+        let fo = match filter_options {
+            Some(f) => f,
+            None => Self::default_filter_options(&surface),
+        };
+        ParticleFilter::new(fo)?;
+        Ok(Self {
+            localizer: VelocityLocalizer::new(surface, LocalizerOptions::default())?,
+            link,
+            filter_options: fo,
+        })
+    }
+
+    /// The defaults [`SpatialLocalizer::new`] uses for `surface`.
+    pub fn default_filter_options(surface: &Surface) -> FilterOptions {
+        let me = (2.0 * surface.spacing()).max(5e-4);
+        FilterOptions {
+            measurement_std: me,
+            motion_std: 0.25 * me,
+            ..Default::default()
+        }
+    }
+
+    /// The filter options in use.
+    pub fn filter_options(&self) -> &FilterOptions {
+        &self.filter_options
+    }
+
+    /// Runs the pipeline over `T` steps: `qs`, `qds` row-major `(T, nq)`,
+    /// `in_contact` `(T,)`, optional base poses and base body twists (floating
+    /// base). Returns one world-frame estimate per step (`None` outside
+    /// contact or before the filter could start), and the filter's state at
+    /// each step in contact.
+    #[allow(clippy::too_many_arguments)]
+    pub fn localize_series(
+        &self,
+        model: &Model,
+        qs: &[f64],
+        qds: &[f64],
+        in_contact: &[bool],
+        base_poses: Option<&[Isometry3<f64>]>,
+        base_twists: Option<&[Twist]>,
+    ) -> Result<Vec<Option<Vector3<f64>>>> {
+        let nq = model.nq();
+        let t = in_contact.len();
+        if qs.len() != t * nq || qds.len() != t * nq {
+            return Err(Error::dim(
+                "q, qd",
+                format!("shape ({t}, {nq}) each, one row per in_contact flag"),
+                format!("{} and {} values", qs.len(), qds.len()),
+            ));
+        }
+        for (what, n) in [
+            ("base_poses", base_poses.map(|b| b.len())),
+            ("base_twists", base_twists.map(|b| b.len())),
+        ] {
+            if let Some(n) = n {
+                if n != t {
+                    return Err(Error::dim(what, format!("{t} entries"), n));
+                }
+            }
+        }
+        let mut data = Data::new(model);
+        let mut filter = ParticleFilter::new(self.filter_options)?;
+        let mut cands = Candidates::default();
+        let mut set = CandidateSet::default();
+        let mut before: Option<Twist> = None;
+        let mut prev_pose: Option<Isometry3<f64>> = None;
+        let mut active = false;
+        let mut out = Vec::with_capacity(t);
+        for k in 0..t {
+            let q = &qs[k * nq..(k + 1) * nq];
+            let qd = &qds[k * nq..(k + 1) * nq];
+            let row = |e: Error| match e {
+                Error::NonFinite { what, index, value } => Error::NonFinite {
+                    what: format!("{what} at step {k}"),
+                    index,
+                    value,
+                },
+                e => e,
+            };
+            forward_kinematics(model, &mut data, q, base_poses.map(|b| &b[k])).map_err(row)?;
+            let tw = link_twist_in(model, &mut data, self.link, qd, base_twists.map(|b| &b[k]))
+                .map_err(row)?;
+            let pose = data.link_pose(model, self.link);
+            if !in_contact[k] {
+                before = Some(tw);
+                active = false;
+                prev_pose = Some(pose);
+                out.push(None);
+                continue;
+            }
+            let sign_test = if active { None } else { before.as_ref() };
+            self.localizer
+                .candidates_into(&tw, sign_test, None, &mut cands)?;
+            set.clear();
+            if cands.status == MotionStatus::Ok {
+                set.points.extend(
+                    cands
+                        .zero_set
+                        .points
+                        .iter()
+                        .map(|p| (pose * Point3::from(*p)).coords),
+                );
+                set.segments.extend_from_slice(&cands.zero_set.segments);
+            }
+            if !active {
+                if !set.points.is_empty() {
+                    filter.reset(&set)?;
+                    active = true;
+                }
+            } else {
+                let motion = prev_pose.map(|p0| pose * p0.inverse());
+                filter.step(&set, motion.as_ref())?;
+            }
+            prev_pose = Some(pose);
+            // The heaviest mode: a pivot leaves minor modes at the other
+            // points whose normal line passes through the contact.
+            let radius = 3.0 * self.filter_options.measurement_std;
+            out.push(if active {
+                filter.modes(radius, 0.0).first().map(|m| m.0)
+            } else {
+                None
+            });
+        }
+        Ok(out)
+    }
+
+    /// The velocity localizer.
+    pub fn localizer(&self) -> &VelocityLocalizer {
+        &self.localizer
+    }
+
+    /// The link.
+    pub fn link(&self) -> LinkId {
+        self.link
+    }
+}

@@ -1,0 +1,229 @@
+//! The particle filter on constructed motions with a known contact.
+
+use approx::assert_relative_eq;
+use nalgebra::{Isometry3, Point3, Vector3};
+use velcontact_core::filter::{
+    CandidateSet, FilterOptions, MotionModel, ParticleFilter, systematic_resample,
+};
+use velcontact_core::geometry::{SamplingOptions, Surface};
+use velcontact_core::localize::{LocalizerOptions, VelocityLocalizer};
+use velcontact_core::model::CollisionShape;
+use velcontact_core::spatial::{Twist, se3_exp};
+use velcontact_tests::Rng;
+
+/// A cylinder pivoting about a fixed world point on its side: each step a
+/// random angular velocity about that point, the candidate curve of the
+/// velocity constraint mapped to the world. A pure pivot cannot tell the
+/// contact from the other points whose normal line passes through it (the
+/// antipode, the rim above it); the first set is sign-tested (eq. 9) with
+/// the link approaching along the contact normal, which removes them, as at
+/// a real impact.
+fn pivot_series(steps: usize, seed: u64) -> (Vector3<f64>, Vec<CandidateSet>, Vec<Isometry3<f64>>) {
+    let shape = CollisionShape::Cylinder {
+        radius: 0.02,
+        length: 0.15,
+    };
+    let s = Surface::from_shape(
+        &shape,
+        &Isometry3::identity(),
+        &SamplingOptions {
+            spacing: Some(0.002),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let loc = VelocityLocalizer::new(s, LocalizerOptions::default()).unwrap();
+    let c_star = Vector3::new(0.02 * 0.6, 0.02 * 0.8, 0.031); // on the side
+    let mut rng = Rng(seed);
+    let mut pose = Isometry3::new(Vector3::new(0.1, -0.2, 0.3), Vector3::new(0.3, 0.2, -0.1));
+    let x_world = (pose * Point3::from(c_star)).coords;
+    let (mut sets, mut poses) = (Vec::new(), Vec::new());
+    let dt = 1e-3;
+    let approach = Twist::new(Vector3::new(0.6, 0.8, 0.0) * 0.3, Vector3::zeros());
+    for k in 0..steps {
+        let w = Vector3::new(
+            rng.uniform(-1.0, 1.0),
+            rng.uniform(-1.0, 1.0),
+            rng.uniform(-1.0, 1.0),
+        ) * 2.0;
+        let tw = Twist::new(-w.cross(&c_star), w); // v + w x c* = 0
+        let c = loc
+            .candidates(&tw, if k == 0 { Some(&approach) } else { None }, None)
+            .unwrap();
+        let mut set = CandidateSet::default();
+        set.points.extend(
+            c.zero_set
+                .points
+                .iter()
+                .map(|p| (pose * Point3::from(*p)).coords),
+        );
+        set.segments.extend_from_slice(&c.zero_set.segments);
+        sets.push(set);
+        poses.push(pose);
+        pose *= se3_exp(&(tw * dt));
+    }
+    (x_world, sets, poses)
+}
+
+fn run(sets: &[CandidateSet], poses: &[Isometry3<f64>], opts: FilterOptions) -> ParticleFilter {
+    let mut f = ParticleFilter::new(opts).unwrap();
+    f.reset(&sets[0]).unwrap();
+    for k in 1..sets.len() {
+        let motion = poses[k] * poses[k - 1].inverse();
+        f.step(&sets[k], Some(&motion)).unwrap();
+    }
+    f
+}
+
+#[test]
+fn converges_on_a_stationary_pivot() {
+    let (x, sets, poses) = pivot_series(30, 1);
+    let opts = FilterOptions {
+        num_particles: 2000,
+        measurement_std: 0.002,
+        motion_std: 0.0003,
+        ..Default::default()
+    };
+    let f = run(&sets, &poses, opts);
+    // A pivot keeps every point whose normal line passes through the
+    // contact: here the rim points above and below it, whose cones hold the
+    // approach normal, so eq. 9 cannot remove them. They remain as minor
+    // modes; the heaviest is the contact.
+    let modes = f.modes(0.005, 0.01);
+    assert!(
+        (modes[0].0 - x).norm() < 1e-3,
+        "heaviest mode {:?} vs {x:?}",
+        modes[0]
+    );
+    assert!(modes[0].1 > 0.7, "{modes:?}");
+    let axis_offsets: Vec<f64> = modes[1..].iter().map(|m| (m.0 - x).norm()).collect();
+    for d in axis_offsets {
+        assert!(
+            (d - 0.044).abs() < 2e-3 || (d - 0.106).abs() < 2e-3,
+            "a minor mode off the rim points: {d}"
+        );
+    }
+}
+
+#[test]
+fn same_seed_same_particles_on_one_or_two_threads() {
+    let (_, sets, poses) = pivot_series(15, 2);
+    let opts = FilterOptions {
+        num_particles: 1000,
+        motion_model: MotionModel::Mixture { switch_prob: 0.05 },
+        seed: 9,
+        ..Default::default()
+    };
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap()
+        .install(|| run(&sets, &poses, opts));
+    let two = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap()
+        .install(|| run(&sets, &poses, opts));
+    assert_eq!(one.particles(), two.particles());
+    assert_eq!(one.weights(), two.weights());
+    assert_eq!(one.moving(), two.moving());
+    let other = run(&sets, &poses, FilterOptions { seed: 10, ..opts });
+    assert_ne!(one.particles(), other.particles());
+}
+
+#[test]
+fn systematic_resampling_is_unbiased() {
+    let w = [0.5, 0.25, 0.125, 0.0625, 0.0625 - 1e-3, 1e-3];
+    let n = w.len();
+    let trials = 20_000;
+    let mut counts = vec![0usize; n];
+    let mut rng = Rng(4);
+    for _ in 0..trials {
+        systematic_resample(&w, rng.uniform(0.0, 1.0), |_, j| counts[j] += 1);
+    }
+    for j in 0..n {
+        let expected = w[j] * n as f64 * trials as f64;
+        // Systematic resampling copies floor or ceil of n w_j: its spread per
+        // trial is at most 1/2, so the mean over the trials is tight.
+        let sd = (0.25 * trials as f64).sqrt();
+        assert!(
+            (counts[j] as f64 - expected).abs() < 5.0 * sd,
+            "particle {j}: {} vs {expected}",
+            counts[j]
+        );
+    }
+    // Each trial copies particle j floor or ceil of n w_j times.
+    let mut one = vec![0usize; n];
+    systematic_resample(&w, 0.37, |_, j| one[j] += 1);
+    for j in 0..n {
+        let m = w[j] * n as f64;
+        assert!(
+            one[j] as f64 >= m.floor() && one[j] as f64 <= m.ceil(),
+            "{j}: {} vs {m}",
+            one[j]
+        );
+    }
+}
+
+#[test]
+fn distance_is_to_segments_not_only_points() {
+    // Two far-apart points joined by one segment: a particle at the segment's
+    // middle is at distance zero.
+    let set = CandidateSet {
+        points: vec![Vector3::new(-1.0, 0.0, 0.0), Vector3::new(1.0, 0.0, 0.0)],
+        segments: vec![[0, 1]],
+    };
+    let opts = FilterOptions {
+        num_particles: 200,
+        motion_std: 1e-9,
+        measurement_std: 0.01,
+        resample_threshold: 0.0,
+        ..Default::default()
+    };
+    let mut f = ParticleFilter::new(opts).unwrap();
+    f.reset(&CandidateSet {
+        points: vec![Vector3::zeros(), Vector3::new(0.0, 0.05, 0.0)],
+        segments: vec![],
+    })
+    .unwrap();
+    f.step(&set, None).unwrap();
+    // Particles on the segment keep their weight; those 5 cm off lose it.
+    let w_on: f64 = f
+        .particles()
+        .iter()
+        .zip(f.weights())
+        .filter(|(p, _)| p.y.abs() < 1e-6)
+        .map(|(_, w)| w)
+        .sum();
+    // 5 cm at sigma 1 cm: relative weight exp(-12.5).
+    assert_relative_eq!(w_on, 1.0 / (1.0 + (-12.5f64).exp()), epsilon = 1e-9);
+}
+
+#[test]
+fn bad_options_and_input() {
+    assert!(
+        ParticleFilter::new(FilterOptions {
+            num_particles: 0,
+            ..Default::default()
+        })
+        .is_err()
+    );
+    assert!(
+        ParticleFilter::new(FilterOptions {
+            motion_std: -1.0,
+            ..Default::default()
+        })
+        .is_err()
+    );
+    let mut f = ParticleFilter::new(FilterOptions::default()).unwrap();
+    assert!(
+        f.step(&CandidateSet::default(), None).is_err(),
+        "step before reset"
+    );
+    assert!(f.reset(&CandidateSet::default()).is_err());
+    let bad = CandidateSet {
+        points: vec![Vector3::new(f64::NAN, 0.0, 0.0)],
+        segments: vec![],
+    };
+    assert!(f.reset(&bad).is_err());
+}
