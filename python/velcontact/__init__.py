@@ -12,7 +12,16 @@ world-from-frame matrices, and all arrays are ``float64``.
 from __future__ import annotations
 
 from . import errors
-from ._velcontact import Candidates, Cluster, RobotModel, Surface, VelocityLocalizer, __version__
+from ._velcontact import (
+    Candidates,
+    Cluster,
+    ParticleFilter,
+    RobotModel,
+    SpatialLocalizer,
+    Surface,
+    VelocityLocalizer,
+    __version__,
+)
 from .errors import (
     ConvergenceError,
     InvalidInputError,
@@ -32,6 +41,8 @@ __all__ = [
     "VelocityLocalizer",
     "Candidates",
     "Cluster",
+    "ParticleFilter",
+    "SpatialLocalizer",
     "__version__",
     "errors",
     "VelcontactError",

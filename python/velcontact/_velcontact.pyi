@@ -8,7 +8,16 @@ import numpy.typing as npt
 from pathlib import Path
 from typing import final
 
-__all__ = ["Candidates", "Cluster", "RobotModel", "Surface", "VelocityLocalizer", "__version__"]
+__all__ = [
+    "Candidates",
+    "Cluster",
+    "ParticleFilter",
+    "RobotModel",
+    "SpatialLocalizer",
+    "Surface",
+    "VelocityLocalizer",
+    "__version__",
+]
 __version__: str
 
 _ArrayLike = npt.ArrayLike
@@ -209,3 +218,47 @@ class VelocityLocalizer:
         return_flags: bool = False,
     ) -> tuple[Any, ...]: ...
     def count_within(self, twists: _ArrayLike, *, eps: float | None = None) -> npt.NDArray[np.int64]: ...
+
+@final
+class ParticleFilter:
+    def __new__(
+        cls,
+        num_particles: int,
+        *,
+        motion_std: float,
+        measurement_std: float,
+        motion_model: str = "stationary",
+        seed: int = 0,
+        moving_std: float | None = None,
+        switch_prob: float = 0.05,
+        resample_threshold: float = 0.5,
+    ) -> ParticleFilter: ...
+    def reset(self, points_world: _ArrayLike, *, segments: _ArrayLike | None = None) -> _F64: ...
+    def step(
+        self, candidates_world: _ArrayLike, *, segments: _ArrayLike | None = None, link_motion: _ArrayLike | None = None
+    ) -> _F64: ...
+    @property
+    def particles(self) -> _F64: ...
+    @property
+    def weights(self) -> _F64: ...
+    @property
+    def moving(self) -> npt.NDArray[np.bool_]: ...
+    def estimate(self) -> _F64: ...
+    def covariance(self) -> _F64: ...
+    @property
+    def converged(self) -> bool: ...
+    def modes(self, *, radius: float | None = None, min_weight: float = 0.05) -> list[tuple[_F64, float]]: ...
+
+@final
+class SpatialLocalizer:
+    def __new__(cls, model: RobotModel, link: str, surface: Surface, **filter_options: Any) -> SpatialLocalizer: ...
+    def localize_series(
+        self,
+        q: _ArrayLike,
+        qd: _ArrayLike,
+        in_contact: Sequence[bool] | npt.NDArray[np.bool_],
+        *,
+        base_poses: _ArrayLike | None = None,
+        base_twists: _ArrayLike | None = None,
+        t: _ArrayLike | None = None,
+    ) -> _F64: ...

@@ -6,6 +6,7 @@
 
 mod arrays;
 mod errors;
+mod filter;
 mod localize;
 pub(crate) mod robot;
 mod surface;
@@ -21,5 +22,7 @@ fn _velcontact(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<localize::VelocityLocalizer>()?;
     m.add_class::<localize::Candidates>()?;
     m.add_class::<localize::Cluster>()?;
+    m.add_class::<filter::ParticleFilter>()?;
+    m.add_class::<filter::SpatialLocalizer>()?;
     Ok(())
 }
