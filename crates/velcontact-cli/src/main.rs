@@ -21,8 +21,8 @@ struct Cli {
 enum Command {
     /// Run the bundled example end to end: the paper's five-bar (Table I),
     /// motors swept through a trajectory, the loop closed from motor
-    /// encoders alone, and the foot's pose and twist checked against the
-    /// closed form.
+    /// encoders alone, the foot's pose and twist checked against the closed
+    /// form; then a contact on the distal link localized from joint states.
     Demo(commands::demo::Args),
     /// Summarize a URDF: joints in `q` order with limits, links with their
     /// collision geometry, and optionally a link's pose and twist at a state.

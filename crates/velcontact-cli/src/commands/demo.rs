@@ -2,8 +2,13 @@
 
 use anyhow::{Context, Result, bail};
 use nalgebra::{Vector2, Vector3};
+use velcontact_core::geometry::Surface;
 use velcontact_core::kinematics::{Data, link_twist, solve_loop_positions, solve_loop_velocities};
+use velcontact_core::localize::{
+    ContactTracker, LocalizerOptions, TrackerOptions, VelocityLocalizer,
+};
 use velcontact_core::model::{LoadOptions, Model};
+use velcontact_core::spatial::Twist;
 
 /// The paper's five-bar (Table I), bundled in the binary.
 pub const FIVEBAR_URDF: &str = include_str!("../../../../examples/fivebar/fivebar.urdf");
@@ -118,5 +123,86 @@ pub fn run(args: &Args) -> Result<()> {
         );
     }
     println!("ok: kinematics agree with the closed form");
+    localize_part(&model, &mut data, q)?;
+    Ok(())
+}
+
+/// The contact part: the distal link slides against a stationary point at
+/// `c*` on its +y face; the motor velocities are chosen so that `c*` has zero
+/// normal velocity (eq. 8), and velcontact recovers `c*` from the joint
+/// states alone, through the twist of eq. 5 and the planar outline of the
+/// link's URDF box.
+fn localize_part(model: &Model, data: &mut Data, mut q: Vec<f64>) -> Result<()> {
+    let link = model.link_id("distal_a")?;
+    let (ma, mb) = (model.q_index("motor_a")?, model.q_index("motor_b")?);
+    let c_star = Vector3::new(0.1, 0.005, 0.0);
+    let n_star = Vector3::new(0.0, 1.0, 0.0);
+    let surface = Surface::planar_from_link(model, link, Some(5e-4))?;
+    let localizer = VelocityLocalizer::new(surface, LocalizerOptions::default())?;
+    let mut tracker = ContactTracker::new(localizer, TrackerOptions::default());
+    let twist_of = |data: &mut Data, q: &[f64], wa: f64, wb: f64| -> Result<(Twist, Vec<f64>)> {
+        let mut qd = vec![0.0; model.nv()];
+        qd[ma] = wa;
+        qd[mb] = wb;
+        solve_loop_velocities(model, data, q, &mut qd)?;
+        Ok((link_twist(model, data, link, q, &qd, None, None)?, qd))
+    };
+    let dt = 1.0 / 500.0;
+    let mut worst = 0.0f64;
+    println!(
+        "\ncontact on distal_a at c* = (0.100, 0.005) m in the link frame, from joint states alone:"
+    );
+    println!(
+        "{:>7} {:>10} {:>10} {:>12} {:>12}",
+        "t [s]", "est x", "est y", "|err| [m]", "flag"
+    );
+    for k in 0..200 {
+        let in_contact = k >= 10;
+        let (tw, qd) = if in_contact {
+            // Motor velocities in the null space of c*'s normal velocity.
+            let (t1, _) = twist_of(data, &q, 1.0, 0.0)?;
+            let (t2, _) = twist_of(data, &q, 0.0, 1.0)?;
+            let (f1, f2) = (
+                t1.normal_velocity(&c_star, &n_star),
+                t2.normal_velocity(&c_star, &n_star),
+            );
+            let s = 0.8 / (f1 * f1 + f2 * f2).sqrt();
+            twist_of(data, &q, f2 * s, -f1 * s)?
+        } else {
+            // Approaching: the +y face moves into the obstacle (eq. 9).
+            let (t1, _) = twist_of(data, &q, 1.0, 0.0)?;
+            let dir = if t1.normal_velocity(&c_star, &n_star) > 0.0 {
+                0.3
+            } else {
+                -0.3
+            };
+            twist_of(data, &q, dir, 0.0)?
+        };
+        let step = tracker.step(&tw, in_contact)?;
+        if in_contact {
+            let e = step.estimate.context("an estimate in contact")?;
+            let err = (e - c_star).norm();
+            worst = worst.max(err);
+            if k % 40 == 10 {
+                println!(
+                    "{:>7.3} {:>10.6} {:>10.6} {:>12.2e} {:>12?}",
+                    f64::from(k) * dt,
+                    e.x,
+                    e.y,
+                    err,
+                    step.flag
+                );
+            }
+        }
+        for (qi, v) in q.iter_mut().zip(&qd) {
+            *qi += v * dt;
+        }
+        solve_loop_positions(model, data, &mut q, 1e-12, 50)?;
+    }
+    println!("max contact error over the contact: {worst:.2e} m");
+    if worst > 1e-6 {
+        bail!("the contact estimate is off by {worst:.2e} m");
+    }
+    println!("ok: contact localized");
     Ok(())
 }
