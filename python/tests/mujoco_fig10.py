@@ -47,7 +47,7 @@ class Fall:
 
 
 def simulate(friction: float = 1.0, tilt_deg: float = 15.0, yaw_deg: float = 40.0, offset: float = 0.02,
-             spin: float = 0.0, drop_speed: float = 0.0, gap: float = 0.0005,
+             spin: float = 0.0, drop_speed: float = 0.0, gap: float = 0.0005, tip: float = 0.0, slide: float = 0.0,
              duration: float = 0.3, sample_every: int = 5) -> Fall:
     """Drops the cylinder onto the box's top edge (the line x = 0, z = 0.1).
     Its axis points `yaw_deg` from +x in the horizontal plane and descends
@@ -70,8 +70,11 @@ def simulate(friction: float = 1.0, tilt_deg: float = 15.0, yaw_deg: float = 40.
     edge = np.array([0.0, 0.0, 0.1])
     data.qpos[:3] = edge + up * gap + RADIUS * b - offset * a
     data.qpos[3:7] = quat
-    data.qvel[:3] = [0.0, 0.0, -drop_speed]
-    data.qvel[3:6] = [0.0, 0.0, spin]
+    # Linear velocity (world): the drop, and `slide` along the edge (+y).
+    data.qvel[:3] = [0.0, slide, -drop_speed]
+    # Angular velocity (body frame): `spin` about the axis, `tip` about the
+    # body x axis (perpendicular to the axis, horizontal).
+    data.qvel[3:6] = [tip, 0.0, spin]
     ts, poses, twists, flags, pts = [], [], [], [], []
     for k in range(int(round(duration / model.opt.timestep))):
         mujoco.mj_step(model, data)
