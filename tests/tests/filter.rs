@@ -195,8 +195,8 @@ fn distance_is_to_segments_not_only_points() {
         .filter(|(p, _)| p.y.abs() < 1e-6)
         .map(|(_, w)| w)
         .sum();
-    // 5 cm at sigma 1 cm: relative weight exp(-12.5).
-    assert_relative_eq!(w_on, 1.0 / (1.0 + (-12.5f64).exp()), epsilon = 1e-9);
+    // 5 cm at sigma 1 cm is beyond the 4-sigma cap: relative weight exp(-8).
+    assert_relative_eq!(w_on, 1.0 / (1.0 + (-8f64).exp()), epsilon = 1e-9);
 }
 
 #[test]

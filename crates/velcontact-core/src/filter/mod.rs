@@ -13,7 +13,10 @@
 //! * **measurement** (eq. 14 as corrected in READING-NOTES): a particle is
 //!   scored by the candidate nearest to it,
 //!   `w = max_c exp(-|c - x|^2 / (2 sigma_me^2))`, the distance taken to the
-//!   candidate polyline's segments, not only its points;
+//!   candidate polyline's segments, not only its points, and capped at
+//!   `4 sigma_me` (a floor on the likelihood, so that one step whose curve is
+//!   off cannot wipe out the cloud). The nearest segment is found through a
+//!   uniform grid of `4 sigma_me` cells rebuilt each step in reused buffers;
 //! * systematic resampling when the effective sample size falls below a
 //!   fraction of the particle count.
 //!
@@ -21,10 +24,9 @@
 //! particle)`, and reductions run in a fixed order, so results are the same
 //! bits for any number of threads.
 
-mod kdtree;
+mod grid;
 mod particle;
 
-pub use kdtree::KdTree;
 pub use particle::{
     CandidateSet, FilterEstimate, FilterOptions, MotionModel, ParticleFilter, systematic_resample,
 };

@@ -3,7 +3,7 @@
 use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
 use rayon::prelude::*;
 
-use super::kdtree::KdTree;
+use super::grid::SegmentGrid;
 use crate::rng::SplitMix64;
 use crate::{Error, Result};
 
@@ -110,9 +110,8 @@ pub struct ParticleFilter {
     step: u64,
     estimate: Option<FilterEstimate>,
     // Scratch, reused every step.
-    tree: KdTree,
-    seg_tree: KdTree,
-    max_seg: f64,
+    grid: SegmentGrid,
+    chunk_sums: Vec<f64>,
     scratch_p: Vec<Vector3<f64>>,
     scratch_m: Vec<bool>,
 }
@@ -125,22 +124,23 @@ fn stream(seed: u64, step: u64, i: u64) -> SplitMix64 {
     s
 }
 
-fn gauss(r: &mut SplitMix64) -> f64 {
-    // Box-Muller; u1 in (0, 1].
-    let u1 = 1.0 - r.uniform();
-    let u2 = r.uniform();
-    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+/// Two independent standard normals (Marsaglia's polar method: no trig).
+fn gauss_pair(r: &mut SplitMix64) -> (f64, f64) {
+    loop {
+        let (u, v) = (2.0 * r.uniform() - 1.0, 2.0 * r.uniform() - 1.0);
+        let s = u * u + v * v;
+        if s > 0.0 && s < 1.0 {
+            let f = (-2.0 * s.ln() / s).sqrt();
+            return (u * f, v * f);
+        }
+    }
 }
 
-fn point_segment_d2(p: &Vector3<f64>, a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
-    let d = b - a;
-    let l2 = d.norm_squared();
-    let t = if l2 > 0.0 {
-        ((p - a).dot(&d) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (a + d * t - p).norm_squared()
+/// A standard normal 3-vector.
+fn gauss3(r: &mut SplitMix64) -> Vector3<f64> {
+    let (a, b) = gauss_pair(r);
+    let (c, _) = gauss_pair(r);
+    Vector3::new(a, b, c)
 }
 
 impl ParticleFilter {
@@ -194,9 +194,8 @@ impl ParticleFilter {
             weights: vec![1.0 / n as f64; n],
             step: 0,
             estimate: None,
-            tree: KdTree::default(),
-            seg_tree: KdTree::default(),
-            max_seg: 0.0,
+            grid: SegmentGrid::default(),
+            chunk_sums: Vec::new(),
             scratch_p: vec![Vector3::zeros(); n],
             scratch_m: vec![false; n],
         })
@@ -294,27 +293,19 @@ impl ParticleFilter {
             _ => 0.0,
         };
         let motion = link_motion.copied().unwrap_or_else(Isometry3::identity);
-        // Index the candidates: points, and segment midpoints for exact
-        // point-to-segment distances.
-        let pts = &candidates.points;
-        let segs = &candidates.segments;
-        self.tree.rebuild(pts.iter().copied());
-        self.max_seg = segs
-            .iter()
-            .map(|s| (pts[s[1] as usize] - pts[s[0] as usize]).norm())
-            .fold(0.0, f64::max);
-        self.seg_tree.rebuild(
-            segs.iter()
-                .map(|s| (pts[s[0] as usize] + pts[s[1] as usize]) * 0.5),
-        );
-        let (tree, seg_tree, max_seg) = (&self.tree, &self.seg_tree, self.max_seg);
-        let inv2 = 0.5 / (self.opts.measurement_std * self.opts.measurement_std);
-        let have = !pts.is_empty();
+        // Index the candidates' segments in a grid of cap-sized cells.
+        let me = self.opts.measurement_std;
+        let cap2 = 16.0 * me * me;
+        self.grid.rebuild(candidates, 4.0 * me);
+        let grid = &self.grid;
+        let inv2 = 0.5 / (me * me);
+        let have = !candidates.points.is_empty();
         self.particles
             .par_iter_mut()
             .zip(self.moving.par_iter_mut())
             .zip(self.logw.par_iter_mut())
             .enumerate()
+            .with_min_len(256)
             .for_each(|(i, ((x, m), lw))| {
                 let mut r = stream(seed, step, i as u64);
                 if switch > 0.0 && r.uniform() < switch {
@@ -326,39 +317,50 @@ impl ParticleFilter {
                 } else {
                     s_mo
                 };
-                *x += Vector3::new(gauss(&mut r), gauss(&mut r), gauss(&mut r)) * s;
+                *x += gauss3(&mut r) * s;
                 if have {
-                    let mut d2 = tree.nearest(x).map(|(_, d)| d).unwrap_or(f64::INFINITY);
-                    if !seg_tree.is_empty() {
-                        if let Some((_, dm)) = seg_tree.nearest(x) {
-                            // Any segment nearer than d2 has its midpoint within sqrt(d2) + max_seg / 2.
-                            let reach = dm.sqrt().min(d2.sqrt()) + 0.5 * max_seg;
-                            seg_tree.within(x, reach, &mut |k| {
-                                let sg = segs[k];
-                                d2 = d2.min(point_segment_d2(
-                                    x,
-                                    &pts[sg[0] as usize],
-                                    &pts[sg[1] as usize],
-                                ));
-                            });
-                        }
-                    }
-                    *lw -= d2 * inv2;
+                    *lw -= grid.capped_d2(x, cap2) * inv2;
                 }
             });
-        // Normalize in a fixed order (deterministic for any thread count).
-        let mx = self.logw.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let mut sum = 0.0;
-        for (w, lw) in self.weights.iter_mut().zip(&self.logw) {
-            *w = (lw - mx).exp();
-            sum += *w;
-        }
-        let mut ess_den = 0.0;
-        for (w, lw) in self.weights.iter_mut().zip(self.logw.iter_mut()) {
-            *w /= sum;
-            *lw = w.ln();
-            ess_den += *w * *w;
-        }
+        // Normalize: parallel over fixed chunks, partial sums added in chunk
+        // order, so the bits do not depend on the thread count.
+        const CHUNK: usize = 1024;
+        let mx = self
+            .logw
+            .par_iter()
+            .copied()
+            .reduce(|| f64::NEG_INFINITY, f64::max);
+        let sums = &mut self.chunk_sums;
+        sums.clear();
+        sums.resize(self.logw.len().div_ceil(CHUNK), 0.0);
+        self.weights
+            .par_chunks_mut(CHUNK)
+            .zip(self.logw.par_chunks(CHUNK))
+            .zip(sums.par_iter_mut())
+            .for_each(|((w, lw), s)| {
+                let mut acc = 0.0;
+                for (w, lw) in w.iter_mut().zip(lw) {
+                    *w = (lw - mx).exp();
+                    acc += *w;
+                }
+                *s = acc;
+            });
+        let sum: f64 = sums.iter().sum();
+        let (inv, shift) = (1.0 / sum, mx + sum.ln());
+        self.weights
+            .par_chunks_mut(CHUNK)
+            .zip(self.logw.par_chunks_mut(CHUNK))
+            .zip(sums.par_iter_mut())
+            .for_each(|((w, lw), s)| {
+                let mut acc = 0.0;
+                for (w, lw) in w.iter_mut().zip(lw.iter_mut()) {
+                    *w *= inv;
+                    *lw -= shift;
+                    acc += *w * *w;
+                }
+                *s = acc;
+            });
+        let ess_den: f64 = sums.iter().sum();
         let ess = 1.0 / ess_den;
         let e = self.summarize(ess);
         if ess < self.opts.resample_threshold * self.opts.num_particles as f64 {

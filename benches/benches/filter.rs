@@ -1,0 +1,65 @@
+//! One particle-filter step (motion, nearest-candidate measurement through
+//! the per-step k-d tree, normalization, resampling when due) for 1e3, 1e4
+//! and 1e5 particles against a 200-point candidate polyline, on 1 and 2
+//! threads. The NumPy + cKDTree reference is `benches/python/compare_filter.py`.
+
+use std::hint::black_box;
+
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use nalgebra::Vector3;
+use velcontact_core::filter::{CandidateSet, FilterOptions, ParticleFilter};
+
+/// A 200-point helix-like candidate curve (m), as a zero set would give.
+fn curve(phase: f64) -> CandidateSet {
+    let points: Vec<Vector3<f64>> = (0..200)
+        .map(|k| {
+            let s = k as f64 / 199.0;
+            Vector3::new(
+                0.02 * (6.0 * s + phase).cos(),
+                0.02 * (6.0 * s + phase).sin(),
+                0.15 * s - 0.075,
+            )
+        })
+        .collect();
+    let segments = (0..199).map(|k| [k as u32, k as u32 + 1]).collect();
+    CandidateSet { points, segments }
+}
+
+fn bench(c: &mut Criterion) {
+    let sets: Vec<CandidateSet> = (0..16).map(|k| curve(k as f64 * 0.01)).collect();
+    for n in [1_000usize, 10_000, 100_000] {
+        let mut g = c.benchmark_group("filter_step");
+        if n == 100_000 {
+            g.sample_size(20);
+        }
+        for threads in [1usize, 2] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("pool");
+            let opts = FilterOptions {
+                num_particles: n,
+                motion_std: 5e-4,
+                measurement_std: 2e-3,
+                ..Default::default()
+            };
+            let mut f = ParticleFilter::new(opts).expect("filter");
+            f.reset(&sets[0]).expect("reset");
+            let mut k = 0;
+            g.bench_with_input(
+                BenchmarkId::new(format!("{threads}_threads"), n),
+                &n,
+                |b, _| {
+                    b.iter(|| {
+                        k = (k + 1) % sets.len();
+                        pool.install(|| black_box(f.step(&sets[k], None).expect("step")));
+                    })
+                },
+            );
+        }
+        g.finish();
+    }
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
