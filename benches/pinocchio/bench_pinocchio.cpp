@@ -8,6 +8,8 @@
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/joint-configuration.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/serialization.hpp>
 
@@ -18,7 +20,7 @@
 
 namespace pin = pinocchio;
 
-static double bench(const char* label, const std::string& model_file, const std::string& frame, bool with_velocity) {
+static double bench(const char* label, const std::string& model_file, const std::string& frame, int mode) {
   pin::Model model;
   model.loadFromBinary(model_file);  // written by run.sh from the URDF with Pinocchio's parser
   pin::Data data(model);
@@ -38,7 +40,11 @@ static double bench(const char* label, const std::string& model_file, const std:
     auto t0 = std::chrono::steady_clock::now();
     for (int k = 0; k < iters; ++k) {
       const auto& q = qs[k % n];
-      if (with_velocity) {
+      if (mode == 2) {
+        pin::crba(model, data, q);
+        const auto& b = pin::nonLinearEffects(model, data, q, vs[k % n]);
+        sink = sink + data.M(0, 0) + b[0];
+      } else if (mode == 1) {
         pin::forwardKinematics(model, data, q, vs[k % n]);
         pin::Motion v = pin::getFrameVelocity(model, data, fid, pin::LOCAL);
         sink = sink + v.linear()[0];
@@ -62,9 +68,11 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "usage: %s SOLO12_MODEL PANDA_MODEL (pinocchio binary models)\n", argv[0]);
     return 2;
   }
-  bench("pinocchio solo12 FK + LOCAL frame Jacobian", argv[1], "FL_FOOT", false);
-  bench("pinocchio panda FK + LOCAL frame Jacobian", argv[2], "panda_hand_tcp", false);
-  bench("pinocchio solo12 FK(q, v) + frame velocity", argv[1], "FL_FOOT", true);
-  bench("pinocchio panda FK(q, v) + frame velocity", argv[2], "panda_hand_tcp", true);
+  bench("pinocchio solo12 FK + LOCAL frame Jacobian", argv[1], "FL_FOOT", 0);
+  bench("pinocchio panda FK + LOCAL frame Jacobian", argv[2], "panda_hand_tcp", 0);
+  bench("pinocchio solo12 FK(q, v) + frame velocity", argv[1], "FL_FOOT", 1);
+  bench("pinocchio panda FK(q, v) + frame velocity", argv[2], "panda_hand_tcp", 1);
+  bench("pinocchio solo12 crba + nonLinearEffects", argv[1], "FL_FOOT", 2);
+  bench("pinocchio panda crba + nonLinearEffects", argv[2], "panda_hand_tcp", 2);
   return 0;
 }

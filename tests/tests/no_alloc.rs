@@ -90,6 +90,22 @@ fn hot_path_allocates_nothing() {
     }
     let after = ALLOCS.load(Ordering::SeqCst);
     assert_eq!(after - before, 0, "allocations on the hot path");
+
+    // Dynamics: mass matrix, bias forces and RNEA.
+    let mut dd = velcontact_core::dynamics::DynamicsData::new(&model);
+    let g = velcontact_core::dynamics::GRAVITY;
+    let v18 = [0.2; 18];
+    let before = ALLOCS.load(Ordering::SeqCst);
+    for _ in 0..100 {
+        velcontact_core::dynamics::mass_matrix(&model, &mut dd, &q).unwrap();
+        velcontact_core::dynamics::bias_forces(&model, &mut dd, &q, &v18, Some(&base), &g).unwrap();
+        velcontact_core::dynamics::rnea(&model, &mut dd, &q, &v18, &v18, Some(&base), &g).unwrap();
+    }
+    assert_eq!(
+        ALLOCS.load(Ordering::SeqCst) - before,
+        0,
+        "allocations in dynamics"
+    );
 }
 
 #[test]

@@ -33,6 +33,7 @@
 //! # Ok::<(), velcontact_core::Error>(())
 //! ```
 
+pub mod dynamics;
 pub mod error;
 pub mod filter;
 pub mod geometry;

@@ -483,6 +483,76 @@ impl RobotModel {
         m.resolve_mesh(link, filename).py()
     }
 
+    /// ``(n, n)`` joint-space mass matrix ``M(q)`` (CRBA); ``n = nv``, or
+    /// ``6 + nv`` for a floating base with the base's body twist first.
+    fn mass_matrix<'py>(
+        &self,
+        py: Python<'py>,
+        q: AnyArray<'py>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let m = self.model();
+        let q = vector("q", &q, m.nq())?;
+        let mut d = velcontact_core::dynamics::DynamicsData::new(&m);
+        let mm = velcontact_core::dynamics::mass_matrix(&m, &mut d, &q).py()?;
+        let n = mm.nrows();
+        PyArray1::from_vec(py, mm.transpose().as_slice().to_vec()).reshape([n, n])
+    }
+
+    /// ``(n,)`` bias forces ``C(q, qd) qd + g(q)`` (RNEA with zero
+    /// acceleration); ``qd`` has the base's body twist first for a floating
+    /// base, whose ``base_pose`` sets gravity's direction. ``gravity`` is
+    /// the world-frame gravity (default ``[0, 0, -9.81]``).
+    #[pyo3(signature = (q, qd, *, base_pose = None, gravity = None))]
+    fn bias_forces<'py>(
+        &self,
+        py: Python<'py>,
+        q: AnyArray<'py>,
+        qd: AnyArray<'py>,
+        base_pose: Option<AnyArray<'py>>,
+        gravity: Option<AnyArray<'py>>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let m = self.model();
+        let n = velcontact_core::dynamics::dim(&m);
+        let q = vector("q", &q, m.nq())?;
+        let qd = vector("qd", &qd, n)?;
+        let base = base_pose.map(|b| pose("base_pose", &b)).transpose()?;
+        let g = gravity
+            .map(|g| crate::arrays::point("gravity", &g))
+            .transpose()?
+            .unwrap_or(velcontact_core::dynamics::GRAVITY);
+        let mut d = velcontact_core::dynamics::DynamicsData::new(&m);
+        let tau =
+            velcontact_core::dynamics::bias_forces(&m, &mut d, &q, &qd, base.as_ref(), &g).py()?;
+        Ok(PyArray1::from_slice(py, tau))
+    }
+
+    /// ``(n,)`` inverse dynamics ``M(q) qdd + C(q, qd) qd + g(q)`` (RNEA).
+    #[pyo3(signature = (q, qd, qdd, *, base_pose = None, gravity = None))]
+    fn rnea<'py>(
+        &self,
+        py: Python<'py>,
+        q: AnyArray<'py>,
+        qd: AnyArray<'py>,
+        qdd: AnyArray<'py>,
+        base_pose: Option<AnyArray<'py>>,
+        gravity: Option<AnyArray<'py>>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let m = self.model();
+        let n = velcontact_core::dynamics::dim(&m);
+        let q = vector("q", &q, m.nq())?;
+        let qd = vector("qd", &qd, n)?;
+        let qdd = vector("qdd", &qdd, n)?;
+        let base = base_pose.map(|b| pose("base_pose", &b)).transpose()?;
+        let g = gravity
+            .map(|g| crate::arrays::point("gravity", &g))
+            .transpose()?
+            .unwrap_or(velcontact_core::dynamics::GRAVITY);
+        let mut d = velcontact_core::dynamics::DynamicsData::new(&m);
+        let tau =
+            velcontact_core::dynamics::rnea(&m, &mut d, &q, &qd, &qdd, base.as_ref(), &g).py()?;
+        Ok(PyArray1::from_slice(py, tau))
+    }
+
     fn __repr__(&self) -> String {
         let m = self.model();
         format!(

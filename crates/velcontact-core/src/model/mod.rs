@@ -84,6 +84,9 @@ pub struct Model {
     pub(crate) loops: Vec<LoopClosure>,
     /// Indices in `q` of the joints solved by the loop closures.
     pub(crate) passive: Vec<usize>,
+    /// Spatial inertia of each body in its frame, `[v; w]` ordering (see
+    /// [`Model::body_inertia`]).
+    pub(crate) body_inertia: Vec<nalgebra::Matrix6<f64>>,
 }
 
 /// Index of a link in a [`Model`], from [`Model::link_id`]. Looking a name
@@ -262,6 +265,27 @@ impl Model {
     /// Indices in `q` of the passive joints that the loop closures solve.
     pub fn passive_joints(&self) -> &[usize] {
         &self.passive
+    }
+
+    /// The spatial inertia of body `b` about its frame origin, in its frame,
+    /// for twists ordered `[v; w]`: `M = [[m I, -m hat(c)], [m hat(c), I_o]]`
+    /// with `c` the centre of mass and `I_o = R I_c R^T + m (|c|^2 I - c c^T)`
+    /// the rotational inertia about the origin, summed over the body's links.
+    /// Kinetic energy is `V^T M V / 2`.
+    pub fn body_inertia(&self, b: usize) -> &nalgebra::Matrix6<f64> {
+        &self.body_inertia[b]
+    }
+
+    /// A copy with every link's mass and inertia scaled by `mass_scale[b]`
+    /// per body (for inertial-noise studies); errors on a wrong length.
+    pub fn with_scaled_inertia(&self, mass_scale: &[f64]) -> Result<Model> {
+        crate::error::check_len("mass_scale", mass_scale, self.num_bodies())?;
+        crate::error::check_finite("mass_scale", mass_scale)?;
+        let mut m = self.clone();
+        for (i, s) in mass_scale.iter().enumerate() {
+            m.body_inertia[i] *= *s;
+        }
+        Ok(m)
     }
 
     /// Checks that `q`-shaped input has length `nq` and finite values.

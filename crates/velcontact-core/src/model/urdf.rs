@@ -466,7 +466,14 @@ pub(super) fn build(xml: &str, origin: &str, options: &LoadOptions) -> Result<Mo
             q_joints[index] = i;
         }
     }
+    let mut body_inertia = vec![nalgebra::Matrix6::zeros(); joints.len() + 1];
+    for l in &out_links {
+        if let Some(i) = &l.inertial {
+            body_inertia[l.body] += spatial_inertia(&(l.placement * i.origin), i.mass, &i.inertia);
+        }
+    }
     Ok(Model {
+        body_inertia,
         name: robot.name.clone(),
         floating_base: options.floating_base,
         joints,
@@ -483,4 +490,26 @@ pub(super) fn build(xml: &str, origin: &str, options: &LoadOptions) -> Result<Mo
         loops: Vec::new(),
         passive: Vec::new(),
     })
+}
+
+/// The spatial inertia (`[v; w]` ordering) about the frame origin of a body
+/// of mass `m` and inertia `ic` about its centre of mass, the centre-of-mass
+/// frame at `com` in that frame.
+pub(crate) fn spatial_inertia(
+    com: &Isometry3<f64>,
+    m: f64,
+    ic: &Matrix3<f64>,
+) -> nalgebra::Matrix6<f64> {
+    let c = com.translation.vector;
+    let r = com.rotation.to_rotation_matrix().into_inner();
+    let io =
+        r * ic * r.transpose() + (Matrix3::identity() * c.norm_squared() - c * c.transpose()) * m;
+    let ch = crate::spatial::hat(&c) * m;
+    let mut out = nalgebra::Matrix6::zeros();
+    out.fixed_view_mut::<3, 3>(0, 0)
+        .copy_from(&(Matrix3::identity() * m));
+    out.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-ch));
+    out.fixed_view_mut::<3, 3>(3, 0).copy_from(&ch);
+    out.fixed_view_mut::<3, 3>(3, 3).copy_from(&io);
+    out
 }
