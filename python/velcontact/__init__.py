@@ -11,7 +11,7 @@ world-from-frame matrices, and all arrays are ``float64``.
 
 from __future__ import annotations
 
-from . import errors
+from . import errors, signal
 from ._velcontact import (
     Candidates,
     Cluster,
@@ -45,6 +45,7 @@ __all__ = [
     "SpatialLocalizer",
     "__version__",
     "errors",
+    "signal",
     "VelcontactError",
     "InvalidInputError",
     "UrdfError",

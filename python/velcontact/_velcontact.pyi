@@ -11,12 +11,15 @@ from typing import final
 __all__ = [
     "Candidates",
     "Cluster",
+    "LowPass",
     "ParticleFilter",
     "RobotModel",
     "SpatialLocalizer",
     "Surface",
     "VelocityLocalizer",
     "__version__",
+    "finite_difference",
+    "quantize",
 ]
 __version__: str
 
@@ -275,3 +278,14 @@ class SpatialLocalizer:
         base_twists: _ArrayLike | None = None,
         t: _ArrayLike | None = None,
     ) -> _F64: ...
+
+def quantize(x: _ArrayLike, bits: int) -> _F64: ...
+def finite_difference(x: _ArrayLike, t: _ArrayLike, *, window: int = 1) -> _F64: ...
+@final
+class LowPass:
+    def __new__(cls, order: int, cutoff_hz: float, sample_rate_hz: float, *, channels: int = 1) -> LowPass: ...
+    @property
+    def coefficients(self) -> tuple[_F64, _F64]: ...
+    def step(self, x: _ArrayLike) -> _F64: ...
+    def filter(self, x: _ArrayLike) -> _F64: ...
+    def reset(self) -> None: ...

@@ -41,6 +41,7 @@ pub mod kinematics;
 pub mod localize;
 pub mod model;
 pub mod rng;
+pub mod signal;
 pub mod spatial;
 
 pub use error::{Error, Result};

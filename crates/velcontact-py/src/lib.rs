@@ -9,6 +9,7 @@ mod errors;
 mod filter;
 mod localize;
 pub(crate) mod robot;
+mod signal;
 mod surface;
 
 use pyo3::prelude::*;
@@ -24,5 +25,8 @@ fn _velcontact(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<localize::Cluster>()?;
     m.add_class::<filter::ParticleFilter>()?;
     m.add_class::<filter::SpatialLocalizer>()?;
+    m.add_class::<signal::LowPass>()?;
+    m.add_function(wrap_pyfunction!(signal::quantize, m)?)?;
+    m.add_function(wrap_pyfunction!(signal::finite_difference, m)?)?;
     Ok(())
 }
