@@ -14,12 +14,87 @@
 //! * [`bias_forces`]: `C(q, qd) qd + g(q)` (RNEA with zero acceleration);
 //! * [`mass_matrix`]: `M(q)` by CRBA.
 
-use nalgebra::{DMatrix, Isometry3, Matrix6, Vector3};
+use nalgebra::{DMatrix, Isometry3, Matrix3, Matrix6, Vector3};
 
 use crate::Result;
 use crate::kinematics::Data;
 use crate::model::Model;
-use crate::spatial::{Twist, Wrench, adjoint_inverse, transform_twist_inverse, transform_wrench};
+use crate::spatial::{Twist, Wrench, transform_twist_inverse, transform_wrench};
+
+/// A rigid-body spatial inertia by its parameters about a frame's origin:
+/// mass `m`, first moment `h = m c`, rotational inertia `io` about the
+/// origin. As a 6x6 matrix for `[v; w]`: `[[m I, -hat(h)], [hat(h), io]]`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Inertia {
+    /// Mass (kg).
+    pub m: f64,
+    /// First moment `m c` (kg m).
+    pub h: Vector3<f64>,
+    /// Rotational inertia about the origin (kg m^2).
+    pub io: Matrix3<f64>,
+}
+
+impl Inertia {
+    /// From the 6x6 matrix form.
+    pub fn from_matrix(m6: &Matrix6<f64>) -> Self {
+        let hh = m6.fixed_view::<3, 3>(3, 0);
+        Self {
+            m: m6[(0, 0)],
+            h: Vector3::new(hh[(2, 1)], hh[(0, 2)], hh[(1, 0)]),
+            io: m6.fixed_view::<3, 3>(3, 3).into_owned(),
+        }
+    }
+
+    /// The 6x6 matrix form.
+    pub fn to_matrix(&self) -> Matrix6<f64> {
+        let hh = crate::spatial::hat(&self.h);
+        let mut out = Matrix6::zeros();
+        out.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(Matrix3::identity() * self.m));
+        out.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-hh));
+        out.fixed_view_mut::<3, 3>(3, 0).copy_from(&hh);
+        out.fixed_view_mut::<3, 3>(3, 3).copy_from(&self.io);
+        out
+    }
+
+    /// The momentum `M V = [m v - h x w; h x v + io w]`.
+    #[inline]
+    pub fn apply(&self, v: &Twist) -> Wrench {
+        Wrench::new(
+            v.linear * self.m - self.h.cross(&v.angular),
+            self.h.cross(&v.linear) + self.io * v.angular,
+        )
+    }
+
+    /// The same body's inertia about the parent frame, for `h_pb = H_parent,body`:
+    /// `c' = R c + t`, `I_o' = R I_c R^T + m (|c'|^2 I - c' c'^T)` with
+    /// `I_c = I_o - m (|c|^2 I - c c^T)`, written with `h = m c`.
+    #[inline]
+    pub fn transformed(&self, h_pb: &Isometry3<f64>) -> Inertia {
+        let r = h_pb.rotation.to_rotation_matrix().into_inner();
+        let t = h_pb.translation.vector;
+        let parallel = |h: &Vector3<f64>| {
+            if self.m > 0.0 {
+                (Matrix3::identity() * h.norm_squared() - h * h.transpose()) / self.m
+            } else {
+                Matrix3::zeros()
+            }
+        };
+        let ic = self.io - parallel(&self.h);
+        let h2 = r * self.h + t * self.m;
+        Inertia {
+            m: self.m,
+            h: h2,
+            io: r * ic * r.transpose() + parallel(&h2),
+        }
+    }
+
+    fn add(&mut self, o: &Inertia) {
+        self.m += o.m;
+        self.h += o.h;
+        self.io += o.io;
+    }
+}
 
 /// Standard gravity in the world frame (m/s^2).
 pub const GRAVITY: Vector3<f64> = Vector3::new(0.0, 0.0, -9.81);
@@ -33,7 +108,7 @@ pub struct DynamicsData {
     v: Vec<Twist>,
     a: Vec<Twist>,
     f: Vec<Wrench>,
-    composite: Vec<Matrix6<f64>>,
+    composite: Vec<Inertia>,
     /// The last result of [`rnea`] / [`bias_forces`] (`nv`, plus 6 leading
     /// base entries for a floating base).
     pub tau: Vec<f64>,
@@ -52,7 +127,14 @@ impl DynamicsData {
             v: vec![Twist::zero(); nb],
             a: vec![Twist::zero(); nb],
             f: vec![Wrench::default(); nb],
-            composite: vec![Matrix6::zeros(); nb],
+            composite: vec![
+                Inertia {
+                    m: 0.0,
+                    h: Vector3::zeros(),
+                    io: Matrix3::zeros()
+                };
+                nb
+            ],
             tau: vec![0.0; n],
             mass: DMatrix::zeros(n, n),
         }
@@ -81,10 +163,6 @@ fn cross_force(v: &Twist, f: &Wrench) -> Wrench {
         v.angular.cross(&f.force),
         v.angular.cross(&f.torque) + v.linear.cross(&f.force),
     )
-}
-
-fn mul(m: &Matrix6<f64>, v: &Twist) -> Wrench {
-    Wrench::from_vector(&(m * v.to_vector()))
 }
 
 fn check(model: &Model, what: &str, x: &[f64]) -> Result<()> {
@@ -136,9 +214,9 @@ pub fn rnea<'d>(
             transform_twist_inverse(&h, &data.a[p]) + s * qdd[off + col] + data.v[b].cross(&vj);
     }
     for b in 0..model.num_bodies() {
-        let ib = model.body_inertia(b);
-        let mv = mul(ib, &data.v[b]);
-        let fa = mul(ib, &data.a[b]);
+        let ib = &model.body_params[b];
+        let mv = ib.apply(&data.v[b]);
+        let fa = ib.apply(&data.a[b]);
         let c = cross_force(&data.v[b], &mv);
         data.f[b] = Wrench::new(fa.force + c.force, fa.torque + c.torque);
     }
@@ -204,13 +282,12 @@ pub fn mass_matrix<'d>(
         data.h_pb[jt.child_body] = jt.placement * jt.motion(jt.position(q));
     }
     for b in 0..model.num_bodies() {
-        data.composite[b] = *model.body_inertia(b);
+        data.composite[b] = model.body_params[b];
     }
     for jt in model.joints().iter().rev() {
         let (b, p) = (jt.child_body, jt.parent_body);
-        let x = adjoint_inverse(&data.h_pb[b]); // parent twist -> child frame
-        let add = x.transpose() * data.composite[b] * x;
-        data.composite[p] += add;
+        let add = data.composite[b].transformed(&data.h_pb[b]);
+        data.composite[p].add(&add);
     }
     data.mass.fill(0.0);
     for (j, jt) in model.joints().iter().enumerate() {
@@ -218,7 +295,7 @@ pub fn mass_matrix<'d>(
         let (ci, mi) = jt.column();
         let s = joint_screw(model, j).to_vector() * mi;
         // F: the composite's reaction to the joint's unit motion, walked to the root.
-        let mut f = Wrench::from_vector(&(data.composite[b] * s));
+        let mut f = data.composite[b].apply(&Twist::from_vector(&s));
         let mut body = b;
         let mut jj = j;
         loop {
@@ -247,9 +324,10 @@ pub fn mass_matrix<'d>(
         }
     }
     if off == 6 {
+        let base = data.composite[0].to_matrix();
         for r in 0..6 {
             for c in 0..6 {
-                data.mass[(r, c)] = data.composite[0][(r, c)];
+                data.mass[(r, c)] = base[(r, c)];
             }
         }
     }
