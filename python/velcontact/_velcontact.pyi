@@ -13,6 +13,7 @@ __all__ = [
     "Cluster",
     "LowPass",
     "ParticleFilter",
+    "PositionLocalizer",
     "RobotModel",
     "SpatialLocalizer",
     "Surface",
@@ -289,3 +290,20 @@ class LowPass:
     def step(self, x: _ArrayLike) -> _F64: ...
     def filter(self, x: _ArrayLike) -> _F64: ...
     def reset(self) -> None: ...
+
+@final
+class PositionLocalizer:
+    def __new__(cls, surface: Surface, *, eps: float | None = None, exact: bool = True) -> PositionLocalizer: ...
+    def candidates(
+        self, pose_before: _ArrayLike, pose_now: _ArrayLike, dt: float, *, twist_before: _ArrayLike | None = None
+    ) -> Candidates: ...
+    def localize_series(
+        self,
+        poses: _ArrayLike,
+        in_contact: Sequence[bool] | npt.NDArray[np.bool_],
+        t: _ArrayLike,
+        *,
+        window: int = 1,
+    ) -> tuple[_F64, npt.NDArray[np.int64]]: ...
+    @staticmethod
+    def outline_intersections(vertices: _ArrayLike, pose_before: _ArrayLike, pose_now: _ArrayLike) -> _F64: ...

@@ -661,3 +661,67 @@ fn mesh_cut_by_the_plane_is_a_closed_outline() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn position_method_tends_to_the_velocity_method() {
+    use velcontact_core::localize::{PositionLocalizer, finite_motion_twist};
+    let s = Surface::from_shape(
+        &CollisionShape::Capsule {
+            radius: 0.02,
+            length: 0.1,
+        },
+        &Isometry3::identity(),
+        &opts(0.003),
+    )
+    .unwrap();
+    let vel = localizer(s);
+    let pos = PositionLocalizer::new(vel.clone());
+    let h0 = Isometry3::new(Vector3::new(0.1, 0.2, 0.3), Vector3::new(0.2, -0.1, 0.4));
+    // A constant twist: the finite-motion twist equals it at any window.
+    let v = Twist::new(Vector3::new(0.1, -0.05, 0.02), Vector3::new(0.5, 1.0, -0.3));
+    for dt in [0.1, 0.02, 0.001] {
+        let h1 = h0 * velcontact_core::spatial::se3_exp(&(v * dt));
+        let xi = finite_motion_twist(&h0, &h1, dt).unwrap();
+        assert_relative_eq!(xi.to_vector(), v.to_vector(), epsilon = 1e-10);
+        let mut a = velcontact_core::localize::Candidates::default();
+        pos.candidates_into(&h0, &h1, dt, None, &mut a).unwrap();
+        let b = vel.candidates(&v, None, None).unwrap();
+        assert_eq!(a.indices, b.indices);
+    }
+    // A varying twist V(t) = V0 + t V1: the window's twist approaches V(t1) as dt shrinks (first order).
+    let v1 = Twist::new(Vector3::new(0.3, 0.0, -0.2), Vector3::new(-2.0, 0.5, 1.0));
+    let mut errs = Vec::new();
+    for dt in [0.04, 0.01, 0.0025] {
+        let steps = 200;
+        let mut h = h0;
+        for k in 0..steps {
+            let t = dt * k as f64 / steps as f64;
+            h *= velcontact_core::spatial::se3_exp(&((v + v1 * t) * (dt / steps as f64)));
+        }
+        let xi = finite_motion_twist(&h0, &h, dt).unwrap();
+        errs.push((xi - (v + v1 * dt)).to_vector().norm());
+    }
+    assert!(
+        errs[1] < 0.3 * errs[0] && errs[2] < 0.3 * errs[1],
+        "{errs:?}"
+    );
+}
+
+#[test]
+fn position_method_planar_outlines_meet_at_a_stationary_contact() {
+    use velcontact_core::localize::PositionLocalizer;
+    // The rectangle pivots about its +y face point (0.1, 0.005) (a stationary wedge contact).
+    let (l, d) = (0.15, 0.01);
+    let verts = [
+        Vector2::new(0.0, -d / 2.0),
+        Vector2::new(l, -d / 2.0),
+        Vector2::new(l, d / 2.0),
+        Vector2::new(0.0, d / 2.0),
+    ];
+    let c = Vector3::new(0.1, d / 2.0, 0.0);
+    let h0 = Isometry3::new(Vector3::new(0.2, 0.1, 0.0), Vector3::new(0.0, 0.0, 0.3));
+    let w = Vector3::new(0.0, 0.0, 0.05);
+    let h1 = h0 * velcontact_core::spatial::se3_exp(&Twist::new(-w.cross(&c), w));
+    let pts = PositionLocalizer::outline_intersections(&verts, &h0, &h1);
+    assert!(pts.iter().any(|p| (p - c.xy()).norm() < 1e-12), "{pts:?}");
+}

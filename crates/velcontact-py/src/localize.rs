@@ -337,3 +337,140 @@ impl VelocityLocalizer {
         Ok(PyArray1::from_vec(py, out))
     }
 }
+
+/// The position-based method (Sec. III-A): the surface at ``t - dt`` and at
+/// ``t`` meet at a stationary contact; candidates are the velocity method's
+/// for the finite-motion twist ``log(H(t-dt)^-1 H(t)) / dt``.
+#[pyclass(module = "velcontact", frozen)]
+pub struct PositionLocalizer {
+    inner: loc::PositionLocalizer,
+}
+
+#[pymethods]
+impl PositionLocalizer {
+    #[new]
+    #[pyo3(signature = (surface, *, eps = None, exact = true))]
+    fn new(surface: &Surface, eps: Option<f64>, exact: bool) -> PyResult<Self> {
+        let opts = LocalizerOptions {
+            eps,
+            exact,
+            ..Default::default()
+        };
+        Ok(Self {
+            inner: loc::PositionLocalizer::new(
+                loc::VelocityLocalizer::new((*surface.inner).clone(), opts).py()?,
+            ),
+        })
+    }
+
+    /// Candidates for the link moving from ``pose_before`` to ``pose_now``
+    /// (``(4, 4)`` or ``(7,)`` world-from-link) over ``dt`` s;
+    /// ``twist_before`` is the finite-motion twist before first contact.
+    #[pyo3(signature = (pose_before, pose_now, dt, *, twist_before = None))]
+    fn candidates(
+        &self,
+        pose_before: AnyArray<'_>,
+        pose_now: AnyArray<'_>,
+        dt: f64,
+        twist_before: Option<AnyArray<'_>>,
+    ) -> PyResult<Candidates> {
+        let (h0, h1) = (
+            crate::arrays::pose("pose_before", &pose_before)?,
+            crate::arrays::pose("pose_now", &pose_now)?,
+        );
+        let tb = twist_before
+            .map(|b| crate::arrays::twist("twist_before", &b))
+            .transpose()?;
+        let mut c = loc::Candidates::default();
+        self.inner
+            .candidates_into(&h0, &h1, dt, tb.as_ref(), &mut c)
+            .py()?;
+        let s = self.inner.velocity().surface();
+        let points = c.indices.iter().map(|&i| s.points()[i as usize]).collect();
+        let normals = c.indices.iter().map(|&i| s.normals()[i as usize]).collect();
+        Ok(Candidates {
+            inner: c,
+            points,
+            normals,
+        })
+    }
+
+    /// Tracks a contact over link poses ``(T, 4, 4)`` or ``(T, 7)`` at times
+    /// ``t`` ``(T,)``, comparing each pose with the one ``window`` samples
+    /// earlier; a step counts as in contact when both ends of its window
+    /// are. Returns ``(estimates (T, 3), counts (T,))`` in the link frame
+    /// (NaN where there is none).
+    #[pyo3(signature = (poses, in_contact, t, *, window = 1))]
+    fn localize_series<'py>(
+        &self,
+        py: Python<'py>,
+        poses: AnyArray<'py>,
+        in_contact: Vec<bool>,
+        t: AnyArray<'py>,
+        window: usize,
+    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<i64>>)> {
+        let n = in_contact.len();
+        let hs = crate::arrays::poses("poses", &poses, n)?;
+        let tv = crate::arrays::vector("t", &t, n)?;
+        if window == 0 {
+            return Err(crate::errors::invalid(
+                "window",
+                "at least 1 sample",
+                "0".into(),
+            ));
+        }
+        let mut twists = Vec::with_capacity(n);
+        for k in 0..n {
+            let j = k.saturating_sub(window);
+            twists.push(if k == j {
+                Twist::zero()
+            } else {
+                loc::finite_motion_twist(&hs[j], &hs[k], tv[k] - tv[j]).py()?
+            });
+        }
+        // Both ends of the window in contact (a pair that straddles the impact
+        // mixes the approach into the finite motion).
+        let flags: Vec<bool> = (0..n)
+            .map(|k| k >= window && in_contact[k] && in_contact[k - window])
+            .collect();
+        let mut tracker =
+            ContactTracker::new(self.inner.velocity().clone(), TrackerOptions::default());
+        let steps = py
+            .detach(|| tracker.track_series(&twists, &flags, Some(&tv)))
+            .py()?;
+        let est: Vec<f64> = steps
+            .iter()
+            .flat_map(|s| s.estimate.map(|p| [p.x, p.y, p.z]).unwrap_or([f64::NAN; 3]))
+            .collect();
+        let counts: Vec<i64> = steps.iter().map(|s| s.num_candidates as i64).collect();
+        Ok((
+            PyArray1::from_vec(py, est).reshape([n, 3])?,
+            PyArray1::from_vec(py, counts),
+        ))
+    }
+
+    /// The exact meeting points ``(m, 2)`` of a planar outline ``vertices``
+    /// ``(k, 2)`` (link frame) at ``pose_before`` and ``pose_now``, in the
+    /// link frame at ``pose_now``.
+    #[staticmethod]
+    fn outline_intersections<'py>(
+        py: Python<'py>,
+        vertices: AnyArray<'py>,
+        pose_before: AnyArray<'py>,
+        pose_now: AnyArray<'py>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let (_, d) = rows("vertices", &vertices, 2)?;
+        let v: Vec<nalgebra::Vector2<f64>> = d
+            .chunks(2)
+            .map(|c| nalgebra::Vector2::new(c[0], c[1]))
+            .collect();
+        let (h0, h1) = (
+            crate::arrays::pose("pose_before", &pose_before)?,
+            crate::arrays::pose("pose_now", &pose_now)?,
+        );
+        let pts = loc::PositionLocalizer::outline_intersections(&v, &h0, &h1);
+        let n = pts.len();
+        let flat: Vec<f64> = pts.iter().flat_map(|p| [p.x, p.y]).collect();
+        PyArray1::from_vec(py, flat).reshape([n, 2])
+    }
+}

@@ -12,6 +12,7 @@
 //!   clusters; unobservable samples kept apart.
 //! * [`planar`]: the closed forms of eq. 10-12 and Fig. 1.
 //! * [`ContactTracker`]: follows a contact through time.
+//! * [`PositionLocalizer`]: the position-based baseline of Sec. III-A.
 //!
 //! # Fixed `eps` or the gate?
 //! `c_n = a . V` inherits the twist's noise: `sigma_i^2 = a_i^T Sigma_V a_i`,
@@ -26,12 +27,14 @@
 
 mod cluster;
 pub mod planar;
+mod position;
 mod spatial;
 mod tracker;
 mod velocity;
 mod zero_set;
 
 pub use cluster::Cluster;
+pub use position::{PositionLocalizer, finite_motion_twist};
 pub use spatial::SpatialLocalizer;
 pub use tracker::{ContactTracker, TrackFlag, TrackStep, TrackerOptions};
 pub use velocity::{Candidates, LocalizerOptions, MotionStatus, VelocityLocalizer};
