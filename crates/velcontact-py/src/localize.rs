@@ -338,6 +338,9 @@ impl VelocityLocalizer {
     }
 }
 
+/// Estimates `(T, 3)` and candidate counts `(T,)`.
+type SeriesResult<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<i64>>);
+
 /// The position-based method (Sec. III-A): the surface at ``t - dt`` and at
 /// ``t`` meet at a stationary contact; candidates are the velocity method's
 /// for the finite-motion twist ``log(H(t-dt)^-1 H(t)) / dt``.
@@ -408,7 +411,7 @@ impl PositionLocalizer {
         in_contact: Vec<bool>,
         t: AnyArray<'py>,
         window: usize,
-    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<i64>>)> {
+    ) -> PyResult<SeriesResult<'py>> {
         let n = in_contact.len();
         let hs = crate::arrays::poses("poses", &poses, n)?;
         let tv = crate::arrays::vector("t", &t, n)?;
