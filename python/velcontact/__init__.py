@@ -15,11 +15,13 @@ from . import errors, signal
 from ._velcontact import (
     Candidates,
     Cluster,
+    MomentumObserver,
     ParticleFilter,
     PositionLocalizer,
     RobotModel,
     SpatialLocalizer,
     Surface,
+    TorqueLocalizer,
     VelocityLocalizer,
     __version__,
 )
@@ -42,6 +44,8 @@ __all__ = [
     "VelocityLocalizer",
     "Candidates",
     "Cluster",
+    "MomentumObserver",
+    "TorqueLocalizer",
     "ParticleFilter",
     "PositionLocalizer",
     "SpatialLocalizer",

@@ -12,11 +12,13 @@ __all__ = [
     "Candidates",
     "Cluster",
     "LowPass",
+    "MomentumObserver",
     "ParticleFilter",
     "PositionLocalizer",
     "RobotModel",
     "SpatialLocalizer",
     "Surface",
+    "TorqueLocalizer",
     "VelocityLocalizer",
     "__version__",
     "finite_difference",
@@ -307,3 +309,16 @@ class PositionLocalizer:
     ) -> tuple[_F64, npt.NDArray[np.int64]]: ...
     @staticmethod
     def outline_intersections(vertices: _ArrayLike, pose_before: _ArrayLike, pose_now: _ArrayLike) -> _F64: ...
+
+@final
+class TorqueLocalizer:
+    def __new__(
+        cls, model: RobotModel, link: str, surface: Surface, *, friction: float | None = None
+    ) -> TorqueLocalizer: ...
+    def localize(self, q: _ArrayLike, tau_ext: _ArrayLike, *, top_k: int = 5) -> dict[str, Any]: ...
+
+@final
+class MomentumObserver:
+    def __new__(cls, model: RobotModel, gain: float) -> MomentumObserver: ...
+    def update(self, t: float, q: _ArrayLike, qd: _ArrayLike, tau_m: _ArrayLike) -> _F64: ...
+    def run(self, t: _ArrayLike, q: _ArrayLike, qd: _ArrayLike, tau_m: _ArrayLike) -> _F64: ...

@@ -24,6 +24,8 @@ fn _velcontact(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<localize::Candidates>()?;
     m.add_class::<localize::Cluster>()?;
     m.add_class::<localize::PositionLocalizer>()?;
+    m.add_class::<localize::TorqueLocalizer>()?;
+    m.add_class::<localize::MomentumObserver>()?;
     m.add_class::<filter::ParticleFilter>()?;
     m.add_class::<filter::SpatialLocalizer>()?;
     m.add_class::<signal::LowPass>()?;

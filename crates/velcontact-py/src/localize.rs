@@ -477,3 +477,158 @@ impl PositionLocalizer {
         PyArray1::from_vec(py, flat).reshape([n, 2])
     }
 }
+
+/// The torque-based method (Sec. III-B): the surface point and force that
+/// explain ``tau_ext = J_c^T f``, frictionless (``friction=None``) or inside
+/// a friction cone of coefficient ``friction``.
+#[pyclass(module = "velcontact", frozen)]
+pub struct TorqueLocalizer {
+    inner: loc::TorqueLocalizer,
+    model: std::sync::Arc<velcontact_core::model::Model>,
+}
+
+#[pymethods]
+impl TorqueLocalizer {
+    #[new]
+    #[pyo3(signature = (model, link, surface, *, friction = None))]
+    fn new(
+        model: &crate::robot::RobotModel,
+        link: &str,
+        surface: &Surface,
+        friction: Option<f64>,
+    ) -> PyResult<Self> {
+        let m = model.model();
+        let id = m.link_id(link).py()?;
+        let force = match friction {
+            None => loc::ForceModel::Frictionless,
+            Some(mu) => loc::ForceModel::Friction { mu },
+        };
+        Ok(Self {
+            inner: loc::TorqueLocalizer::new((*surface.inner).clone(), id, force).py()?,
+            model: m,
+        })
+    }
+
+    /// Fits every surface sample to ``tau_ext`` ``(nv,)`` at ``q``. Returns a
+    /// dict: ``status`` (``"determined"`` or ``"underdetermined"``),
+    /// ``dofs``/``required`` when underdetermined, ``point``, ``normal``,
+    /// ``force`` (link frame), ``residual`` (RMS, N m), ``planar``,
+    /// ``ranking`` (``top_k`` pairs of sample index and squared residual).
+    #[pyo3(signature = (q, tau_ext, *, top_k = 5))]
+    fn localize<'py>(
+        &self,
+        py: Python<'py>,
+        q: AnyArray<'py>,
+        tau_ext: AnyArray<'py>,
+        top_k: usize,
+    ) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+        let m = &self.model;
+        let q = crate::arrays::vector("q", &q, m.nq())?;
+        let tau = crate::arrays::vector("tau_ext", &tau_ext, m.nv())?;
+        let mut data = velcontact_core::kinematics::Data::new(m);
+        let e = self.inner.localize(m, &mut data, &q, &tau, top_k).py()?;
+        let d = pyo3::types::PyDict::new(py);
+        match e.status {
+            loc::TorqueStatus::Determined => d.set_item("status", "determined")?,
+            loc::TorqueStatus::Underdetermined { dofs, required } => {
+                d.set_item("status", "underdetermined")?;
+                d.set_item("dofs", dofs)?;
+                d.set_item("required", required)?;
+            }
+        }
+        d.set_item("point", PyArray1::from_slice(py, e.point.as_slice()))?;
+        d.set_item("normal", PyArray1::from_slice(py, e.normal.as_slice()))?;
+        d.set_item("force", PyArray1::from_slice(py, e.force.as_slice()))?;
+        d.set_item("residual", e.residual)?;
+        d.set_item("planar", e.planar)?;
+        d.set_item("ranking", e.ranking)?;
+        Ok(d)
+    }
+}
+
+/// A first-order generalized-momentum observer of ``tau_ext`` with gain
+/// ``gain`` (1/s): the estimate follows ``tau_ext`` with time constant
+/// ``1/gain``. The model (fixed base) may be perturbed from the true robot.
+#[pyclass(module = "velcontact", frozen)]
+pub struct MomentumObserver {
+    inner: std::sync::Mutex<velcontact_core::dynamics::MomentumObserver>,
+    model: std::sync::Arc<velcontact_core::model::Model>,
+}
+
+#[pymethods]
+impl MomentumObserver {
+    #[new]
+    fn new(model: &crate::robot::RobotModel, gain: f64) -> PyResult<Self> {
+        let m = model.model();
+        Ok(Self {
+            inner: std::sync::Mutex::new(
+                velcontact_core::dynamics::MomentumObserver::new(&m, gain).py()?,
+            ),
+            model: m,
+        })
+    }
+
+    /// One sample at time ``t`` (s): ``q``, ``qd``, motor torques ``tau_m``;
+    /// returns the ``(nv,)`` estimate of ``tau_ext``.
+    fn update<'py>(
+        &self,
+        py: Python<'py>,
+        t: f64,
+        q: AnyArray<'py>,
+        qd: AnyArray<'py>,
+        tau_m: AnyArray<'py>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let m = &self.model;
+        let (q, qd, tau) = (
+            crate::arrays::vector("q", &q, m.nq())?,
+            crate::arrays::vector("qd", &qd, m.nv())?,
+            crate::arrays::vector("tau_m", &tau_m, m.nv())?,
+        );
+        let mut o = self.inner.lock().unwrap_or_else(|e| e.into_inner());
+        Ok(PyArray1::from_slice(
+            py,
+            o.update(m, t, &q, &qd, &tau).py()?,
+        ))
+    }
+
+    /// Estimates over a series: ``t`` ``(T,)``, ``q``/``qd``/``tau_m``
+    /// ``(T, nv)``; returns ``(T, nv)``. Restarts the observer first.
+    fn run<'py>(
+        &self,
+        py: Python<'py>,
+        t: AnyArray<'py>,
+        q: AnyArray<'py>,
+        qd: AnyArray<'py>,
+        tau_m: AnyArray<'py>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let m = &self.model;
+        let n = m.nv();
+        let (nt, qs) = rows("q", &q, m.nq())?;
+        let (_, qds) = rows("qd", &qd, n)?;
+        let (_, taus) = rows("tau_m", &tau_m, n)?;
+        let tv = crate::arrays::vector("t", &t, nt)?;
+        if qds.len() != nt * n || taus.len() != nt * n {
+            return Err(crate::errors::shape(
+                "qd, tau_m",
+                &format!("shape ({nt}, {n}) like q"),
+                format!("{} and {} values", qds.len(), taus.len()),
+            ));
+        }
+        let mut o = self.inner.lock().unwrap_or_else(|e| e.into_inner());
+        o.reset();
+        let mut out = Vec::with_capacity(nt * n);
+        for k in 0..nt {
+            let r = o
+                .update(
+                    m,
+                    tv[k],
+                    &qs[k * m.nq()..(k + 1) * m.nq()],
+                    &qds[k * n..(k + 1) * n],
+                    &taus[k * n..(k + 1) * n],
+                )
+                .py()?;
+            out.extend_from_slice(r);
+        }
+        PyArray1::from_vec(py, out).reshape([nt, n])
+    }
+}

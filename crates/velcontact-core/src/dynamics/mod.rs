@@ -14,6 +14,10 @@
 //! * [`bias_forces`]: `C(q, qd) qd + g(q)` (RNEA with zero acceleration);
 //! * [`mass_matrix`]: `M(q)` by CRBA.
 
+mod observer;
+
+pub use observer::MomentumObserver;
+
 use nalgebra::{DMatrix, Isometry3, Matrix3, Matrix6, Vector3};
 
 use crate::Result;

@@ -13,6 +13,7 @@
 //! * [`planar`]: the closed forms of eq. 10-12 and Fig. 1.
 //! * [`ContactTracker`]: follows a contact through time.
 //! * [`PositionLocalizer`]: the position-based baseline of Sec. III-A.
+//! * [`TorqueLocalizer`]: the torque-based baseline of Sec. III-B.
 //!
 //! # Fixed `eps` or the gate?
 //! `c_n = a . V` inherits the twist's noise: `sigma_i^2 = a_i^T Sigma_V a_i`,
@@ -29,6 +30,7 @@ mod cluster;
 pub mod planar;
 mod position;
 mod spatial;
+mod torque;
 mod tracker;
 mod velocity;
 mod zero_set;
@@ -36,6 +38,7 @@ mod zero_set;
 pub use cluster::Cluster;
 pub use position::{PositionLocalizer, finite_motion_twist};
 pub use spatial::SpatialLocalizer;
+pub use torque::{ForceModel, TorqueEstimate, TorqueLocalizer, TorqueStatus};
 pub use tracker::{ContactTracker, TrackFlag, TrackStep, TrackerOptions};
 pub use velocity::{Candidates, LocalizerOptions, MotionStatus, VelocityLocalizer};
 pub use zero_set::{ZeroSet, extract as extract_zero_set, to_world as zero_set_to_world};
