@@ -60,3 +60,14 @@ def test_dynamics_match_pinocchio(erd: Path, rel: str, links: list[str], floatin
             pair.vc.mass_matrix(q) @ qdd + pair.vc.bias_forces(q, full_qd, base_pose=bp),
             atol=1e-9,
         )
+
+
+def test_scaled_inertia_scales_the_mass_matrix(erd: Path) -> None:
+    import velcontact as vc
+
+    m = vc.RobotModel.from_urdf(erd / "solo_description/robots/solo12.urdf")
+    q = np.linspace(-0.5, 0.5, m.nq)
+    doubled = m.with_scaled_inertia(np.full(m.num_bodies, 2.0))
+    np.testing.assert_allclose(doubled.mass_matrix(q), 2 * m.mass_matrix(q), rtol=1e-12)
+    with pytest.raises(vc.ShapeError):
+        m.with_scaled_inertia([1.0])

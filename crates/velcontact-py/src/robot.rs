@@ -483,6 +483,21 @@ impl RobotModel {
         m.resolve_mesh(link, filename).py()
     }
 
+    /// A copy with each body's mass and inertia scaled by ``scales``
+    /// (one per body, the root first, in joint order), for inertial-noise
+    /// studies.
+    fn with_scaled_inertia(&self, scales: AnyArray<'_>) -> PyResult<RobotModel> {
+        let m = self.model();
+        let s = vector("scales", &scales, m.num_bodies())?;
+        Ok(RobotModel::new(m.with_scaled_inertia(&s).py()?))
+    }
+
+    /// Number of rigid bodies (the root and one per movable joint).
+    #[getter]
+    fn num_bodies(&self) -> usize {
+        self.model().num_bodies()
+    }
+
     /// ``(n, n)`` joint-space mass matrix ``M(q)`` (CRBA); ``n = nv``, or
     /// ``6 + nv`` for a floating base with the base's body twist first.
     fn mass_matrix<'py>(
