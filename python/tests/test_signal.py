@@ -44,6 +44,9 @@ def test_quantization_and_finite_differences() -> None:
     xd = signal.finite_difference(x, t, window=10)
     assert xd.shape == (100, 2)
     np.testing.assert_allclose(xd[50], [(np.sin(t[50]) - np.sin(t[40])) / 0.02, (t[50] ** 2 - t[40] ** 2) / 0.02])
+    fd = signal.FiniteDifference(10, channels=2)
+    stream = np.array([fd.step(t[k], x[k]) for k in range(100)])
+    np.testing.assert_allclose(stream, xd, rtol=0, atol=1e-12)
     with pytest.raises(vc.InvalidInputError, match="cutoff_hz"):
         signal.LowPass(2, 3000.0, 4000.0)
     with pytest.raises(vc.InvalidInputError, match="order"):

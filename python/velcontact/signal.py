@@ -4,6 +4,6 @@ Butterworth low-pass filters (orders 1 and 2, bilinear with prewarping, as
 
 from __future__ import annotations
 
-from ._velcontact import LowPass, finite_difference, quantize
+from ._velcontact import FiniteDifference, LowPass, finite_difference, quantize
 
-__all__ = ["LowPass", "finite_difference", "quantize"]
+__all__ = ["FiniteDifference", "LowPass", "finite_difference", "quantize"]

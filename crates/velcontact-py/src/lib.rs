@@ -29,6 +29,7 @@ fn _velcontact(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<filter::ParticleFilter>()?;
     m.add_class::<filter::SpatialLocalizer>()?;
     m.add_class::<signal::LowPass>()?;
+    m.add_class::<signal::FiniteDifference>()?;
     m.add_function(wrap_pyfunction!(signal::quantize, m)?)?;
     m.add_function(wrap_pyfunction!(signal::finite_difference, m)?)?;
     Ok(())

@@ -101,3 +101,46 @@ impl LowPass {
         self.inner.lock().unwrap_or_else(|e| e.into_inner()).reset();
     }
 }
+
+/// Streaming causal finite differences over ``window`` samples on
+/// ``channels`` channels (the batch form is ``finite_difference``).
+#[pyclass(module = "velcontact.signal", frozen)]
+pub struct FiniteDifference {
+    inner: Mutex<sig::FiniteDifference>,
+    n: usize,
+}
+
+#[pymethods]
+impl FiniteDifference {
+    #[new]
+    #[pyo3(signature = (window, *, channels = 1))]
+    fn new(window: usize, channels: usize) -> PyResult<Self> {
+        Ok(Self {
+            inner: Mutex::new(sig::FiniteDifference::new(window, channels).py()?),
+            n: channels,
+        })
+    }
+
+    /// Takes sample ``x`` ``(channels,)`` at time ``t`` (s); returns the
+    /// derivative estimate ``(channels,)``.
+    fn step<'py>(
+        &self,
+        py: Python<'py>,
+        t: f64,
+        x: AnyArray<'py>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let x = vector("x", &x, self.n)?;
+        let mut out = vec![0.0; self.n];
+        self.inner
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .step(t, &x, &mut out)
+            .py()?;
+        Ok(PyArray1::from_vec(py, out))
+    }
+
+    /// Forgets the history.
+    fn reset(&self) {
+        self.inner.lock().unwrap_or_else(|e| e.into_inner()).reset();
+    }
+}

@@ -61,6 +61,79 @@ pub fn finite_difference(x: &[f64], t: &[f64], n: usize, window: usize) -> Resul
     Ok(out)
 }
 
+/// Streaming causal finite differences over `window` samples on `n`
+/// channels: each [`FiniteDifference::step`] returns
+/// `(x_k - x_{k-w}) / (t_k - t_{k-w})` (the window shortened at the start,
+/// zero on the first sample), as [`finite_difference`] does in batch.
+/// The ring buffer is allocated once.
+#[derive(Clone, Debug)]
+pub struct FiniteDifference {
+    window: usize,
+    n: usize,
+    ring_x: Vec<f64>,
+    ring_t: Vec<f64>,
+    count: usize,
+}
+
+impl FiniteDifference {
+    /// A differentiator over `window >= 1` samples on `channels` channels.
+    pub fn new(window: usize, channels: usize) -> Result<Self> {
+        if window == 0 || channels == 0 {
+            return Err(Error::InvalidArgument {
+                what: "window, channels".into(),
+                expected: "at least 1 each".into(),
+                got: format!("{window}, {channels}"),
+            });
+        }
+        Ok(Self {
+            window,
+            n: channels,
+            ring_x: vec![0.0; (window + 1) * channels],
+            ring_t: vec![0.0; window + 1],
+            count: 0,
+        })
+    }
+
+    /// Forgets the history.
+    pub fn reset(&mut self) {
+        self.count = 0;
+    }
+
+    /// Takes the sample `x` (length `channels`) at time `t` and writes the
+    /// derivative estimate into `out`.
+    pub fn step(&mut self, t: f64, x: &[f64], out: &mut [f64]) -> Result<()> {
+        crate::error::check_len("x", x, self.n)?;
+        crate::error::check_len("out", out, self.n)?;
+        crate::error::check_finite("x", x)?;
+        let slots = self.window + 1;
+        if self.count > 0 {
+            let last = (self.count - 1) % slots;
+            if t.is_nan() || t <= self.ring_t[last] {
+                return Err(Error::InvalidArgument {
+                    what: "t".into(),
+                    expected: format!("a time after {}", self.ring_t[last]),
+                    got: format!("{t}"),
+                });
+            }
+        }
+        let slot = self.count % slots;
+        self.ring_t[slot] = t;
+        self.ring_x[slot * self.n..(slot + 1) * self.n].copy_from_slice(x);
+        self.count += 1;
+        let back = (self.count - 1).min(self.window);
+        if back == 0 {
+            out.fill(0.0);
+            return Ok(());
+        }
+        let old = (self.count - 1 - back) % slots;
+        let dt = t - self.ring_t[old];
+        for c in 0..self.n {
+            out[c] = (x[c] - self.ring_x[old * self.n + c]) / dt;
+        }
+        Ok(())
+    }
+}
+
 /// A causal low-pass Butterworth filter of order 1 or 2 on `n` channels,
 /// as a direct-form II transposed biquad per channel.
 #[derive(Clone, Debug)]
@@ -236,5 +309,12 @@ mod tests {
             assert!((d[2 * k] - 2.0).abs() < 1e-9 && (d[2 * k + 1] + 1.0).abs() < 1e-9);
         }
         assert!(finite_difference(&x, &t, 2, 0).is_err());
+        // Streaming gives the batch's values.
+        let mut fd = FiniteDifference::new(5, 2).unwrap();
+        let mut out = [0.0; 2];
+        for k in 0..20 {
+            fd.step(t[k], &x[2 * k..2 * k + 2], &mut out).unwrap();
+            assert_eq!(out, [d[2 * k], d[2 * k + 1]]);
+        }
     }
 }
