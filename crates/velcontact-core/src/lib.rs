@@ -12,7 +12,15 @@
 //! * [`model`]: URDF robot models (fixed or floating base, mimic joints,
 //!   loop closures, collision geometry);
 //! * [`kinematics`]: forward kinematics, body Jacobians (eq. 1), link
-//!   twists (eq. 5), batch evaluation and loop-closure solving.
+//!   twists (eq. 5), batch evaluation and loop-closure solving;
+//! * [`geometry`]: link surfaces sampled on the collision geometry, with
+//!   the rows `a = [n; c x n]` and normal cones at edges and corners;
+//! * [`localize`]: Algorithm 1 and eq. 9, the statistical gate, exact zero
+//!   sets, clusters, tracking, the planar closed forms, and the position-
+//!   and torque-based baselines;
+//! * [`filter`]: the particle filter of Sec. VI-B;
+//! * [`dynamics`]: mass matrix, bias forces, RNEA, momentum observer;
+//! * [`signal`]: finite differences, low-pass filters, quantization.
 //!
 //! ```
 //! use velcontact_core::model::{LoadOptions, Model};
