@@ -51,6 +51,35 @@ fn mat4<'py>(py: Python<'py>, h: &Isometry3<f64>) -> Bound<'py, PyArray2<f64>> {
 }
 
 impl RobotModel {
+    /// RNEA for `bias_forces` (no `qdd`) and `rnea`.
+    fn inverse_dynamics(
+        &self,
+        q: &AnyArray<'_>,
+        qd: &AnyArray<'_>,
+        qdd: Option<&AnyArray<'_>>,
+        base_pose: Option<&AnyArray<'_>>,
+        gravity: Option<&AnyArray<'_>>,
+    ) -> PyResult<Vec<f64>> {
+        use velcontact_core::dynamics as dy;
+        let m = self.model();
+        let n = dy::dim(&m);
+        let q = vector("q", q, m.nq())?;
+        let qd = vector("qd", qd, n)?;
+        let qdd = match qdd {
+            Some(a) => vector("qdd", a, n)?.into_owned(),
+            None => vec![0.0; n],
+        };
+        let base = base_pose.map(|b| pose("base_pose", b)).transpose()?;
+        let g = gravity
+            .map(|g| crate::arrays::point("gravity", g))
+            .transpose()?
+            .unwrap_or(dy::GRAVITY);
+        let mut d = dy::DynamicsData::new(&m);
+        Ok(dy::rnea(&m, &mut d, &q, &qd, &qdd, base.as_ref(), &g)
+            .py()?
+            .to_vec())
+    }
+
     fn new(model: Model) -> Self {
         let data = Data::new(&model);
         Self {
@@ -526,19 +555,8 @@ impl RobotModel {
         base_pose: Option<AnyArray<'py>>,
         gravity: Option<AnyArray<'py>>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let m = self.model();
-        let n = velcontact_core::dynamics::dim(&m);
-        let q = vector("q", &q, m.nq())?;
-        let qd = vector("qd", &qd, n)?;
-        let base = base_pose.map(|b| pose("base_pose", &b)).transpose()?;
-        let g = gravity
-            .map(|g| crate::arrays::point("gravity", &g))
-            .transpose()?
-            .unwrap_or(velcontact_core::dynamics::GRAVITY);
-        let mut d = velcontact_core::dynamics::DynamicsData::new(&m);
-        let tau =
-            velcontact_core::dynamics::bias_forces(&m, &mut d, &q, &qd, base.as_ref(), &g).py()?;
-        Ok(PyArray1::from_slice(py, tau))
+        let tau = self.inverse_dynamics(&q, &qd, None, base_pose.as_ref(), gravity.as_ref())?;
+        Ok(PyArray1::from_vec(py, tau))
     }
 
     /// ``(n,)`` inverse dynamics ``M(q) qdd + C(q, qd) qd + g(q)`` (RNEA).
@@ -552,20 +570,9 @@ impl RobotModel {
         base_pose: Option<AnyArray<'py>>,
         gravity: Option<AnyArray<'py>>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let m = self.model();
-        let n = velcontact_core::dynamics::dim(&m);
-        let q = vector("q", &q, m.nq())?;
-        let qd = vector("qd", &qd, n)?;
-        let qdd = vector("qdd", &qdd, n)?;
-        let base = base_pose.map(|b| pose("base_pose", &b)).transpose()?;
-        let g = gravity
-            .map(|g| crate::arrays::point("gravity", &g))
-            .transpose()?
-            .unwrap_or(velcontact_core::dynamics::GRAVITY);
-        let mut d = velcontact_core::dynamics::DynamicsData::new(&m);
         let tau =
-            velcontact_core::dynamics::rnea(&m, &mut d, &q, &qd, &qdd, base.as_ref(), &g).py()?;
-        Ok(PyArray1::from_slice(py, tau))
+            self.inverse_dynamics(&q, &qd, Some(&qdd), base_pose.as_ref(), gravity.as_ref())?;
+        Ok(PyArray1::from_vec(py, tau))
     }
 
     fn __repr__(&self) -> String {
