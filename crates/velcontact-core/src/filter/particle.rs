@@ -112,6 +112,7 @@ pub struct ParticleFilter {
     // Scratch, reused every step.
     grid: SegmentGrid,
     chunk_sums: Vec<f64>,
+    scratch_len: Vec<f64>,
     scratch_p: Vec<Vector3<f64>>,
     scratch_m: Vec<bool>,
 }
@@ -196,6 +197,7 @@ impl ParticleFilter {
             estimate: None,
             grid: SegmentGrid::default(),
             chunk_sums: Vec::new(),
+            scratch_len: Vec::new(),
             scratch_p: vec![Vector3::zeros(); n],
             scratch_m: vec![false; n],
         })
@@ -227,9 +229,9 @@ impl ParticleFilter {
     }
 
     /// Initializes the particles on the first candidate set (the time of
-    /// impact): particle `i` sits on candidate point `i mod k`, moved along
-    /// its segment by a uniform fraction when the set has segments, so the
-    /// curve is covered evenly. Weights become uniform.
+    /// impact): spread evenly by arc length along the set's segments
+    /// (stratified), or on its points in turn when it has none. Weights
+    /// become uniform.
     pub fn reset(&mut self, candidates: &CandidateSet) -> Result<FilterEstimate> {
         if candidates.points.is_empty() {
             return Err(Error::InvalidArgument {
@@ -244,18 +246,33 @@ impl ParticleFilter {
         let (seed, pts, segs) = (self.opts.seed, &candidates.points, &candidates.segments);
         let mixture = matches!(self.opts.motion_model, MotionModel::Mixture { .. });
         let moving_all = matches!(self.opts.motion_model, MotionModel::Moving);
+        // Stratified by arc length, so the curve is covered evenly however
+        // finely each piece of it was discretized.
+        let cum = &mut self.scratch_len;
+        cum.clear();
+        let mut total = 0.0;
+        for sg in segs {
+            total += (pts[sg[1] as usize] - pts[sg[0] as usize]).norm();
+            cum.push(total);
+        }
+        let by_length = !segs.is_empty() && total > 0.0;
+        let cum = &*cum;
         self.particles
             .par_iter_mut()
             .zip(self.moving.par_iter_mut())
             .enumerate()
             .for_each(|(i, (x, m))| {
                 let mut r = stream(seed, u64::MAX, i as u64);
-                *x = if segs.is_empty() {
-                    pts[i % pts.len()]
-                } else {
-                    let s = segs[i % segs.len()];
+                *x = if by_length {
+                    let u = (i as f64 + r.uniform()) / n as f64 * total;
+                    let k = cum.partition_point(|&c| c < u).min(segs.len() - 1);
+                    let start = if k == 0 { 0.0 } else { cum[k - 1] };
+                    let len = cum[k] - start;
+                    let s = segs[k];
                     let (a, b) = (pts[s[0] as usize], pts[s[1] as usize]);
-                    a + (b - a) * r.uniform()
+                    a + (b - a) * if len > 0.0 { ((u - start) / len).clamp(0.0, 1.0) } else { 0.5 }
+                } else {
+                    pts[i % pts.len()]
                 };
                 *m = moving_all || (mixture && i % 2 == 1);
             });
