@@ -270,7 +270,12 @@ impl ParticleFilter {
                     let len = cum[k] - start;
                     let s = segs[k];
                     let (a, b) = (pts[s[0] as usize], pts[s[1] as usize]);
-                    a + (b - a) * if len > 0.0 { ((u - start) / len).clamp(0.0, 1.0) } else { 0.5 }
+                    a + (b - a)
+                        * if len > 0.0 {
+                            ((u - start) / len).clamp(0.0, 1.0)
+                        } else {
+                            0.5
+                        }
                 } else {
                     pts[i % pts.len()]
                 };
