@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 
 use nalgebra::{Isometry3, Vector3};
+use velcontact_core::model::{LoadOptions, Model};
 use velcontact_core::spatial::{Twist, se3_log};
 
 /// Path of a fixture file in `tests/fixtures/`.
@@ -63,4 +64,19 @@ pub fn body_twist_fd(minus: &Isometry3<f64>, plus: &Isometry3<f64>, h: f64) -> T
 /// Spatial (world) twist by central differences: `log(H(+h) H(-h)^-1) / (2h)`.
 pub fn spatial_twist_fd(minus: &Isometry3<f64>, plus: &Isometry3<f64>, h: f64) -> Twist {
     se3_log(&(plus * minus.inverse())) * (0.5 / h)
+}
+
+/// The five-bar fixture with its loop closed at the distal tips and the
+/// knees passive (the paper's Table I mechanism).
+pub fn fivebar_closed() -> Model {
+    Model::from_urdf_file(fixture("fivebar.urdf"), &LoadOptions::default())
+        .expect("fixture loads")
+        .with_loop_closure(
+            "distal_a",
+            Vector3::new(0.15, 0.0, 0.0),
+            "distal_b",
+            Vector3::new(0.15, 0.0, 0.0),
+            &["knee_a", "knee_b"],
+        )
+        .expect("valid closure")
 }

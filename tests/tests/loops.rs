@@ -15,16 +15,7 @@ const L1: f64 = 0.08;
 const L2: f64 = 0.15;
 
 fn fivebar() -> Model {
-    Model::from_urdf_file(fixture("fivebar.urdf"), &LoadOptions::default())
-        .unwrap()
-        .with_loop_closure(
-            "distal_a",
-            Vector3::new(0.15, 0.0, 0.0),
-            "distal_b",
-            Vector3::new(0.15, 0.0, 0.0),
-            &["knee_a", "knee_b"],
-        )
-        .unwrap()
+    velcontact_tests::fivebar_closed()
 }
 
 /// Closed form: foot position and the two knee angles (relative), on the

@@ -65,16 +65,7 @@ fn hot_path_allocates_nothing() {
     let base = nalgebra::Isometry3::new(Vector3::new(0.1, 0.2, 0.3), Vector3::new(0.0, 0.1, 0.0));
     let bt = Twist::new(Vector3::new(0.1, 0.0, 0.0), Vector3::new(0.0, 0.0, 0.2));
 
-    let fivebar = Model::from_urdf_file(fixture("fivebar.urdf"), &LoadOptions::default())
-        .unwrap()
-        .with_loop_closure(
-            "distal_a",
-            Vector3::new(0.15, 0.0, 0.0),
-            "distal_b",
-            Vector3::new(0.15, 0.0, 0.0),
-            &["knee_a", "knee_b"],
-        )
-        .unwrap();
+    let fivebar = velcontact_tests::fivebar_closed();
     let mut fdata = Data::new(&fivebar);
     let mut fq = vec![0.9, 1.2, -0.9, -1.2];
     let mut fqd = vec![0.3, 0.0, -0.2, 0.0];

@@ -47,6 +47,44 @@ pub struct Candidates {
     normals: Vec<Vector3<f64>>,
 }
 
+impl Candidates {
+    /// Wraps core candidates with the points and normals of their samples.
+    fn wrap(inner: loc::Candidates, surface: &velcontact_core::geometry::Surface) -> Self {
+        let points = inner
+            .indices
+            .iter()
+            .map(|&i| surface.points()[i as usize])
+            .collect();
+        let normals = inner
+            .indices
+            .iter()
+            .map(|&i| surface.normals()[i as usize])
+            .collect();
+        Self {
+            inner,
+            points,
+            normals,
+        }
+    }
+}
+
+/// Tracker steps as `(estimates (T, 3), counts (T,))`, NaN where there is no estimate.
+fn series_arrays<'py>(
+    py: Python<'py>,
+    steps: &[velcontact_core::localize::TrackStep],
+) -> PyResult<SeriesResult<'py>> {
+    let n = steps.len();
+    let est: Vec<f64> = steps
+        .iter()
+        .flat_map(|s| s.estimate.map(|p| [p.x, p.y, p.z]).unwrap_or([f64::NAN; 3]))
+        .collect();
+    let counts: Vec<i64> = steps.iter().map(|s| s.num_candidates as i64).collect();
+    Ok((
+        PyArray1::from_vec(py, est).reshape([n, 3])?,
+        PyArray1::from_vec(py, counts),
+    ))
+}
+
 #[pymethods]
 impl Candidates {
     /// ``(n, 3)`` candidate sample points (link frame).
@@ -228,14 +266,7 @@ impl VelocityLocalizer {
         let c = py
             .detach(|| self.inner.candidates(&t, tb.as_ref(), cov.as_ref()))
             .py()?;
-        let s = self.inner.surface();
-        let points = c.indices.iter().map(|&i| s.points()[i as usize]).collect();
-        let normals = c.indices.iter().map(|&i| s.normals()[i as usize]).collect();
-        Ok(Candidates {
-            inner: c,
-            points,
-            normals,
-        })
+        Ok(Candidates::wrap(c, self.inner.surface()))
     }
 
     /// The indices of the samples with ``|a . V| < eps`` (Algorithm 1's
@@ -288,13 +319,7 @@ impl VelocityLocalizer {
         let steps = py
             .detach(|| tracker.track_series(&tw, &in_contact, times.as_deref()))
             .py()?;
-        let est: Vec<f64> = steps
-            .iter()
-            .flat_map(|s| s.estimate.map(|p| [p.x, p.y, p.z]).unwrap_or([f64::NAN; 3]))
-            .collect();
-        let counts: Vec<i64> = steps.iter().map(|s| s.num_candidates as i64).collect();
-        let e = PyArray1::from_vec(py, est).reshape([n, 3])?;
-        let c = PyArray1::from_vec(py, counts);
+        let (e, c) = series_arrays(py, &steps)?;
         if return_flags {
             let flags: Vec<&str> = steps.iter().map(|s| flag_name(s.flag)).collect();
             pyo3::types::PyTuple::new(
@@ -388,14 +413,7 @@ impl PositionLocalizer {
         self.inner
             .candidates_into(&h0, &h1, dt, tb.as_ref(), &mut c)
             .py()?;
-        let s = self.inner.velocity().surface();
-        let points = c.indices.iter().map(|&i| s.points()[i as usize]).collect();
-        let normals = c.indices.iter().map(|&i| s.normals()[i as usize]).collect();
-        Ok(Candidates {
-            inner: c,
-            points,
-            normals,
-        })
+        Ok(Candidates::wrap(c, self.inner.velocity().surface()))
     }
 
     /// Tracks a contact over link poses ``(T, 4, 4)`` or ``(T, 7)`` at times
@@ -441,15 +459,7 @@ impl PositionLocalizer {
         let steps = py
             .detach(|| tracker.track_series(&twists, &flags, Some(&tv)))
             .py()?;
-        let est: Vec<f64> = steps
-            .iter()
-            .flat_map(|s| s.estimate.map(|p| [p.x, p.y, p.z]).unwrap_or([f64::NAN; 3]))
-            .collect();
-        let counts: Vec<i64> = steps.iter().map(|s| s.num_candidates as i64).collect();
-        Ok((
-            PyArray1::from_vec(py, est).reshape([n, 3])?,
-            PyArray1::from_vec(py, counts),
-        ))
+        series_arrays(py, &steps)
     }
 
     /// The exact meeting points ``(m, 2)`` of a planar outline ``vertices``
