@@ -255,6 +255,8 @@ class ParticleFilter:
         moving_std: float | None = None,
         switch_prob: float = 0.05,
         resample_threshold: float = 0.5,
+        alpha_slow: float = 0.001,
+        alpha_fast: float = 0.1,
     ) -> ParticleFilter: ...
     def reset(self, points_world: _ArrayLike, *, segments: _ArrayLike | None = None) -> _F64: ...
     def step(

@@ -19,6 +19,26 @@ use velcontact_tests::Rng;
 /// the link approaching along the contact normal, which removes them, as at
 /// a real impact.
 fn pivot_series(steps: usize, seed: u64) -> (Vector3<f64>, Vec<CandidateSet>, Vec<Isometry3<f64>>) {
+    let (x, sets, poses, _) = contact_series(steps, seed, 0.0);
+    (x, sets, poses)
+}
+
+/// [`pivot_series`] with the contact point `c*` also sliding over the
+/// obstacle at `slide` m/s along a tangent of the surface at `c*` (a link
+/// sliding on a stationary surface: the contact is fixed on the link and
+/// moves in the world). Returns the world contact of the first and of every
+/// step.
+#[allow(clippy::type_complexity)]
+fn contact_series(
+    steps: usize,
+    seed: u64,
+    slide: f64,
+) -> (
+    Vector3<f64>,
+    Vec<CandidateSet>,
+    Vec<Isometry3<f64>>,
+    Vec<Vector3<f64>>,
+) {
     let shape = CollisionShape::Cylinder {
         radius: 0.02,
         length: 0.15,
@@ -34,10 +54,12 @@ fn pivot_series(steps: usize, seed: u64) -> (Vector3<f64>, Vec<CandidateSet>, Ve
     .unwrap();
     let loc = VelocityLocalizer::new(s, LocalizerOptions::default()).unwrap();
     let c_star = Vector3::new(0.02 * 0.6, 0.02 * 0.8, 0.031); // on the side
+    // A tangent of the side at c*: around the circumference and along the axis.
+    let tangent = Vector3::new(-0.8, 0.6, 1.0).normalize();
     let mut rng = Rng(seed);
     let mut pose = Isometry3::new(Vector3::new(0.1, -0.2, 0.3), Vector3::new(0.3, 0.2, -0.1));
     let x_world = (pose * Point3::from(c_star)).coords;
-    let (mut sets, mut poses) = (Vec::new(), Vec::new());
+    let (mut sets, mut poses, mut truth) = (Vec::new(), Vec::new(), Vec::new());
     let dt = 1e-3;
     let approach = Twist::new(Vector3::new(0.6, 0.8, 0.0) * 0.3, Vector3::zeros());
     for k in 0..steps {
@@ -46,7 +68,8 @@ fn pivot_series(steps: usize, seed: u64) -> (Vector3<f64>, Vec<CandidateSet>, Ve
             rng.uniform(-1.0, 1.0),
             rng.uniform(-1.0, 1.0),
         ) * 2.0;
-        let tw = Twist::new(-w.cross(&c_star), w); // v + w x c* = 0
+        // v + w x c* = slide * tangent, normal to n*: c_n(c*) = 0.
+        let tw = Twist::new(-w.cross(&c_star) + tangent * slide, w);
         let c = loc
             .candidates(&tw, if k == 0 { Some(&approach) } else { None }, None)
             .unwrap();
@@ -60,9 +83,10 @@ fn pivot_series(steps: usize, seed: u64) -> (Vector3<f64>, Vec<CandidateSet>, Ve
         set.segments.extend_from_slice(&c.zero_set.segments);
         sets.push(set);
         poses.push(pose);
+        truth.push((pose * Point3::from(c_star)).coords);
         pose *= se3_exp(&(tw * dt));
     }
-    (x_world, sets, poses)
+    (x_world, sets, poses, truth)
 }
 
 fn run(sets: &[CandidateSet], poses: &[Isometry3<f64>], opts: FilterOptions) -> ParticleFilter {
@@ -103,6 +127,62 @@ fn converges_on_a_stationary_pivot() {
             "a minor mode off the rim points: {d}"
         );
     }
+}
+
+#[test]
+fn a_sliding_contact_needs_the_moving_model() {
+    // The link slides at 0.3 m/s over the obstacle: the contact point is
+    // fixed on the link and travels 9 mm in the world over 30 steps.
+    let (_, sets, poses, truth) = contact_series(31, 1, 0.3);
+    let last = *truth.last().unwrap();
+    assert!((last - truth[0]).norm() > 8e-3);
+    let err = |model: MotionModel| -> (f64, f64) {
+        let opts = FilterOptions {
+            num_particles: 2000,
+            measurement_std: 0.002,
+            motion_std: 0.0003,
+            moving_std: Some(0.0003),
+            motion_model: model,
+            ..Default::default()
+        };
+        let f = run(&sets, &poses, opts);
+        let e = f.estimate().unwrap().moving_fraction;
+        ((f.modes(0.005, 0.01)[0].0 - last).norm(), e)
+    };
+    let ((stationary, _), (moving, _), (mixture, moving_weight)) = (
+        err(MotionModel::Stationary),
+        err(MotionModel::Moving),
+        err(MotionModel::Mixture { switch_prob: 0.05 }),
+    );
+    assert!(
+        stationary > 3e-3,
+        "the stationary model follows a sliding contact: {stationary}"
+    );
+    assert!(moving < 1e-3, "moving model error {moving}");
+    // The mixture copes, a little behind the pure model: particles that
+    // switch to the stationary hypothesis lag until they die out.
+    // (Measured: stationary 40 mm, moving 0.13 mm, mixture 2.7 mm.)
+    assert!(
+        mixture < 3e-3 && mixture < stationary / 10.0,
+        "mixture error {mixture}"
+    );
+    assert!(
+        moving_weight > 0.5,
+        "weight on the moving hypothesis {moving_weight}"
+    );
+    // A stationary pivot is the other way round: the mixture stays with
+    // it (the pivot test above covers the stationary model).
+    let (x, sets, poses) = pivot_series(30, 1);
+    let opts = FilterOptions {
+        num_particles: 2000,
+        measurement_std: 0.002,
+        motion_std: 0.0003,
+        moving_std: Some(0.0003),
+        motion_model: MotionModel::Mixture { switch_prob: 0.05 },
+        ..Default::default()
+    };
+    let mixture = run(&sets, &poses, opts);
+    assert!((mixture.modes(0.005, 0.01)[0].0 - x).norm() < 1e-3);
 }
 
 #[test]
@@ -178,6 +258,8 @@ fn distance_is_to_segments_not_only_points() {
         motion_std: 1e-9,
         measurement_std: 0.01,
         resample_threshold: 0.0,
+        // No recovery draws: this test weighs the particles it placed.
+        alpha_fast: 0.0,
         ..Default::default()
     };
     let mut f = ParticleFilter::new(opts).unwrap();

@@ -74,8 +74,13 @@ impl ParticleFilter {
     /// ``motion_model``: ``"stationary"`` (the contact is fixed in the
     /// world), ``"moving"`` (it moves with the link; give ``link_motion`` to
     /// ``step``) or ``"mixture"`` (both, switching with ``switch_prob``).
+    /// ``alpha_slow`` and ``alpha_fast`` are the rates of the long- and
+    /// short-term likelihood averages of augmented MCL: when the short one
+    /// falls below the long one, a fraction ``1 - fast / slow`` of the
+    /// particles is drawn afresh from the step's candidates
+    /// (``alpha_fast=0`` turns it off).
     #[new]
-    #[pyo3(signature = (num_particles, *, motion_std, measurement_std, motion_model = "stationary", seed = 0, moving_std = None, switch_prob = 0.05, resample_threshold = 0.5))]
+    #[pyo3(signature = (num_particles, *, motion_std, measurement_std, motion_model = "stationary", seed = 0, moving_std = None, switch_prob = 0.05, resample_threshold = 0.5, alpha_slow = 0.001, alpha_fast = 0.1))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         num_particles: usize,
@@ -86,6 +91,8 @@ impl ParticleFilter {
         moving_std: Option<f64>,
         switch_prob: f64,
         resample_threshold: f64,
+        alpha_slow: f64,
+        alpha_fast: f64,
     ) -> PyResult<Self> {
         let opts = FilterOptions {
             num_particles,
@@ -96,6 +103,8 @@ impl ParticleFilter {
             seed,
             resample_threshold,
             converge_std: None,
+            alpha_slow,
+            alpha_fast,
         };
         Ok(Self {
             inner: Mutex::new(CoreFilter::new(opts).py()?),
@@ -213,7 +222,8 @@ pub struct SpatialLocalizer {
 impl SpatialLocalizer {
     /// ``filter_options``: any of ``num_particles``, ``motion_std``,
     /// ``measurement_std``, ``motion_model``, ``seed``, ``moving_std``,
-    /// ``switch_prob``, ``resample_threshold``; the rest default from the
+    /// ``switch_prob``, ``resample_threshold``, ``alpha_slow``,
+    /// ``alpha_fast``; the rest default from the
     /// surface (``measurement_std`` twice its spacing), which works untuned
     /// on links from about 1 to 50 cm.
     #[new]
@@ -239,12 +249,14 @@ impl SpatialLocalizer {
                     "moving_std" => fo.moving_std = v.extract()?,
                     "seed" => fo.seed = v.extract()?,
                     "resample_threshold" => fo.resample_threshold = v.extract()?,
+                    "alpha_slow" => fo.alpha_slow = v.extract()?,
+                    "alpha_fast" => fo.alpha_fast = v.extract()?,
                     "switch_prob" => switch_prob = v.extract()?,
                     "motion_model" => model_name = v.extract()?,
                     other => {
                         return Err(invalid(
                             "filter_options",
-                            "num_particles, motion_std, measurement_std, motion_model, seed, moving_std, switch_prob or resample_threshold",
+                            "num_particles, motion_std, measurement_std, motion_model, seed, moving_std, switch_prob, resample_threshold, alpha_slow or alpha_fast",
                             format!("'{other}'"),
                         ));
                     }

@@ -47,6 +47,21 @@ pub struct FilterOptions {
     /// Converged when the largest standard deviation of the particle cloud
     /// is below this (m); default `measurement_std`.
     pub converge_std: Option<f64>,
+    /// Recovery from a wrong start (augmented MCL, Thrun et al.,
+    /// *Probabilistic Robotics*, Table 8.3): short- and long-term averages of
+    /// the measurement likelihood, `w_fast` and `w_slow`, are kept with these
+    /// rates per step, and when `w_fast < w_slow` a fraction
+    /// `1 - w_fast / w_slow` of the particles is drawn afresh from the
+    /// current candidate set (the averages start from the first
+    /// measurement after a reset). And when no particle at all is within the
+    /// gate (4 `measurement_std`) of the candidates for three steps in a
+    /// row, the filter starts again on the last set. This is what lets it recover when it was started on
+    /// candidate sets still carrying the motion from before the impact.
+    /// `alpha_fast = 0` turns both off. Defaults 0.001 and 0.1, as in ROS's
+    /// `amcl`.
+    pub alpha_slow: f64,
+    /// See [`FilterOptions::alpha_slow`].
+    pub alpha_fast: f64,
 }
 
 impl Default for FilterOptions {
@@ -60,6 +75,8 @@ impl Default for FilterOptions {
             seed: 0,
             resample_threshold: 0.5,
             converge_std: None,
+            alpha_slow: 0.001,
+            alpha_fast: 0.1,
         }
     }
 }
@@ -97,6 +114,13 @@ pub struct FilterEstimate {
     pub converged: bool,
     /// Fraction of weight on the moving hypothesis (mixture model).
     pub moving_fraction: f64,
+    /// The measurement's likelihood under the prediction,
+    /// `sum_i w_i exp(-d_i^2 / 2 sigma^2)` (1 at a reset): how well the
+    /// candidate set agreed with the particles.
+    pub likelihood: f64,
+    /// Fraction of the particles drawn afresh from the candidate set at this
+    /// step (see [`FilterOptions::alpha_slow`]).
+    pub injected: f64,
 }
 
 /// A particle filter over candidate sets (Sec. VI-B).
@@ -109,6 +133,9 @@ pub struct ParticleFilter {
     weights: Vec<f64>,
     step: u64,
     estimate: Option<FilterEstimate>,
+    w_slow: f64,
+    w_fast: f64,
+    misses: u32,
     // Scratch, reused every step.
     grid: SegmentGrid,
     chunk_sums: Vec<f64>,
@@ -170,6 +197,18 @@ impl ParticleFilter {
         if let Some(m) = opts.moving_std {
             pos("moving_std", m)?;
         }
+        for (what, a) in [
+            ("alpha_slow", opts.alpha_slow),
+            ("alpha_fast", opts.alpha_fast),
+        ] {
+            if !(0.0..=1.0).contains(&a) {
+                return Err(Error::InvalidArgument {
+                    what: what.into(),
+                    expected: "a rate in [0, 1]".into(),
+                    got: format!("{a}"),
+                });
+            }
+        }
         if !(opts.resample_threshold >= 0.0 && opts.resample_threshold <= 1.0) {
             return Err(Error::InvalidArgument {
                 what: "resample_threshold".into(),
@@ -195,6 +234,9 @@ impl ParticleFilter {
             weights: vec![1.0 / n as f64; n],
             step: 0,
             estimate: None,
+            w_slow: 0.0,
+            w_fast: 0.0,
+            misses: 0,
             grid: SegmentGrid::default(),
             chunk_sums: Vec::new(),
             scratch_len: Vec::new(),
@@ -242,50 +284,37 @@ impl ParticleFilter {
         }
         check_set(candidates)?;
         self.step = 0;
+        self.place_all(candidates, u64::MAX);
         let n = self.opts.num_particles;
-        let (seed, pts, segs) = (self.opts.seed, &candidates.points, &candidates.segments);
+        let e = self.summarize(n as f64, 1.0, 0.0);
+        self.estimate = Some(e);
+        Ok(e)
+    }
+
+    /// Places every particle on `candidates` (stratified by arc length) with
+    /// uniform weights; `stream_step` keys the random streams.
+    fn place_all(&mut self, candidates: &CandidateSet, stream_step: u64) {
+        let n = self.opts.num_particles;
+        let seed = self.opts.seed;
         let mixture = matches!(self.opts.motion_model, MotionModel::Mixture { .. });
         let moving_all = matches!(self.opts.motion_model, MotionModel::Moving);
-        // Stratified by arc length, so the curve is covered evenly however
-        // finely each piece of it was discretized.
-        let cum = &mut self.scratch_len;
-        cum.clear();
-        let mut total = 0.0;
-        for sg in segs {
-            total += (pts[sg[1] as usize] - pts[sg[0] as usize]).norm();
-            cum.push(total);
-        }
-        let by_length = !segs.is_empty() && total > 0.0;
-        let cum = &*cum;
+        let placer = Placer::new(candidates, &mut self.scratch_len);
         self.particles
             .par_iter_mut()
             .zip(self.moving.par_iter_mut())
             .enumerate()
             .for_each(|(i, (x, m))| {
-                let mut r = stream(seed, u64::MAX, i as u64);
-                *x = if by_length {
-                    let u = (i as f64 + r.uniform()) / n as f64 * total;
-                    let k = cum.partition_point(|&c| c < u).min(segs.len() - 1);
-                    let start = if k == 0 { 0.0 } else { cum[k - 1] };
-                    let len = cum[k] - start;
-                    let s = segs[k];
-                    let (a, b) = (pts[s[0] as usize], pts[s[1] as usize]);
-                    a + (b - a)
-                        * if len > 0.0 {
-                            ((u - start) / len).clamp(0.0, 1.0)
-                        } else {
-                            0.5
-                        }
-                } else {
-                    pts[i % pts.len()]
-                };
+                let mut r = stream(seed, stream_step, i as u64);
+                *x = placer.place(i, n, &mut r);
                 *m = moving_all || (mixture && i % 2 == 1);
             });
-        self.logw.iter_mut().for_each(|w| *w = 0.0);
+        let lw = -(n as f64).ln();
+        self.logw.iter_mut().for_each(|w| *w = lw);
         self.weights.iter_mut().for_each(|w| *w = 1.0 / n as f64);
-        let e = self.summarize(n as f64);
-        self.estimate = Some(e);
-        Ok(e)
+        // The likelihood averages start from the next measurement.
+        self.w_slow = 0.0;
+        self.w_fast = 0.0;
+        self.misses = 0;
     }
 
     /// One step: motion, then measurement against `candidates` (world),
@@ -322,13 +351,15 @@ impl ParticleFilter {
         let grid = &self.grid;
         let inv2 = 0.5 / (me * me);
         let have = !candidates.points.is_empty();
-        self.particles
+        let n_f = self.opts.num_particles as f64;
+        let any_within = self
+            .particles
             .par_iter_mut()
             .zip(self.moving.par_iter_mut())
             .zip(self.logw.par_iter_mut())
             .enumerate()
             .with_min_len(256)
-            .for_each(|(i, ((x, m), lw))| {
+            .map(|(i, ((x, m), lw))| {
                 let mut r = stream(seed, step, i as u64);
                 if switch > 0.0 && r.uniform() < switch {
                     *m = !*m;
@@ -341,9 +372,33 @@ impl ParticleFilter {
                 };
                 *x += gauss3(&mut r) * s;
                 if have {
-                    *lw -= grid.capped_d2(x, cap2) * inv2;
+                    let d2 = grid.capped_d2(x, cap2);
+                    *lw -= d2 * inv2;
+                    d2 < cap2
+                } else {
+                    false
                 }
-            });
+            })
+            .reduce(|| false, |a, b| a || b);
+        // Recovery, total: for `RESTART_AFTER` steps in a row no particle
+        // was within the gate (4 sigma) of the candidates, so the belief
+        // cannot explain the measurements at all (the filter was started on
+        // sets still carrying the pre-impact motion, or the contact jumped):
+        // start again on this set. A single outlying set is not enough: the
+        // capped likelihood leaves the weights unchanged by it.
+        const RESTART_AFTER: u32 = 3;
+        if have && !any_within {
+            self.misses += 1;
+        } else if have {
+            self.misses = 0;
+        }
+        if self.misses >= RESTART_AFTER && self.opts.alpha_fast > 0.0 {
+            self.misses = 0;
+            self.place_all(candidates, step);
+            let e = self.summarize(n_f, (-0.5 * cap2 / (me * me)).exp(), 1.0);
+            self.estimate = Some(e);
+            return Ok(e);
+        }
         // Normalize: parallel over fixed chunks, partial sums added in chunk
         // order, so the bits do not depend on the thread count.
         const CHUNK: usize = 1024;
@@ -384,26 +439,59 @@ impl ParticleFilter {
             });
         let ess_den: f64 = sums.iter().sum();
         let ess = 1.0 / ess_den;
-        let e = self.summarize(ess);
-        if ess < self.opts.resample_threshold * self.opts.num_particles as f64 {
-            self.resample();
+        // The log-weights were normalized before the step, so `shift` is the
+        // log of the predictive likelihood of this measurement.
+        let likelihood = if have { shift.exp() } else { 1.0 };
+        let mut inject = 0.0;
+        if have && self.opts.alpha_fast > 0.0 {
+            if self.w_slow == 0.0 {
+                self.w_slow = likelihood;
+                self.w_fast = likelihood;
+            }
+            self.w_slow += self.opts.alpha_slow * (likelihood - self.w_slow);
+            self.w_fast += self.opts.alpha_fast * (likelihood - self.w_fast);
+            inject = (1.0 - self.w_fast / self.w_slow).max(0.0);
+        }
+        let n = self.opts.num_particles;
+        let fresh = ((inject * n as f64).round() as usize).min(n);
+        let e = self.summarize(ess, likelihood, fresh as f64 / n as f64);
+        if fresh > 0 || ess < self.opts.resample_threshold * n as f64 {
+            self.resample(candidates, fresh);
         }
         self.estimate = Some(e);
         Ok(e)
     }
 
-    /// Systematic resampling: one uniform offset, `n` evenly spaced
-    /// pointers into the cumulative weights (unbiased, low variance).
-    fn resample(&mut self) {
+    /// Systematic resampling: one uniform offset, evenly spaced pointers
+    /// into the cumulative weights (unbiased, low variance), for all but the
+    /// last `fresh` particles, which are drawn from `candidates` as at a
+    /// reset.
+    fn resample(&mut self, candidates: &CandidateSet, fresh: usize) {
         let n = self.opts.num_particles;
         let mut r = stream(self.opts.seed, self.step, u64::MAX - 1);
         let u0 = r.uniform();
         let (particles, moving) = (&self.particles, &self.moving);
         let (sp, sm) = (&mut self.scratch_p, &mut self.scratch_m);
-        systematic_resample(&self.weights, u0, |k, j| {
+        let kept = n - fresh;
+        systematic_resample_n(&self.weights, kept, u0, |k, j| {
             sp[k] = particles[j];
             sm[k] = moving[j];
         });
+        if fresh > 0 {
+            let (seed, step) = (self.opts.seed, self.step);
+            let mixture = matches!(self.opts.motion_model, MotionModel::Mixture { .. });
+            let moving_all = matches!(self.opts.motion_model, MotionModel::Moving);
+            let placer = Placer::new(candidates, &mut self.scratch_len);
+            sp[kept..]
+                .par_iter_mut()
+                .zip(sm[kept..].par_iter_mut())
+                .enumerate()
+                .for_each(|(i, (x, m))| {
+                    let mut r = stream(seed, step, (n + i) as u64);
+                    *x = placer.place(i, fresh, &mut r);
+                    *m = moving_all || (mixture && i % 2 == 1);
+                });
+        }
         std::mem::swap(&mut self.particles, &mut self.scratch_p);
         std::mem::swap(&mut self.moving, &mut self.scratch_m);
         let lw = -(n as f64).ln();
@@ -411,7 +499,7 @@ impl ParticleFilter {
         self.weights.iter_mut().for_each(|w| *w = 1.0 / n as f64);
     }
 
-    fn summarize(&self, ess: f64) -> FilterEstimate {
+    fn summarize(&self, ess: f64, likelihood: f64, injected: f64) -> FilterEstimate {
         let mut mean = Vector3::zeros();
         let mut moving = 0.0;
         let (mut best, mut bw) = (0usize, f64::NEG_INFINITY);
@@ -439,6 +527,8 @@ impl ParticleFilter {
             ess,
             converged: largest < tol,
             moving_fraction: moving,
+            likelihood,
+            injected,
         }
     }
 
@@ -502,18 +592,68 @@ fn check_set(c: &CandidateSet) -> Result<()> {
 /// a copy of old particle `j`. The pointers are `(u0 + k) / n`, so particle
 /// `j` is copied `floor` or `ceil` of `n w_j` times, `n w_j` on average over
 /// `u0` (unbiased).
-pub fn systematic_resample(weights: &[f64], u0: f64, mut take: impl FnMut(usize, usize)) {
+pub fn systematic_resample(weights: &[f64], u0: f64, take: impl FnMut(usize, usize)) {
+    systematic_resample_n(weights, weights.len(), u0, take)
+}
+
+/// [`systematic_resample`] drawing `m` particles (`k = 0..m`, pointers
+/// `(u0 + k) / m`) from `weights`.
+pub fn systematic_resample_n(
+    weights: &[f64],
+    m: usize,
+    u0: f64,
+    mut take: impl FnMut(usize, usize),
+) {
     let n = weights.len();
-    if n == 0 {
+    if n == 0 || m == 0 {
         return;
     }
     let (mut acc, mut j) = (weights[0], 0usize);
-    for k in 0..n {
-        let u = (u0 + k as f64) / n as f64;
+    for k in 0..m {
+        let u = (u0 + k as f64) / m as f64;
         while u > acc && j + 1 < n {
             j += 1;
             acc += weights[j];
         }
         take(k, j);
+    }
+}
+
+/// Draws points on a candidate set evenly by arc length along its segments
+/// (stratified: the `i`-th of `m` draws falls in the `i`-th of `m` equal
+/// stretches), or on its points in turn when it has no segments.
+struct Placer<'a> {
+    set: &'a CandidateSet,
+    cum: &'a [f64],
+    total: f64,
+}
+
+impl<'a> Placer<'a> {
+    fn new(set: &'a CandidateSet, cum: &'a mut Vec<f64>) -> Self {
+        cum.clear();
+        let mut total = 0.0;
+        for sg in &set.segments {
+            total += (set.points[sg[1] as usize] - set.points[sg[0] as usize]).norm();
+            cum.push(total);
+        }
+        Self { set, cum, total }
+    }
+
+    fn place(&self, i: usize, m: usize, r: &mut SplitMix64) -> Vector3<f64> {
+        let (pts, segs) = (&self.set.points, &self.set.segments);
+        if segs.is_empty() || self.total <= 0.0 {
+            return pts[i % pts.len()];
+        }
+        let u = (i as f64 + r.uniform()) / m as f64 * self.total;
+        let k = self.cum.partition_point(|&c| c < u).min(segs.len() - 1);
+        let start = if k == 0 { 0.0 } else { self.cum[k - 1] };
+        let len = self.cum[k] - start;
+        let (a, b) = (pts[segs[k][0] as usize], pts[segs[k][1] as usize]);
+        a + (b - a)
+            * if len > 0.0 {
+                ((u - start) / len).clamp(0.0, 1.0)
+            } else {
+                0.5
+            }
     }
 }

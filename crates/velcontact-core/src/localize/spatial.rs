@@ -24,9 +24,8 @@ pub struct SpatialLocalizer {
 
 impl SpatialLocalizer {
     /// A localizer for `link` over `surface`. `filter_options` of `None`
-    /// chooses defaults from the surface: `measurement_std` twice the sample
-    /// spacing (at least 0.5 mm), `motion_std` a quarter of it, 2000
-    /// particles, which work untuned on links from about 1 to 50 cm.
+    /// chooses defaults from the surface
+    /// ([`SpatialLocalizer::default_filter_options`]).
     pub fn new(
         surface: Surface,
         link: LinkId,
@@ -44,12 +43,23 @@ impl SpatialLocalizer {
         })
     }
 
-    /// The defaults [`SpatialLocalizer::new`] uses for `surface`.
+    /// The defaults [`SpatialLocalizer::new`] uses for `surface` of radius
+    /// `R` (the largest distance of a sample from the link origin):
+    /// `measurement_std = 1e-3 R` within `[20 um, 1 mm]`, `motion_std` a
+    /// fifth of it per step, 2000 particles.
+    ///
+    /// Why so small: the candidate curves are exact zero sets, so their
+    /// error is the velocity error divided by the angular speed, not the
+    /// sample spacing; and a contact is told from the other points of the
+    /// curve only by how far they drift from it, which in the 50 ms after an
+    /// impact is tens of micrometres for points a few millimetres away
+    /// (`R (1 - cos theta) |w| t` near a pivot). With noisy velocities raise
+    /// `measurement_std` to the curve's real error.
     pub fn default_filter_options(surface: &Surface) -> FilterOptions {
-        let me = (2.0 * surface.spacing()).max(5e-4);
+        let me = (1e-3 * surface.radius()).clamp(2e-5, 1e-3);
         FilterOptions {
             measurement_std: me,
-            motion_std: 0.25 * me,
+            motion_std: 0.2 * me,
             ..Default::default()
         }
     }
@@ -100,6 +110,7 @@ impl SpatialLocalizer {
         let mut before: Option<Twist> = None;
         let mut prev_pose: Option<Isometry3<f64>> = None;
         let mut active = false;
+        let mut settled = false;
         let mut out = Vec::with_capacity(t);
         for k in 0..t {
             let q = &qs[k * nq..(k + 1) * nq];
@@ -119,11 +130,15 @@ impl SpatialLocalizer {
             if !in_contact[k] {
                 before = Some(tw);
                 active = false;
+                settled = false;
                 prev_pose = Some(pose);
                 out.push(None);
                 continue;
             }
-            let sign_test = if active { None } else { before.as_ref() };
+            // Eq. 9 holds for the material point struck at impact. The first
+            // samples after impact still carry the motion from before it, so
+            // the test is kept on every set until the filter has settled.
+            let sign_test = if settled { None } else { before.as_ref() };
             self.localizer
                 .candidates_into(&tw, sign_test, None, &mut cands)?;
             set.clear();
@@ -144,7 +159,7 @@ impl SpatialLocalizer {
                 }
             } else {
                 let motion = prev_pose.map(|p0| pose * p0.inverse());
-                filter.step(&set, motion.as_ref())?;
+                settled &= filter.step(&set, motion.as_ref())?.converged;
             }
             prev_pose = Some(pose);
             // The heaviest mode: a pivot leaves minor modes at the other

@@ -34,6 +34,13 @@ pub struct LocalizerOptions {
     /// Use the block bounds to skip samples far from the zero set (same
     /// result as a full scan).
     pub hierarchy: bool,
+    /// The margin of eq. 9's sign test, as a fraction of the largest point
+    /// speed before contact (default 0.01): a point is kept only when it
+    /// approached the obstacle at `c_n(t0-) > approach_margin * v_max(t0-)`.
+    /// A point whose normal velocity before contact was within the noise of
+    /// zero was grazing, not striking; without a margin, points that merely
+    /// slid past (the sides of a falling body) pass the test.
+    pub approach_margin: f64,
 }
 
 impl Default for LocalizerOptions {
@@ -45,6 +52,7 @@ impl Default for LocalizerOptions {
             relative_eps: 0.75,
             zero_speed: 1e-9,
             hierarchy: true,
+            approach_margin: 0.01,
         }
     }
 }
@@ -139,7 +147,21 @@ impl VelocityLocalizer {
                 });
             }
         }
+        if !(0.0..1.0).contains(&options.approach_margin) {
+            return Err(Error::InvalidArgument {
+                what: "approach_margin".into(),
+                expected: "a fraction in [0, 1)".into(),
+                got: format!("{}", options.approach_margin),
+            });
+        }
         Ok(Self { surface, options })
+    }
+
+    /// The margin (m/s) eq. 9 asks of `c_n(t0-)` for the pre-contact twist
+    /// `before`: `approach_margin` times its largest point speed.
+    pub fn approach_threshold(&self, before: &Twist) -> f64 {
+        let r = self.surface.radius().max(self.surface.spacing());
+        self.options.approach_margin * (before.linear.norm() + before.angular.norm() * r)
     }
 
     /// The surface.
@@ -169,8 +191,9 @@ impl VelocityLocalizer {
     /// frame) into `out`.
     ///
     /// * `twist_before`: the twist just before first contact; when given,
-    ///   only points with `c_n(t0-) > 0` stay (eq. 9: the contact point was
-    ///   moving into the object).
+    ///   only points with `c_n(t0-) > m` stay (eq. 9: the contact point was
+    ///   moving into the object), with `m` the
+    ///   [`VelocityLocalizer::approach_threshold`].
     /// * `twist_cov`: the twist's 6x6 covariance; when given, the
     ///   statistical gate `|c_n| <= k sigma` replaces the threshold.
     pub fn candidates_into(
@@ -202,6 +225,7 @@ impl VelocityLocalizer {
         let v = twist.to_vector();
         let va: [f64; 6] = [v[0], v[1], v[2], v[3], v[4], v[5]];
         let before = twist_before.map(|t| t.to_vector());
+        let margin = twist_before.map_or(0.0, |t| self.approach_threshold(t));
         let gate = twist_cov.map(|c| (c, self.options.gate_sigma.unwrap_or(3.0)));
         let eps = self.threshold_for(twist);
         out.threshold = if gate.is_some() { f64::NAN } else { eps };
@@ -224,7 +248,7 @@ impl VelocityLocalizer {
                     return;
                 }
                 if let Some(b) = &before {
-                    if s.row(i).dot(b) <= 0.0 {
+                    if s.row(i).dot(b) <= margin {
                         return;
                     }
                 }
@@ -257,7 +281,7 @@ impl VelocityLocalizer {
                     sig = sig.max(quad(a, cov).sqrt());
                 }
                 if let Some(b) = &before {
-                    any_before |= a.dot(b) > 0.0;
+                    any_before |= a.dot(b) > margin;
                 }
             }
             let thr = match gate {
@@ -283,7 +307,7 @@ impl VelocityLocalizer {
             let tiny = 1e-12 * vmax;
             extract_with(s, twist, tiny, &mut out.zero_set, &mut out.remap);
             if let Some(tb) = twist_before {
-                filter_zero_set_before(&mut out.zero_set, tb, &mut out.remap);
+                filter_zero_set_before(&mut out.zero_set, tb, margin, &mut out.remap);
             }
             cluster_zero_set(
                 &out.zero_set,
@@ -371,10 +395,10 @@ fn count_range(r: &[Vec<f64>; 6], va: &[f64; 6], a: usize, e: usize, eps: f64) -
     n
 }
 
-/// Keeps the zero-set points with `c_n(t0-) > 0` (eq. 9).
-fn filter_zero_set_before(zs: &mut ZeroSet, tb: &Twist, remap: &mut Vec<u32>) {
+/// Keeps the zero-set points with `c_n(t0-) > margin` (eq. 9).
+fn filter_zero_set_before(zs: &mut ZeroSet, tb: &Twist, margin: f64, remap: &mut Vec<u32>) {
     zs.retain(
-        |z, i| z.normals[i].dot(&(tb.linear + tb.angular.cross(&z.points[i]))) > 0.0,
+        |z, i| z.normals[i].dot(&(tb.linear + tb.angular.cross(&z.points[i]))) > margin,
         remap,
     );
 }
