@@ -1,7 +1,9 @@
 //! The `velcontact` command.
 //!
-//! Exit codes: `0` done; `1` error (the message names the file, link or
-//! argument); `2` bad arguments (from the argument parser).
+//! Exit codes: `0` done; `1` error (the message names the file, topic,
+//! link or argument); `2` bad arguments (from the argument parser); `3`
+//! done, but some input was skipped (a corrupt or truncated file, an
+//! undecodable message, non-finite values), as listed on standard error.
 
 mod commands;
 
@@ -22,21 +24,30 @@ enum Command {
     /// Run the bundled example end to end: the paper's five-bar (Table I),
     /// motors swept through a trajectory, the loop closed from motor
     /// encoders alone, the foot's pose and twist checked against the closed
-    /// form; then a contact on the distal link localized from joint states.
+    /// form; then a contact on the distal link localized from joint states;
+    /// then the bundled MCAP example log localized, beside its ground truth.
     Demo(commands::demo::Args),
     /// Summarize a URDF: joints in `q` order with limits, links with their
     /// collision geometry, and optionally a link's pose and twist at a state.
     Inspect(commands::inspect::Args),
+    /// Localize contacts in MCAP logs recorded by ROS 2
+    /// (`sensor_msgs/msg/JointState`, `std_msgs/msg/Bool` contact flags).
+    Localize(commands::localize::Args),
+    /// Topics, types, counts, time range and joint names of an MCAP log.
+    Info(commands::info::Args),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Demo(a) => commands::demo::run(&a),
-        Command::Inspect(a) => commands::inspect::run(&a),
+        Command::Demo(a) => commands::demo::run(&a).map(|()| false),
+        Command::Inspect(a) => commands::inspect::run(&a).map(|()| false),
+        Command::Localize(a) => commands::localize::run(&a),
+        Command::Info(a) => commands::info::run(&a),
     };
     match result {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(false) => ExitCode::SUCCESS,
+        Ok(true) => ExitCode::from(3),
         Err(e) => {
             eprintln!("velcontact: error: {e:#}");
             ExitCode::from(1)

@@ -78,3 +78,124 @@ fn errors_name_the_problem_and_exit_1_or_2() {
     let out = bin().args(["demo", "--steps", "x"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
 }
+
+fn example(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../examples/arm")
+        .join(name)
+}
+
+fn localize(input: &std::path::Path, extra: &[&str]) -> std::process::Output {
+    bin()
+        .arg("localize")
+        .arg(input)
+        .arg("--urdf")
+        .arg(example("arm.urdf"))
+        .args(["--link", "fore", "--contact-topic", "/contact"])
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn localize_writes_a_csv_row_per_step_and_an_mcap() {
+    let dir = std::env::temp_dir().join(format!("velcontact-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (csv, mcap) = (dir.join("out.csv"), dir.join("out.mcap"));
+    let out = localize(
+        &example("arm.mcap"),
+        &["--csv", csv.to_str().unwrap(), "-o", mcap.to_str().unwrap()],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "t,link,in_contact,x,y,z,wx,wy,wz,n_candidates,flag"
+    );
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 500, "one row per joint state");
+    let estimates = rows.iter().filter(|r| r[3] != "nan").count();
+    assert!(estimates > 250, "{estimates}");
+    // Outside contact: NaN.
+    assert!(rows.iter().filter(|r| r[2] == "0").all(|r| r[3] == "nan"));
+    assert!(std::fs::metadata(&mcap).unwrap().len() > 100);
+    assert!(!dir.join("out.csv.tmp").exists());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn localize_reports_truncated_empty_and_mismatched_input() {
+    let dir = std::env::temp_dir().join(format!("velcontact-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bytes = std::fs::read(example("arm.mcap")).unwrap();
+    // Truncated: what could be read, and exit code 3.
+    let cut = dir.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    let csv = dir.join("cut.csv");
+    let out = localize(&cut, &["--csv", csv.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{err}");
+    assert!(err.contains("cut.mcap") && err.contains("skipped"), "{err}");
+    assert!(std::fs::read_to_string(&csv).unwrap().lines().count() > 10);
+    // Empty file: an error naming it.
+    let empty = dir.join("empty.mcap");
+    std::fs::write(&empty, b"").unwrap();
+    let out = localize(&empty, &[]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("empty.mcap") && err.contains("empty file"),
+        "{err}"
+    );
+    // Garbage: not an MCAP.
+    let junk = dir.join("junk.mcap");
+    std::fs::write(&junk, b"not an mcap file at all").unwrap();
+    let out = localize(&junk, &[]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("junk.mcap"));
+    // A wrong joint topic: the error lists what the log has.
+    let out = localize(&example("arm.mcap"), &["--joint-topic", "/nope"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("/nope") && err.contains("/joint_states"),
+        "{err}"
+    );
+    // A URDF with a joint the log lacks: the error names it.
+    let urdf = std::fs::read_to_string(example("arm.urdf"))
+        .unwrap()
+        .replace("elbow", "knee");
+    let bad = dir.join("renamed.urdf");
+    std::fs::write(&bad, urdf).unwrap();
+    let out = bin()
+        .arg("localize")
+        .arg(example("arm.mcap"))
+        .arg("--urdf")
+        .arg(&bad)
+        .args(["--link", "fore"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("\"knee\""), "{err}");
+    // Bad arguments: exit code 2.
+    let out = localize(&example("arm.mcap"), &["--window", "5:1"]);
+    assert_eq!(out.status.code(), Some(2));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn info_lists_topics_and_joints() {
+    let out = bin().arg("info").arg(example("arm.mcap")).output().unwrap();
+    let s = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success());
+    assert!(
+        s.contains("sensor_msgs/msg/JointState") && s.contains("shoulder, elbow, gripper"),
+        "{s}"
+    );
+}

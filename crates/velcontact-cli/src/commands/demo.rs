@@ -1,4 +1,5 @@
-//! `velcontact demo`: the bundled five-bar example.
+//! `velcontact demo`: the bundled examples: the five-bar, then the MCAP
+//! example log through `velcontact localize`.
 
 use anyhow::{Context, Result, bail};
 use nalgebra::{Vector2, Vector3};
@@ -13,6 +14,9 @@ use velcontact_core::spatial::Twist;
 /// The paper's five-bar (Table I), bundled in the binary.
 pub const FIVEBAR_URDF: &str = include_str!("../../../../examples/fivebar/fivebar.urdf");
 
+/// The bundled example log (`examples/arm/make_log.py`).
+pub const EXAMPLE_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/arm");
+
 /// Arguments of `velcontact demo`.
 #[derive(clap::Args)]
 pub struct Args {
@@ -22,6 +26,91 @@ pub struct Args {
     /// Print every N-th step of the table.
     #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u32).range(1..))]
     every: u32,
+    /// Directory of the example log (`arm.urdf`, `arm.mcap`).
+    #[arg(long, default_value = EXAMPLE_DIR)]
+    example_dir: std::path::PathBuf,
+}
+
+/// The example log: `velcontact localize` on the MCAP the project recorded
+/// in MuJoCo, the estimates beside the ground truth stored in the log.
+fn example_log(dir: &std::path::Path) -> Result<()> {
+    use super::localize;
+    let mcap = dir.join("arm.mcap");
+    let args = localize::Args {
+        inputs: vec![mcap.clone()],
+        urdf: dir.join("arm.urdf"),
+        links: vec!["fore".into()],
+        output: None,
+        csv: None,
+        joint_topic: "/joint_states".into(),
+        contact_topic: Some("/contact".into()),
+        windows: Vec::new(),
+        method: "velocity".into(),
+        spacing: 0.002,
+        eps: None,
+        verbose: false,
+    };
+    let prepared = localize::prepare(&args)?;
+    let out = localize::run_file(&args, &prepared, &mcap)?;
+    let bytes = std::fs::read(&mcap).with_context(|| format!("reading {}", mcap.display()))?;
+    let truth = super::log::read_points(&bytes, "/ground_truth/contact")
+        .with_context(|| format!("{}: /ground_truth/contact", mcap.display()))?;
+    let truth: std::collections::BTreeMap<i64, [f64; 3]> =
+        truth.into_iter().map(|(t, _, p)| (t, p)).collect();
+    println!();
+    println!(
+        "example log {}: a planar arm's fore link pressed into a fixed edge and sliding along it (MuJoCo)",
+        mcap.display()
+    );
+    println!(
+        "{:>9} {:>28} {:>28} {:>9}",
+        "t (s)", "estimate (link frame, mm)", "MuJoCo contact (mm)", "error mm"
+    );
+    let t0 = out.rows.first().map_or(0, |r| r.t_ns);
+    let mut errs = Vec::new();
+    let mut shown = 0;
+    for r in &out.rows {
+        let (Some(e), Some(g)) = (r.local, truth.get(&r.t_ns)) else {
+            continue;
+        };
+        // In the plane of motion: the estimate sits on the link's mid-plane.
+        let err = ((e.x - g[0]).powi(2) + (e.y - g[1]).powi(2)).sqrt();
+        errs.push(err);
+        if errs.len() % 40 == 1 {
+            shown += 1;
+            println!(
+                "{:>9.3} {:>9.2} {:>8.2} {:>8.2} {:>9.2} {:>8.2} {:>8.2} {:>9.3}",
+                (r.t_ns - t0) as f64 * 1e-9,
+                e.x * 1e3,
+                e.y * 1e3,
+                e.z * 1e3,
+                g[0] * 1e3,
+                g[1] * 1e3,
+                g[2] * 1e3,
+                err * 1e3
+            );
+        }
+    }
+    if errs.is_empty() || shown == 0 {
+        bail!("{}: no estimate matched the ground truth", mcap.display());
+    }
+    errs.sort_by(f64::total_cmp);
+    let median = errs[errs.len() / 2];
+    println!(
+        "{} steps, {} estimates; median error {:.3} mm, 90th percentile {:.3} mm (the impact transient)",
+        out.steps,
+        errs.len(),
+        median * 1e3,
+        errs[errs.len() * 9 / 10] * 1e3
+    );
+    if median > 1e-3 {
+        bail!(
+            "example log: median error {:.3} mm, expected under 1 mm",
+            median * 1e3
+        );
+    }
+    println!("ok: the contacts in the example log agree with MuJoCo's");
+    Ok(())
 }
 
 const L1: f64 = 0.08;
@@ -124,6 +213,7 @@ pub fn run(args: &Args) -> Result<()> {
     }
     println!("ok: kinematics agree with the closed form");
     localize_part(&model, &mut data, q)?;
+    example_log(&args.example_dir)?;
     Ok(())
 }
 

@@ -1,4 +1,6 @@
-//! One module per subcommand.
-
+//! Subcommands.
 pub mod demo;
+pub mod info;
 pub mod inspect;
+pub mod localize;
+pub mod log;

@@ -1,0 +1,56 @@
+//! `velcontact info`: what an MCAP log holds.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+
+use super::log;
+
+/// Arguments of `velcontact info`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The MCAP file.
+    pub input: PathBuf,
+    /// Joint-state topic whose joint names to list.
+    #[arg(long, default_value = "/joint_states")]
+    pub joint_topic: String,
+}
+
+/// Prints topics, types, counts, the time range and the joint names; returns
+/// whether something was skipped (exit code 3).
+pub fn run(args: &Args) -> Result<bool> {
+    let log = log::read(&args.input, &args.joint_topic, None)?;
+    println!("{}", args.input.display());
+    let start = log.start_ns.unwrap_or(0);
+    let end = log.topics.values().map(|s| s.last).max().unwrap_or(start);
+    println!("duration: {:.3} s", (end - start) as f64 * 1e-9);
+    println!(
+        "{:<32} {:<36} {:>8} {:>10}  time range (s from start)",
+        "topic", "type", "encoding", "messages"
+    );
+    for (topic, s) in &log.topics {
+        println!(
+            "{topic:<32} {:<36} {:>8} {:>10}  {:.3} .. {:.3}",
+            s.schema,
+            s.encoding,
+            s.count,
+            (s.first - start) as f64 * 1e-9,
+            (s.last - start) as f64 * 1e-9
+        );
+    }
+    if let Some(js) = log.joint_states.first() {
+        println!("joints on {}: {}", args.joint_topic, js.name.join(", "));
+        println!(
+            "velocities: {}",
+            if js.velocity.is_empty() {
+                "none (estimated by `localize`)"
+            } else {
+                "present"
+            }
+        );
+    }
+    for s in &log.skipped {
+        println!("skipped: {s}");
+    }
+    Ok(!log.skipped.is_empty())
+}

@@ -1,0 +1,97 @@
+"""Writes the bundled example log: the planar arm of
+`python/tests/mujoco_scenes.py` simulated in MuJoCo, its fore link driven into
+a fixed edge and kept sliding along it, recorded as a ROS 2 MCAP by the real
+writer (`mcap-ros2-support`):
+
+- `/joint_states` `sensor_msgs/msg/JointState` at 500 Hz (header stamps; an
+  extra `gripper` joint the URDF does not have, as real drivers publish);
+- `/contact` `std_msgs/msg/Bool`, MuJoCo's contact flag;
+- `/ground_truth/contact` `geometry_msgs/msg/PointStamped`, MuJoCo's contact
+  point in the `fore` link frame.
+
+Run: `python examples/arm/make_log.py` (writes `arm.urdf` and `arm.mcap` here).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parents[1] / "python" / "tests"))
+
+import mujoco_scenes  # noqa: E402
+from mcap_ros2.writer import Writer  # noqa: E402
+
+JOINT_STATE = """std_msgs/Header header
+string[] name
+float64[] position
+float64[] velocity
+float64[] effort
+================================================================================
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+================================================================================
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec
+"""
+BOOL = "bool data\n"
+POINT_STAMPED = """std_msgs/Header header
+geometry_msgs/Point point
+================================================================================
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+================================================================================
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec
+================================================================================
+MSG: geometry_msgs/Point
+float64 x
+float64 y
+float64 z
+"""
+T0_NS = 1_700_000_000_000_000_000  # a wall-clock start, as in a real recording
+
+
+def stamp(t: float) -> dict:
+    ns = T0_NS + int(round(t * 1e9))
+    return {"sec": ns // 1_000_000_000, "nanosec": ns % 1_000_000_000}
+
+
+def write(path: Path, duration: float = 1.0, with_velocity: bool = True) -> None:
+    run = mujoco_scenes.simulate("edge", duration=duration, sample_every=4)
+    with open(path, "wb") as f:
+        w = Writer(f)
+        js = w.register_msgdef("sensor_msgs/msg/JointState", JOINT_STATE)
+        bl = w.register_msgdef("std_msgs/msg/Bool", BOOL)
+        ps = w.register_msgdef("geometry_msgs/msg/PointStamped", POINT_STAMPED)
+        for k, t in enumerate(run.t):
+            ns = T0_NS + int(round(t * 1e9))
+            msg = {
+                "header": {"stamp": stamp(t), "frame_id": ""},
+                "name": ["shoulder", "elbow", "gripper"],
+                "position": [float(run.q[k, 0]), float(run.q[k, 1]), 0.0],
+                "velocity": [float(run.qd[k, 0]), float(run.qd[k, 1]), 0.0] if with_velocity else [],
+                "effort": [],
+            }
+            w.write_message("/joint_states", js, msg, log_time=ns, sequence=k)
+            w.write_message("/contact", bl, {"data": bool(run.in_contact[k])}, log_time=ns, sequence=k)
+            if run.in_contact[k]:
+                p = run.contact_link[k]
+                w.write_message(
+                    "/ground_truth/contact", ps,
+                    {"header": {"stamp": stamp(t), "frame_id": "fore"},
+                     "point": {"x": float(p[0]), "y": float(p[1]), "z": float(p[2])}},
+                    log_time=ns, sequence=k,
+                )
+        w.finish()
+
+
+if __name__ == "__main__":
+    (HERE / "arm.urdf").write_text(mujoco_scenes.URDF)
+    write(HERE / "arm.mcap")
+    print(f"wrote {HERE / 'arm.urdf'} and {HERE / 'arm.mcap'}")
