@@ -62,10 +62,13 @@ def stamp(t: float) -> dict:
     return {"sec": ns // 1_000_000_000, "nanosec": ns % 1_000_000_000}
 
 
-def write(path: Path, duration: float = 1.0, with_velocity: bool = True) -> None:
+def write(path: Path, duration: float = 1.0, with_velocity: bool = True, compression: str = "zstd") -> None:
+    """`compression` of the chunks: "zstd", "lz4" or "none"."""
+    from mcap.writer import CompressionType
+
     run = mujoco_scenes.simulate("edge", duration=duration, sample_every=4)
     with open(path, "wb") as f:
-        w = Writer(f)
+        w = Writer(f, compression=CompressionType[compression.upper()])
         js = w.register_msgdef("sensor_msgs/msg/JointState", JOINT_STATE)
         bl = w.register_msgdef("std_msgs/msg/Bool", BOOL)
         ps = w.register_msgdef("geometry_msgs/msg/PointStamped", POINT_STAMPED)
@@ -88,6 +91,31 @@ def write(path: Path, duration: float = 1.0, with_velocity: bool = True) -> None
                      "point": {"x": float(p[0]), "y": float(p[1]), "z": float(p[2])}},
                     log_time=ns, sequence=k,
                 )
+        w.finish()
+
+
+def write_json(path: Path, duration: float = 0.5) -> None:
+    """The same log with JSON-encoded messages (`jsonschema` schemas), as
+    written by bridges that do not speak CDR."""
+    import json
+
+    from mcap.writer import Writer as McapWriter
+
+    run = mujoco_scenes.simulate("edge", duration=duration, sample_every=4)
+    with open(path, "wb") as f:
+        w = McapWriter(f)
+        w.start("", "make_log.py")
+        js = w.register_schema("sensor_msgs/msg/JointState", "jsonschema", b'{"type": "object"}')
+        bl = w.register_schema("std_msgs/msg/Bool", "jsonschema", b'{"type": "object"}')
+        cj = w.register_channel("/joint_states", "json", js)
+        cb = w.register_channel("/contact", "json", bl)
+        for k, t in enumerate(run.t):
+            ns = T0_NS + int(round(t * 1e9))
+            msg = {"header": {"stamp": stamp(t), "frame_id": ""}, "name": ["shoulder", "elbow"],
+                   "position": [float(v) for v in run.q[k]], "velocity": [float(v) for v in run.qd[k]],
+                   "effort": []}
+            w.add_message(cj, ns, json.dumps(msg).encode(), ns, sequence=k)
+            w.add_message(cb, ns, json.dumps({"data": bool(run.in_contact[k])}).encode(), ns, sequence=k)
         w.finish()
 
 

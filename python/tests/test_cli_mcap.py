@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from mcap.reader import make_reader
 from mcap_ros2.reader import read_ros2_messages
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -23,10 +24,10 @@ def binary() -> Path:
     return ROOT / "target" / "debug" / "velcontact"
 
 
-@pytest.mark.parametrize("with_velocity", [True, False])
-def test_localize_a_ros2_log(binary: Path, tmp_path: Path, with_velocity: bool) -> None:
+@pytest.mark.parametrize(("with_velocity", "compression"), [(True, "zstd"), (False, "zstd"), (True, "lz4"), (True, "none")])
+def test_localize_a_ros2_log(binary: Path, tmp_path: Path, with_velocity: bool, compression: str) -> None:
     log = tmp_path / "arm.mcap"
-    make_log.write(log, duration=0.8, with_velocity=with_velocity)
+    make_log.write(log, duration=0.8, with_velocity=with_velocity, compression=compression)
     (tmp_path / "arm.urdf").write_text(make_log.mujoco_scenes.URDF)
     out_csv, out_mcap = tmp_path / "est.csv", tmp_path / "est.mcap"
     r = subprocess.run(
@@ -36,8 +37,12 @@ def test_localize_a_ros2_log(binary: Path, tmp_path: Path, with_velocity: bool) 
     )
     assert r.returncode == 0, r.stderr
     truth = {m.log_time_ns: m.ros_msg.point for m in read_ros2_messages(log, topics=["/ground_truth/contact"])}
-    est = {m.log_time_ns: m.ros_msg for m in read_ros2_messages(out_mcap)}
-    assert {m.channel.topic for m in read_ros2_messages(out_mcap)} == {"/velcontact/fore/contact"}
+    est = {m.log_time_ns: m.ros_msg for m in read_ros2_messages(out_mcap, topics=["/velcontact/fore/contact"])}
+    with open(out_mcap, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    assert {c.topic for c in summary.channels.values()} == {
+        "/velcontact/fore/contact", "/velcontact/fore/candidates", "/velcontact/fore/scene", "/tf_velcontact"}
     common = sorted(set(truth) & set(est))
     assert len(common) > 0.9 * len(truth)
     assert all(est[k].header.frame_id == "fore" for k in common)
@@ -50,3 +55,152 @@ def test_localize_a_ros2_log(binary: Path, tmp_path: Path, with_velocity: bool) 
     inside = [r for r in rows if r["in_contact"] == "1"]
     assert sum(r["x"] != "nan" for r in inside) > 0.9 * len(inside)
     assert all(r["x"] == "nan" for r in rows if r["in_contact"] == "0")
+
+
+def test_foxglove_outputs_open_with_the_protobuf_reader(binary: Path, tmp_path: Path) -> None:
+    from mcap_protobuf.decoder import DecoderFactory
+    from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
+
+    out = tmp_path / "est.mcap"
+    r = subprocess.run(
+        [binary, "localize", ROOT / "examples/arm/arm.mcap", "--urdf", ROOT / "examples/arm/arm.urdf",
+         "--link", "fore", "--contact-topic", "/contact", "--csv", tmp_path / "est.csv", "-o", out],
+        capture_output=True, text=True,
+    )
+    assert r.returncode == 0, r.stderr
+    seen: dict[str, list] = {}
+    with open(out, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory(), Ros2DecoderFactory()])
+        for schema, channel, _, msg in reader.iter_decoded_messages():
+            seen.setdefault(channel.topic, []).append((schema.name, msg))
+    assert {s for s, _ in seen["/velcontact/fore/candidates"]} == {"foxglove.PointCloud"}
+    assert {s for s, _ in seen["/velcontact/fore/scene"]} == {"foxglove.SceneUpdate"}
+    assert {s for s, _ in seen["/tf_velcontact"]} == {"foxglove.FrameTransform"}
+    first_scene = seen["/velcontact/fore/scene"][0][1]
+    surface = [e for e in first_scene.entities if e.id == "fore/surface"][0]
+    assert (surface.cubes[0].size.x, surface.cubes[0].size.y) == pytest.approx((0.2, 0.02))
+    cloud = seen["/velcontact/fore/candidates"][-1][1]
+    pts = np.frombuffer(cloud.data, dtype="<f4").reshape(-1, 3)
+    assert cloud.frame_id == "fore" and len(pts) > 0 and np.all(np.abs(pts[:, 0] - 0.1) <= 0.1 + 1e-6)
+    tf = seen["/tf_velcontact"][0][1]
+    assert tf.parent_frame_id == "base" and tf.child_frame_id == "fore"
+    # The estimate sphere follows the PointStamped estimate.
+    est = [m for _, m in seen["/velcontact/fore/contact"]]
+    spheres = [e.spheres[0].pose.position for _, u in seen["/velcontact/fore/scene"] for e in u.entities if e.id == "fore/estimate"]
+    assert len(spheres) == len(est)
+    assert spheres[-1].x == pytest.approx(est[-1].point.x)
+
+
+ODOMETRY = """std_msgs/Header header
+string child_frame_id
+geometry_msgs/PoseWithCovariance pose
+geometry_msgs/TwistWithCovariance twist
+================================================================================
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+================================================================================
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec
+================================================================================
+MSG: geometry_msgs/PoseWithCovariance
+Pose pose
+float64[36] covariance
+================================================================================
+MSG: geometry_msgs/Pose
+Point position
+Quaternion orientation
+================================================================================
+MSG: geometry_msgs/Point
+float64 x
+float64 y
+float64 z
+================================================================================
+MSG: geometry_msgs/Quaternion
+float64 x
+float64 y
+float64 z
+float64 w
+================================================================================
+MSG: geometry_msgs/TwistWithCovariance
+Twist twist
+float64[36] covariance
+================================================================================
+MSG: geometry_msgs/Twist
+Vector3 linear
+Vector3 angular
+================================================================================
+MSG: geometry_msgs/Vector3
+float64 x
+float64 y
+float64 z
+"""
+
+
+def test_floating_base_from_odometry_with_the_particle_filter(binary: Path, tmp_path: Path) -> None:
+    """The Fig. 10 cylinder as a floating base: its state from
+    `nav_msgs/msg/Odometry` (twist in the child frame), joint states that
+    carry no joint of the model, and `--filter particle`."""
+    from mcap_ros2.writer import Writer
+
+    sys.path.insert(0, str(ROOT / "python" / "tests"))
+    import mujoco_fig10
+
+    fall = mujoco_fig10.simulate(yaw_deg=0.0, spin=3.0)
+    (tmp_path / "cyl.urdf").write_text(mujoco_fig10.URDF)
+    log = tmp_path / "fall.mcap"
+    with open(log, "wb") as f:
+        w = Writer(f)
+        js = w.register_msgdef("sensor_msgs/msg/JointState", make_log.JOINT_STATE)
+        od = w.register_msgdef("nav_msgs/msg/Odometry", ODOMETRY)
+        bl = w.register_msgdef("std_msgs/msg/Bool", make_log.BOOL)
+        for k, t in enumerate(fall.t):
+            ns = make_log.T0_NS + int(round(t * 1e9))
+            header = {"stamp": make_log.stamp(t), "frame_id": "world"}
+            p, tw = fall.base_pose[k], fall.base_twist[k]
+            w.write_message("/odom", od, {
+                "header": header, "child_frame_id": "cylinder",
+                "pose": {"pose": {"position": dict(zip("xyz", map(float, p[:3]))),
+                                  "orientation": dict(zip("xyzw", map(float, p[3:])))},
+                         "covariance": [0.0] * 36},
+                "twist": {"twist": {"linear": dict(zip("xyz", map(float, tw[:3]))),
+                                    "angular": dict(zip("xyz", map(float, tw[3:])))},
+                          "covariance": [0.0] * 36},
+            }, log_time=ns)
+            w.write_message("/joint_states", js, {"header": header, "name": ["fan"], "position": [0.0],
+                                                  "velocity": [0.0], "effort": []}, log_time=ns)
+            w.write_message("/contact", bl, {"data": bool(fall.in_contact[k])}, log_time=ns)
+        w.finish()
+    out_csv = tmp_path / "est.csv"
+    r = subprocess.run(
+        [binary, "localize", log, "--urdf", tmp_path / "cyl.urdf", "--link", "cylinder", "--floating-base",
+         "--base-odom-topic", "/odom", "--contact-topic", "/contact", "--filter", "particle", "--csv", out_csv],
+        capture_output=True, text=True,
+    )
+    assert r.returncode == 0, r.stderr
+    with open(out_csv) as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == len(fall.t)
+    world = np.array([[float(r["wx"]), float(r["wy"]), float(r["wz"])] for r in rows])
+    k0 = int(np.argmax(fall.in_contact))
+    k50 = int(np.searchsorted(fall.t, fall.t[k0] + 0.05 - 1e-9))
+    assert np.linalg.norm(world[k50] - fall.contact_world[k50]) < 5e-3
+    assert np.isnan(world[:k0]).all()
+
+
+def test_json_encoded_messages(binary: Path, tmp_path: Path) -> None:
+    log = tmp_path / "json.mcap"
+    make_log.write_json(log)
+    (tmp_path / "arm.urdf").write_text(make_log.mujoco_scenes.URDF)
+    cdr = tmp_path / "cdr.mcap"
+    make_log.write(cdr, duration=0.5)
+    out = {}
+    for name, path in [("json", log), ("cdr", cdr)]:
+        r = subprocess.run([binary, "localize", path, "--urdf", tmp_path / "arm.urdf", "--link", "fore",
+                            "--contact-topic", "/contact"], capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+        out[name] = r.stdout.splitlines()
+    # JSON and CDR give the same rows (the JSON log has no extra joint).
+    assert len(out["json"]) == len(out["cdr"]) > 100
+    assert out["json"] == out["cdr"]

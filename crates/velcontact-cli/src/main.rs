@@ -5,7 +5,7 @@
 //! done, but some input was skipped (a corrupt or truncated file, an
 //! undecodable message, non-finite values), as listed on standard error.
 
-mod commands;
+use velcontact_cli::commands;
 
 use std::process::ExitCode;
 
@@ -32,7 +32,7 @@ enum Command {
     Inspect(commands::inspect::Args),
     /// Localize contacts in MCAP logs recorded by ROS 2
     /// (`sensor_msgs/msg/JointState`, `std_msgs/msg/Bool` contact flags).
-    Localize(commands::localize::Args),
+    Localize(Box<commands::localize::Args>),
     /// Topics, types, counts, time range and joint names of an MCAP log.
     Info(commands::info::Args),
 }

@@ -199,3 +199,72 @@ fn info_lists_topics_and_joints() {
         "{s}"
     );
 }
+
+#[test]
+fn config_file_several_inputs_in_parallel_and_the_position_method() {
+    let dir = std::env::temp_dir().join(format!("velcontact-cfg-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::copy(example("arm.urdf"), dir.join("arm.urdf")).unwrap();
+    for n in ["a", "b"] {
+        std::fs::copy(example("arm.mcap"), dir.join(format!("{n}.mcap"))).unwrap();
+    }
+    // Two links at once from the config; the URDF path is relative to it.
+    std::fs::write(
+        dir.join("run.toml"),
+        "urdf = \"arm.urdf\"\ncontact_topic = \"/contact\"\nmethod = \"position\"\n\
+         [[link]]\nname = \"fore\"\nspacing = 0.002\n[[link]]\nname = \"upper\"\n",
+    )
+    .unwrap();
+    let out = bin()
+        .arg("localize")
+        .args([dir.join("a.mcap"), dir.join("b.mcap")])
+        .arg("--config")
+        .arg(dir.join("run.toml"))
+        .arg("--csv")
+        .arg(dir.join("{stem}.csv"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let a = std::fs::read_to_string(dir.join("a.csv")).unwrap();
+    let b = std::fs::read_to_string(dir.join("b.csv")).unwrap();
+    assert_eq!(a, b, "same input, same output, whichever worker ran it");
+    // One row per step and link.
+    assert_eq!(a.lines().count(), 1 + 2 * 500);
+    let fore: Vec<&str> = a.lines().filter(|l| l.contains(",fore,1,")).collect();
+    let with_estimate = fore.iter().filter(|l| !l.contains(",nan,")).count();
+    assert!(with_estimate > 250, "{with_estimate}");
+    // The position method's estimates (finite motion over one step) agree
+    // with the velocity method's to well under a millimetre on most steps.
+    let vel = localize(&example("arm.mcap"), &[]);
+    let vel = String::from_utf8_lossy(&vel.stdout).into_owned();
+    let parse = |l: &str| -> Option<(String, f64)> {
+        let f: Vec<&str> = l.split(',').collect();
+        (f[1] == "fore" && f[3] != "nan").then(|| (f[0].to_string(), f[3].parse().unwrap()))
+    };
+    let v: std::collections::BTreeMap<String, f64> =
+        vel.lines().skip(1).filter_map(parse).collect();
+    let close = a
+        .lines()
+        .skip(1)
+        .filter_map(parse)
+        .filter(|(t, x)| v.get(t).is_some_and(|y| (x - y).abs() < 5e-4))
+        .count();
+    assert!(close > 200, "{close}");
+    // A bad config key is an error naming it.
+    std::fs::write(dir.join("bad.toml"), "urdf = \"arm.urdf\"\nlinks = 3\n").unwrap();
+    let out = bin()
+        .arg("localize")
+        .arg(dir.join("a.mcap"))
+        .arg("--config")
+        .arg(dir.join("bad.toml"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("bad.toml") && err.contains("links"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -38,21 +38,21 @@ fn example_log(dir: &std::path::Path) -> Result<()> {
     let mcap = dir.join("arm.mcap");
     let args = localize::Args {
         inputs: vec![mcap.clone()],
-        urdf: dir.join("arm.urdf"),
+        urdf: Some(dir.join("arm.urdf")),
         links: vec!["fore".into()],
-        output: None,
-        csv: None,
-        joint_topic: "/joint_states".into(),
         contact_topic: Some("/contact".into()),
-        windows: Vec::new(),
-        method: "velocity".into(),
-        spacing: 0.002,
-        eps: None,
-        verbose: false,
+        ..Default::default()
     };
-    let prepared = localize::prepare(&args)?;
-    let out = localize::run_file(&args, &prepared, &mcap)?;
-    let bytes = std::fs::read(&mcap).with_context(|| format!("reading {}", mcap.display()))?;
+    let settings = localize::Settings::resolve(&args)?;
+    let prepared = localize::prepare(&settings)?;
+    let name = mcap.display().to_string();
+    let bytes = std::fs::read(&mcap).with_context(|| format!("reading {name}"))?;
+    let series = localize::decode(&bytes, &name, &settings, &prepared.model)?;
+    let mut rows = Vec::new();
+    let outcome = localize::localize(&settings, &prepared, &series, &name, None, |r, _, _| {
+        rows.push(r.clone());
+        Ok(())
+    })?;
     let truth = super::log::read_points(&bytes, "/ground_truth/contact")
         .with_context(|| format!("{}: /ground_truth/contact", mcap.display()))?;
     let truth: std::collections::BTreeMap<i64, [f64; 3]> =
@@ -66,10 +66,10 @@ fn example_log(dir: &std::path::Path) -> Result<()> {
         "{:>9} {:>28} {:>28} {:>9}",
         "t (s)", "estimate (link frame, mm)", "MuJoCo contact (mm)", "error mm"
     );
-    let t0 = out.rows.first().map_or(0, |r| r.t_ns);
+    let t0 = rows.first().map_or(0, |r| r.t_ns);
     let mut errs = Vec::new();
     let mut shown = 0;
-    for r in &out.rows {
+    for r in &rows {
         let (Some(e), Some(g)) = (r.local, truth.get(&r.t_ns)) else {
             continue;
         };
@@ -98,7 +98,7 @@ fn example_log(dir: &std::path::Path) -> Result<()> {
     let median = errs[errs.len() / 2];
     println!(
         "{} steps, {} estimates; median error {:.3} mm, 90th percentile {:.3} mm (the impact transient)",
-        out.steps,
+        outcome.steps,
         errs.len(),
         median * 1e3,
         errs[errs.len() * 9 / 10] * 1e3

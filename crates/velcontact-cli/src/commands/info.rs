@@ -19,7 +19,17 @@ pub struct Args {
 /// Prints topics, types, counts, the time range and the joint names; returns
 /// whether something was skipped (exit code 3).
 pub fn run(args: &Args) -> Result<bool> {
-    let log = log::read(&args.input, &args.joint_topic, None)?;
+    let mut first: Option<log::JointState> = None;
+    let topics = log::Topics {
+        joint: &args.joint_topic,
+        ..Default::default()
+    };
+    let log = log::scan(&args.input, &topics, |m, _| {
+        if let (log::Msg::Joint(js), None) = (m, &first) {
+            first = Some(js.clone());
+        }
+        Ok(())
+    })?;
     println!("{}", args.input.display());
     let start = log.start_ns.unwrap_or(0);
     let end = log.topics.values().map(|s| s.last).max().unwrap_or(start);
@@ -38,7 +48,7 @@ pub fn run(args: &Args) -> Result<bool> {
             (s.last - start) as f64 * 1e-9
         );
     }
-    if let Some(js) = log.joint_states.first() {
+    if let Some(js) = &first {
         println!("joints on {}: {}", args.joint_topic, js.name.join(", "));
         println!(
             "velocities: {}",

@@ -1,45 +1,79 @@
-//! `velcontact localize`: contacts in MCAP robot logs, from joint states.
+//! `velcontact localize`: contacts in MCAP robot logs, from joint states
+//! (and, for a floating base, its odometry).
+//!
+//! Per joint-state step and link: the link's body twist from kinematics
+//! (eq. 5), Algorithm 1's candidate set with eq. 9 at first contact, a
+//! contact tracker (or the particle filter of Sec. VI-B), then one CSV row
+//! and, with `-o`, MCAP messages that Foxglove and ROS tools open.
 
-use std::collections::BTreeMap;
-use std::io::Write;
+use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use nalgebra::{Point3, Vector3};
+use nalgebra::{Isometry3, Point3, Vector3};
+use rayon::prelude::*;
+use serde::Deserialize;
+use velcontact_core::filter::FilterOptions;
 use velcontact_core::geometry::{SamplingOptions, Surface};
 use velcontact_core::kinematics::{Data, link_twist};
 use velcontact_core::localize::{
-    ContactTracker, LocalizerOptions, TrackFlag, TrackerOptions, VelocityLocalizer,
+    Candidates, ContactTracker, LocalizerOptions, SpatialLocalizer, TrackFlag, TrackerOptions,
+    VelocityLocalizer, finite_motion_twist,
 };
 use velcontact_core::model::{LinkId, LoadOptions, Model};
 use velcontact_core::signal::finite_difference;
+use velcontact_core::spatial::Twist;
 
-use super::log::{self, JointState};
+use super::log::{self, BaseSample, Msg, Topics};
+use super::output::McapOut;
 
-/// Arguments of `velcontact localize`.
-#[derive(clap::Args, Clone)]
+/// Arguments of `velcontact localize`. Options left out fall back to the
+/// `--config` file, then to the defaults shown.
+#[derive(clap::Args, Clone, Debug, Default)]
 pub struct Args {
-    /// MCAP files recorded by ROS 2; each gets its own outputs.
+    /// MCAP files recorded by ROS 2; each gets its own outputs, and several
+    /// run in parallel.
     #[arg(required = true)]
     pub inputs: Vec<PathBuf>,
     /// The robot's URDF.
     #[arg(long)]
-    pub urdf: PathBuf,
+    pub urdf: Option<PathBuf>,
     /// Link whose contact to localize (repeatable).
-    #[arg(long = "link", required = true)]
+    #[arg(long = "link")]
     pub links: Vec<String>,
-    /// Output MCAP: the estimate per link as `geometry_msgs/msg/PointStamped`
-    /// in the link frame on `/velcontact/<link>/contact`. With several
-    /// inputs, `{stem}` in the name is replaced by each input's file stem.
+    /// Output MCAP, per link: the estimate as `geometry_msgs/msg/PointStamped`
+    /// (link frame) on `/velcontact/<link>/contact`; the candidate set as
+    /// `foxglove.PointCloud` on `/velcontact/<link>/candidates`; the estimate
+    /// and the link's collision shapes as `foxglove.SceneUpdate` on
+    /// `/velcontact/<link>/scene`; the link frames as
+    /// `foxglove.FrameTransform` on `/tf_velcontact`. With several inputs
+    /// `{stem}` is replaced by each input's file stem (else `-<stem>` is
+    /// appended).
     #[arg(short = 'o', long)]
     pub output: Option<PathBuf>,
     /// Output CSV, one row per joint-state step and link (`{stem}` as for
     /// `-o`). Default: standard output.
     #[arg(long)]
     pub csv: Option<PathBuf>,
-    /// Topic of the `sensor_msgs/msg/JointState` messages.
-    #[arg(long, default_value = "/joint_states")]
-    pub joint_topic: String,
+    /// Topic of the `sensor_msgs/msg/JointState` messages [default:
+    /// /joint_states].
+    #[arg(long)]
+    pub joint_topic: Option<String>,
+    /// The robot has a floating base, whose state comes from
+    /// `--base-odom-topic` or `--base-pose-topic` (+ `--base-twist-topic`).
+    #[arg(long)]
+    pub floating_base: bool,
+    /// `nav_msgs/msg/Odometry` of the base (twist in the child frame, as
+    /// ROS specifies).
+    #[arg(long)]
+    pub base_odom_topic: Option<String>,
+    /// `geometry_msgs/msg/PoseStamped` of the base.
+    #[arg(long)]
+    pub base_pose_topic: Option<String>,
+    /// `geometry_msgs/msg/TwistStamped` of the base, in the base frame;
+    /// without it the twist is differentiated from the poses.
+    #[arg(long)]
+    pub base_twist_topic: Option<String>,
     /// Topic of `std_msgs/msg/Bool` contact flags.
     #[arg(long)]
     pub contact_topic: Option<String>,
@@ -48,15 +82,31 @@ pub struct Args {
     /// contact.
     #[arg(long = "window", value_parser = parse_window)]
     pub windows: Vec<(f64, f64)>,
-    /// Localization method (only `velocity` is built so far).
-    #[arg(long, default_value = "velocity", value_parser = ["velocity"])]
-    pub method: String,
-    /// Surface sample spacing (m).
-    #[arg(long, default_value_t = 0.002)]
-    pub spacing: f64,
+    /// `velocity` (the link twist from joint velocities, eq. 5) or
+    /// `position` (the finite motion between consecutive poses, `log(H0^-1
+    /// H1) / dt`) [default: velocity].
+    #[arg(long, value_parser = ["velocity", "position"])]
+    pub method: Option<String>,
+    /// `none` (a contact tracker: eq. 9 at first contact, then the cluster
+    /// continuous with the last estimate) or `particle` (the particle
+    /// filter of Sec. VI-B, for spatial links) [default: none].
+    #[arg(long, value_parser = ["none", "particle"])]
+    pub filter: Option<String>,
+    /// Surface sample spacing (m) [default: 0.002].
+    #[arg(long)]
+    pub spacing: Option<f64>,
     /// Algorithm 1's fixed threshold (m/s); default relative to the motion.
     #[arg(long)]
     pub eps: Option<f64>,
+    /// Candidates from the thresholded samples instead of the exact zero
+    /// set of the velocity constraint: about 1.5x faster, accurate to about
+    /// the sample spacing rather than to the velocity noise.
+    #[arg(long)]
+    pub sampled: bool,
+    /// A TOML file with any of the options above, and `[[link]]` tables
+    /// (`name`, optional `spacing`, `eps`) for several links at once.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
     /// More detail on standard error.
     #[arg(short, long)]
     pub verbose: bool,
@@ -78,12 +128,175 @@ fn parse_window(s: &str) -> std::result::Result<(f64, f64), String> {
     Ok((a, b))
 }
 
+/// A `[[link]]` table of the config file.
+#[derive(Deserialize, Debug, Clone)]
+#[serde(deny_unknown_fields)]
+struct LinkConfig {
+    name: String,
+    spacing: Option<f64>,
+    eps: Option<f64>,
+}
+
+/// The config file.
+#[derive(Deserialize, Debug, Default)]
+#[serde(deny_unknown_fields)]
+struct Config {
+    urdf: Option<PathBuf>,
+    #[serde(default)]
+    link: Vec<LinkConfig>,
+    joint_topic: Option<String>,
+    floating_base: Option<bool>,
+    base_odom_topic: Option<String>,
+    base_pose_topic: Option<String>,
+    base_twist_topic: Option<String>,
+    contact_topic: Option<String>,
+    #[serde(default)]
+    window: Vec<String>,
+    method: Option<String>,
+    filter: Option<String>,
+    spacing: Option<f64>,
+    eps: Option<f64>,
+    sampled: Option<bool>,
+}
+
+/// Options resolved from the arguments, the config file and the defaults.
+#[derive(Clone, Debug)]
+pub struct Settings {
+    /// The URDF.
+    pub urdf: PathBuf,
+    /// Links with their spacing and threshold.
+    pub links: Vec<(String, f64, Option<f64>)>,
+    /// Joint-state topic.
+    pub joint_topic: String,
+    /// Floating base.
+    pub floating_base: bool,
+    /// Base odometry topic.
+    pub base_odom_topic: Option<String>,
+    /// Base pose topic.
+    pub base_pose_topic: Option<String>,
+    /// Base twist topic.
+    pub base_twist_topic: Option<String>,
+    /// Contact flag topic.
+    pub contact_topic: Option<String>,
+    /// Contact windows (s from the log start).
+    pub windows: Vec<(f64, f64)>,
+    /// Position-based rather than velocity-based twists.
+    pub position: bool,
+    /// The particle filter rather than the tracker.
+    pub particle: bool,
+    /// Thresholded samples rather than the exact zero set.
+    pub sampled: bool,
+}
+
+impl Settings {
+    /// Resolves `args` against their config file.
+    pub fn resolve(args: &Args) -> Result<Self> {
+        let cfg: Config = match &args.config {
+            Some(p) => {
+                let text = std::fs::read_to_string(p)
+                    .with_context(|| format!("--config: reading {}", p.display()))?;
+                let mut c: Config =
+                    toml::from_str(&text).with_context(|| format!("--config {}", p.display()))?;
+                // Paths in the config are relative to it.
+                if let (Some(u), Some(dir)) = (&c.urdf, p.parent()) {
+                    if u.is_relative() {
+                        c.urdf = Some(dir.join(u));
+                    }
+                }
+                c
+            }
+            None => Config::default(),
+        };
+        let urdf = args
+            .urdf
+            .clone()
+            .or(cfg.urdf)
+            .context("--urdf: needed (or `urdf` in the config)")?;
+        let spacing = args.spacing.or(cfg.spacing).unwrap_or(0.002);
+        let eps = args.eps.or(cfg.eps);
+        let mut links: Vec<(String, f64, Option<f64>)> = args
+            .links
+            .iter()
+            .map(|l| (l.clone(), spacing, eps))
+            .collect();
+        if links.is_empty() {
+            links = cfg
+                .link
+                .iter()
+                .map(|l| (l.name.clone(), l.spacing.unwrap_or(spacing), l.eps.or(eps)))
+                .collect();
+        }
+        if links.is_empty() {
+            bail!("--link: at least one link (or `[[link]]` tables in the config)");
+        }
+        for (name, s, e) in &links {
+            if !(*s > 0.0 && s.is_finite()) {
+                bail!("spacing of link '{name}': expected a positive length in m, got {s}");
+            }
+            if let Some(e) = e {
+                if !(*e > 0.0 && e.is_finite()) {
+                    bail!("eps of link '{name}': expected a positive speed in m/s, got {e}");
+                }
+            }
+        }
+        let mut windows = args.windows.clone();
+        if windows.is_empty() {
+            for w in &cfg.window {
+                windows.push(parse_window(w).map_err(|e| anyhow::anyhow!("config window: {e}"))?);
+            }
+        }
+        let method = args
+            .method
+            .clone()
+            .or(cfg.method)
+            .unwrap_or("velocity".into());
+        let filter = args.filter.clone().or(cfg.filter).unwrap_or("none".into());
+        if !["velocity", "position"].contains(&method.as_str()) {
+            bail!("method: expected velocity or position, got '{method}'");
+        }
+        if !["none", "particle"].contains(&filter.as_str()) {
+            bail!("filter: expected none or particle, got '{filter}'");
+        }
+        let s = Self {
+            urdf,
+            links,
+            joint_topic: args
+                .joint_topic
+                .clone()
+                .or(cfg.joint_topic)
+                .unwrap_or("/joint_states".into()),
+            floating_base: args.floating_base || cfg.floating_base.unwrap_or(false),
+            base_odom_topic: args.base_odom_topic.clone().or(cfg.base_odom_topic),
+            base_pose_topic: args.base_pose_topic.clone().or(cfg.base_pose_topic),
+            base_twist_topic: args.base_twist_topic.clone().or(cfg.base_twist_topic),
+            contact_topic: args.contact_topic.clone().or(cfg.contact_topic),
+            windows,
+            position: method == "position",
+            particle: filter == "particle",
+            sampled: args.sampled || cfg.sampled.unwrap_or(false),
+        };
+        if s.floating_base && s.base_odom_topic.is_none() && s.base_pose_topic.is_none() {
+            bail!("--floating-base: needs --base-odom-topic or --base-pose-topic");
+        }
+        if !s.floating_base
+            && (s.base_odom_topic.is_some()
+                || s.base_pose_topic.is_some()
+                || s.base_twist_topic.is_some())
+        {
+            bail!(
+                "--base-odom-topic, --base-pose-topic and --base-twist-topic need --floating-base"
+            );
+        }
+        Ok(s)
+    }
+}
+
 /// One row of results.
 #[derive(Clone, Debug)]
 pub struct Row {
     /// Header stamp (ns).
     pub t_ns: i64,
-    /// Link index into the arguments' links.
+    /// Link index into the settings' links.
     pub link: usize,
     /// Whether the step is in a contact window.
     pub in_contact: bool,
@@ -97,42 +310,26 @@ pub struct Row {
     pub flag: TrackFlag,
 }
 
-/// A file's results and what was skipped.
-pub struct Outcome {
-    /// Rows, step-major.
-    pub rows: Vec<Row>,
-    /// Joint-state steps.
-    pub steps: usize,
-    /// Skipped messages and why.
-    pub skipped: Vec<String>,
-    /// Names in the messages that the model does not have.
-    pub extra_names: Vec<String>,
-}
-
-/// The model and the links' localizers.
+/// The model and the links' localizers, built once and shared by files.
 pub struct Prepared {
-    model: Model,
-    links: Vec<(LinkId, VelocityLocalizer)>,
+    /// The robot.
+    pub model: Model,
+    /// Per link: its id and localizer.
+    pub links: Vec<(LinkId, VelocityLocalizer)>,
 }
 
 /// Loads the URDF and builds each link's surface.
-pub fn prepare(args: &Args) -> Result<Prepared> {
-    let model = Model::from_urdf_file(&args.urdf, &LoadOptions::default())
-        .with_context(|| format!("loading {}", args.urdf.display()))?;
-    if model.is_floating_base() {
-        bail!(
-            "{}: floating-base robots are not supported by `localize` yet",
-            args.urdf.display()
-        );
-    }
-    if !(args.spacing > 0.0 && args.spacing.is_finite()) {
-        bail!(
-            "--spacing: expected a positive length in m, got {}",
-            args.spacing
-        );
-    }
+pub fn prepare(s: &Settings) -> Result<Prepared> {
+    let model = Model::from_urdf_file(
+        &s.urdf,
+        &LoadOptions {
+            floating_base: s.floating_base,
+            ..Default::default()
+        },
+    )
+    .with_context(|| format!("loading {}", s.urdf.display()))?;
     let mut links = Vec::new();
-    for name in &args.links {
+    for (name, spacing, eps) in &s.links {
         let id = model
             .link_id(name)
             .with_context(|| format!("--link {name}"))?;
@@ -140,177 +337,517 @@ pub fn prepare(args: &Args) -> Result<Prepared> {
             &model,
             id,
             &SamplingOptions {
-                spacing: Some(args.spacing),
+                spacing: Some(*spacing),
                 ..Default::default()
             },
         )
-        .with_context(|| format!("surface of link '{name}'"))?;
+        .with_context(|| format!("surface of link '{name}' ({})", s.urdf.display()))?;
         let opts = LocalizerOptions {
-            eps: args.eps,
+            eps: *eps,
+            exact: !s.sampled,
             ..Default::default()
         };
-        links.push((
-            id,
-            VelocityLocalizer::new(surface, opts).with_context(|| "--eps")?,
-        ));
+        links.push((id, VelocityLocalizer::new(surface, opts)?));
     }
     Ok(Prepared { model, links })
 }
 
-/// Maps each message's names to model coordinates.
-fn map_names(model: &Model, js: &JointState, path: &Path) -> Result<(Vec<usize>, Vec<String>)> {
-    let mut idx = Vec::with_capacity(model.nq());
-    let mut missing = Vec::new();
-    for n in model.joint_names() {
-        match js.name.iter().position(|m| m == n) {
-            Some(i) => idx.push(i),
-            None => missing.push(n.clone()),
-        }
-    }
-    if !missing.is_empty() {
-        bail!(
-            "{}: the joint states lack the model's movable joints {missing:?} (they have {:?})",
-            path.display(),
-            js.name
-        );
-    }
-    let extra = js
-        .name
-        .iter()
-        .filter(|n| !model.joint_names().contains(n))
-        .cloned()
-        .collect();
-    Ok((idx, extra))
+/// A file's decoded series.
+#[derive(Debug, Default)]
+pub struct Series {
+    /// Header stamps (ns) of the usable joint-state steps.
+    pub stamps: Vec<i64>,
+    /// Positions, row-major `(T, nq)`.
+    pub q: Vec<f64>,
+    /// Velocities, row-major (NaN rows where the log has none).
+    pub qd: Vec<f64>,
+    /// Whether every step carried velocities.
+    pub have_velocity: bool,
+    /// Contact flags `(ns, value)`.
+    pub contact: Vec<(i64, bool)>,
+    /// Base samples.
+    pub base: Vec<BaseSample>,
+    /// The scan's topics and skipped messages.
+    pub scan: log::Scan,
+    /// Names in the messages that the model does not have.
+    pub extra_names: Vec<String>,
 }
 
-/// Runs one file.
-pub fn run_file(args: &Args, p: &Prepared, path: &Path) -> Result<Outcome> {
-    let log = log::read(path, &args.joint_topic, args.contact_topic.as_deref())?;
-    let mut skipped = log.skipped.clone();
-    if log.joint_states.is_empty() {
-        let topics: Vec<String> = log
+/// Decodes `bytes` (named `name`) into a series for `model`.
+pub fn decode(bytes: &[u8], name: &str, s: &Settings, model: &Model) -> Result<Series> {
+    let topics = Topics {
+        joint: &s.joint_topic,
+        contact: s.contact_topic.as_deref(),
+        odom: s.base_odom_topic.as_deref(),
+        pose: s.base_pose_topic.as_deref(),
+        twist: s.base_twist_topic.as_deref(),
+    };
+    let nq = model.nq();
+    let mut out = Series {
+        have_velocity: true,
+        ..Default::default()
+    };
+    let mut idx: Vec<usize> = Vec::new();
+    let mut skipped = Vec::new();
+    let mut k = 0usize;
+    let scan = log::scan_bytes(bytes, name, &topics, |m, index| {
+        match m {
+            Msg::Joint(js) => {
+                k += 1;
+                if js.names_changed || idx.is_empty() && nq > 0 {
+                    idx.clear();
+                    let mut missing = Vec::new();
+                    for n in model.joint_names() {
+                        match js.name.iter().position(|m| m == n) {
+                            Some(i) => idx.push(i),
+                            None => missing.push(n.clone()),
+                        }
+                    }
+                    if !missing.is_empty() {
+                        bail!(
+                            "{name}: topic {}, message {index}: the joint states lack the model's movable joints {missing:?} (they have {:?})",
+                            s.joint_topic,
+                            js.name
+                        );
+                    }
+                    for e in js.name.iter().filter(|n| !model.joint_names().contains(n)) {
+                        if !out.extra_names.contains(e) {
+                            out.extra_names.push(e.clone());
+                        }
+                    }
+                }
+                let ok = js.position.len() == js.name.len()
+                    && (js.velocity.is_empty() || js.velocity.len() == js.name.len());
+                let finite = ok
+                    && idx.iter().all(|&i| {
+                        js.position[i].is_finite()
+                            && js.velocity.get(i).is_none_or(|v| v.is_finite())
+                    });
+                let ordered = out.stamps.last().is_none_or(|&l| js.stamp_ns > l);
+                if !(ok && finite && ordered) {
+                    skipped.push(format!(
+                        "{name}: topic {}, message {index}: {}",
+                        s.joint_topic,
+                        if !ok {
+                            "array lengths differ from the names"
+                        } else if !finite {
+                            "non-finite values"
+                        } else {
+                            "stamp not after the previous one"
+                        }
+                    ));
+                    return Ok(());
+                }
+                out.have_velocity &= !js.velocity.is_empty();
+                out.stamps.push(js.stamp_ns);
+                out.q.extend(idx.iter().map(|&i| js.position[i]));
+                out.qd.extend(
+                    idx.iter()
+                        .map(|&i| js.velocity.get(i).copied().unwrap_or(f64::NAN)),
+                );
+            }
+            Msg::Contact(t, b) => out.contact.push((t, b)),
+            Msg::Base(b) => out.base.push(b),
+        }
+        Ok(())
+    })?;
+    out.scan = scan;
+    out.scan.skipped.extend(skipped);
+    if out.stamps.is_empty() {
+        let topics: Vec<String> = out
+            .scan
             .topics
             .iter()
             .map(|(t, s)| format!("{t} ({})", s.schema))
             .collect();
         bail!(
-            "{}: no decodable messages on the joint topic '{}'; the log has {topics:?}",
-            path.display(),
-            args.joint_topic
+            "{name}: no usable messages on the joint topic '{}'; the log has {topics:?}",
+            s.joint_topic
         );
     }
-    if let Some(ct) = &args.contact_topic {
-        if !log.topics.contains_key(ct) {
-            bail!("{}: no contact topic '{ct}' in the log", path.display());
+    for t in [
+        &s.contact_topic,
+        &s.base_odom_topic,
+        &s.base_pose_topic,
+        &s.base_twist_topic,
+    ]
+    .into_iter()
+    .flatten()
+    {
+        if !out.scan.topics.contains_key(t) {
+            bail!("{name}: no topic '{t}' in the log");
         }
     }
+    Ok(out)
+}
+
+/// The base state at `t` from samples sorted by time: poses interpolated
+/// (translation linearly, rotation by slerp), twists linearly. `None`
+/// outside the samples' time range.
+fn base_at<T: Copy>(samples: &[(i64, T)], t: i64, lerp: impl Fn(&T, &T, f64) -> T) -> Option<T> {
+    let i = samples.partition_point(|s| s.0 < t);
+    if i < samples.len() && samples[i].0 == t {
+        return Some(samples[i].1);
+    }
+    if i == 0 || i == samples.len() {
+        return None;
+    }
+    let (a, b) = (&samples[i - 1], &samples[i]);
+    Some(lerp(&a.1, &b.1, (t - a.0) as f64 / (b.0 - a.0) as f64))
+}
+
+/// A step's base pose and body twist, or why there is none.
+type BaseState = std::result::Result<(Isometry3<f64>, Twist), &'static str>;
+
+/// One input with its outputs and progress bar.
+type Job = (
+    PathBuf,
+    Option<PathBuf>,
+    Option<PathBuf>,
+    Option<indicatif::ProgressBar>,
+);
+
+/// Per step: the base pose and body twist of a floating base (`None` for a
+/// fixed base), or why the step cannot be used.
+fn base_states(series: &Series, t: &[f64]) -> Result<Vec<BaseState>> {
+    let mut poses: Vec<(i64, Isometry3<f64>)> = series
+        .base
+        .iter()
+        .filter_map(|b| b.pose.map(|p| (b.t_ns, p)))
+        .collect();
+    let mut twists: Vec<(i64, Twist)> = series
+        .base
+        .iter()
+        .filter_map(|b| b.twist.map(|w| (b.t_ns, w)))
+        .collect();
+    poses.sort_by_key(|p| p.0);
+    poses.dedup_by_key(|p| p.0);
+    twists.sort_by_key(|p| p.0);
+    twists.dedup_by_key(|p| p.0);
+    if poses.is_empty() {
+        bail!("no base poses on the base topics");
+    }
+    let lerp_pose = |a: &Isometry3<f64>, b: &Isometry3<f64>, u: f64| a.lerp_slerp(b, u);
+    let lerp_tw = |a: &Twist, b: &Twist, u: f64| {
+        Twist::new(
+            a.linear * (1.0 - u) + b.linear * u,
+            a.angular * (1.0 - u) + b.angular * u,
+        )
+    };
+    let n = series.stamps.len();
+    let mut out = Vec::with_capacity(n);
+    let pose_k: Vec<Option<Isometry3<f64>>> = series
+        .stamps
+        .iter()
+        .map(|&s| base_at(&poses, s, lerp_pose))
+        .collect();
+    for k in 0..n {
+        let Some(p) = pose_k[k] else {
+            out.push(Err("outside the time range of the base poses"));
+            continue;
+        };
+        let tw = if twists.is_empty() {
+            // Differentiated from the poses (central where possible).
+            let (a, b) = (k.saturating_sub(1), (k + 1).min(n - 1));
+            match (pose_k[a], pose_k[b]) {
+                (Some(pa), Some(pb)) if b > a => Some(finite_motion_twist(&pa, &pb, t[b] - t[a])?),
+                _ => None,
+            }
+        } else {
+            base_at(&twists, series.stamps[k], lerp_tw)
+        };
+        out.push(
+            tw.map(|w| (p, w))
+                .ok_or("outside the time range of the base twists"),
+        );
+    }
+    Ok(out)
+}
+
+/// What one file gave.
+pub struct Outcome {
+    /// Joint-state steps used.
+    pub steps: usize,
+    /// Estimates written (over all links).
+    pub estimates: usize,
+    /// Steps in contact (over all links).
+    pub in_contact: usize,
+    /// Skipped messages and steps, and why.
+    pub skipped: Vec<String>,
+    /// Names in the messages that the model does not have.
+    pub extra_names: Vec<String>,
+}
+
+/// Localizes over a decoded series, calling `sink` with every row and the
+/// link's pose and candidate points (link frame).
+pub fn localize(
+    s: &Settings,
+    p: &Prepared,
+    series: &Series,
+    name: &str,
+    progress: Option<&indicatif::ProgressBar>,
+    mut sink: impl FnMut(&Row, &Isometry3<f64>, &[Vector3<f64>]) -> Result<()>,
+) -> Result<Outcome> {
     let m = &p.model;
     let nq = m.nq();
-    // Joint order per message (recomputed when the names change).
-    let mut q = Vec::with_capacity(log.joint_states.len() * nq);
-    let mut qd = Vec::with_capacity(log.joint_states.len() * nq);
-    let mut stamps: Vec<i64> = Vec::with_capacity(log.joint_states.len());
-    let mut have_vel = true;
-    let mut names: Vec<String> = Vec::new();
-    let mut idx = Vec::new();
-    let mut extra_names = Vec::new();
-    for (k, js) in log.joint_states.iter().enumerate() {
-        if js.name != names {
-            let (i, extra) = map_names(m, js, path)?;
-            idx = i;
-            for e in extra {
-                if !extra_names.contains(&e) {
-                    extra_names.push(e);
-                }
+    let steps = series.stamps.len();
+    let mut skipped = Vec::new();
+    let origin = series.scan.start_ns.unwrap_or(0) as i64;
+    let t: Vec<f64> = series
+        .stamps
+        .iter()
+        .map(|&s| (s - origin) as f64 * 1e-9)
+        .collect();
+    let qd_owned;
+    let qd: &[f64] = if series.have_velocity || nq == 0 {
+        &series.qd
+    } else if steps >= 2 {
+        qd_owned = finite_difference(&series.q, &t, nq, 1)?;
+        &qd_owned
+    } else {
+        bail!("{name}: one usable joint state and no velocities to go with it");
+    };
+    let base = if s.floating_base {
+        Some(base_states(series, &t).with_context(|| name.to_string())?)
+    } else {
+        None
+    };
+    let mut usable = vec![true; steps];
+    if let Some(b) = &base {
+        for (k, st) in b.iter().enumerate() {
+            if let Err(why) = st {
+                usable[k] = false;
+                skipped.push(format!("{name}: joint state at t = {:.6} s: {why}", t[k]));
             }
-            names = js.name.clone();
         }
-        let ok = js.position.len() == js.name.len()
-            && (js.velocity.is_empty() || js.velocity.len() == js.name.len());
-        let finite = js
-            .position
-            .iter()
-            .chain(&js.velocity)
-            .all(|v| v.is_finite());
-        if !ok || !finite || stamps.last().is_some_and(|&l| js.stamp_ns <= l) {
-            skipped.push(format!(
-                "{}: topic {}, joint state {k}: {}",
-                path.display(),
-                args.joint_topic,
-                if !ok {
-                    "array lengths differ from the names"
-                } else if !finite {
-                    "non-finite values"
-                } else {
-                    "stamp not after the previous one"
-                }
-            ));
-            continue;
-        }
-        have_vel &= !js.velocity.is_empty();
-        stamps.push(js.stamp_ns);
-        q.extend(idx.iter().map(|&i| js.position[i]));
-        qd.extend(
-            idx.iter()
-                .map(|&i| js.velocity.get(i).copied().unwrap_or(f64::NAN)),
-        );
-    }
-    let steps = stamps.len();
-    // Seconds from the log start, for differences and windows.
-    let origin = log.start_ns.unwrap_or(0) as i64;
-    let t: Vec<f64> = stamps.iter().map(|&s| (s - origin) as f64 * 1e-9).collect();
-    if !have_vel && steps >= 2 {
-        qd = finite_difference(&q, &t, nq, 1)?;
-    } else if !have_vel {
-        bail!(
-            "{}: one usable joint state and no velocities",
-            path.display()
-        );
     }
     let in_contact: Vec<bool> = (0..steps)
         .map(|k| {
-            if !args.windows.is_empty() {
-                args.windows.iter().any(|&(a, b)| t[k] >= a && t[k] <= b)
-            } else if args.contact_topic.is_some() {
-                // The last flag at or before the step.
-                let i = log.contact.partition_point(|c| c.0 <= stamps[k]);
-                i > 0 && log.contact[i - 1].1
-            } else {
-                true
-            }
+            usable[k]
+                && if !s.windows.is_empty() {
+                    s.windows.iter().any(|&(a, b)| t[k] >= a && t[k] <= b)
+                } else if s.contact_topic.is_some() {
+                    let i = series.contact.partition_point(|c| c.0 <= series.stamps[k]);
+                    i > 0 && series.contact[i - 1].1
+                } else {
+                    true
+                }
         })
         .collect();
-    let mut data = Data::new(m);
-    let mut rows = Vec::with_capacity(steps * p.links.len());
+    let bp = |k: usize| base.as_ref().and_then(|b| b[k].as_ref().ok().map(|x| x.0));
+    #[allow(clippy::type_complexity)]
+    let bt = |k: usize| base.as_ref().and_then(|b| b[k].as_ref().ok().map(|x| x.1));
+    // The particle filter runs over the whole series first (it is batch).
+    let filtered: Option<Vec<Vec<Option<Vector3<f64>>>>> = if s.particle {
+        let idx: Vec<usize> = (0..steps).filter(|&k| usable[k]).collect();
+        let qs: Vec<f64> = idx
+            .iter()
+            .flat_map(|&k| series.q[k * nq..(k + 1) * nq].to_vec())
+            .collect();
+        let qds: Vec<f64> = idx
+            .iter()
+            .flat_map(|&k| qd[k * nq..(k + 1) * nq].to_vec())
+            .collect();
+        let flags: Vec<bool> = idx.iter().map(|&k| in_contact[k]).collect();
+        let bps: Option<Vec<Isometry3<f64>>> = base
+            .as_ref()
+            .map(|_| idx.iter().map(|&k| bp(k).expect("usable")).collect());
+        let bts: Option<Vec<Twist>> = base
+            .as_ref()
+            .map(|_| idx.iter().map(|&k| bt(k).expect("usable")).collect());
+        let mut per_link = Vec::new();
+        for (id, loc) in &p.links {
+            let fo: FilterOptions = SpatialLocalizer::default_filter_options(loc.surface());
+            let sl = SpatialLocalizer::new(loc.surface().clone(), *id, Some(fo))?;
+            let est = sl.localize_series(m, &qs, &qds, &flags, bps.as_deref(), bts.as_deref())?;
+            let mut full = vec![None; steps];
+            for (j, &k) in idx.iter().enumerate() {
+                full[k] = est[j];
+            }
+            per_link.push(full);
+        }
+        Some(per_link)
+    } else {
+        None
+    };
+    let nl = p.links.len();
     let mut trackers: Vec<ContactTracker> = p
         .links
         .iter()
         .map(|(_, l)| ContactTracker::new(l.clone(), TrackerOptions::default()))
         .collect();
-    for k in 0..steps {
-        let (qk, qdk) = (&q[k * nq..(k + 1) * nq], &qd[k * nq..(k + 1) * nq]);
-        for (li, ((id, _), tr)) in p.links.iter().zip(trackers.iter_mut()).enumerate() {
-            let tw = link_twist(m, &mut data, *id, qk, qdk, None, None)
-                .with_context(|| format!("{}: joint state {k}", path.display()))?;
-            let pose = data.link_pose(m, *id);
-            let s = tr.step(&tw, in_contact[k])?;
-            rows.push(Row {
-                t_ns: stamps[k],
-                link: li,
-                in_contact: in_contact[k],
-                local: s.estimate,
-                world: s.estimate.map(|e| (pose * Point3::from(e)).coords),
-                n_candidates: s.num_candidates,
-                flag: s.flag,
-            });
+    let mut cand_pts: Vec<Vector3<f64>> = Vec::new();
+    let (mut estimates, mut contacts) = (0usize, 0usize);
+    // Batches of steps: kinematics and candidate sets in parallel (they are
+    // independent per step), then the trackers in order (they are not).
+    const BATCH: usize = 2048;
+    let mut slots: Vec<Slot> = (0..BATCH.min(steps) * nl)
+        .map(|_| Slot::default())
+        .collect();
+    for k0 in (0..steps).step_by(BATCH) {
+        let k1 = (k0 + BATCH).min(steps);
+        if let Some(pb) = progress {
+            pb.set_position(k0 as u64);
+        }
+        slots[..(k1 - k0) * nl]
+            .par_chunks_mut(nl)
+            .enumerate()
+            .for_each_init(
+                || Data::new(m),
+                |data, (j, slots)| {
+                    let k = k0 + j;
+                    if !usable[k] {
+                        return;
+                    }
+                    let r = step_kinematics(
+                        m,
+                        data,
+                        p,
+                        s,
+                        series,
+                        qd,
+                        &t,
+                        &usable,
+                        &in_contact,
+                        &base,
+                        k,
+                        slots,
+                    );
+                    if let Err(e) = r {
+                        slots[0].err =
+                            Some(e.context(format!("{name}: joint state at t = {:.6} s", t[k])));
+                    }
+                },
+            );
+        for k in k0..k1 {
+            if !usable[k] {
+                continue;
+            }
+            let row = &mut slots[(k - k0) * nl..(k - k0 + 1) * nl];
+            if let Some(e) = row[0].err.take() {
+                return Err(e);
+            }
+            for (li, (slot, tr)) in row.iter_mut().zip(trackers.iter_mut()).enumerate() {
+                let st = tr.step_with(&slot.twist, in_contact[k], Some(&mut slot.cands))?;
+                let pose = slot.pose;
+                let (local, world) = match &filtered {
+                    Some(f) => {
+                        let w = f[li][k];
+                        (
+                            w.map(|w| pose.inverse_transform_point(&Point3::from(w)).coords),
+                            w,
+                        )
+                    }
+                    None => (
+                        st.estimate,
+                        st.estimate.map(|e| (pose * Point3::from(e)).coords),
+                    ),
+                };
+                contacts += in_contact[k] as usize;
+                estimates += local.is_some() as usize;
+                let c = tr.candidates();
+                cand_pts.clear();
+                if in_contact[k] {
+                    if !c.zero_set.points.is_empty() {
+                        cand_pts.extend_from_slice(&c.zero_set.points);
+                    } else {
+                        let surf = tr.localizer().surface();
+                        cand_pts.extend(c.indices.iter().map(|&i| surf.points()[i as usize]));
+                    }
+                }
+                sink(
+                    &Row {
+                        t_ns: series.stamps[k],
+                        link: li,
+                        in_contact: in_contact[k],
+                        local,
+                        world,
+                        n_candidates: st.num_candidates,
+                        flag: st.flag,
+                    },
+                    &pose,
+                    &cand_pts,
+                )?;
+            }
         }
     }
+    let mut all_skipped = series.scan.skipped.clone();
+    all_skipped.extend(skipped);
     Ok(Outcome {
-        rows,
-        steps,
-        skipped,
-        extra_names,
+        steps: usable.iter().filter(|u| **u).count(),
+        estimates,
+        in_contact: contacts,
+        skipped: all_skipped,
+        extra_names: series.extra_names.clone(),
     })
+}
+
+/// One step and link of a batch: its twist, pose and candidate set.
+#[derive(Default)]
+struct Slot {
+    twist: Twist,
+    pose: Isometry3<f64>,
+    cands: Candidates,
+    err: Option<anyhow::Error>,
+}
+
+/// Kinematics of step `k` for every link, and the candidate sets of the
+/// in-contact ones (without eq. 9, which the tracker applies itself).
+#[allow(clippy::too_many_arguments)]
+fn step_kinematics(
+    m: &Model,
+    data: &mut Data,
+    p: &Prepared,
+    s: &Settings,
+    series: &Series,
+    qd: &[f64],
+    t: &[f64],
+    usable: &[bool],
+    in_contact: &[bool],
+    base: &Option<Vec<BaseState>>,
+    k: usize,
+    slots: &mut [Slot],
+) -> Result<()> {
+    let nq = m.nq();
+    let state = |k: usize| {
+        let b = base.as_ref().and_then(|b| b[k].as_ref().ok().copied());
+        (
+            &series.q[k * nq..(k + 1) * nq],
+            &qd[k * nq..(k + 1) * nq],
+            b,
+        )
+    };
+    let (qk, qdk, bk) = state(k);
+    for ((id, loc), slot) in p.links.iter().zip(slots.iter_mut()) {
+        let tw = link_twist(
+            m,
+            data,
+            *id,
+            qk,
+            qdk,
+            bk.as_ref().map(|b| &b.0),
+            bk.as_ref().map(|b| &b.1),
+        )?;
+        slot.pose = data.link_pose(m, *id);
+        slot.twist = tw;
+        if s.position && k > 0 && usable[k - 1] {
+            // The finite motion since the previous step (Sec. V-A's
+            // position-based method); a first step keeps eq. 5.
+            let (q0, _, b0) = state(k - 1);
+            velcontact_core::kinematics::forward_kinematics(
+                m,
+                data,
+                q0,
+                b0.as_ref().map(|b| &b.0),
+            )?;
+            let p0 = data.link_pose(m, *id);
+            slot.twist = finite_motion_twist(&p0, &slot.pose, t[k] - t[k - 1])?;
+        }
+        if in_contact[k] {
+            loc.candidates_into(&slot.twist, None, None, &mut slot.cands)?;
+        }
+    }
+    Ok(())
 }
 
 fn flag_name(f: TrackFlag) -> &'static str {
@@ -324,126 +861,34 @@ fn flag_name(f: TrackFlag) -> &'static str {
     }
 }
 
-/// Writes the CSV of `rows` to `w`.
-pub fn write_csv(w: &mut impl Write, links: &[String], rows: &[Row]) -> Result<()> {
-    writeln!(w, "t,link,in_contact,x,y,z,wx,wy,wz,n_candidates,flag")?;
-    let f = |v: Option<f64>| v.map_or("nan".to_string(), |x| format!("{x:.9}"));
-    for r in rows {
-        let (l, g) = (r.local, r.world);
-        writeln!(
-            w,
-            "{}.{:09},{},{},{},{},{},{},{},{},{},{}",
-            r.t_ns.div_euclid(1_000_000_000),
-            r.t_ns.rem_euclid(1_000_000_000),
-            links[r.link],
-            r.in_contact as u8,
-            f(l.map(|v| v.x)),
-            f(l.map(|v| v.y)),
-            f(l.map(|v| v.z)),
-            f(g.map(|v| v.x)),
-            f(g.map(|v| v.y)),
-            f(g.map(|v| v.z)),
-            r.n_candidates,
-            flag_name(r.flag)
-        )?;
-    }
-    Ok(())
-}
+/// The CSV header.
+pub const CSV_HEADER: &str = "t,link,in_contact,x,y,z,wx,wy,wz,n_candidates,flag";
 
-const POINT_STAMPED: &str = "std_msgs/Header header
-geometry_msgs/Point point
-================================================================================
-MSG: std_msgs/Header
-builtin_interfaces/Time stamp
-string frame_id
-================================================================================
-MSG: builtin_interfaces/Time
-int32 sec
-uint32 nanosec
-================================================================================
-MSG: geometry_msgs/Point
-float64 x
-float64 y
-float64 z
-";
-
-/// CDR of a `geometry_msgs/msg/PointStamped`.
-fn point_stamped(t_ns: i64, frame: &str, p: &Vector3<f64>) -> Vec<u8> {
-    let mut b = vec![0u8, 1, 0, 0];
-    b.extend_from_slice(&(t_ns.div_euclid(1_000_000_000) as i32).to_le_bytes());
-    b.extend_from_slice(&(t_ns.rem_euclid(1_000_000_000) as u32).to_le_bytes());
-    b.extend_from_slice(&(frame.len() as u32 + 1).to_le_bytes());
-    b.extend_from_slice(frame.as_bytes());
-    b.push(0);
-    while (b.len() - 4) % 8 != 0 {
-        b.push(0);
-    }
-    for v in p.iter() {
-        b.extend_from_slice(&v.to_le_bytes());
-    }
-    b
-}
-
-/// Writes the MCAP of `rows` to `path` (through a temporary file).
-pub fn write_mcap(path: &Path, links: &[String], rows: &[Row]) -> Result<()> {
-    atomic_write(path, |file| {
-        let mut w = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Zstd))
-            .profile("ros2")
-            .create(std::io::BufWriter::new(file))?;
-        let schema = w.add_schema(
-            "geometry_msgs/msg/PointStamped",
-            "ros2msg",
-            POINT_STAMPED.as_bytes(),
-        )?;
-        let channels = links
-            .iter()
-            .map(|l| {
-                w.add_channel(
-                    schema,
-                    &format!("/velcontact/{l}/contact"),
-                    "cdr",
-                    &BTreeMap::new(),
-                )
-            })
-            .collect::<mcap::McapResult<Vec<u16>>>()?;
-        let mut seq = 0u32;
-        for r in rows {
-            if let Some(e) = r.local {
-                let ns = r.t_ns.max(0) as u64;
-                w.write_to_known_channel(
-                    &mcap::records::MessageHeader {
-                        channel_id: channels[r.link],
-                        sequence: seq,
-                        log_time: ns,
-                        publish_time: ns,
-                    },
-                    &point_stamped(r.t_ns, &links[r.link], &e),
-                )?;
-                seq += 1;
-            }
+/// Writes one CSV row (no allocation: numbers are formatted straight into
+/// the writer).
+pub fn write_csv_row(w: &mut impl Write, link: &str, r: &Row) -> std::io::Result<()> {
+    write!(
+        w,
+        "{}.{:09},{},{}",
+        r.t_ns.div_euclid(1_000_000_000),
+        r.t_ns.rem_euclid(1_000_000_000),
+        link,
+        r.in_contact as u8
+    )?;
+    for v in [r.local, r.world] {
+        match v {
+            Some(v) => write!(w, ",{:.9},{:.9},{:.9}", v.x, v.y, v.z)?,
+            None => w.write_all(b",nan,nan,nan")?,
         }
-        w.finish()?;
-        Ok(())
-    })
+    }
+    writeln!(w, ",{},{}", r.n_candidates, flag_name(r.flag))
 }
 
-/// Writes through `<path>.tmp` and renames, so a failure leaves no half file.
-pub fn atomic_write(path: &Path, f: impl FnOnce(std::fs::File) -> Result<()>) -> Result<()> {
+/// `<path>.tmp` beside `path`.
+pub fn tmp_path(path: &Path) -> PathBuf {
     let mut tmp = path.as_os_str().to_owned();
     tmp.push(".tmp");
-    let tmp = PathBuf::from(tmp);
-    let file =
-        std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-    match f(file) {
-        Ok(()) => {
-            std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))
-        }
-        Err(e) => {
-            let _ = std::fs::remove_file(&tmp);
-            Err(e.context(format!("writing {}", path.display())))
-        }
-    }
+    PathBuf::from(tmp)
 }
 
 fn name_for(template: &Path, input: &Path, many: bool) -> PathBuf {
@@ -457,88 +902,200 @@ fn name_for(template: &Path, input: &Path, many: bool) -> PathBuf {
     } else if many {
         let ext = template
             .extension()
-            .map(|e| e.to_string_lossy().into_owned())
+            .map(|e| format!(".{}", e.to_string_lossy()))
             .unwrap_or_default();
-        template.with_file_name(format!(
-            "{}-{stem}.{ext}",
-            template
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default()
-        ))
+        let base = template
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        template.with_file_name(format!("{base}-{stem}{ext}"))
     } else {
         template.to_path_buf()
     }
 }
 
+/// Processes one input to its outputs (through temporary files renamed at
+/// the end). Returns the outcome.
+fn run_file(
+    s: &Settings,
+    p: &Prepared,
+    path: &Path,
+    csv: Option<&Path>,
+    mcap: Option<&Path>,
+    progress: Option<&indicatif::ProgressBar>,
+) -> Result<Outcome> {
+    let name = path.display().to_string();
+    let bytes = std::fs::read(path).with_context(|| format!("reading {name}"))?;
+    let series = decode(&bytes, &name, s, &p.model)?;
+    drop(bytes);
+    if let Some(pb) = progress {
+        pb.set_length(series.stamps.len() as u64);
+    }
+    let link_names: Vec<&str> = s.links.iter().map(|l| l.0.as_str()).collect();
+    // Outputs go to temporary files, renamed only when all went well.
+    let mut csv_out: Box<dyn Write> = match csv {
+        Some(c) => Box::new(std::io::BufWriter::with_capacity(
+            1 << 20,
+            std::fs::File::create(tmp_path(c))
+                .with_context(|| format!("creating {}", tmp_path(c).display()))?,
+        )),
+        None => Box::new(std::io::BufWriter::new(std::io::stdout().lock())),
+    };
+    let mut mcap_out = match mcap {
+        Some(o) => Some(McapOut::create(&tmp_path(o), p, &link_names)?),
+        None => None,
+    };
+    let result = (|| -> Result<Outcome> {
+        writeln!(csv_out, "{CSV_HEADER}")?;
+        let out = localize(s, p, &series, &name, progress, |row, pose, cands| {
+            write_csv_row(&mut csv_out, link_names[row.link], row)?;
+            if let Some(m) = &mut mcap_out {
+                m.step(row, pose, cands)?;
+            }
+            Ok(())
+        })?;
+        csv_out.flush()?;
+        if let Some(m) = mcap_out.take() {
+            m.finish()?;
+        }
+        Ok(out)
+    })();
+    drop(csv_out);
+    match result {
+        Ok(out) => {
+            for (final_path, _) in [(csv, ()), (mcap, ())] {
+                if let Some(f) = final_path {
+                    std::fs::rename(tmp_path(f), f)
+                        .with_context(|| format!("writing {}", f.display()))?;
+                }
+            }
+            Ok(out)
+        }
+        Err(e) => {
+            for f in [csv, mcap].into_iter().flatten() {
+                let _ = std::fs::remove_file(tmp_path(f));
+            }
+            Err(e)
+        }
+    }
+}
+
 /// Runs the command; returns whether input was skipped (exit code 3).
 pub fn run(args: &Args) -> Result<bool> {
-    let prepared = prepare(args)?;
+    let s = Settings::resolve(args)?;
+    let prepared = prepare(&s)?;
     let many = args.inputs.len() > 1;
     if many && args.csv.is_none() {
         bail!("--csv: needed with several inputs (standard output holds one table)");
     }
-    // Files in parallel, each to its own outputs.
-    let results: Vec<Result<Outcome>> = std::thread::scope(|s| {
-        let handles: Vec<_> = args
-            .inputs
-            .iter()
-            .map(|path| s.spawn(|| run_file(args, &prepared, path)))
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| {
-                h.join()
-                    .unwrap_or_else(|_| Err(anyhow::anyhow!("a worker panicked")))
-            })
-            .collect()
+    let terminal = std::io::stderr().is_terminal();
+    let bars = indicatif::MultiProgress::new();
+    let style = indicatif::ProgressStyle::with_template(
+        "{prefix:>20} [{bar:30}] {pos}/{len} steps ({eta})",
+    )
+    .expect("template")
+    .progress_chars("=> ");
+    let jobs: Vec<Job> = args
+        .inputs
+        .iter()
+        .map(|path| {
+            let pb = terminal.then(|| {
+                let pb = bars.add(indicatif::ProgressBar::new(0));
+                pb.set_style(style.clone());
+                pb.set_prefix(
+                    path.file_name()
+                        .map(|n| n.to_string_lossy().into_owned())
+                        .unwrap_or_default(),
+                );
+                pb
+            });
+            (
+                path.clone(),
+                args.csv.as_deref().map(|c| name_for(c, path, many)),
+                args.output.as_deref().map(|o| name_for(o, path, many)),
+                pb,
+            )
+        })
+        .collect();
+    // Files in parallel (two at a time on two cores), each to its own outputs.
+    let workers = std::thread::available_parallelism()
+        .map_or(2, |n| n.get())
+        .min(jobs.len().max(1));
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let results: Vec<std::sync::Mutex<Option<Result<Outcome>>>> =
+        jobs.iter().map(|_| std::sync::Mutex::new(None)).collect();
+    std::thread::scope(|scope| {
+        for _ in 0..workers {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    let Some((path, csv, mcap, pb)) = jobs.get(i) else {
+                        break;
+                    };
+                    let r = run_file(
+                        &s,
+                        &prepared,
+                        path,
+                        csv.as_deref(),
+                        mcap.as_deref(),
+                        pb.as_ref(),
+                    );
+                    if let Some(pb) = pb {
+                        pb.finish_and_clear();
+                    }
+                    *results[i].lock().expect("result slot") = Some(r);
+                }
+            });
+        }
     });
     let mut any_skipped = false;
-    for (path, res) in args.inputs.iter().zip(results) {
-        let out = res?;
-        match &args.csv {
-            Some(c) => {
-                let c = name_for(c, path, many);
-                atomic_write(&c, |f| {
-                    let mut w = std::io::BufWriter::new(f);
-                    write_csv(&mut w, &args.links, &out.rows)?;
-                    w.flush()?;
-                    Ok(())
-                })?;
+    let mut first_error = None;
+    let mut failed = 0;
+    for ((path, ..), r) in jobs.iter().zip(results) {
+        let r = r.into_inner().expect("result slot").expect("every job ran");
+        match r {
+            Ok(out) => {
+                eprintln!(
+                    "velcontact: {}: {} steps, {} in contact, {} estimates over {} link(s); {} skipped",
+                    path.display(),
+                    out.steps,
+                    out.in_contact,
+                    out.estimates,
+                    s.links.len(),
+                    out.skipped.len()
+                );
+                if !out.extra_names.is_empty() {
+                    eprintln!(
+                        "velcontact: {}: ignored {} joint name(s) not in the model: {:?}",
+                        path.display(),
+                        out.extra_names.len(),
+                        out.extra_names
+                    );
+                }
+                for (i, sk) in out.skipped.iter().enumerate() {
+                    if i >= 5 && !args.verbose {
+                        eprintln!(
+                            "velcontact: ... {} more (-v lists them)",
+                            out.skipped.len() - 5
+                        );
+                        break;
+                    }
+                    eprintln!("velcontact: skipped: {sk}");
+                }
+                any_skipped |= !out.skipped.is_empty();
             }
-            None => {
-                let stdout = std::io::stdout();
-                let mut w = std::io::BufWriter::new(stdout.lock());
-                write_csv(&mut w, &args.links, &out.rows)?;
-                w.flush()?;
+            Err(e) => {
+                if many {
+                    eprintln!("velcontact: error: {e:#}");
+                }
+                failed += 1;
+                first_error.get_or_insert(e);
             }
         }
-        if let Some(o) = &args.output {
-            write_mcap(&name_for(o, path, many), &args.links, &out.rows)?;
-        }
-        let contacts = out.rows.iter().filter(|r| r.local.is_some()).count();
-        eprintln!(
-            "velcontact: {}: {} steps, {} estimates over {} link(s), {} skipped",
-            path.display(),
-            out.steps,
-            contacts,
-            args.links.len(),
-            out.skipped.len()
-        );
-        if !out.extra_names.is_empty() && args.verbose {
-            eprintln!(
-                "velcontact: ignored joints not in the model: {:?}",
-                out.extra_names
-            );
-        }
-        for s in out
-            .skipped
-            .iter()
-            .take(if args.verbose { usize::MAX } else { 5 })
-        {
-            eprintln!("velcontact: skipped: {s}");
-        }
-        any_skipped |= !out.skipped.is_empty();
     }
-    Ok(any_skipped)
+    match first_error {
+        Some(e) if !many => Err(e),
+        Some(_) => bail!("{failed} of {} inputs failed (see above)", jobs.len()),
+        None => Ok(any_skipped),
+    }
 }

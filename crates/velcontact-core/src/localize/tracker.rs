@@ -120,6 +120,28 @@ impl ContactTracker {
     /// Advances by one sample: the link's body twist and whether it is in
     /// contact.
     pub fn step(&mut self, twist: &Twist, in_contact: bool) -> Result<TrackStep> {
+        self.step_with(twist, in_contact, None)
+    }
+
+    /// Whether the next in-contact step will apply eq. 9 (and so must
+    /// compute its own candidates): while settling after first contact.
+    pub fn needs_sign_test(&self) -> bool {
+        self.steps_in_contact < self.options.settle_steps || self.estimate.is_none()
+    }
+
+    /// [`ContactTracker::step`] with the step's candidates computed by the
+    /// caller (`localizer().candidates_into(twist, None, None, ..)`, for
+    /// example in parallel over many steps). They are used unless the step
+    /// needs eq. 9 ([`ContactTracker::needs_sign_test`]), in which case the
+    /// tracker computes its own; the result is the same as
+    /// [`ContactTracker::step`]'s. Used candidates are swapped in, not
+    /// copied: `precomputed` comes back holding an older buffer, to reuse.
+    pub fn step_with(
+        &mut self,
+        twist: &Twist,
+        in_contact: bool,
+        precomputed: Option<&mut Candidates>,
+    ) -> Result<TrackStep> {
         crate::error::check_finite("twist", twist.to_vector().as_slice())?;
         if !in_contact {
             self.before = Some(*twist);
@@ -135,8 +157,15 @@ impl ContactTracker {
         let settling =
             self.steps_in_contact <= self.options.settle_steps || self.estimate.is_none();
         let before = if settling { self.before } else { None };
-        self.localizer
-            .candidates_into(twist, before.as_ref(), None, &mut self.candidates)?;
+        match precomputed {
+            Some(c) if before.is_none() => std::mem::swap(&mut self.candidates, c),
+            _ => self.localizer.candidates_into(
+                twist,
+                before.as_ref(),
+                None,
+                &mut self.candidates,
+            )?,
+        }
         let mut out = TrackStep {
             num_candidates: self.candidates.indices.len(),
             num_clusters: self.candidates.clusters.len(),
