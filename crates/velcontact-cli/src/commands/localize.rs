@@ -728,7 +728,12 @@ pub fn localize(
                 return Err(e);
             }
             for (li, (slot, tr)) in row.iter_mut().zip(trackers.iter_mut()).enumerate() {
-                let st = tr.step_with(&slot.twist, in_contact[k], Some(&mut slot.cands))?;
+                let st = tr.step_timed(
+                    Some(t[k]),
+                    &slot.twist,
+                    in_contact[k],
+                    Some(&mut slot.cands),
+                )?;
                 let pose = slot.pose;
                 let (local, world) = match &filtered {
                     Some(f) => {

@@ -14,6 +14,14 @@ pub struct TrackerOptions {
     /// because the first samples flagged as contact may still carry the
     /// motion from before impact. Default 3.
     pub settle_steps: usize,
+    /// When step times are known ([`ContactTracker::step_at`],
+    /// [`ContactTracker::track_series`] with `t`), the contact is also
+    /// re-acquired until this long (s) after first contact. An impact's
+    /// transient (the contact compressing, the link bouncing against the
+    /// obstacle) lasts tens of milliseconds in soft-contact simulators and
+    /// compliant robots, hundreds of samples at kHz rates; an estimate
+    /// locked on in it follows the wrong point afterwards. Default 0.03 s.
+    pub settle_time: Option<f64>,
     /// The largest jump (m) between steps that is followed; farther
     /// candidates are ignored and the estimate held. Default: 25 sample
     /// spacings.
@@ -30,6 +38,7 @@ impl Default for TrackerOptions {
     fn default() -> Self {
         Self {
             settle_steps: 3,
+            settle_time: Some(0.03),
             max_jump: None,
             pause_fraction: 0.02,
             ambiguity_ratio: 1.5,
@@ -83,6 +92,7 @@ pub struct ContactTracker {
     estimate: Option<(Vector3<f64>, Vector3<f64>)>,
     steps_in_contact: usize,
     max_speed: f64,
+    contact_start: Option<f64>,
 }
 
 impl ContactTracker {
@@ -96,6 +106,7 @@ impl ContactTracker {
             estimate: None,
             steps_in_contact: 0,
             max_speed: 0.0,
+            contact_start: None,
         }
     }
 
@@ -115,6 +126,7 @@ impl ContactTracker {
         self.estimate = None;
         self.steps_in_contact = 0;
         self.max_speed = 0.0;
+        self.contact_start = None;
     }
 
     /// Advances by one sample: the link's body twist and whether it is in
@@ -123,21 +135,33 @@ impl ContactTracker {
         self.step_with(twist, in_contact, None)
     }
 
-    /// Whether the next in-contact step will apply eq. 9 (and so must
-    /// compute its own candidates): while settling after first contact.
-    pub fn needs_sign_test(&self) -> bool {
-        self.steps_in_contact < self.options.settle_steps || self.estimate.is_none()
+    /// [`ContactTracker::step`] at time `t` (s), which makes
+    /// [`TrackerOptions::settle_time`] apply.
+    pub fn step_at(&mut self, t: f64, twist: &Twist, in_contact: bool) -> Result<TrackStep> {
+        self.step_timed(Some(t), twist, in_contact, None)
     }
 
     /// [`ContactTracker::step`] with the step's candidates computed by the
     /// caller (`localizer().candidates_into(twist, None, None, ..)`, for
     /// example in parallel over many steps). They are used unless the step
-    /// needs eq. 9 ([`ContactTracker::needs_sign_test`]), in which case the
-    /// tracker computes its own; the result is the same as
+    /// needs eq. 9 (while settling after first contact, with a twist from
+    /// before it), in which case the tracker computes its own; the result is the same as
     /// [`ContactTracker::step`]'s. Used candidates are swapped in, not
     /// copied: `precomputed` comes back holding an older buffer, to reuse.
     pub fn step_with(
         &mut self,
+        twist: &Twist,
+        in_contact: bool,
+        precomputed: Option<&mut Candidates>,
+    ) -> Result<TrackStep> {
+        self.step_timed(None, twist, in_contact, precomputed)
+    }
+
+    /// The general step: at time `t` if known, with precomputed candidates
+    /// if given (see [`ContactTracker::step_with`]).
+    pub fn step_timed(
+        &mut self,
+        t: Option<f64>,
         twist: &Twist,
         in_contact: bool,
         precomputed: Option<&mut Candidates>,
@@ -148,14 +172,23 @@ impl ContactTracker {
             self.estimate = None;
             self.steps_in_contact = 0;
             self.max_speed = 0.0;
+            self.contact_start = None;
             return Ok(TrackStep::default());
         }
         self.steps_in_contact += 1;
+        if self.steps_in_contact == 1 {
+            self.contact_start = t;
+        }
+        let in_transient = match (self.options.settle_time, self.contact_start, t) {
+            (Some(st), Some(t0), Some(t)) => t - t0 < st,
+            _ => false,
+        };
         let s = self.localizer.surface();
         let speed = twist.linear.norm() + twist.angular.norm() * s.radius();
         self.max_speed = self.max_speed.max(speed);
-        let settling =
-            self.steps_in_contact <= self.options.settle_steps || self.estimate.is_none();
+        let settling = self.steps_in_contact <= self.options.settle_steps
+            || in_transient
+            || self.estimate.is_none();
         let before = if settling { self.before } else { None };
         match precomputed {
             Some(c) if before.is_none() => std::mem::swap(&mut self.candidates, c),
@@ -184,12 +217,28 @@ impl ContactTracker {
             // First contact: among clusters passing eq. 9, prefer the one
             // approaching fastest before contact (or, with no twist before,
             // the one nearest the previous estimate, or the largest).
+            //
+            // Clusters on faces come first: an edge or corner is a
+            // candidate whenever *some* normal of its cone is perpendicular
+            // to its velocity, which half of all motions satisfy in the
+            // plane, so its being a candidate is weak evidence; a face point
+            // is one only where its single normal is.
             let score = |c: &super::Cluster| match (&self.before, &self.estimate) {
                 (Some(b), _) => c.normal.dot(&b.point_velocity(&c.point)),
                 (None, Some((p, _))) => -(c.point - p).norm(),
                 (None, None) => c.size as f64,
             };
-            if let Some(best) = clusters.iter().max_by(|a, b| score(a).total_cmp(&score(b))) {
+            let near = 0.5 * s.spacing();
+            let on_face = |c: &super::Cluster| {
+                !s.points()[s.num_faces()..]
+                    .iter()
+                    .any(|e| (e - c.point).norm_squared() <= near * near)
+            };
+            let key = |c: &super::Cluster| (on_face(c), score(c));
+            if let Some(best) = clusters.iter().max_by(|a, b| {
+                let (ka, kb) = (key(a), key(b));
+                ka.0.cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
+            }) {
                 self.estimate = Some((best.point, best.normal));
                 out.flag = if clusters.len() > 1 {
                     TrackFlag::Ambiguous
@@ -279,14 +328,18 @@ impl ContactTracker {
                     self.reset();
                 }
             }
-            out.push(self.step(&twists[i], in_contact[i]).map_err(|e| match e {
-                Error::NonFinite { index, value, .. } => Error::NonFinite {
-                    what: format!("twists[{i}]"),
-                    index,
-                    value,
-                },
-                e => e,
-            })?);
+            let ti = t.map(|t| t[i]);
+            out.push(
+                self.step_timed(ti, &twists[i], in_contact[i], None)
+                    .map_err(|e| match e {
+                        Error::NonFinite { index, value, .. } => Error::NonFinite {
+                            what: format!("twists[{i}]"),
+                            index,
+                            value,
+                        },
+                        e => e,
+                    })?,
+            );
         }
         Ok(out)
     }
