@@ -21,9 +21,19 @@ pub(crate) struct SegmentGrid {
     fill: Vec<u32>,
     a: Vec<Vector3<f64>>,
     b: Vec<Vector3<f64>>,
+    /// Per segment: start, direction `b - a` and `1 / |b - a|^2` (0 for a
+    /// point), so a query is a few multiply-adds.
+    segs: Vec<Seg>,
 }
 
-#[inline]
+#[derive(Clone, Copy, Debug, Default)]
+struct Seg {
+    a: [f64; 3],
+    d: [f64; 3],
+    inv_l2: f64,
+}
+
+#[cfg(test)]
 fn seg_d2(p: &Vector3<f64>, a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
     let d = b - a;
     let l2 = d.norm_squared();
@@ -33,6 +43,21 @@ fn seg_d2(p: &Vector3<f64>, a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
         0.0
     };
     (a + d * t - p).norm_squared()
+}
+
+impl Seg {
+    #[inline(always)]
+    fn d2(&self, p: &[f64; 3]) -> f64 {
+        let w = [p[0] - self.a[0], p[1] - self.a[1], p[2] - self.a[2]];
+        let t = ((w[0] * self.d[0] + w[1] * self.d[1] + w[2] * self.d[2]) * self.inv_l2)
+            .clamp(0.0, 1.0);
+        let e = [
+            w[0] - self.d[0] * t,
+            w[1] - self.d[1] * t,
+            w[2] - self.d[2] * t,
+        ];
+        e[0] * e[0] + e[1] * e[1] + e[2] * e[2]
+    }
 }
 
 impl SegmentGrid {
@@ -86,6 +111,16 @@ impl SegmentGrid {
         }
         self.cell = c;
         self.origin = lo;
+        self.segs.clear();
+        self.segs.extend(self.a.iter().zip(&self.b).map(|(a, b)| {
+            let d = b - a;
+            let l2 = d.norm_squared();
+            Seg {
+                a: [a.x, a.y, a.z],
+                d: [d.x, d.y, d.z],
+                inv_l2: if l2 > 0.0 { 1.0 / l2 } else { 0.0 },
+            }
+        }));
         let ncell = self.dims[0] * self.dims[1] * self.dims[2];
         self.start.clear();
         self.start.resize(ncell + 1, 0);
@@ -136,81 +171,85 @@ impl SegmentGrid {
     }
 
     /// `min(d^2, cap2)` with `d` the distance from `p` to the nearest
-    /// segment; `cap2` must not exceed `cell^2` (one ring of cells is read).
+    /// segment. Cells may be smaller than the cap: the query reads the
+    /// point's own cell first, then every cell that the ball of the best
+    /// distance so far reaches.
     #[inline]
     pub fn capped_d2(&self, p: &Vector3<f64>, cap2: f64) -> f64 {
-        if self.a.is_empty() {
+        if self.segs.is_empty() {
             return cap2;
         }
-        // Cell coordinates shifted by one so that truncation is a floor.
-        let mut cell = [0usize; 3];
-        let mut frac = [0.0f64; 3];
+        let pa = [p.x, p.y, p.z];
+        let inv = 1.0 / self.cell;
+        let mut u = [0.0f64; 3];
         for k in 0..3 {
-            let u = (p[k] - self.origin[k]) / self.cell + 1.0;
-            if !(u >= 0.0 && u < self.dims[k] as f64 + 2.0) {
+            u[k] = (pa[k] - self.origin[k]) * inv;
+        }
+        let cap = cap2.sqrt() * inv;
+        // Entirely outside the grid's box grown by the cap: nothing within it.
+        for k in 0..3 {
+            if !(u[k] > -cap && u[k] < self.dims[k] as f64 + cap) {
                 return cap2;
             }
-            let c = u as usize;
-            cell[k] = c;
-            frac[k] = (u - c as f64) * self.cell;
         }
+        let own = [u[0].floor(), u[1].floor(), u[2].floor()];
+        let inside = (0..3).all(|k| own[k] >= 0.0 && (own[k] as usize) < self.dims[k]);
         let mut best = cap2;
-        let in_grid = |k: usize, c: usize| c >= 1 && c <= self.dims[k];
-        if (0..3).all(|k| in_grid(k, cell[k])) {
-            best = self.scan_cell(p, cell[0] - 1, cell[1] - 1, cell[2] - 1, best);
-        }
-        // Neighbours only on the sides nearer than the best distance so far.
-        let reach = best.sqrt();
+        let own_i = if inside {
+            let i = self.index(own[0] as usize, own[1] as usize, own[2] as usize);
+            best = self.scan(i, &pa, best);
+            i
+        } else {
+            usize::MAX
+        };
+        let reach = best.sqrt() * inv;
         let range = |k: usize| -> (usize, usize) {
-            let lo = if frac[k] < reach {
-                cell[k].saturating_sub(1)
-            } else {
-                cell[k]
-            };
-            let hi = if self.cell - frac[k] < reach {
-                cell[k] + 1
-            } else {
-                cell[k]
-            };
+            let lo = (u[k] - reach).floor().max(0.0) as usize;
+            let hi = ((u[k] + reach).floor().max(0.0) as usize).min(self.dims[k] - 1);
             (lo, hi)
         };
         let (rx, ry, rz) = (range(0), range(1), range(2));
         for x in rx.0..=rx.1 {
-            if !in_grid(0, x) {
-                continue;
-            }
             for y in ry.0..=ry.1 {
-                if !in_grid(1, y) {
-                    continue;
-                }
+                let row = (x * self.dims[1] + y) * self.dims[2];
                 for z in rz.0..=rz.1 {
-                    if !in_grid(2, z) || [x, y, z] == cell {
-                        continue;
+                    let i = row + z;
+                    if i != own_i {
+                        best = self.scan(i, &pa, best);
                     }
-                    best = self.scan_cell(p, x - 1, y - 1, z - 1, best);
                 }
             }
         }
         best
     }
 
-    #[inline]
-    fn scan_cell(&self, p: &Vector3<f64>, x: usize, y: usize, z: usize, mut best: f64) -> f64 {
-        let i = self.index(x, y, z);
+    #[inline(always)]
+    fn scan(&self, i: usize, p: &[f64; 3], mut best: f64) -> f64 {
         for &k in &self.items[self.start[i] as usize..self.start[i + 1] as usize] {
-            best = best.min(seg_d2(p, &self.a[k as usize], &self.b[k as usize]));
+            best = best.min(self.segs[k as usize].d2(p));
         }
         best
     }
 
-    /// Exact squared distance to the nearest segment by brute force (tests).
+    /// Exact squared distance to the nearest segment by brute force (tests),
+    /// with the same arithmetic as the query.
     #[cfg(test)]
     pub fn brute_d2(&self, p: &Vector3<f64>) -> f64 {
-        self.a
+        let pa = [p.x, p.y, p.z];
+        let d = self
+            .segs
+            .iter()
+            .map(|s| s.d2(&pa))
+            .fold(f64::INFINITY, f64::min);
+        // And it is the textbook distance.
+        let textbook = self
+            .a
             .iter()
             .zip(&self.b)
             .map(|(a, b)| seg_d2(p, a, b))
-            .fold(f64::INFINITY, f64::min)
+            .fold(f64::INFINITY, f64::min);
+        assert!((d - textbook).abs() <= 1e-12 * textbook.max(1e-12));
+        d
     }
 }
 
@@ -237,13 +276,16 @@ mod tests {
             .map(|k| [k, k + 1])
             .collect();
         let set = CandidateSet { points, segments };
-        let mut g = SegmentGrid::default();
         let cap = 0.008;
-        g.rebuild(&set, cap);
-        for _ in 0..2000 {
-            let p = Vector3::new(u() * 0.14 - 0.07, u() * 0.14 - 0.07, u() * 0.05 - 0.01);
-            let exact = g.brute_d2(&p).min(cap * cap);
-            assert_eq!(g.capped_d2(&p, cap * cap), exact);
+        // Cells as large as the cap, and smaller than it.
+        for cell in [cap, cap / 2.0, cap / 3.0] {
+            let mut g = SegmentGrid::default();
+            g.rebuild(&set, cell);
+            for _ in 0..2000 {
+                let p = Vector3::new(u() * 0.16 - 0.08, u() * 0.16 - 0.08, u() * 0.07 - 0.02);
+                let exact = g.brute_d2(&p).min(cap * cap);
+                assert_eq!(g.capped_d2(&p, cap * cap), exact, "cell {cell}");
+            }
         }
     }
 }

@@ -7,6 +7,10 @@ use super::grid::SegmentGrid;
 use crate::rng::SplitMix64;
 use crate::{Error, Result};
 
+/// Grid cell of the per-step candidate index, in `measurement_std`: finer
+/// than the 4-sigma cap, so a query near the curve reads few segments.
+const GRID_CELL: f64 = 2.0;
+
 /// How the contact may move between steps.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum MotionModel {
@@ -347,7 +351,7 @@ impl ParticleFilter {
         // Index the candidates' segments in a grid of cap-sized cells.
         let me = self.opts.measurement_std;
         let cap2 = 16.0 * me * me;
-        self.grid.rebuild(candidates, 4.0 * me);
+        self.grid.rebuild(candidates, GRID_CELL * me);
         let grid = &self.grid;
         let inv2 = 0.5 / (me * me);
         let have = !candidates.points.is_empty();
