@@ -24,6 +24,17 @@ pub(crate) struct SegmentGrid {
     /// Per segment: start, direction `b - a` and `1 / |b - a|^2` (0 for a
     /// point), so a query is a few multiply-adds.
     segs: Vec<Seg>,
+    /// The segments again, in cell order (`items` order), one array per
+    /// coordinate, so a cell's scan reads contiguous memory four at a time.
+    cell_segs: [Vec<f64>; 7],
+}
+
+/// `x.floor()` as an integer, without the libm call that `f64::floor`
+/// becomes on baseline x86-64 (no SSE4.1); `x` is finite and small here.
+#[inline(always)]
+fn floor(x: f64) -> i64 {
+    let i = x as i64;
+    i - ((i as f64) > x) as i64
 }
 
 #[derive(Clone, Copy, Debug, Default)]
@@ -45,8 +56,8 @@ fn seg_d2(p: &Vector3<f64>, a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
     (a + d * t - p).norm_squared()
 }
 
+#[cfg(test)]
 impl Seg {
-    #[inline(always)]
     fn d2(&self, p: &[f64; 3]) -> f64 {
         let w = [p[0] - self.a[0], p[1] - self.a[1], p[2] - self.a[2]];
         let t = ((w[0] * self.d[0] + w[1] * self.d[1] + w[2] * self.d[2]) * self.inv_l2)
@@ -155,6 +166,17 @@ impl SegmentGrid {
                 }
             }
         }
+        for (c, v) in self.cell_segs.iter_mut().enumerate() {
+            v.clear();
+            v.extend(self.items.iter().map(|&k| {
+                let sg = &self.segs[k as usize];
+                match c {
+                    0..=2 => sg.a[c],
+                    3..=5 => sg.d[c - 3],
+                    _ => sg.inv_l2,
+                }
+            }));
+        }
     }
 
     #[inline]
@@ -192,8 +214,8 @@ impl SegmentGrid {
                 return cap2;
             }
         }
-        let own = [u[0].floor(), u[1].floor(), u[2].floor()];
-        let inside = (0..3).all(|k| own[k] >= 0.0 && (own[k] as usize) < self.dims[k]);
+        let own = [floor(u[0]), floor(u[1]), floor(u[2])];
+        let inside = (0..3).all(|k| own[k] >= 0 && (own[k] as usize) < self.dims[k]);
         let mut best = cap2;
         let own_i = if inside {
             let i = self.index(own[0] as usize, own[1] as usize, own[2] as usize);
@@ -204,8 +226,8 @@ impl SegmentGrid {
         };
         let reach = best.sqrt() * inv;
         let range = |k: usize| -> (usize, usize) {
-            let lo = (u[k] - reach).floor().max(0.0) as usize;
-            let hi = ((u[k] + reach).floor().max(0.0) as usize).min(self.dims[k] - 1);
+            let lo = floor(u[k] - reach).max(0) as usize;
+            let hi = (floor(u[k] + reach).max(0) as usize).min(self.dims[k] - 1);
             (lo, hi)
         };
         let (rx, ry, rz) = (range(0), range(1), range(2));
@@ -223,12 +245,38 @@ impl SegmentGrid {
         best
     }
 
+    /// The nearest squared distance among cell `i`'s segments, or `best`.
+    /// Four independent lanes, so the arithmetic vectorizes.
     #[inline(always)]
-    fn scan(&self, i: usize, p: &[f64; 3], mut best: f64) -> f64 {
-        for &k in &self.items[self.start[i] as usize..self.start[i + 1] as usize] {
-            best = best.min(self.segs[k as usize].d2(p));
+    fn scan(&self, i: usize, p: &[f64; 3], best: f64) -> f64 {
+        let (s, e) = (self.start[i] as usize, self.start[i + 1] as usize);
+        if s == e {
+            return best;
         }
-        best
+        let [ax, ay, az, dx, dy, dz, inv] = &self.cell_segs;
+        let (ax, ay, az) = (&ax[s..e], &ay[s..e], &az[s..e]);
+        let (dx, dy, dz, inv) = (&dx[s..e], &dy[s..e], &dz[s..e], &inv[s..e]);
+        let d2 = |j: usize| {
+            let (wx, wy, wz) = (p[0] - ax[j], p[1] - ay[j], p[2] - az[j]);
+            let t = ((wx * dx[j] + wy * dy[j] + wz * dz[j]) * inv[j]).clamp(0.0, 1.0);
+            let (ex, ey, ez) = (wx - dx[j] * t, wy - dy[j] * t, wz - dz[j] * t);
+            ex * ex + ey * ey + ez * ez
+        };
+        let n = e - s;
+        let mut lanes = [best; 4];
+        let mut j = 0;
+        while j + 4 <= n {
+            for l in 0..4 {
+                lanes[l] = lanes[l].min(d2(j + l));
+            }
+            j += 4;
+        }
+        let mut b = lanes[0].min(lanes[1]).min(lanes[2].min(lanes[3]));
+        while j < n {
+            b = b.min(d2(j));
+            j += 1;
+        }
+        b
     }
 
     /// Exact squared distance to the nearest segment by brute force (tests),
