@@ -28,7 +28,7 @@ RATE, CONTROL_RATE = 4000, 500
 URDF = Path(__file__).resolve().parents[1] / "examples" / "fivebar" / "fivebar.urdf"
 
 
-def mjcf(spread: float) -> str:
+def mjcf(spread: float, contact: tuple[float, float] = CONTACT) -> str:
     """The scene. The distal links collide with the rod only (contype 0,
     conaffinity 1), not with each other where they meet at the foot."""
     box = "0.005 0.005"
@@ -40,7 +40,7 @@ def mjcf(spread: float) -> str:
     <geom contype="0" conaffinity="0" condim="1" solref="0.002 1" solimp="0.95 0.99 0.0001"/>
   </default>
   <worldbody>
-    <geom name="rod" type="cylinder" size="0.001 0.02" pos="{CONTACT[0]} {CONTACT[1]} 0" contype="1" conaffinity="1"/>
+    <geom name="rod" type="cylinder" size="0.001 0.02" pos="{contact[0]} {contact[1]} 0" contype="1" conaffinity="1"/>
     <body name="proximal_a">
       <joint name="motor_a" type="hinge" axis="0 0 1"/>
       <geom type="box" size="{L1 / 2} {box}" pos="{L1 / 2} 0 0" mass="{MASS}"/>
@@ -99,9 +99,11 @@ class Run:
     link: str  # the link in contact
 
 
-def simulate(duration: float = 0.4, theta0: float = np.radians(110), spread: float = np.radians(60)) -> Run:
-    """Starts with the major axis at `theta0`, commands it to the x axis."""
-    model = mujoco.MjModel.from_xml_string(mjcf(spread))
+def simulate(duration: float = 0.4, theta0: float = np.radians(110), spread: float = np.radians(60),
+             contact: tuple[float, float] = CONTACT) -> Run:
+    """Starts with the major axis at `theta0`, commands it to the x axis,
+    into the rod at `contact` (m)."""
+    model = mujoco.MjModel.from_xml_string(mjcf(spread, contact))
     data = mujoco.MjData(model)
     q0 = closed_loop(theta0, spread)
     for name, v in zip(["motor_a", "knee_a", "motor_b", "knee_b"], q0):
