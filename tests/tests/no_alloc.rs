@@ -1,10 +1,11 @@
 //! The hot path allocates nothing once a `Data` exists: forward kinematics,
 //! Jacobians, link twists and loop-closure solves are counted with a
-//! counting global allocator.
+//! counting global allocator. Counts are per thread, so the test harness
+//! reporting another test's result meanwhile does not count.
 #![allow(unsafe_code)]
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 use nalgebra::Vector3;
 use velcontact_core::geometry::{SamplingOptions, Surface};
@@ -21,12 +22,25 @@ use velcontact_core::spatial::Twist;
 use velcontact_tests::fixture;
 
 struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+thread_local! {
+    static ALLOCS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn count() {
+    // `try_with`: the slot may already be gone while a thread exits.
+    let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
+}
+
+/// Allocations made so far by this thread.
+fn allocs() -> usize {
+    ALLOCS.with(|c| c.get())
+}
 
 // SAFETY: forwards to the system allocator, only counting calls.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        count();
         // SAFETY: same contract as the caller's.
         unsafe { System.alloc(layout) }
     }
@@ -35,7 +49,7 @@ unsafe impl GlobalAlloc for Counting {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        count();
         // SAFETY: same contract as the caller's.
         unsafe { System.realloc(ptr, layout, new_size) }
     }
@@ -70,7 +84,7 @@ fn hot_path_allocates_nothing() {
     let mut fq = vec![0.9, 1.2, -0.9, -1.2];
     let mut fqd = vec![0.3, 0.0, -0.2, 0.0];
 
-    let before = ALLOCS.load(Ordering::SeqCst);
+    let before = allocs();
     for _ in 0..100 {
         forward_kinematics(&model, &mut data, &q, Some(&base)).unwrap();
         compute_link_jacobian(&model, &mut data, foot, ReferenceFrame::Local).unwrap();
@@ -79,24 +93,20 @@ fn hot_path_allocates_nothing() {
         solve_loop_positions(&fivebar, &mut fdata, &mut fq, 1e-12, 50).unwrap();
         solve_loop_velocities(&fivebar, &mut fdata, &fq, &mut fqd).unwrap();
     }
-    let after = ALLOCS.load(Ordering::SeqCst);
+    let after = allocs();
     assert_eq!(after - before, 0, "allocations on the hot path");
 
     // Dynamics: mass matrix, bias forces and RNEA.
     let mut dd = velcontact_core::dynamics::DynamicsData::new(&model);
     let g = velcontact_core::dynamics::GRAVITY;
     let v18 = [0.2; 18];
-    let before = ALLOCS.load(Ordering::SeqCst);
+    let before = allocs();
     for _ in 0..100 {
         velcontact_core::dynamics::mass_matrix(&model, &mut dd, &q).unwrap();
         velcontact_core::dynamics::bias_forces(&model, &mut dd, &q, &v18, Some(&base), &g).unwrap();
         velcontact_core::dynamics::rnea(&model, &mut dd, &q, &v18, &v18, Some(&base), &g).unwrap();
     }
-    assert_eq!(
-        ALLOCS.load(Ordering::SeqCst) - before,
-        0,
-        "allocations in dynamics"
-    );
+    assert_eq!(allocs() - before, 0, "allocations in dynamics");
 }
 
 #[test]
@@ -154,13 +164,9 @@ fn localization_allocates_nothing_in_steady_state() {
                 }
             };
             run(&mut c, &mut idx); // buffers grow once
-            let before = ALLOCS.load(Ordering::SeqCst);
+            let before = allocs();
             run(&mut c, &mut idx);
-            assert_eq!(
-                ALLOCS.load(Ordering::SeqCst) - before,
-                0,
-                "{shape:?}, exact {exact}"
-            );
+            assert_eq!(allocs() - before, 0, "{shape:?}, exact {exact}");
         }
         let mut tr = ContactTracker::new(
             VelocityLocalizer::new(s.clone(), LocalizerOptions::default()).unwrap(),
@@ -171,14 +177,10 @@ fn localization_allocates_nothing_in_steady_state() {
             tr.step(t, *f).unwrap();
         }
         tr.reset();
-        let before = ALLOCS.load(Ordering::SeqCst);
+        let before = allocs();
         for (t, f) in twists.iter().zip(&flags) {
             tr.step(t, *f).unwrap();
         }
-        assert_eq!(
-            ALLOCS.load(Ordering::SeqCst) - before,
-            0,
-            "tracker on {shape:?}"
-        );
+        assert_eq!(allocs() - before, 0, "tracker on {shape:?}");
     }
 }

@@ -207,6 +207,12 @@ impl ContactTracker {
         let paused = self.candidates.status == MotionStatus::ZeroMotion
             || speed < self.options.pause_fraction * self.max_speed;
         let clusters = &self.candidates.clusters;
+        let near = 0.5 * s.spacing();
+        let on_face = |c: &super::Cluster| {
+            !s.points()[s.num_faces()..]
+                .iter()
+                .any(|e| (e - c.point).norm_squared() <= near * near)
+        };
         if paused || self.candidates.status == MotionStatus::TranslationOnly {
             out.flag = if paused {
                 TrackFlag::Paused
@@ -227,12 +233,6 @@ impl ContactTracker {
                 (Some(b), _) => c.normal.dot(&b.point_velocity(&c.point)),
                 (None, Some((p, _))) => -(c.point - p).norm(),
                 (None, None) => c.size as f64,
-            };
-            let near = 0.5 * s.spacing();
-            let on_face = |c: &super::Cluster| {
-                !s.points()[s.num_faces()..]
-                    .iter()
-                    .any(|e| (e - c.point).norm_squared() <= near * near)
             };
             let key = |c: &super::Cluster| (on_face(c), score(c));
             if let Some(best) = clusters.iter().max_by(|a, b| {
@@ -261,6 +261,20 @@ impl ContactTracker {
                 }
             }
             if best.1 != usize::MAX && best.0 <= reach {
+                // An edge or corner cluster yields to a face cluster within
+                // reach (weak evidence, as at acquisition).
+                if !on_face(&clusters[best.1]) {
+                    if let Some((k, d)) = clusters
+                        .iter()
+                        .enumerate()
+                        .filter(|(_, c)| on_face(c))
+                        .map(|(k, c)| (k, (c.point - prev).norm()))
+                        .filter(|(_, d)| *d <= reach)
+                        .min_by(|a, b| a.1.total_cmp(&b.1))
+                    {
+                        best = (d, k);
+                    }
+                }
                 let c = &clusters[best.1];
                 self.estimate = Some((c.point, c.normal));
                 out.flag = if second <= reach
