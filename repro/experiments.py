@@ -8,11 +8,13 @@
   standard deviation of the position and velocity methods are reported
   (the paper measured 0.57 cm and 0.48 cm on hardware). Then the error
   against the window / `dt` from 10 to 100 ms (Fig. 8).
+- DD Hand-like finger (Fig. 9): the distal link pressed on a fixed
+  cylinder while the commanded axis swings, the contact tracked along it.
 - Fig. 10: the particles over time of the cylinder falling on a box edge
   (`python/tests/mujoco_fig10.py`), as a figure.
 
 Run: `.venv/bin/python -m repro.experiments [--trials N]`; writes
-`repro/results/minitaur.csv`, `repro/results/fig8.png`,
+`repro/results/minitaur.csv`, `repro/results/fig8.png`, `repro/results/fig9.png`,
 `repro/results/fig10.png`, and the tables of `docs/REPRODUCTION.md`.
 """
 
@@ -94,6 +96,72 @@ def minitaur(trials: int, seed: int = 0) -> tuple[list[dict], list[dict]]:
     return rows, window_rows
 
 
+DD_RADIUS = 0.02
+DD_SWEEP = (0.3, 1.0)  # rad, Hz
+
+
+def ddhand(path: Path, trials: int, seed: int = 0) -> dict[str, np.ndarray]:
+    """DD Hand-like finger (Fig. 9): the distal link pressed on a fixed
+    cylinder of 2 cm radius while the commanded axis swings, so the contact
+    travels some 9 cm along the link and rolls around the cylinder. Errors
+    (m) of each method over the sustained contact (from 50 ms after first
+    contact), per trial (16-bit encoders)."""
+    n = np.array([0.959, 0.283])  # the link's -y normal at first contact
+    c = tuple(np.array([0.049, 0.0897]) + DD_RADIUS * n)
+    run = fivebar.simulate(duration=1.5, radius=DD_RADIUS, contact=c, sweep=DD_SWEEP)
+    if run.link != study.LINK:
+        raise RuntimeError(f"the DD Hand scene touched {run.link}")
+    k0 = int(np.argmax(run.in_contact))
+    seg = slice(max(0, k0 - 400), len(run.t))
+    idx = np.arange(k0 + 200, len(run.t))
+    idx = idx[run.in_contact[idx]]
+    sc = study.Scene(run, seg, k0, idx)
+    m = study.model_for((fivebar.L1, fivebar.L2, fivebar.L1, fivebar.L2))
+    surface = vc.Surface.planar_from_link(m, study.LINK, spacing=5e-4)
+    out: dict[str, list] = {"Position": [], "Velocity(q)": [], "Velocity(q,qdot)": []}
+    rng = np.random.default_rng([seed, 7])
+    t = run.t[seg]
+    rel = idx - seg.start
+    truth = run.contact[idx, :2]
+    trace = None
+    for k in range(trials):
+        qm = run.q[seg][:, [0, 2]] + rng.normal(size=(len(t), 2)) * 2 * np.pi / 2**BITS
+        q = study.loop_states(m, qm, run.q[seg.start])
+        g = study.loop_jacobians(m, q)
+        ests = {}
+        est, _ = vc.PositionLocalizer(surface).localize_series(m.link_poses(study.LINK, q), run.in_contact[seg], t, window=study.WINDOW)
+        ests["Position"] = est
+        for name, qdm in [("Velocity(q)", finite_difference(qm, t, window=study.WINDOW)),
+                          ("Velocity(q,qdot)", vc.signal.LowPass(2, 142.0, fivebar.RATE, channels=2).filter(finite_difference(qm, t, window=1)))]:
+            est, _ = vc.VelocityLocalizer(surface).localize_series(study.velocity_estimate(m, q, g, qdm, t), run.in_contact[seg], t=t)
+            ests[name] = est
+        for name, est in ests.items():
+            w = study.estimate_world(m, q[rel], est[rel])[:, :2]
+            e = np.linalg.norm(w - truth, axis=1)
+            out[name].append(np.where(np.isnan(e), 0.1, e))
+        if trace is None:
+            h = m.link_poses(study.LINK, run.q[idx])
+            x_true = np.einsum("kji,kj->ki", h[:, :3, :3], run.contact[idx] - h[:, :3, 3])[:, 0]
+            trace = (run.t[idx] - run.t[k0], x_true, ests["Velocity(q,qdot)"][rel][:, 0], ests["Position"][rel][:, 0])
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    ax.plot(trace[0], trace[1] * 1e3, "k", lw=2, label="MuJoCo contact")
+    ax.plot(trace[0], trace[2] * 1e3, ".", ms=1, label="Velocity(q,qdot)")
+    ax.plot(trace[0], trace[3] * 1e3, ".", ms=1, label="Position")
+    ax.set_xlabel("time after first contact (s)")
+    ax.set_ylabel("contact along the link (mm)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    out_arr = {k: np.array(v) for k, v in out.items()}
+    out_arr["_range_mm"] = np.array([trace[1].min() * 1e3, trace[1].max() * 1e3])
+    return out_arr
+
+
 def fig10(path: Path) -> list[tuple[float, float]]:
     """Particles over time on the cylinder, unrolled; returns (ms, error mm)."""
     sys.path.insert(0, str(study.ROOT / "python" / "tests"))
@@ -152,7 +220,7 @@ def fig10(path: Path) -> list[tuple[float, float]]:
     return errs
 
 
-def write(rows, window_rows, fig10_errs, trials: int, seconds: float) -> None:
+def write(rows, window_rows, fig10_errs, dd, trials: int, seconds: float) -> None:
     res = study.RESULTS
     res.mkdir(parents=True, exist_ok=True)
     with open(res / "minitaur.csv", "w", newline="") as f:
@@ -192,6 +260,12 @@ def write(rows, window_rows, fig10_errs, trials: int, seconds: float) -> None:
     for meth in ["Position", "Velocity(q)"]:
         vals = [np.mean([r["error_m"] for r in window_rows if r["method"] == meth and r["window_ms"] == w]) * 1e3 for w in WINDOWS_MS]
         lines.append(f"| {meth} | " + " | ".join(f"{v:.2f}" for v in vals) + " |")
+    lines += [f"\n### DD Hand-like finger (Fig. 9; {dd['Position'].shape[0]} trials, 16-bit encoders; the contact travels "
+              f"{dd['_range_mm'][0]:.0f}-{dd['_range_mm'][1]:.0f} mm along the link; error over the sustained contact, mm)\n",
+              "| method | median | RMS | 95th percentile |", "|---|---|---|---|"]
+    for meth in ["Position", "Velocity(q)", "Velocity(q,qdot)"]:
+        e = dd[meth].ravel() * 1e3
+        lines.append(f"| {meth} | {np.median(e):.2f} | {np.sqrt(np.mean(e**2)):.2f} | {np.percentile(e, 95):.2f} |")
     lines += ["\n### Fig. 10 (particle filter; error of the heaviest mode, mm)\n", "| ms after impact | " + " | ".join(f"{ms:.0f}" for ms, _ in fig10_errs[::10]) + " |",
               "|---|" + "---|" * len(fig10_errs[::10]), "| error | " + " | ".join(f"{e:.1f}" for _, e in fig10_errs[::10]) + " |"]
     doc = study.ROOT / "docs" / "REPRODUCTION.md"
@@ -208,8 +282,10 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     t0 = time.time()
     rows, window_rows = minitaur(a.trials)
+    study.RESULTS.mkdir(parents=True, exist_ok=True)
     errs = fig10(study.RESULTS / "fig10.png")
-    write(rows, window_rows, errs, a.trials, time.time() - t0)
+    dd = ddhand(study.RESULTS / "fig9.png", max(1, a.trials // 10))
+    write(rows, window_rows, errs, dd, a.trials, time.time() - t0)
     print(f"done in {time.time() - t0:.0f} s")
     return 0
 

@@ -28,10 +28,19 @@ RATE, CONTROL_RATE = 4000, 500
 URDF = Path(__file__).resolve().parents[1] / "examples" / "fivebar" / "fivebar.urdf"
 
 
-def mjcf(spread: float, contact: tuple[float, float] = CONTACT) -> str:
+def mjcf(spread: float, contact: tuple[float, float] = CONTACT, radius: float = 0.001) -> str:
     """The scene. The distal links collide with the rod only (contype 0,
     conaffinity 1), not with each other where they meet at the foot."""
     box = "0.005 0.005"
+    chains = "".join(f"""    <body name="proximal_{side}">
+      <joint name="motor_{side}" type="hinge" axis="0 0 1"/>
+      <geom type="box" size="{L1 / 2} {box}" pos="{L1 / 2} 0 0" mass="{MASS}"/>
+      <body name="distal_{side}" pos="{L1} 0 0">
+        <joint name="knee_{side}" type="hinge" axis="0 0 1"/>
+        <geom name="distal_{side}" type="box" size="{L2 / 2} {box}" pos="{L2 / 2} 0 0" mass="{MASS}" contype="0" conaffinity="1"/>
+      </body>
+    </body>
+""" for side in "ab")
     return f"""
 <mujoco model="fivebar">
   <option timestep="{1.0 / RATE}" gravity="0 -9.81 0" integrator="implicitfast"/>
@@ -40,24 +49,8 @@ def mjcf(spread: float, contact: tuple[float, float] = CONTACT) -> str:
     <geom contype="0" conaffinity="0" condim="1" solref="0.002 1" solimp="0.95 0.99 0.0001"/>
   </default>
   <worldbody>
-    <geom name="rod" type="cylinder" size="0.001 0.02" pos="{contact[0]} {contact[1]} 0" contype="1" conaffinity="1"/>
-    <body name="proximal_a">
-      <joint name="motor_a" type="hinge" axis="0 0 1"/>
-      <geom type="box" size="{L1 / 2} {box}" pos="{L1 / 2} 0 0" mass="{MASS}"/>
-      <body name="distal_a" pos="{L1} 0 0">
-        <joint name="knee_a" type="hinge" axis="0 0 1"/>
-        <geom name="distal_a" type="box" size="{L2 / 2} {box}" pos="{L2 / 2} 0 0" mass="{MASS}" contype="0" conaffinity="1"/>
-      </body>
-    </body>
-    <body name="proximal_b">
-      <joint name="motor_b" type="hinge" axis="0 0 1"/>
-      <geom type="box" size="{L1 / 2} {box}" pos="{L1 / 2} 0 0" mass="{MASS}"/>
-      <body name="distal_b" pos="{L1} 0 0">
-        <joint name="knee_b" type="hinge" axis="0 0 1"/>
-        <geom name="distal_b" type="box" size="{L2 / 2} {box}" pos="{L2 / 2} 0 0" mass="{MASS}" contype="0" conaffinity="1"/>
-      </body>
-    </body>
-  </worldbody>
+    <geom name="rod" type="cylinder" size="{radius} 0.02" pos="{contact[0]} {contact[1]} 0" contype="1" conaffinity="1"/>
+{chains}  </worldbody>
   <equality>
     <connect body1="distal_a" body2="distal_b" anchor="{L2} 0 0" solref="0.0005 1" solimp="0.9999 0.9999 0.0001"/>
   </equality>
@@ -100,10 +93,14 @@ class Run:
 
 
 def simulate(duration: float = 0.4, theta0: float = np.radians(110), spread: float = np.radians(60),
-             contact: tuple[float, float] = CONTACT) -> Run:
+             contact: tuple[float, float] = CONTACT, radius: float = 0.001,
+             sweep: tuple[float, float] | None = None) -> Run:
     """Starts with the major axis at `theta0`, commands it to the x axis,
-    into the rod at `contact` (m)."""
-    model = mujoco.MjModel.from_xml_string(mjcf(spread, contact))
+    into the rod of `radius` at `contact` (m). `sweep = (amplitude rad,
+    frequency Hz)` swings the commanded major axis below the x axis and back
+    (always past the obstacle, so the link stays pressed on it), and the
+    link slides and rolls along a round obstacle (the DD Hand experiment)."""
+    model = mujoco.MjModel.from_xml_string(mjcf(spread, contact, radius))
     data = mujoco.MjData(model)
     q0 = closed_loop(theta0, spread)
     for name, v in zip(["motor_a", "knee_a", "motor_b", "knee_b"], q0):
@@ -119,6 +116,9 @@ def simulate(duration: float = 0.4, theta0: float = np.radians(110), spread: flo
     tau = np.zeros(2)
     for k in range(n):
         if k % every == 0:
+            if sweep is not None:
+                th = -sweep[0] * 0.5 * (1 - np.cos(2 * np.pi * sweep[1] * data.time))
+                target = np.array([spread + th, -spread + th])
             qm = data.qpos[[adr[0], adr[2]]]
             qdm = data.qvel[[vadr[0], vadr[2]]]
             tau = KP * (target - qm) - KD * qdm

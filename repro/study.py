@@ -155,8 +155,13 @@ def torque_estimates(m: vc.RobotModel, surface_rows: np.ndarray, surface_pts: np
     return out
 
 
-def trial(sc: Scene, cond: dict, rng: np.random.Generator, methods=METHODS) -> dict[str, float]:
-    """One noisy trial: RMS error (m) of each method over the window."""
+def trial(sc: Scene, cond: dict, rng: np.random.Generator, methods=METHODS,
+          enc_rng: np.random.Generator | None = None) -> dict[str, float]:
+    """One noisy trial: RMS error (m) of each method over the window.
+    `enc_rng` draws the encoder noise (default `rng`); the study passes one
+    per trial index, the same in every condition (common random numbers), so
+    a method that ignores a perturbation gives the same errors under it."""
+    enc_rng = rng if enc_rng is None else enc_rng
     run, seg = sc.run, sc.seg
     t = run.t[seg]
     truth = run.contact[sc.eval_idx, :2]
@@ -169,7 +174,7 @@ def trial(sc: Scene, cond: dict, rng: np.random.Generator, methods=METHODS) -> d
         scales = np.clip(1 + rng.normal(size=m_nom.num_bodies) * cond["inertial_noise_pct"] / 100, 0.05, None)
     m = model_for(tuple(lengths), scales)
     sigma = 2 * np.pi / 2 ** cond["encoder_bits"]
-    qm = run.q[seg][:, [0, 2]] + rng.normal(size=(len(t), 2)) * sigma
+    qm = run.q[seg][:, [0, 2]] + enc_rng.normal(size=(len(t), 2)) * sigma
     q = loop_states(m, qm, run.q[seg.start])
     g = loop_jacobians(m, q)
     surface = vc.Surface.planar_from_link(m, LINK, spacing=5e-4)
@@ -235,7 +240,7 @@ def run_study(trials: int, sweeps: dict[str, list], seed: int = 0, progress: boo
     for ci, (sweep, lv, cond) in enumerate(conds):
         rng = np.random.default_rng([seed, ci])
         for k in range(trials):
-            errs = trial(sc, cond, rng, methods)
+            errs = trial(sc, cond, rng, methods, enc_rng=np.random.default_rng([seed, 10_000 + k]))
             for meth, e in errs.items():
                 rows.append({"sweep": sweep, "level": lv, "trial": k, "method": meth, "rms_error_m": e})
             done = ci * trials + k + 1

@@ -23,37 +23,31 @@ sys.path.insert(0, str(HERE.parents[1] / "python" / "tests"))
 import mujoco_scenes  # noqa: E402
 from mcap_ros2.writer import Writer  # noqa: E402
 
+HEADER = """================================================================================
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+================================================================================
+MSG: builtin_interfaces/Time
+int32 sec
+uint32 nanosec
+"""
 JOINT_STATE = """std_msgs/Header header
 string[] name
 float64[] position
 float64[] velocity
 float64[] effort
-================================================================================
-MSG: std_msgs/Header
-builtin_interfaces/Time stamp
-string frame_id
-================================================================================
-MSG: builtin_interfaces/Time
-int32 sec
-uint32 nanosec
-"""
+""" + HEADER
 BOOL = "bool data\n"
-POINT_STAMPED = """std_msgs/Header header
-geometry_msgs/Point point
-================================================================================
-MSG: std_msgs/Header
-builtin_interfaces/Time stamp
-string frame_id
-================================================================================
-MSG: builtin_interfaces/Time
-int32 sec
-uint32 nanosec
-================================================================================
+POINT = """================================================================================
 MSG: geometry_msgs/Point
 float64 x
 float64 y
 float64 z
 """
+POINT_STAMPED = """std_msgs/Header header
+geometry_msgs/Point point
+""" + HEADER + POINT
 T0_NS = 1_700_000_000_000_000_000  # a wall-clock start, as in a real recording
 
 

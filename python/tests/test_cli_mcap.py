@@ -95,15 +95,7 @@ ODOMETRY = """std_msgs/Header header
 string child_frame_id
 geometry_msgs/PoseWithCovariance pose
 geometry_msgs/TwistWithCovariance twist
-================================================================================
-MSG: std_msgs/Header
-builtin_interfaces/Time stamp
-string frame_id
-================================================================================
-MSG: builtin_interfaces/Time
-int32 sec
-uint32 nanosec
-================================================================================
+""" + make_log.HEADER + """================================================================================
 MSG: geometry_msgs/PoseWithCovariance
 Pose pose
 float64[36] covariance
@@ -111,12 +103,7 @@ float64[36] covariance
 MSG: geometry_msgs/Pose
 Point position
 Quaternion orientation
-================================================================================
-MSG: geometry_msgs/Point
-float64 x
-float64 y
-float64 z
-================================================================================
+""" + make_log.POINT + """================================================================================
 MSG: geometry_msgs/Quaternion
 float64 x
 float64 y

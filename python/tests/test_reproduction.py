@@ -65,8 +65,8 @@ def test_torque_and_inertia_noise_hurt_only_the_torque_methods(tables) -> None:
             z, p = worse(t, m, lo, hi)
             assert z > 0 and p < 0.05, f"{sweep} {m}: z = {z:.1f}, p = {p:.2g}"
         for m in VELOCITY:
-            z, p = worse(t, m, lo, hi)
-            assert p > 0.01, f"{sweep} {m} changed: z = {z:.1f}, p = {p:.2g}"
+            # The same encoder noise in every condition: unchanged exactly.
+            np.testing.assert_array_equal(t[m][lo], t[m][hi], err_msg=f"{sweep} {m}")
 
 
 def test_every_method_degrades_with_geometric_noise(tables) -> None:

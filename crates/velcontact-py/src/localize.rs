@@ -5,7 +5,7 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use rayon::prelude::*;
 use velcontact_core::localize::{
-    self as loc, ContactTracker, LocalizerOptions, MotionStatus, TrackFlag, TrackerOptions,
+    self as loc, ContactTracker, LocalizerOptions, MotionStatus, TrackerOptions,
 };
 use velcontact_core::spatial::Twist;
 
@@ -187,17 +187,6 @@ impl Candidates {
     }
 }
 
-fn flag_name(f: TrackFlag) -> &'static str {
-    match f {
-        TrackFlag::NoContact => "no_contact",
-        TrackFlag::Acquired => "acquired",
-        TrackFlag::Tracked => "tracked",
-        TrackFlag::Paused => "paused",
-        TrackFlag::Held => "held",
-        TrackFlag::Ambiguous => "ambiguous",
-    }
-}
-
 /// Velocity-based contact localization on one surface (Algorithm 1, eq. 9,
 /// exact zero sets). With no options it works at any link speed: exact zero
 /// sets, and a threshold relative to the motion where one is needed.
@@ -321,7 +310,7 @@ impl VelocityLocalizer {
             .py()?;
         let (e, c) = series_arrays(py, &steps)?;
         if return_flags {
-            let flags: Vec<&str> = steps.iter().map(|s| flag_name(s.flag)).collect();
+            let flags: Vec<&str> = steps.iter().map(|s| s.flag.name()).collect();
             pyo3::types::PyTuple::new(
                 py,
                 [

@@ -855,17 +855,6 @@ fn step_kinematics(
     Ok(())
 }
 
-fn flag_name(f: TrackFlag) -> &'static str {
-    match f {
-        TrackFlag::NoContact => "no_contact",
-        TrackFlag::Acquired => "acquired",
-        TrackFlag::Tracked => "tracked",
-        TrackFlag::Paused => "paused",
-        TrackFlag::Held => "held",
-        TrackFlag::Ambiguous => "ambiguous",
-    }
-}
-
 /// The CSV header.
 pub const CSV_HEADER: &str = "t,link,in_contact,x,y,z,wx,wy,wz,n_candidates,flag";
 
@@ -886,7 +875,7 @@ pub fn write_csv_row(w: &mut impl Write, link: &str, r: &Row) -> std::io::Result
             None => w.write_all(b",nan,nan,nan")?,
         }
     }
-    writeln!(w, ",{},{}", r.n_candidates, flag_name(r.flag))
+    writeln!(w, ",{},{}", r.n_candidates, r.flag.name())
 }
 
 /// `<path>.tmp` beside `path`.

@@ -110,7 +110,6 @@ impl SpatialLocalizer {
         let mut before: Option<Twist> = None;
         let mut prev_pose: Option<Isometry3<f64>> = None;
         let mut active = false;
-        let mut settled = false;
         let mut out = Vec::with_capacity(t);
         for k in 0..t {
             let q = &qs[k * nq..(k + 1) * nq];
@@ -130,15 +129,19 @@ impl SpatialLocalizer {
             if !in_contact[k] {
                 before = Some(tw);
                 active = false;
-                settled = false;
                 prev_pose = Some(pose);
                 out.push(None);
                 continue;
             }
-            // Eq. 9 holds for the material point struck at impact. The first
-            // samples after impact still carry the motion from before it, so
-            // the test is kept on every set until the filter has settled.
-            let sign_test = if settled { None } else { before.as_ref() };
+            // Eq. 9 holds for the material point struck at impact, which a
+            // stationary contact keeps. The first samples after impact still
+            // carry the motion from before it, so the test is applied to
+            // every set of the contact, not only the first (measured better
+            // on the Fig. 10 scenes than dropping it once the filter has
+            // converged). A contact that slides far from where it struck
+            // may leave the region eq. 9 allows: use the filter directly
+            // for those.
+            let sign_test = before.as_ref();
             self.localizer
                 .candidates_into(&tw, sign_test, None, &mut cands)?;
             set.clear();
@@ -159,7 +162,7 @@ impl SpatialLocalizer {
                 }
             } else {
                 let motion = prev_pose.map(|p0| pose * p0.inverse());
-                settled &= filter.step(&set, motion.as_ref())?.converged;
+                filter.step(&set, motion.as_ref())?;
             }
             prev_pose = Some(pose);
             // The heaviest mode: a pivot leaves minor modes at the other

@@ -65,6 +65,21 @@ pub enum TrackFlag {
     Ambiguous,
 }
 
+impl TrackFlag {
+    /// The flag's name in snake case, as the CLI's CSV and the Python
+    /// bindings write it.
+    pub fn name(self) -> &'static str {
+        match self {
+            TrackFlag::NoContact => "no_contact",
+            TrackFlag::Acquired => "acquired",
+            TrackFlag::Tracked => "tracked",
+            TrackFlag::Paused => "paused",
+            TrackFlag::Held => "held",
+            TrackFlag::Ambiguous => "ambiguous",
+        }
+    }
+}
+
 /// One step's outcome.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct TrackStep {
