@@ -9,6 +9,8 @@ Methods, all localizing the contact on `distal_b` from the motor encoders
 - Velocity(q): motor velocities by finite difference over the same 0.02 s;
 - Velocity(q, qdot): velocities at 4000 Hz, low-pass filtered (Butterworth,
   order 2, -3 dB at 142 Hz);
+- Velocity(q, qdot) sampled: the same with Algorithm 1 as printed (the
+  thresholded samples) instead of velcontact's exact zero set;
 - Torque(q), Torque(q, qdot): the external motor torques
   `G^T (M qdd + h) - tau_m` from the same two velocity estimates (the loop's
   constraint forces drop out under `G^T`, `G = dq/dq_motors`), then the
@@ -46,10 +48,12 @@ RESULTS = ROOT / "repro" / "results"
 LINK = "distal_b"
 WINDOW = 80  # 0.02 s at 4000 Hz
 GRAVITY = np.array([0.0, -9.81, 0.0])
+# "Velocity(q,qdot) sampled" is Algorithm 1 as printed: the thresholded
+# surface samples (0.5 mm apart) instead of velcontact's exact zero set.
 # velcontact's statistical gate joins once the study supplies a twist
 # covariance (without one the gate is not used and the row would repeat
 # Velocity(q,qdot)).
-METHODS = ["Position", "Velocity(q)", "Velocity(q,qdot)", "Torque(q)", "Torque(q,qdot)"]
+METHODS = ["Position", "Velocity(q)", "Velocity(q,qdot)", "Velocity(q,qdot) sampled", "Torque(q)", "Torque(q,qdot)"]
 SWEEPS = {
     "encoder_bits": [8, 10, 12, 14, 16, 18, 20],
     "torque_noise_nm": [0.0, 0.001, 0.003, 0.01, 0.03],
@@ -123,11 +127,11 @@ def loop_jacobians(m: vc.RobotModel, q: np.ndarray) -> np.ndarray:
     return g
 
 
-def velocity_estimate(m: vc.RobotModel, q: np.ndarray, g: np.ndarray, qdm: np.ndarray, t: np.ndarray, gate_cov=None):
-    """Link-frame estimates of the velocity method from motor velocities."""
+def velocity_estimate(m: vc.RobotModel, q: np.ndarray, g: np.ndarray, qdm: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """The link's body twists `(T, 6)` from motor velocities (the knees'
+    through the loop)."""
     qd = np.einsum("kij,kj->ki", g, qdm)
-    twists = m.link_twists(LINK, q, qd)
-    return twists
+    return m.link_twists(LINK, q, qd)
 
 
 def estimate_world(m: vc.RobotModel, q: np.ndarray, est_link: np.ndarray) -> np.ndarray:
@@ -196,15 +200,11 @@ def trial(sc: Scene, cond: dict, rng: np.random.Generator, methods=METHODS,
         poses = m.link_poses(LINK, q)
         est, _ = vc.PositionLocalizer(surface).localize_series(poses, in_contact, t, window=WINDOW)
         out["Position"] = err(est[rel])
-    for name, qdm in [("Velocity(q)", qdm_fd), ("Velocity(q,qdot)", qdm_lp)]:
+    for name, qdm, lz in [("Velocity(q)", qdm_fd, loc), ("Velocity(q,qdot)", qdm_lp, loc),
+                          ("Velocity(q,qdot) sampled", qdm_lp, vc.VelocityLocalizer(surface, exact=False))]:
         if name in methods:
-            est, _ = loc.localize_series(velocity_estimate(m, q, g, qdm, t), in_contact, t=t)
+            est, _ = lz.localize_series(velocity_estimate(m, q, g, qdm, t), in_contact, t=t)
             out[name] = err(est[rel])
-    if "Velocity(q,qdot)+gate" in methods:
-        tw = velocity_estimate(m, q, g, qdm_lp, t)
-        gl = vc.VelocityLocalizer(surface, gate_sigma=3.0)
-        est, _ = gl.localize_series(tw, in_contact, t=t)
-        out["Velocity(q,qdot)+gate"] = err(est[rel])
     tau_m = run.tau[seg] + rng.normal(size=(len(t), 2)) * cond["torque_noise_nm"]
     rows = np.column_stack([surface.normals, np.cross(surface.points, surface.normals)])
     for name, qdm in [("Torque(q)", qdm_fd), ("Torque(q,qdot)", qdm_lp)]:

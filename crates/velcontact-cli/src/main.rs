@@ -49,7 +49,7 @@ fn main() -> ExitCode {
         Ok(false) => ExitCode::SUCCESS,
         Ok(true) => ExitCode::from(3),
         Err(e) => {
-            eprintln!("velcontact: error: {e:#}");
+            eprintln!("velcontact: error: {}", commands::report(&e));
             ExitCode::from(1)
         }
     }

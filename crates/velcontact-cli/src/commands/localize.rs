@@ -1080,7 +1080,7 @@ pub fn run(args: &Args) -> Result<bool> {
             }
             Err(e) => {
                 if many {
-                    eprintln!("velcontact: error: {e:#}");
+                    eprintln!("velcontact: error: {}", super::report(&e));
                 }
                 failed += 1;
                 first_error.get_or_insert(e);
