@@ -273,11 +273,13 @@ fn config_file_several_inputs_in_parallel_and_the_position_method() {
 fn a_urdf_whose_collision_mesh_is_missing_is_a_clear_error() {
     let dir = std::env::temp_dir().join(format!("velcontact-mesh-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let urdf = std::fs::read_to_string(example("arm.urdf")).unwrap().replacen(
-        "<geometry><box size=\"0.2 0.02 0.02\"/></geometry>",
-        "<geometry><mesh filename=\"meshes/fore_link.stl\"/></geometry>",
-        1,
-    );
+    let urdf = std::fs::read_to_string(example("arm.urdf"))
+        .unwrap()
+        .replacen(
+            "<geometry><box size=\"0.2 0.02 0.02\"/></geometry>",
+            "<geometry><mesh filename=\"meshes/fore_link.stl\"/></geometry>",
+            1,
+        );
     assert!(urdf.contains("fore_link.stl"));
     std::fs::write(dir.join("arm.urdf"), urdf).unwrap();
     let out = bin()
@@ -290,7 +292,10 @@ fn a_urdf_whose_collision_mesh_is_missing_is_a_clear_error() {
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
-    assert!(err.contains("fore_link.stl") && err.contains("fore"), "{err}");
+    assert!(
+        err.contains("fore_link.stl") && err.contains("fore"),
+        "{err}"
+    );
     assert!(out.stdout.is_empty(), "no half output on standard output");
     std::fs::remove_dir_all(&dir).ok();
 }
