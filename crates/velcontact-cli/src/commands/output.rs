@@ -343,9 +343,17 @@ impl<'p> McapOut<'p> {
         Ok(())
     }
 
-    /// Writes the summary and flushes.
+    /// Writes the summary and flushes, reporting a failed flush (a full
+    /// disk) instead of dropping it, so the caller never renames a half
+    /// file into place.
     pub fn finish(mut self) -> Result<()> {
         self.w.finish()?;
+        let file = self
+            .w
+            .into_inner()
+            .into_inner()
+            .map_err(|e| anyhow::anyhow!("flushing the output MCAP: {}", e.error()))?;
+        file.sync_all().context("flushing the output MCAP")?;
         Ok(())
     }
 }
