@@ -172,10 +172,10 @@ def fig10(path: Path) -> list[tuple[float, float]]:
     s = vc.Surface.from_link(m, "cylinder", spacing=0.002)
     loc = vc.VelocityLocalizer(s)
     k0 = int(np.argmax(fall.in_contact))
-    fo = {"num_particles": 2000, "seed": 0}
-    r_link = 0.02
-    me = 1e-3 * np.sqrt(0.075**2 + r_link**2)
-    pf = vc.ParticleFilter(fo["num_particles"], motion_std=0.2 * me, measurement_std=me, seed=fo["seed"])
+    # SpatialLocalizer's defaults: measurement_std = 1e-3 R (R the surface's
+    # radius), motion_std a fifth of it, 2000 particles.
+    me = 1e-3 * np.linalg.norm(s.points, axis=1).max()
+    pf = vc.ParticleFilter(2000, motion_std=0.2 * me, measurement_std=me, seed=0)
     snaps, errs = {}, []
     prev, started = None, False
     before = fall.base_twist[k0 - 1]

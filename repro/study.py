@@ -64,27 +64,24 @@ BASELINE_BITS = 16
 
 
 def fivebar_urdf(l1a: float, l2a: float, l1b: float, l2b: float) -> str:
-    """The five-bar URDF with the given link lengths (the estimator's model)."""
+    """The five-bar URDF with the given link lengths (the estimator's model):
+    the knee offsets of both chains and the collision box of `distal_b`, the
+    link localized on (`l2a` enters through the loop closure's anchor)."""
     src = fivebar.URDF.read_text()
-    # Substitute the geometry of each chain; the file's layout is fixed.
-    def chain(s: str, side: str, l1: float, l2: float) -> str:
-        s = s.replace(f'<joint name="knee_{side}" type="continuous">\n    <parent link="proximal_{side}"/>\n    <child link="distal_{side}"/>\n    <origin xyz="0.08 0 0"',
-                      f'<joint name="knee_{side}" type="continuous">\n    <parent link="proximal_{side}"/>\n    <child link="distal_{side}"/>\n    <origin xyz="{l1} 0 0"')
-        return s
-    out = chain(chain(src, "a", l1a, l2a), "b", l1b, l2b)
-    # Collision boxes of the distal links (length and centre).
-    out = out.replace('<link name="distal_b">', '<link name="distal_b" data-l2="x">', 1)
-    head, tail = out.split('<link name="distal_b" data-l2="x">', 1)
-    tail = tail.replace('<origin xyz="0.075 0 0"/>\n      <geometry><box size="0.15 0.01 0.01"/>',
-                        f'<origin xyz="{l2b / 2} 0 0"/>\n      <geometry><box size="{l2b} 0.01 0.01"/>', 1)
+    for side, l1 in (("a", l1a), ("b", l1b)):
+        knee = f'<child link="distal_{side}"/>\n    <origin xyz="0.08 0 0"'
+        assert knee in src, "examples/fivebar/fivebar.urdf changed its layout"
+        src = src.replace(knee, f'<child link="distal_{side}"/>\n    <origin xyz="{l1} 0 0"')
+    head, tail = src.split('<link name="distal_b">', 1)
+    box = '<origin xyz="0.075 0 0"/>\n      <geometry><box size="0.15 0.01 0.01"/>'
+    tail = tail.replace(box, f'<origin xyz="{l2b / 2} 0 0"/>\n      <geometry><box size="{l2b} 0.01 0.01"/>', 1)
     return head + '<link name="distal_b">' + tail
 
 
-def model_for(lengths: tuple[float, float, float, float], inertia_scales: np.ndarray | None = None) -> vc.RobotModel:
+def model_for(lengths: tuple[float, float, float, float]) -> vc.RobotModel:
+    """The estimator's model with link lengths `(l1a, l2a, l1b, l2b)`."""
     m = vc.RobotModel.from_urdf_string(fivebar_urdf(*lengths))
     m.add_loop_closure("distal_a", [lengths[1], 0, 0], "distal_b", [lengths[3], 0, 0], ["knee_a", "knee_b"])
-    if inertia_scales is not None:
-        m = m.with_scaled_inertia(inertia_scales)
     return m
 
 
@@ -172,11 +169,10 @@ def trial(sc: Scene, cond: dict, rng: np.random.Generator, methods=METHODS,
     lengths = [fivebar.L1, fivebar.L2, fivebar.L1, fivebar.L2]
     if cond["geometric_noise_pct"] > 0:
         lengths = [l * (1 + rng.normal() * cond["geometric_noise_pct"] / 100) for l in lengths]
-    scales = None
-    m_nom = model_for(tuple(lengths))
+    m = model_for(tuple(lengths))
     if cond["inertial_noise_pct"] > 0:
-        scales = np.clip(1 + rng.normal(size=m_nom.num_bodies) * cond["inertial_noise_pct"] / 100, 0.05, None)
-    m = model_for(tuple(lengths), scales)
+        scales = np.clip(1 + rng.normal(size=m.num_bodies) * cond["inertial_noise_pct"] / 100, 0.05, None)
+        m = m.with_scaled_inertia(scales)
     sigma = 2 * np.pi / 2 ** cond["encoder_bits"]
     qm = run.q[seg][:, [0, 2]] + enc_rng.normal(size=(len(t), 2)) * sigma
     q = loop_states(m, qm, run.q[seg.start])

@@ -161,6 +161,42 @@ pub fn check_finite(what: &str, values: &[f64]) -> Result<()> {
     }
 }
 
+/// Checks rows of numbers (points, vectors): an error names `what[i]` for
+/// the first row `i` holding a non-finite value.
+pub fn check_finite_points<'a>(
+    what: &str,
+    rows: impl IntoIterator<Item = &'a [f64]>,
+) -> Result<()> {
+    for (i, row) in rows.into_iter().enumerate() {
+        if let Some(&value) = row.iter().find(|v| !v.is_finite()) {
+            return Err(Error::NonFinite {
+                what: format!("{what}[{i}]"),
+                index: i,
+                value,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Checks sample times: finite and strictly increasing.
+pub fn check_times(what: &str, t: &[f64]) -> Result<()> {
+    check_finite(what, t)?;
+    match t.windows(2).position(|w| w[1] <= w[0]) {
+        None => Ok(()),
+        Some(i) => Err(Error::InvalidArgument {
+            what: what.into(),
+            expected: "strictly increasing times".into(),
+            got: format!(
+                "{what}[{}] = {} after {what}[{i}] = {}",
+                i + 1,
+                t[i + 1],
+                t[i]
+            ),
+        }),
+    }
+}
+
 /// Checks a slice length; names `what` otherwise.
 pub fn check_len(what: &str, values: &[f64], expected: usize) -> Result<()> {
     if values.len() == expected {

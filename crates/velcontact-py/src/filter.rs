@@ -313,13 +313,7 @@ impl SpatialLocalizer {
             .transpose()?;
         if let Some(t) = t {
             let tv = crate::arrays::vector("t", &t, n)?;
-            if let Some(i) = tv.windows(2).position(|w| w[1] <= w[0] || w[1].is_nan()) {
-                return Err(invalid(
-                    "t",
-                    "strictly increasing times",
-                    format!("t[{}] = {} after t[{i}] = {}", i + 1, tv[i + 1], tv[i]),
-                ));
-            }
+            velcontact_core::error::check_times("t", &tv).py()?;
         }
         let est = py
             .detach(|| {

@@ -642,11 +642,11 @@ pub fn localize(
         let idx: Vec<usize> = (0..steps).filter(|&k| usable[k]).collect();
         let qs: Vec<f64> = idx
             .iter()
-            .flat_map(|&k| series.q[k * nq..(k + 1) * nq].to_vec())
+            .flat_map(|&k| series.q[k * nq..(k + 1) * nq].iter().copied())
             .collect();
         let qds: Vec<f64> = idx
             .iter()
-            .flat_map(|&k| qd[k * nq..(k + 1) * nq].to_vec())
+            .flat_map(|&k| qd[k * nq..(k + 1) * nq].iter().copied())
             .collect();
         let flags: Vec<bool> = idx.iter().map(|&k| in_contact[k]).collect();
         let bps: Option<Vec<Isometry3<f64>>> = base
@@ -684,6 +684,11 @@ pub fn localize(
     let mut slots: Vec<Slot> = (0..BATCH.min(steps) * nl)
         .map(|_| Slot::default())
         .collect();
+    let mut poses: Vec<Isometry3<f64>> = if s.position {
+        vec![Isometry3::identity(); (BATCH.min(steps) + 1) * nl]
+    } else {
+        Vec::new()
+    };
     for k0 in (0..steps).step_by(BATCH) {
         let k1 = (k0 + BATCH).min(steps);
         if let Some(pb) = progress {
@@ -699,32 +704,62 @@ pub fn localize(
                     if !usable[k] {
                         return;
                     }
-                    let r = step_kinematics(
-                        m,
-                        data,
-                        p,
-                        s,
-                        series,
-                        qd,
-                        &t,
-                        &usable,
-                        &in_contact,
-                        &base,
-                        k,
-                        slots,
-                    );
-                    if let Err(e) = r {
+                    if let Err(e) = step_kinematics(m, data, p, series, qd, &base, k, slots) {
                         slots[0].err =
                             Some(e.context(format!("{name}: joint state at t = {:.6} s", t[k])));
                     }
                 },
             );
+        // The link poses of the batch, after those of the step before it,
+        // for the position method's finite motion.
+        if s.position {
+            for j in 0..k1 - k0 {
+                for li in 0..nl {
+                    poses[(j + 1) * nl + li] = slots[j * nl + li].pose;
+                }
+            }
+        }
+        let poses_ref = &poses;
+        slots[..(k1 - k0) * nl]
+            .par_chunks_mut(nl)
+            .enumerate()
+            .for_each(|(j, slots)| {
+                let k = k0 + j;
+                if !usable[k] || slots[0].err.is_some() {
+                    return;
+                }
+                for ((_, loc), (li, slot)) in p.links.iter().zip(slots.iter_mut().enumerate()) {
+                    let r = (|| -> Result<()> {
+                        if s.position && k > 0 && usable[k - 1] {
+                            // The finite motion since the previous step
+                            // (Sec. V-A's position-based method); a first
+                            // step keeps eq. 5.
+                            let p0 = poses_ref[j * nl + li];
+                            slot.twist = finite_motion_twist(&p0, &slot.pose, t[k] - t[k - 1])?;
+                        }
+                        if in_contact[k] {
+                            loc.candidates_into(&slot.twist, None, None, &mut slot.cands)?;
+                        }
+                        Ok(())
+                    })();
+                    if let Err(e) = r {
+                        slot.err =
+                            Some(e.context(format!("{name}: joint state at t = {:.6} s", t[k])));
+                        break;
+                    }
+                }
+            });
+        if s.position {
+            for li in 0..nl {
+                poses[li] = slots[(k1 - k0 - 1) * nl + li].pose;
+            }
+        }
         for k in k0..k1 {
             if !usable[k] {
                 continue;
             }
             let row = &mut slots[(k - k0) * nl..(k - k0 + 1) * nl];
-            if let Some(e) = row[0].err.take() {
+            if let Some(e) = row.iter_mut().find_map(|r| r.err.take()) {
                 return Err(e);
             }
             for (li, (slot, tr)) in row.iter_mut().zip(trackers.iter_mut()).enumerate() {
@@ -796,61 +831,32 @@ struct Slot {
     err: Option<anyhow::Error>,
 }
 
-/// Kinematics of step `k` for every link, and the candidate sets of the
-/// in-contact ones (without eq. 9, which the tracker applies itself).
+/// Kinematics of step `k` for every link: its pose and body twist (eq. 5).
 #[allow(clippy::too_many_arguments)]
 fn step_kinematics(
     m: &Model,
     data: &mut Data,
     p: &Prepared,
-    s: &Settings,
     series: &Series,
     qd: &[f64],
-    t: &[f64],
-    usable: &[bool],
-    in_contact: &[bool],
     base: &Option<Vec<BaseState>>,
     k: usize,
     slots: &mut [Slot],
 ) -> Result<()> {
     let nq = m.nq();
-    let state = |k: usize| {
-        let b = base.as_ref().and_then(|b| b[k].as_ref().ok().copied());
-        (
-            &series.q[k * nq..(k + 1) * nq],
-            &qd[k * nq..(k + 1) * nq],
-            b,
-        )
-    };
-    let (qk, qdk, bk) = state(k);
-    for ((id, loc), slot) in p.links.iter().zip(slots.iter_mut()) {
-        let tw = link_twist(
+    let b = base.as_ref().and_then(|b| b[k].as_ref().ok().copied());
+    let (qk, qdk) = (&series.q[k * nq..(k + 1) * nq], &qd[k * nq..(k + 1) * nq]);
+    for ((id, _), slot) in p.links.iter().zip(slots.iter_mut()) {
+        slot.twist = link_twist(
             m,
             data,
             *id,
             qk,
             qdk,
-            bk.as_ref().map(|b| &b.0),
-            bk.as_ref().map(|b| &b.1),
+            b.as_ref().map(|b| &b.0),
+            b.as_ref().map(|b| &b.1),
         )?;
         slot.pose = data.link_pose(m, *id);
-        slot.twist = tw;
-        if s.position && k > 0 && usable[k - 1] {
-            // The finite motion since the previous step (Sec. V-A's
-            // position-based method); a first step keeps eq. 5.
-            let (q0, _, b0) = state(k - 1);
-            velcontact_core::kinematics::forward_kinematics(
-                m,
-                data,
-                q0,
-                b0.as_ref().map(|b| &b.0),
-            )?;
-            let p0 = data.link_pose(m, *id);
-            slot.twist = finite_motion_twist(&p0, &slot.pose, t[k] - t[k - 1])?;
-        }
-        if in_contact[k] {
-            loc.candidates_into(&slot.twist, None, None, &mut slot.cands)?;
-        }
     }
     Ok(())
 }

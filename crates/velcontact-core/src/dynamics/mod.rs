@@ -242,20 +242,9 @@ pub fn rnea<'d>(
     Ok(&data.tau)
 }
 
-/// Bias forces `C(q, qd) qd + g(q)`: [`rnea`] with zero acceleration.
+/// Bias forces `C(q, qd) qd + g(q)`: [`rnea`] with zero acceleration (from
+/// a static zero buffer when it is long enough, so nothing is allocated).
 pub fn bias_forces<'d>(
-    model: &Model,
-    data: &'d mut DynamicsData,
-    q: &[f64],
-    qd: &[f64],
-    base_pose: Option<&Isometry3<f64>>,
-    gravity: &Vector3<f64>,
-) -> Result<&'d [f64]> {
-    rnea_zero_acc(model, data, q, qd, base_pose, gravity)
-}
-
-/// RNEA with `qdd = 0`, from a static zero buffer when it is long enough.
-fn rnea_zero_acc<'d>(
     model: &Model,
     data: &'d mut DynamicsData,
     q: &[f64],

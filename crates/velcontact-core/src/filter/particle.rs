@@ -566,15 +566,7 @@ impl ParticleFilter {
 }
 
 fn check_set(c: &CandidateSet) -> Result<()> {
-    for (i, p) in c.points.iter().enumerate() {
-        if !p.iter().all(|v| v.is_finite()) {
-            return Err(Error::NonFinite {
-                what: format!("candidates_world[{i}]"),
-                index: i,
-                value: f64::NAN,
-            });
-        }
-    }
+    crate::error::check_finite_points("candidates_world", c.points.iter().map(|p| p.as_slice()))?;
     let n = c.points.len() as u32;
     if let Some((i, s)) = c
         .segments

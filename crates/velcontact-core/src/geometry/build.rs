@@ -118,15 +118,7 @@ impl Surface {
                 vertices.len(),
             ));
         }
-        for (i, v) in vertices.iter().enumerate() {
-            if !v.iter().all(|x| x.is_finite()) {
-                return Err(Error::NonFinite {
-                    what: format!("vertices[{i}]"),
-                    index: i,
-                    value: f64::NAN,
-                });
-            }
-        }
+        crate::error::check_finite_points("vertices", vertices.iter().map(|v| v.as_slice()))?;
         let v: Vec<Vector2<f64>> = vertices.to_vec();
         let nseg = if closed { v.len() } else { v.len() - 1 };
         let total: f64 = (0..nseg)

@@ -20,15 +20,7 @@ pub struct TriMesh {
 impl TriMesh {
     /// A mesh from vertices and triangles, checking indices and values.
     pub fn new(vertices: Vec<Vector3<f64>>, triangles: Vec<[u32; 3]>) -> Result<Self> {
-        for (i, v) in vertices.iter().enumerate() {
-            if !v.iter().all(|x| x.is_finite()) {
-                return Err(Error::NonFinite {
-                    what: format!("vertices[{i}]"),
-                    index: i,
-                    value: f64::NAN,
-                });
-            }
-        }
+        crate::error::check_finite_points("vertices", vertices.iter().map(|v| v.as_slice()))?;
         let n = vertices.len() as u32;
         for (i, t) in triangles.iter().enumerate() {
             if let Some(bad) = t.iter().find(|&&k| k >= n) {

@@ -335,14 +335,7 @@ impl ContactTracker {
                     t.len(),
                 ));
             }
-            crate::error::check_finite("t", t)?;
-            if let Some(i) = t.windows(2).position(|w| w[1] <= w[0]) {
-                return Err(Error::InvalidArgument {
-                    what: "t".into(),
-                    expected: "strictly increasing times".into(),
-                    got: format!("t[{}] = {} after t[{i}] = {}", i + 1, t[i + 1], t[i]),
-                });
-            }
+            crate::error::check_times("t", t)?;
             let mut dts: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
             if !dts.is_empty() {
                 dts.sort_by(f64::total_cmp);

@@ -42,14 +42,7 @@ pub fn finite_difference(x: &[f64], t: &[f64], n: usize, window: usize) -> Resul
         });
     }
     crate::error::check_finite("x", x)?;
-    crate::error::check_finite("t", t)?;
-    if let Some(i) = t.windows(2).position(|w| w[1] <= w[0]) {
-        return Err(Error::InvalidArgument {
-            what: "t".into(),
-            expected: "strictly increasing times".into(),
-            got: format!("t[{}] = {} after t[{i}] = {}", i + 1, t[i + 1], t[i]),
-        });
-    }
+    crate::error::check_times("t", t)?;
     let mut out = vec![0.0; x.len()];
     for k in 1..t.len() {
         let j = k.saturating_sub(window);
