@@ -309,3 +309,108 @@ fn bad_options_and_input() {
     };
     assert!(f.reset(&bad).is_err());
 }
+
+/// A ball of radius 3 cm rolling without slipping on the plane `z = 0`,
+/// its rolling direction turning: the contact has zero velocity (so it is
+/// on every step's candidate curve) but moves over the ball and over the
+/// plane, at `speed` m/s. Returns the sets, poses and world contacts.
+#[allow(clippy::type_complexity)]
+fn rolling_series(
+    steps: usize,
+    speed: f64,
+    turn: f64,
+) -> (Vec<CandidateSet>, Vec<Isometry3<f64>>, Vec<Vector3<f64>>) {
+    let r = 0.03;
+    let s = Surface::from_shape(
+        &CollisionShape::Sphere { radius: r },
+        &Isometry3::identity(),
+        &SamplingOptions {
+            spacing: Some(0.002),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let loc = VelocityLocalizer::new(s, LocalizerOptions::default()).unwrap();
+    let mut pose = Isometry3::new(Vector3::new(0.2, 0.1, r), Vector3::new(0.4, -0.3, 0.2));
+    let (mut sets, mut poses, mut truth) = (Vec::new(), Vec::new(), Vec::new());
+    let dt = 1e-3;
+    // Falling onto the plane at first contact (eq. 9).
+    let approach = Twist::new(pose.rotation.inverse() * Vector3::new(0.0, 0.0, -0.3), Vector3::zeros());
+    for k in 0..steps {
+        let heading = 0.3 + turn * k as f64 * dt;
+        // World angular velocity about a horizontal axis (and a little spin
+        // about the normal), the centre moving at w x (0, 0, r).
+        let w_world = Vector3::new(heading.cos(), heading.sin(), 0.0) * (speed / r)
+            + Vector3::new(0.0, 0.0, 2.0);
+        let v_world = w_world.cross(&Vector3::new(0.0, 0.0, r));
+        let tw = Twist::new(
+            pose.rotation.inverse() * v_world,
+            pose.rotation.inverse() * w_world,
+        );
+        let c = loc
+            .candidates(&tw, Some(&approach), None)
+            .unwrap();
+        let mut set = CandidateSet::default();
+        set.points.extend(
+            c.zero_set
+                .points
+                .iter()
+                .map(|p| (pose * Point3::from(*p)).coords),
+        );
+        set.segments.extend_from_slice(&c.zero_set.segments);
+        sets.push(set);
+        poses.push(pose);
+        truth.push(Vector3::new(pose.translation.x, pose.translation.y, 0.0));
+        pose = Isometry3::from_parts(
+            (pose.translation.vector + v_world * dt).into(),
+            nalgebra::UnitQuaternion::from_scaled_axis(w_world * dt) * pose.rotation,
+        );
+    }
+    (sets, poses, truth)
+}
+
+#[test]
+fn a_rolling_ball_is_tracked_within_the_measurement_noise_at_low_speed() {
+    // A rolling contact is still (it is on every candidate curve) but moves
+    // over both surfaces; what pins it down is the turning, which rotates
+    // the candidate circle about the vertical through the contact. Neither
+    // the stationary nor the carried model predicts the motion, so at a
+    // walking pace (5 cm/s, 3 mm over the run) both stay within about the
+    // measurement noise (2 mm), and the error grows with the speed.
+    // (Measured over 8 seeds, mode error: 5 cm/s 0.4-2.4 mm stationary,
+    // 0.8-3.0 mm carried; 10 cm/s up to 4.8 and 6.0 mm.)
+    let (sets, poses, truth) = rolling_series(61, 0.05, 30.0);
+    let last = *truth.last().unwrap();
+    assert!((last - truth[0]).norm() > 2.5e-3);
+    for model in [MotionModel::Stationary, MotionModel::Moving] {
+        let mut errs: Vec<f64> = (0..8)
+            .map(|seed| {
+                let opts = FilterOptions {
+                    num_particles: 2000,
+                    measurement_std: 0.002,
+                    motion_std: 0.0003,
+                    moving_std: Some(0.0003),
+                    motion_model: model,
+                    seed,
+                    ..Default::default()
+                };
+                (run(&sets, &poses, opts).modes(0.005, 0.01)[0].0 - last).norm()
+            })
+            .collect();
+        errs.sort_by(f64::total_cmp);
+        assert!(errs[4] < 2.5e-3, "{model:?}: median {errs:?}");
+        assert!(errs[7] < 4e-3, "{model:?}: worst {errs:?}");
+    }
+    // Without the turning the candidate circles only translate, and every
+    // point of the lower half-circle stays as consistent as the contact.
+    let (sets, poses, _) = rolling_series(61, 0.05, 0.0);
+    let opts = FilterOptions {
+        num_particles: 2000,
+        measurement_std: 0.002,
+        motion_std: 0.0003,
+        ..Default::default()
+    };
+    let f = run(&sets, &poses, opts);
+    let spread = f.estimate().unwrap().covariance.symmetric_eigenvalues().max().sqrt();
+    assert!(spread > 5e-3, "a straight roll pinned the contact: {spread}");
+}

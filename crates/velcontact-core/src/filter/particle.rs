@@ -17,9 +17,15 @@ pub enum MotionModel {
     /// The contact is fixed in the world (eq. 13): a Gaussian step of
     /// `motion_std`.
     Stationary,
-    /// The contact moves with the link (rolling, or the link sliding along a
-    /// stationary edge so the contact moves over it): particles are carried
-    /// by the link's motion, then take a Gaussian step of `moving_std`.
+    /// The contact is fixed on the link and moves with it in the world (a
+    /// link corner or edge dragged over a stationary surface): particles
+    /// are carried by the link's motion, then take a Gaussian step of
+    /// `moving_std`. A rolling contact fits neither this nor
+    /// [`MotionModel::Stationary`]: it is still at each instant but moves
+    /// over both surfaces; both models follow it within about the
+    /// measurement noise at walking speeds (the test
+    /// `a_rolling_ball_is_tracked_within_the_measurement_noise_at_low_speed`),
+    /// and lag it when it rolls fast.
     Moving,
     /// Both: each particle carries a hypothesis and switches it with
     /// probability `switch_prob` per step.
