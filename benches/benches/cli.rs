@@ -147,6 +147,25 @@ fn bench(c: &mut Criterion) {
             black_box(sum)
         })
     });
+    let sampled = Settings::resolve(&Args {
+        sampled: true,
+        ..args.clone()
+    })
+    .expect("settings");
+    let ps = localize::prepare(&sampled).expect("prepare");
+    g.bench_function("localize_sampled_to_csv", |b| {
+        let mut csv = Vec::with_capacity(200 * n);
+        b.iter(|| {
+            csv.clear();
+            let series = localize::decode(&bytes, "bench", &sampled, &ps.model).expect("decode");
+            let out = localize::localize(&sampled, &ps, &series, "bench", None, |r, _, _| {
+                localize::write_csv_row(&mut csv, "l12", r)?;
+                Ok(())
+            })
+            .expect("localize");
+            black_box((out.estimates, csv.len()))
+        })
+    });
     g.bench_function("localize_to_csv", |b| {
         let mut csv = Vec::with_capacity(200 * n);
         b.iter(|| {

@@ -335,7 +335,10 @@ fn rolling_series(
     let (mut sets, mut poses, mut truth) = (Vec::new(), Vec::new(), Vec::new());
     let dt = 1e-3;
     // Falling onto the plane at first contact (eq. 9).
-    let approach = Twist::new(pose.rotation.inverse() * Vector3::new(0.0, 0.0, -0.3), Vector3::zeros());
+    let approach = Twist::new(
+        pose.rotation.inverse() * Vector3::new(0.0, 0.0, -0.3),
+        Vector3::zeros(),
+    );
     for k in 0..steps {
         let heading = 0.3 + turn * k as f64 * dt;
         // World angular velocity about a horizontal axis (and a little spin
@@ -347,9 +350,7 @@ fn rolling_series(
             pose.rotation.inverse() * v_world,
             pose.rotation.inverse() * w_world,
         );
-        let c = loc
-            .candidates(&tw, Some(&approach), None)
-            .unwrap();
+        let c = loc.candidates(&tw, Some(&approach), None).unwrap();
         let mut set = CandidateSet::default();
         set.points.extend(
             c.zero_set
@@ -411,6 +412,15 @@ fn a_rolling_ball_is_tracked_within_the_measurement_noise_at_low_speed() {
         ..Default::default()
     };
     let f = run(&sets, &poses, opts);
-    let spread = f.estimate().unwrap().covariance.symmetric_eigenvalues().max().sqrt();
-    assert!(spread > 5e-3, "a straight roll pinned the contact: {spread}");
+    let spread = f
+        .estimate()
+        .unwrap()
+        .covariance
+        .symmetric_eigenvalues()
+        .max()
+        .sqrt();
+    assert!(
+        spread > 5e-3,
+        "a straight roll pinned the contact: {spread}"
+    );
 }

@@ -680,7 +680,11 @@ pub fn localize(
     let (mut estimates, mut contacts) = (0usize, 0usize);
     // Batches of steps: kinematics and candidate sets in parallel (they are
     // independent per step), then the trackers in order (they are not).
-    const BATCH: usize = 2048;
+    // Each slot holds its own candidate buffers: 256 steps keep them in
+    // cache (2048 ran 35% slower). Overlapping the trackers of one batch
+    // with the next batch's computation was tried and ran 15% slower on
+    // two cores (three busy threads).
+    const BATCH: usize = 256;
     let mut slots: Vec<Slot> = (0..BATCH.min(steps) * nl)
         .map(|_| Slot::default())
         .collect();

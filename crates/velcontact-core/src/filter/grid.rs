@@ -24,9 +24,10 @@ pub(crate) struct SegmentGrid {
     /// Per segment: start, direction `b - a` and `1 / |b - a|^2` (0 for a
     /// point), so a query is a few multiply-adds.
     segs: Vec<Seg>,
-    /// The segments again, in cell order (`items` order), one array per
-    /// coordinate, so a cell's scan reads contiguous memory four at a time.
-    cell_segs: [Vec<f64>; 7],
+    /// The segments again, in cell order (`items` order), each as
+    /// `[a, d, 1 / |d|^2, 0]` in one cache line, so a cell's scan reads
+    /// contiguous memory.
+    cell_segs: Vec<[f64; 8]>,
 }
 
 /// `x.floor()` as an integer, without the libm call that `f64::floor`
@@ -166,17 +167,13 @@ impl SegmentGrid {
                 }
             }
         }
-        for (c, v) in self.cell_segs.iter_mut().enumerate() {
-            v.clear();
-            v.extend(self.items.iter().map(|&k| {
-                let sg = &self.segs[k as usize];
-                match c {
-                    0..=2 => sg.a[c],
-                    3..=5 => sg.d[c - 3],
-                    _ => sg.inv_l2,
-                }
-            }));
-        }
+        self.cell_segs.clear();
+        self.cell_segs.extend(self.items.iter().map(|&k| {
+            let sg = &self.segs[k as usize];
+            [
+                sg.a[0], sg.a[1], sg.a[2], sg.d[0], sg.d[1], sg.d[2], sg.inv_l2, 0.0,
+            ]
+        }));
     }
 
     #[inline]
@@ -230,13 +227,28 @@ impl SegmentGrid {
             let hi = (floor(u[k] + reach).max(0) as usize).min(self.dims[k] - 1);
             (lo, hi)
         };
+        // The squared gap (in cells) from the point to a cell's slab along
+        // an axis: a cell is read only when its box is nearer than `best`.
+        let gap2 = |k: usize, c: usize| -> f64 {
+            let g = (c as f64 - u[k]).max(u[k] - (c + 1) as f64).max(0.0);
+            g * g
+        };
         let (rx, ry, rz) = (range(0), range(1), range(2));
+        let cell2 = self.cell * self.cell;
         for x in rx.0..=rx.1 {
+            let gx = gap2(0, x);
             for y in ry.0..=ry.1 {
+                let gxy = gx + gap2(1, y);
+                if gxy * cell2 >= best {
+                    continue;
+                }
                 let row = (x * self.dims[1] + y) * self.dims[2];
                 for z in rz.0..=rz.1 {
                     let i = row + z;
-                    if i != own_i {
+                    if i != own_i
+                        && self.start[i] != self.start[i + 1]
+                        && (gxy + gap2(2, z)) * cell2 < best
+                    {
                         best = self.scan(i, &pa, best);
                     }
                 }
@@ -250,33 +262,23 @@ impl SegmentGrid {
     #[inline(always)]
     fn scan(&self, i: usize, p: &[f64; 3], best: f64) -> f64 {
         let (s, e) = (self.start[i] as usize, self.start[i + 1] as usize);
-        if s == e {
-            return best;
-        }
-        let [ax, ay, az, dx, dy, dz, inv] = &self.cell_segs;
-        let (ax, ay, az) = (&ax[s..e], &ay[s..e], &az[s..e]);
-        let (dx, dy, dz, inv) = (&dx[s..e], &dy[s..e], &dz[s..e], &inv[s..e]);
-        let d2 = |j: usize| {
-            let (wx, wy, wz) = (p[0] - ax[j], p[1] - ay[j], p[2] - az[j]);
-            let t = ((wx * dx[j] + wy * dy[j] + wz * dz[j]) * inv[j]).clamp(0.0, 1.0);
-            let (ex, ey, ez) = (wx - dx[j] * t, wy - dy[j] * t, wz - dz[j] * t);
+        let d2 = |g: &[f64; 8]| {
+            let (wx, wy, wz) = (p[0] - g[0], p[1] - g[1], p[2] - g[2]);
+            let t = ((wx * g[3] + wy * g[4] + wz * g[5]) * g[6]).clamp(0.0, 1.0);
+            let (ex, ey, ez) = (wx - g[3] * t, wy - g[4] * t, wz - g[5] * t);
             ex * ex + ey * ey + ez * ez
         };
-        let n = e - s;
-        let mut lanes = [best; 4];
-        let mut j = 0;
-        while j + 4 <= n {
-            for l in 0..4 {
-                lanes[l] = lanes[l].min(d2(j + l));
-            }
-            j += 4;
+        let segs = &self.cell_segs[s..e];
+        let mut pairs = segs.chunks_exact(2);
+        let (mut b0, mut b1) = (best, best);
+        for pr in &mut pairs {
+            b0 = b0.min(d2(&pr[0]));
+            b1 = b1.min(d2(&pr[1]));
         }
-        let mut b = lanes[0].min(lanes[1]).min(lanes[2].min(lanes[3]));
-        while j < n {
-            b = b.min(d2(j));
-            j += 1;
+        for g in pairs.remainder() {
+            b0 = b0.min(d2(g));
         }
-        b
+        b0.min(b1)
     }
 
     /// Exact squared distance to the nearest segment by brute force (tests),

@@ -26,7 +26,7 @@ pub struct Cluster {
 /// Union-find with path halving, reusing its buffer.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct UnionFind {
-    parent: Vec<u32>,
+    pub parent: Vec<u32>,
 }
 
 impl UnionFind {
@@ -61,13 +61,17 @@ pub(crate) struct ClusterScratch {
     pub spread: Vec<f64>,
     pub half: Vec<f64>,
     pub order: Vec<u32>,
+    /// Per surface sample: its position among the candidates, `u32::MAX`
+    /// when not one; left all `u32::MAX` between calls, so a call resets
+    /// only the entries it set instead of the whole surface.
+    pub sample_slot: Vec<u32>,
 }
 
 fn finish(
     points: &[Vector3<f64>],
     normals: &[Vector3<f64>],
-    weights: &dyn Fn(usize) -> f64,
-    lengths: &dyn Fn(usize) -> f64,
+    weights: impl Fn(usize) -> f64,
+    lengths: impl Fn(usize) -> f64,
     s: &mut ClusterScratch,
     out: &mut Vec<Cluster>,
 ) {
@@ -137,30 +141,49 @@ pub(crate) fn cluster_zero_set(
         half_len[seg[0] as usize] += l;
         half_len[seg[1] as usize] += l;
     }
-    // Join nearby points (pieces meeting at an edge): sweep along x.
+    // Join nearby points: pieces meeting at an edge, and isolated points.
+    // A point inside a polyline is joined already, and pieces meet at their
+    // ends, so loose ends (points on one segment) are joined to the loose
+    // ends near them, and isolated points (on none) to any point near
+    // them. Quadratic only in the loose ends, a few per curve: a sweep over
+    // all points goes quadratic when a curve runs at constant x (a loop
+    // around a box).
     let mut order = std::mem::take(&mut s.order);
+    let mut degree = std::mem::take(&mut s.slot);
+    degree.clear();
+    degree.resize(n, 0);
+    for seg in &zs.segments {
+        degree[seg[0] as usize] += 1;
+        degree[seg[1] as usize] += 1;
+    }
     order.clear();
-    order.extend(0..n as u32);
-    order.sort_unstable_by(|&a, &b| zs.points[a as usize].x.total_cmp(&zs.points[b as usize].x));
-    for a in 0..order.len() {
-        let pa = zs.points[order[a] as usize];
-        for &ob in &order[a + 1..] {
-            let pb = zs.points[ob as usize];
-            if pb.x - pa.x > join {
-                break;
+    order.extend((0..n as u32).filter(|&i| degree[i as usize] <= 1));
+    let join2 = join * join;
+    let near =
+        |a: u32, b: u32| (zs.points[a as usize] - zs.points[b as usize]).norm_squared() <= join2;
+    for (k, &a) in order.iter().enumerate() {
+        if degree[a as usize] == 0 {
+            for b in 0..n as u32 {
+                if b != a && near(a, b) {
+                    s.uf.union(a, b);
+                }
             }
-            if (pb - pa).norm() <= join {
-                s.uf.union(order[a], ob);
+        } else {
+            for &b in &order[k + 1..] {
+                if near(a, b) {
+                    s.uf.union(a, b);
+                }
             }
         }
     }
     s.order = order;
+    s.slot = degree;
     let hl = &half_len;
     finish(
         &zs.points,
         &zs.normals,
-        &|i| if hl[i] > 0.0 { hl[i] } else { 1.0 },
-        &|i| hl[i],
+        |i| if hl[i] > 0.0 { hl[i] } else { 1.0 },
+        |i| hl[i],
         s,
         out,
     );
@@ -178,20 +201,42 @@ pub(crate) fn cluster_samples(
 ) {
     let (offsets, list) = surface.neighbors();
     let n = idx.len();
-    s.uf.reset(n);
-    // slot[sample] = position in idx (u32::MAX when not a candidate).
-    s.slot.clear();
-    s.slot.resize(surface.len(), u32::MAX);
-    for (k, &i) in idx.iter().enumerate() {
-        s.slot[i as usize] = k as u32;
+    let slot = &mut s.sample_slot;
+    if slot.len() != surface.len() {
+        slot.clear();
+        slot.resize(surface.len(), u32::MAX);
     }
     for (k, &i) in idx.iter().enumerate() {
-        for &j in &list[offsets[i as usize] as usize..offsets[i as usize + 1] as usize] {
-            let kj = s.slot[j as usize];
-            if kj != u32::MAX {
-                s.uf.union(k as u32, kj);
+        slot[i as usize] = k as u32;
+    }
+    // Components by depth-first search over the neighbour graph, each
+    // candidate's list read once; every member's parent is set to the
+    // component's first (smallest) candidate, as union-find would leave
+    // it, so `finish` finds the roots in one step.
+    let parent = &mut s.uf.parent;
+    parent.clear();
+    parent.resize(n, u32::MAX);
+    let stack = &mut s.order;
+    for k0 in 0..n as u32 {
+        if parent[k0 as usize] != u32::MAX {
+            continue;
+        }
+        parent[k0 as usize] = k0;
+        stack.clear();
+        stack.push(k0);
+        while let Some(k) = stack.pop() {
+            let i = idx[k as usize] as usize;
+            for &j in &list[offsets[i] as usize..offsets[i + 1] as usize] {
+                let kj = slot[j as usize];
+                if kj != u32::MAX && parent[kj as usize] == u32::MAX {
+                    parent[kj as usize] = k0;
+                    stack.push(kj);
+                }
             }
         }
+    }
+    for &i in idx {
+        slot[i as usize] = u32::MAX;
     }
     pts.clear();
     nrm.clear();
@@ -201,8 +246,8 @@ pub(crate) fn cluster_samples(
     finish(
         pts,
         nrm,
-        &|k| w[idx[k] as usize].max(1e-300),
-        &|_| 0.0,
+        |k| w[idx[k] as usize].max(1e-300),
+        |_| 0.0,
         s,
         out,
     );

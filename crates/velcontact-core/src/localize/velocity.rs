@@ -256,12 +256,35 @@ impl VelocityLocalizer {
                 out.normal_velocity.push(c);
             }
         };
-        if self.options.hierarchy && gate.is_none() {
-            s.for_each_live_block(&va, eps, |a, e| {
-                for i in a..e {
-                    accept_face(i, out);
+        // Without a gate: `c_n` of a whole block first, in a loop free of
+        // branches that the compiler vectorizes, then the few hits.
+        let scan_block = |a: usize, e: usize, out: &mut Candidates| {
+            let mut c = [0.0f64; BLOCK];
+            let c = &mut c[..e - a];
+            let r = |k: usize| &rows[k][a..e];
+            let (r0, r1, r2, r3, r4, r5) = (r(0), r(1), r(2), r(3), r(4), r(5));
+            for (j, c) in c.iter_mut().enumerate() {
+                *c = r0[j] * va[0]
+                    + r1[j] * va[1]
+                    + r2[j] * va[2]
+                    + r3[j] * va[3]
+                    + r4[j] * va[4]
+                    + r5[j] * va[5];
+            }
+            for (j, &cj) in c.iter().enumerate() {
+                if cj.abs() < eps {
+                    accept_face(a + j, out);
                 }
-            });
+            }
+        };
+        if gate.is_none() {
+            if self.options.hierarchy {
+                s.for_each_live_block(&va, eps, |a, e| scan_block(a, e, out));
+            } else {
+                for a in (0..nf).step_by(BLOCK) {
+                    scan_block(a, (a + BLOCK).min(nf), out);
+                }
+            }
         } else {
             for i in 0..nf {
                 accept_face(i, out);
