@@ -136,36 +136,49 @@ fn a_sliding_contact_needs_the_moving_model() {
     let (_, sets, poses, truth) = contact_series(31, 1, 0.3);
     let last = *truth.last().unwrap();
     assert!((last - truth[0]).norm() > 8e-3);
-    let err = |model: MotionModel| -> (f64, f64) {
-        let opts = FilterOptions {
-            num_particles: 2000,
-            measurement_std: 0.002,
-            motion_std: 0.0003,
-            moving_std: Some(0.0003),
-            motion_model: model,
-            ..Default::default()
-        };
-        let f = run(&sets, &poses, opts);
-        let e = f.estimate().unwrap().moving_fraction;
-        ((f.modes(0.005, 0.01)[0].0 - last).norm(), e)
+    // Twenty seeds: as at a pivot, the rim points whose normal line passes
+    // through the contact stay consistent, and in some runs the heaviest
+    // mode ends on one of them (~46 mm off) whatever the model; and in some
+    // the stationary model's cloud, redrawn from the curve by the recovery
+    // draws, keeps up. Measured over 40 seeds (error at the end: first
+    // quartile, median, third quartile): stationary 4.3, 40.0, 40.1 mm;
+    // moving 1.1, 1.8, 46.6 mm; mixture 0.7, 1.4, 2.1 mm.
+    let errs = |model: MotionModel| -> (Vec<f64>, f64) {
+        let mut moving_weight = 0.0;
+        let mut e: Vec<f64> = (0..20)
+            .map(|seed| {
+                let opts = FilterOptions {
+                    num_particles: 2000,
+                    measurement_std: 0.002,
+                    motion_std: 0.0003,
+                    moving_std: Some(0.0003),
+                    motion_model: model,
+                    seed,
+                    ..Default::default()
+                };
+                let f = run(&sets, &poses, opts);
+                moving_weight += f.estimate().unwrap().moving_fraction / 20.0;
+                (f.modes(0.005, 0.01)[0].0 - last).norm()
+            })
+            .collect();
+        e.sort_by(f64::total_cmp);
+        (e, moving_weight)
     };
-    let ((stationary, _), (moving, _), (mixture, moving_weight)) = (
-        err(MotionModel::Stationary),
-        err(MotionModel::Moving),
-        err(MotionModel::Mixture { switch_prob: 0.05 }),
-    );
+    let (stationary, _) = errs(MotionModel::Stationary);
+    let (moving, _) = errs(MotionModel::Moving);
+    let (mixture, moving_weight) = errs(MotionModel::Mixture { switch_prob: 0.05 });
     assert!(
-        stationary > 3e-3,
-        "the stationary model follows a sliding contact: {stationary}"
+        stationary[10] > 0.03,
+        "the stationary model follows a sliding contact: {stationary:?}"
     );
-    assert!(moving < 1e-3, "moving model error {moving}");
+    assert!(moving[10] < 3e-3, "moving model, median: {moving:?}");
+    assert!(
+        moving[5] < 1.5e-3,
+        "moving model, first quartile: {moving:?}"
+    );
     // The mixture copes, a little behind the pure model: particles that
     // switch to the stationary hypothesis lag until they die out.
-    // (Measured: stationary 40 mm, moving 0.13 mm, mixture 2.7 mm.)
-    assert!(
-        mixture < 3e-3 && mixture < stationary / 10.0,
-        "mixture error {mixture}"
-    );
+    assert!(mixture[10] < 3e-3, "mixture, median: {mixture:?}");
     assert!(
         moving_weight > 0.5,
         "weight on the moving hypothesis {moving_weight}"

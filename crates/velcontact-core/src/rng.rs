@@ -25,3 +25,113 @@ impl SplitMix64 {
         (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
     }
 }
+
+/// Layers of the ziggurat: `X[i]` the right edge of layer `i` (`X[0] = V /
+/// f(R)` for the base strip with its tail, `X[1] = R`, `X[256] = 0`) and
+/// `F[i] = f(X[i])`, `f(x) = exp(-x^2 / 2)`.
+struct Ziggurat {
+    x: [f64; 257],
+    f: [f64; 257],
+}
+
+/// The start of the tail and the area of each layer, for 256 layers
+/// (Marsaglia and Tsang 2000; Doornik 2005).
+const ZIG_R: f64 = 3.654_152_885_361_009;
+const ZIG_V: f64 = 0.004_928_673_233_99;
+
+static ZIGGURAT: std::sync::LazyLock<Ziggurat> = std::sync::LazyLock::new(|| {
+    let f = |x: f64| (-0.5 * x * x).exp();
+    let mut x = [0.0; 257];
+    x[0] = ZIG_V / f(ZIG_R);
+    x[1] = ZIG_R;
+    for i in 1..255 {
+        x[i + 1] = (-2.0 * (ZIG_V / x[i] + f(x[i])).ln()).sqrt();
+    }
+    x[256] = 0.0;
+    let mut fx = [0.0; 257];
+    for i in 0..257 {
+        fx[i] = f(x[i]);
+    }
+    Ziggurat { x, f: fx }
+});
+
+impl SplitMix64 {
+    /// A standard normal draw by the ziggurat method (Marsaglia and Tsang
+    /// 2000, 256 layers, as in `rand_distr`): one 64-bit draw and a
+    /// comparison for 98.8% of the draws, a second uniform or the tail
+    /// (Marsaglia's exponential method beyond `R`) for the rest. The low 8
+    /// bits pick the layer, the high 53 the position in it.
+    pub fn normal(&mut self) -> f64 {
+        let z = &*ZIGGURAT;
+        loop {
+            let bits = self.next_u64();
+            let i = (bits & 0xff) as usize;
+            let u = 2.0 * ((bits >> 11) as f64 * (1.0 / (1u64 << 53) as f64)) - 1.0;
+            let x = u * z.x[i];
+            if x.abs() < z.x[i + 1] {
+                return x;
+            }
+            if i == 0 {
+                // The tail beyond R.
+                loop {
+                    let a = (1.0 - self.uniform()).ln() / ZIG_R;
+                    let b = (1.0 - self.uniform()).ln();
+                    if -2.0 * b >= a * a {
+                        return if u < 0.0 { a - ZIG_R } else { ZIG_R - a };
+                    }
+                }
+            }
+            if z.f[i + 1] + (z.f[i] - z.f[i + 1]) * self.uniform() < (-0.5 * x * x).exp() {
+                return x;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ziggurat_layers_close_and_draws_are_standard_normal() {
+        let z = &*ZIGGURAT;
+        // The recursion ends at the top: the last layer's edge is small
+        // and its area, like every layer's, is V.
+        assert!(z.x[255] > 0.0 && z.x[255] < 0.3, "{}", z.x[255]);
+        let area = z.x[255] * (1.0 - z.f[255]);
+        assert!((area - ZIG_V).abs() < 1e-9 * 4.0, "{area}");
+        let mut r = SplitMix64::new(3);
+        let n = 400_000;
+        let v: Vec<f64> = (0..n).map(|_| r.normal()).collect();
+        let mean = v.iter().sum::<f64>() / n as f64;
+        let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
+        let kurt = v.iter().map(|x| (x - mean).powi(4)).sum::<f64>() / n as f64 / (var * var);
+        assert!(mean.abs() < 5.0 / (n as f64).sqrt(), "mean {mean}");
+        assert!((var - 1.0).abs() < 0.01, "variance {var}");
+        assert!((kurt - 3.0).abs() < 0.05, "kurtosis {kurt}");
+        // Against the normal CDF at a few points (Kolmogorov-Smirnov-like).
+        let cdf = |x: f64| 0.5 * (1.0 + erf(x / std::f64::consts::SQRT_2));
+        for t in [-3.0, -2.0, -1.0, -0.3, 0.0, 0.5, 1.5, 2.5, 3.7] {
+            let frac = v.iter().filter(|&&x| x < t).count() as f64 / n as f64;
+            assert!(
+                (frac - cdf(t)).abs() < 3e-3,
+                "P(x < {t}) = {frac} vs {}",
+                cdf(t)
+            );
+        }
+        // The tail beyond R is drawn.
+        assert!(v.iter().any(|x| x.abs() > ZIG_R));
+    }
+
+    /// erf by Abramowitz and Stegun 7.1.26 (|error| < 1.5e-7).
+    fn erf(x: f64) -> f64 {
+        let t = 1.0 / (1.0 + 0.327_591_1 * x.abs());
+        let y = 1.0
+            - (((((1.061_405_429 * t - 1.453_152_027) * t) + 1.421_413_741) * t - 0.284_496_736)
+                * t
+                + 0.254_829_592)
+                * t
+                * (-x * x).exp();
+        if x >= 0.0 { y } else { -y }
+    }
+}

@@ -15,6 +15,9 @@ const MAX_CELLS: usize = 1 << 18;
 pub(crate) struct SegmentGrid {
     origin: Vector3<f64>,
     cell: f64,
+    /// Cells between a cell and the farthest that can hold a segment within
+    /// the cap of it.
+    reach: usize,
     dims: [usize; 3],
     start: Vec<u32>,
     items: Vec<u32>,
@@ -38,6 +41,64 @@ fn floor(x: f64) -> i64 {
     i - ((i as f64) > x) as i64
 }
 
+/// Most segment references gathered around a cell for [`SegmentGrid::cell_list`].
+const ID_CAP: usize = 512;
+/// Most segments a [`CellList`] holds.
+pub(crate) const LIST_CAP: usize = 96;
+
+/// The segments that can be nearest to the points of one cell, as
+/// `[a, d, 1 / |d|^2, 0]`.
+#[derive(Clone, Debug)]
+pub(crate) struct CellList {
+    seg: [[f64; 8]; LIST_CAP],
+    len: usize,
+}
+
+impl Default for CellList {
+    fn default() -> Self {
+        Self {
+            seg: [[0.0; 8]; LIST_CAP],
+            len: 0,
+        }
+    }
+}
+
+impl CellList {
+    /// `min(d^2, cap2)` over the list's segments (tests; the filter
+    /// measures a cell's particles together).
+    #[cfg(test)]
+    pub fn capped_d2(&self, p: &Vector3<f64>, cap2: f64) -> f64 {
+        min_d2(&self.seg[..self.len], &[p.x, p.y, p.z], cap2)
+    }
+
+    /// The segments, as `[a, d, 1 / |d|^2, 0]`.
+    #[inline]
+    pub fn segments(&self) -> &[[f64; 8]] {
+        &self.seg[..self.len]
+    }
+}
+
+/// The smallest squared distance from `p` to `segs`, or `best` (two lanes).
+#[inline(always)]
+fn min_d2(segs: &[[f64; 8]], p: &[f64; 3], best: f64) -> f64 {
+    let d2 = |g: &[f64; 8]| {
+        let (wx, wy, wz) = (p[0] - g[0], p[1] - g[1], p[2] - g[2]);
+        let t = ((wx * g[3] + wy * g[4] + wz * g[5]) * g[6]).clamp(0.0, 1.0);
+        let (ex, ey, ez) = (wx - g[3] * t, wy - g[4] * t, wz - g[5] * t);
+        ex * ex + ey * ey + ez * ez
+    };
+    let mut pairs = segs.chunks_exact(2);
+    let (mut b0, mut b1) = (best, best);
+    for pr in &mut pairs {
+        b0 = b0.min(d2(&pr[0]));
+        b1 = b1.min(d2(&pr[1]));
+    }
+    for g in pairs.remainder() {
+        b0 = b0.min(d2(g));
+    }
+    b0.min(b1)
+}
+
 #[derive(Clone, Copy, Debug, Default)]
 struct Seg {
     a: [f64; 3],
@@ -57,7 +118,6 @@ fn seg_d2(p: &Vector3<f64>, a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
     (a + d * t - p).norm_squared()
 }
 
-#[cfg(test)]
 impl Seg {
     fn d2(&self, p: &[f64; 3]) -> f64 {
         let w = [p[0] - self.a[0], p[1] - self.a[1], p[2] - self.a[2]];
@@ -74,7 +134,7 @@ impl Seg {
 
 impl SegmentGrid {
     /// Rebuilds over `set` with cells of at least `cell` (m).
-    pub fn rebuild(&mut self, set: &CandidateSet, cell: f64) {
+    pub fn rebuild(&mut self, set: &CandidateSet, cell: f64, cap: f64) {
         self.a.clear();
         self.b.clear();
         if set.segments.is_empty() {
@@ -111,18 +171,23 @@ impl SegmentGrid {
             lo = lo.inf(a).inf(b);
             hi = hi.sup(a).sup(b);
         }
+        // A margin of cells as wide as the cap on every side: every point
+        // within the cap of a segment is in the grid, and the segments
+        // within the cap of a cell are in the `reach` cells around it.
         let mut c = cell.max(1e-9);
         let ext = hi - lo;
         loop {
-            let d = ext.map(|e| (e / c).floor() as usize + 1);
+            let reach = ((cap / c) * (1.0 - 1e-12)).ceil().max(1.0) as usize;
+            let d = ext.map(|e| (e / c).floor() as usize + 1 + 2 * reach);
             if d.x * d.y * d.z <= MAX_CELLS {
                 self.dims = [d.x, d.y, d.z];
+                self.reach = reach;
                 break;
             }
             c *= 2.0;
         }
         self.cell = c;
-        self.origin = lo;
+        self.origin = lo - Vector3::repeat(c * self.reach as f64);
         self.segs.clear();
         self.segs.extend(self.a.iter().zip(&self.b).map(|(a, b)| {
             let d = b - a;
@@ -187,6 +252,105 @@ impl SegmentGrid {
     #[inline]
     fn index(&self, x: usize, y: usize, z: usize) -> usize {
         (x * self.dims[1] + y) * self.dims[2] + z
+    }
+
+    /// Number of cells (keys are below it).
+    pub fn num_cells(&self) -> usize {
+        if self.segs.is_empty() {
+            0
+        } else {
+            self.dims[0] * self.dims[1] * self.dims[2]
+        }
+    }
+
+    /// The cell of `p` as a key, or `u32::MAX` outside the grid (no segment
+    /// within a cell's size of it).
+    #[inline]
+    pub fn key(&self, p: &Vector3<f64>) -> u32 {
+        if self.segs.is_empty() {
+            return u32::MAX;
+        }
+        let inv = 1.0 / self.cell;
+        let mut i = [0usize; 3];
+        for k in 0..3 {
+            let u = (p[k] - self.origin[k]) * inv;
+            // Also false for NaN.
+            if !(u >= 0.0 && u < self.dims[k] as f64) {
+                return u32::MAX;
+            }
+            i[k] = u as usize;
+        }
+        self.index(i[0], i[1], i[2]) as u32
+    }
+
+    /// The segments that can be nearest, within `cap2`, to some point of
+    /// cell `key` (all in the cells within `reach` of it, the cap given to
+    /// [`SegmentGrid::rebuild`] being at least `sqrt(cap2)`). With `c` the cell's centre and `r` its
+    /// half-diagonal, every point `p` of the cell has
+    /// `|d(p, s) - d(c, s)| <= r`, so a segment with
+    /// `d(c, s) - r > min(min_s' d(c, s') + r, cap)` is never nearest nor
+    /// within the cap. Returns `false` when the list would overflow.
+    pub fn cell_list(&self, key: u32, cap2: f64, out: &mut CellList) -> bool {
+        out.len = 0;
+        let nz = self.dims[2];
+        let ny = self.dims[1];
+        let k = key as usize;
+        let (x, y, z) = (k / (ny * nz), (k / nz) % ny, k % nz);
+        let mut ids = [0u32; ID_CAP];
+        let mut n = 0;
+        let e = self.reach;
+        for xi in x.saturating_sub(e)..=(x + e).min(self.dims[0] - 1) {
+            for yi in y.saturating_sub(e)..=(y + e).min(ny - 1) {
+                let row = (xi * ny + yi) * nz;
+                for zi in z.saturating_sub(e)..=(z + e).min(nz - 1) {
+                    let i = row + zi;
+                    let (s, e) = (self.start[i] as usize, self.start[i + 1] as usize);
+                    if n + (e - s) > ID_CAP {
+                        return false;
+                    }
+                    ids[n..n + e - s].copy_from_slice(&self.items[s..e]);
+                    n += e - s;
+                }
+            }
+        }
+        let ids = &mut ids[..n];
+        ids.sort_unstable();
+        let h = 0.5 * self.cell;
+        let c = [
+            self.origin[0] + (x as f64 + 0.5) * self.cell,
+            self.origin[1] + (y as f64 + 0.5) * self.cell,
+            self.origin[2] + (z as f64 + 0.5) * self.cell,
+        ];
+        let r = h * 3f64.sqrt();
+        // Distances from the centre, unique segments only.
+        let mut dc = [0.0f64; ID_CAP];
+        let mut m = 0;
+        let mut upper = f64::INFINITY;
+        for j in 0..n {
+            if j > 0 && ids[j] == ids[j - 1] {
+                continue;
+            }
+            let d = self.segs[ids[j] as usize].d2(&c).sqrt();
+            ids[m] = ids[j];
+            dc[m] = d;
+            upper = upper.min(d + r);
+            m += 1;
+        }
+        // (With a little slack for rounding.)
+        let bound = (upper.min(cap2.sqrt()) + r) * (1.0 + 1e-9);
+        for j in 0..m {
+            if dc[j] <= bound {
+                if out.len == LIST_CAP {
+                    return false;
+                }
+                let g = &self.segs[ids[j] as usize];
+                out.seg[out.len] = [
+                    g.a[0], g.a[1], g.a[2], g.d[0], g.d[1], g.d[2], g.inv_l2, 0.0,
+                ];
+                out.len += 1;
+            }
+        }
+        true
     }
 
     /// `min(d^2, cap2)` with `d` the distance from `p` to the nearest
@@ -262,23 +426,7 @@ impl SegmentGrid {
     #[inline(always)]
     fn scan(&self, i: usize, p: &[f64; 3], best: f64) -> f64 {
         let (s, e) = (self.start[i] as usize, self.start[i + 1] as usize);
-        let d2 = |g: &[f64; 8]| {
-            let (wx, wy, wz) = (p[0] - g[0], p[1] - g[1], p[2] - g[2]);
-            let t = ((wx * g[3] + wy * g[4] + wz * g[5]) * g[6]).clamp(0.0, 1.0);
-            let (ex, ey, ez) = (wx - g[3] * t, wy - g[4] * t, wz - g[5] * t);
-            ex * ex + ey * ey + ez * ez
-        };
-        let segs = &self.cell_segs[s..e];
-        let mut pairs = segs.chunks_exact(2);
-        let (mut b0, mut b1) = (best, best);
-        for pr in &mut pairs {
-            b0 = b0.min(d2(&pr[0]));
-            b1 = b1.min(d2(&pr[1]));
-        }
-        for g in pairs.remainder() {
-            b0 = b0.min(d2(g));
-        }
-        b0.min(b1)
+        min_d2(&self.cell_segs[s..e], p, best)
     }
 
     /// Exact squared distance to the nearest segment by brute force (tests),
@@ -309,6 +457,60 @@ mod tests {
     use crate::rng::SplitMix64;
 
     #[test]
+    fn cell_lists_match_brute_force() {
+        let mut rng = SplitMix64::new(7);
+        let mut u = || rng.uniform();
+        let points: Vec<Vector3<f64>> = (0..300)
+            .map(|k| {
+                let s = k as f64 / 299.0;
+                Vector3::new(
+                    0.02 * (6.0 * s).cos(),
+                    0.02 * (6.0 * s).sin(),
+                    0.15 * s - 0.075,
+                )
+            })
+            .chain((0..20).map(|k| Vector3::new(0.03, -0.01 * k as f64, 0.01)))
+            .collect();
+        let mut segments: Vec<[u32; 2]> = (0..299)
+            .filter(|k| k % 37 != 0)
+            .map(|k| [k, k + 1])
+            .collect();
+        // A long segment, and isolated points (the last ten).
+        segments.push([300, 305]);
+        let set = CandidateSet { points, segments };
+        for (cap, div) in [
+            (0.002, 1.0),
+            (0.008, 1.0),
+            (0.008, 2.0),
+            (0.008, 3.0),
+            (0.03, 2.0),
+        ] {
+            let mut g = SegmentGrid::default();
+            g.rebuild(&set, cap / div, cap);
+            let mut list = CellList::default();
+            let (mut inside, mut listed) = (0, 0);
+            for _ in 0..5000 {
+                let p = Vector3::new(u() * 0.1 - 0.05, u() * 0.1 - 0.05, u() * 0.2 - 0.1);
+                let exact = g.brute_d2(&p).min(cap * cap);
+                let key = g.key(&p);
+                if key == u32::MAX {
+                    assert_eq!(exact, cap * cap, "outside the grid but within the cap");
+                    continue;
+                }
+                inside += 1;
+                let got = if g.cell_list(key, cap * cap, &mut list) {
+                    listed += 1;
+                    list.capped_d2(&p, cap * cap)
+                } else {
+                    g.capped_d2(&p, cap * cap)
+                };
+                assert_eq!(got, exact, "cap {cap} cell cap / {div} at {p:?}");
+            }
+            assert!(inside > 500 && listed > inside / 2, "{inside} {listed}");
+        }
+    }
+
+    #[test]
     fn capped_distance_matches_brute_force() {
         let mut rng = SplitMix64::new(5);
         let mut u = || rng.uniform();
@@ -330,7 +532,7 @@ mod tests {
         // Cells as large as the cap, and smaller than it.
         for cell in [cap, cap / 2.0, cap / 3.0] {
             let mut g = SegmentGrid::default();
-            g.rebuild(&set, cell);
+            g.rebuild(&set, cell, cap);
             for _ in 0..2000 {
                 let p = Vector3::new(u() * 0.16 - 0.08, u() * 0.16 - 0.08, u() * 0.07 - 0.02);
                 let exact = g.brute_d2(&p).min(cap * cap);

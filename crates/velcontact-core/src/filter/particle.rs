@@ -3,13 +3,14 @@
 use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
 use rayon::prelude::*;
 
-use super::grid::SegmentGrid;
+use super::grid::{CellList, SegmentGrid};
 use crate::rng::SplitMix64;
 use crate::{Error, Result};
 
-/// Grid cell of the per-step candidate index, in `measurement_std`: finer
-/// than the 4-sigma cap, so a query near the curve reads few segments.
-const GRID_CELL: f64 = 2.0;
+/// Grid cell of the per-step candidate index, in `measurement_std`: the
+/// 4-sigma cap, so the segments within the cap of any point of a cell are
+/// in the 27 cells around it.
+const GRID_CELL: f64 = 4.0;
 
 /// How the contact may move between steps.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -152,6 +153,23 @@ pub struct ParticleFilter {
     scratch_len: Vec<f64>,
     scratch_p: Vec<Vector3<f64>>,
     scratch_m: Vec<bool>,
+    /// Per particle: its grid cell, then its cell's slot.
+    keys: Vec<u32>,
+    /// Particle indices grouped by cell, and each particle's place there.
+    order: Vec<u32>,
+    rank: Vec<u32>,
+    /// The particles in `order`, one array per coordinate, and their capped
+    /// squared distances.
+    sorted_x: [Vec<f64>; 3],
+    sorted_d2: Vec<f64>,
+    /// Occupied cells: key and the range of their particles in `order`.
+    cells: Vec<(u32, u32, u32)>,
+    /// Per grid cell: the step that last saw it occupied, and its slot.
+    cell_epoch: Vec<u32>,
+    cell_slot: Vec<u32>,
+    epoch: u32,
+    /// Per-chunk partial sums of [`ParticleFilter::summarize`].
+    partials: Vec<[f64; 8]>,
 }
 
 fn stream(seed: u64, step: u64, i: u64) -> SplitMix64 {
@@ -162,23 +180,11 @@ fn stream(seed: u64, step: u64, i: u64) -> SplitMix64 {
     s
 }
 
-/// Two independent standard normals (Marsaglia's polar method: no trig).
-fn gauss_pair(r: &mut SplitMix64) -> (f64, f64) {
-    loop {
-        let (u, v) = (2.0 * r.uniform() - 1.0, 2.0 * r.uniform() - 1.0);
-        let s = u * u + v * v;
-        if s > 0.0 && s < 1.0 {
-            let f = (-2.0 * s.ln() / s).sqrt();
-            return (u * f, v * f);
-        }
-    }
-}
-
-/// A standard normal 3-vector.
+/// A standard normal 3-vector (ziggurat draws, [`SplitMix64::normal`]).
 fn gauss3(r: &mut SplitMix64) -> Vector3<f64> {
-    let (a, b) = gauss_pair(r);
-    let (c, _) = gauss_pair(r);
-    Vector3::new(a, b, c)
+    let x = r.normal();
+    let y = r.normal();
+    Vector3::new(x, y, r.normal())
 }
 
 impl ParticleFilter {
@@ -252,6 +258,16 @@ impl ParticleFilter {
             scratch_len: Vec::new(),
             scratch_p: vec![Vector3::zeros(); n],
             scratch_m: vec![false; n],
+            keys: vec![0; n],
+            order: vec![0; n],
+            rank: vec![0; n],
+            sorted_x: [vec![0.0; n], vec![0.0; n], vec![0.0; n]],
+            sorted_d2: vec![0.0; n],
+            cells: Vec::with_capacity(n + 1),
+            cell_epoch: Vec::new(),
+            cell_slot: Vec::new(),
+            epoch: 0,
+            partials: Vec::with_capacity(n.div_ceil(1024)),
         })
     }
 
@@ -357,19 +373,19 @@ impl ParticleFilter {
         // Index the candidates' segments in a grid of cap-sized cells.
         let me = self.opts.measurement_std;
         let cap2 = 16.0 * me * me;
-        self.grid.rebuild(candidates, GRID_CELL * me);
+        self.grid.rebuild(candidates, GRID_CELL * me, 4.0 * me);
         let grid = &self.grid;
         let inv2 = 0.5 / (me * me);
         let have = !candidates.points.is_empty();
         let n_f = self.opts.num_particles as f64;
-        let any_within = self
-            .particles
+        // Motion, and each particle's grid cell.
+        self.particles
             .par_iter_mut()
             .zip(self.moving.par_iter_mut())
-            .zip(self.logw.par_iter_mut())
+            .zip(self.keys.par_iter_mut())
             .enumerate()
             .with_min_len(256)
-            .map(|(i, ((x, m), lw))| {
+            .for_each(|(i, ((x, m), key))| {
                 let mut r = stream(seed, step, i as u64);
                 if switch > 0.0 && r.uniform() < switch {
                     *m = !*m;
@@ -381,15 +397,36 @@ impl ParticleFilter {
                     s_mo
                 };
                 *x += gauss3(&mut r) * s;
-                if have {
-                    let d2 = grid.capped_d2(x, cap2);
-                    *lw -= d2 * inv2;
-                    d2 < cap2
-                } else {
-                    false
-                }
-            })
-            .reduce(|| false, |a, b| a || b);
+                *key = grid.key(x);
+            });
+        // The particles grouped by cell (in the order the cells are first
+        // met, so the same for any thread count), those outside the grid
+        // last; each cell's candidate list is built once and its particles'
+        // distances taken against it; then each particle's log-weight.
+        // The particles themselves stay in place, so their random streams
+        // do not depend on where they are.
+        let mut any_within = false;
+        if have {
+            self.group_by_cell();
+            let inside = self.cells.last().map_or(0, |c| c.2 as usize);
+            let (d_in, d_out) = self.sorted_d2.split_at_mut(inside);
+            d_out.iter_mut().for_each(|d| *d = cap2);
+            let [sx, sy, sz] = &self.sorted_x;
+            any_within = measure_cells(
+                &self.grid,
+                &self.cells,
+                0,
+                [&sx[..inside], &sy[..inside], &sz[..inside]],
+                d_in,
+                cap2,
+            );
+            let (d2, rank) = (&self.sorted_d2, &self.rank);
+            self.logw
+                .par_iter_mut()
+                .zip(rank.par_iter())
+                .with_min_len(1024)
+                .for_each(|(lw, &k)| *lw -= d2[k as usize] * inv2);
+        }
         // Recovery, total: for `RESTART_AFTER` steps in a row no particle
         // was within the gate (4 sigma) of the candidates, so the belief
         // cannot explain the measurements at all (the filter was started on
@@ -472,6 +509,70 @@ impl ParticleFilter {
         Ok(e)
     }
 
+    /// Groups the particles by grid cell, from `keys`: `order` lists them
+    /// cell by cell, `rank` is each one's place in it, `sorted_x` the
+    /// particles in that order, `cells` each occupied cell's key and range.
+    /// A counting sort, stable, with the cells in the order they are first
+    /// met.
+    fn group_by_cell(&mut self) {
+        let nc = self.grid.num_cells();
+        if self.cell_epoch.len() < nc {
+            self.cell_epoch.resize(nc, 0);
+            self.cell_slot.resize(nc, 0);
+        }
+        self.epoch = self.epoch.wrapping_add(1);
+        if self.epoch == 0 {
+            self.cell_epoch.iter_mut().for_each(|e| *e = 0);
+            self.epoch = 1;
+        }
+        let e = self.epoch;
+        self.cells.clear();
+        for key in self.keys.iter_mut() {
+            if *key == u32::MAX {
+                continue;
+            }
+            let k = *key as usize;
+            if self.cell_epoch[k] != e {
+                self.cell_epoch[k] = e;
+                self.cell_slot[k] = self.cells.len() as u32;
+                self.cells.push((*key, 0, 0));
+            }
+            let slot = self.cell_slot[k];
+            self.cells[slot as usize].2 += 1;
+            *key = slot;
+        }
+        let mut acc = 0u32;
+        for c in self.cells.iter_mut() {
+            c.1 = acc;
+            acc += c.2;
+            c.2 = c.1;
+        }
+        let mut out = acc as usize;
+        for (i, key) in self.keys.iter().enumerate() {
+            let at = if *key == u32::MAX {
+                out += 1;
+                out - 1
+            } else {
+                let c = &mut self.cells[*key as usize];
+                c.2 += 1;
+                (c.2 - 1) as usize
+            };
+            self.order[at] = i as u32;
+            self.rank[i] = at as u32;
+        }
+        let (p, order) = (&self.particles, &self.order);
+        let [sx, sy, sz] = &mut self.sorted_x;
+        sx.par_iter_mut()
+            .zip(sy.par_iter_mut())
+            .zip(sz.par_iter_mut())
+            .zip(order.par_iter())
+            .with_min_len(1024)
+            .for_each(|(((x, y), z), &i)| {
+                let q = &p[i as usize];
+                (*x, *y, *z) = (q.x, q.y, q.z);
+            });
+    }
+
     /// Systematic resampling: one uniform offset, evenly spaced pointers
     /// into the cumulative weights (unbiased, low variance), for all but the
     /// last `fresh` particles, which are drawn from `candidates` as at a
@@ -509,25 +610,64 @@ impl ParticleFilter {
         self.weights.iter_mut().for_each(|w| *w = 1.0 / n as f64);
     }
 
-    fn summarize(&self, ess: f64, likelihood: f64, injected: f64) -> FilterEstimate {
-        let mut mean = Vector3::zeros();
-        let mut moving = 0.0;
-        let (mut best, mut bw) = (0usize, f64::NEG_INFINITY);
-        for (i, (x, w)) in self.particles.iter().zip(&self.weights).enumerate() {
-            mean += x * *w;
-            if self.moving[i] {
-                moving += w;
+    /// Mean, covariance, mode and moving weight of the cloud, in parallel
+    /// over fixed chunks whose partial sums are added in chunk order (the
+    /// same bits for any thread count).
+    fn summarize(&mut self, ess: f64, likelihood: f64, injected: f64) -> FilterEstimate {
+        const CHUNK: usize = 1024;
+        let (xs, ws, mv) = (&self.particles, &self.weights, &self.moving);
+        let parts = &mut self.partials;
+        parts.clear();
+        parts.resize(xs.len().div_ceil(CHUNK), [0.0; 8]);
+        // [sum w x (3), sum moving w, best w, best index]
+        parts.par_iter_mut().enumerate().for_each(|(c, p)| {
+            let a = c * CHUNK;
+            let (mut m, mut moving, mut best, mut bw) =
+                (Vector3::zeros(), 0.0, a, f64::NEG_INFINITY);
+            for i in a..(a + CHUNK).min(xs.len()) {
+                m += xs[i] * ws[i];
+                if mv[i] {
+                    moving += ws[i];
+                }
+                if ws[i] > bw {
+                    bw = ws[i];
+                    best = i;
+                }
             }
-            if *w > bw {
-                bw = *w;
-                best = i;
+            *p = [m.x, m.y, m.z, moving, bw, best as f64, 0.0, 0.0];
+        });
+        let (mut mean, mut moving, mut best, mut bw) =
+            (Vector3::zeros(), 0.0, 0usize, f64::NEG_INFINITY);
+        for p in parts.iter() {
+            mean += Vector3::new(p[0], p[1], p[2]);
+            moving += p[3];
+            if p[4] > bw {
+                bw = p[4];
+                best = p[5] as usize;
             }
         }
-        let mut cov = Matrix3::zeros();
-        for (x, w) in self.particles.iter().zip(&self.weights) {
-            let d = x - mean;
-            cov += d * d.transpose() * *w;
+        // [sum w d d^T: xx, xy, xz, yy, yz, zz]
+        parts.par_iter_mut().enumerate().for_each(|(c, p)| {
+            let a = c * CHUNK;
+            let mut q = [0.0; 8];
+            for i in a..(a + CHUNK).min(xs.len()) {
+                let (d, w) = (xs[i] - mean, ws[i]);
+                q[0] += d.x * d.x * w;
+                q[1] += d.x * d.y * w;
+                q[2] += d.x * d.z * w;
+                q[3] += d.y * d.y * w;
+                q[4] += d.y * d.z * w;
+                q[5] += d.z * d.z * w;
+            }
+            *p = q;
+        });
+        let mut q = [0.0; 6];
+        for p in parts.iter() {
+            for k in 0..6 {
+                q[k] += p[k];
+            }
         }
+        let cov = Matrix3::new(q[0], q[1], q[2], q[1], q[3], q[4], q[2], q[4], q[5]);
         let largest = cov.symmetric_eigenvalues().max().max(0.0).sqrt();
         let tol = self.opts.converge_std.unwrap_or(self.opts.measurement_std);
         FilterEstimate {
@@ -569,6 +709,96 @@ impl ParticleFilter {
         out.sort_by(|a, b| b.1.total_cmp(&a.1));
         out
     }
+}
+
+/// The capped squared distances `d2` of the particles `xs` (one slice per
+/// coordinate) of `cells` (ranges counted from `base`): each cell's
+/// candidate list is built once and its particles are measured against it.
+/// Splits the cells in halves in parallel. Returns whether any particle is
+/// within the cap.
+fn measure_cells(
+    grid: &SegmentGrid,
+    cells: &[(u32, u32, u32)],
+    base: usize,
+    xs: [&[f64]; 3],
+    d2: &mut [f64],
+    cap2: f64,
+) -> bool {
+    if cells.len() > 1 && d2.len() > 512 {
+        let mid = cells.len() / 2;
+        let at = cells[mid].1 as usize - base;
+        let ((x0, x1), (y0, y1), (z0, z1)) =
+            (xs[0].split_at(at), xs[1].split_at(at), xs[2].split_at(at));
+        let (dl, dr) = d2.split_at_mut(at);
+        let (a, b) = rayon::join(
+            || measure_cells(grid, &cells[..mid], base, [x0, y0, z0], dl, cap2),
+            || measure_cells(grid, &cells[mid..], base + at, [x1, y1, z1], dr, cap2),
+        );
+        return a || b;
+    }
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, the only feature the function enables;
+        // calling a `target_feature` function is otherwise safe code.
+        #[allow(unsafe_code)]
+        return unsafe { measure_run_avx2(grid, cells, base, xs, d2, cap2) };
+    }
+    measure_run(grid, cells, base, xs, d2, cap2)
+}
+
+/// [`measure_run`] compiled for AVX2: four lanes where baseline x86-64 has
+/// two. The arithmetic is the same (no fused multiply-add), so the bits are.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn measure_run_avx2(
+    grid: &SegmentGrid,
+    cells: &[(u32, u32, u32)],
+    base: usize,
+    xs: [&[f64]; 3],
+    d2: &mut [f64],
+    cap2: f64,
+) -> bool {
+    measure_run(grid, cells, base, xs, d2, cap2)
+}
+
+/// The distances of [`measure_cells`] for a run of cells, one thread: per
+/// cell, the loop over its list's segments is outside and the loop over its
+/// particles inside, free of dependences, so it vectorizes. Cells of fewer
+/// than four particles are queried directly, which is cheaper than a list.
+#[inline(always)]
+fn measure_run(
+    grid: &SegmentGrid,
+    cells: &[(u32, u32, u32)],
+    base: usize,
+    xs: [&[f64]; 3],
+    d2: &mut [f64],
+    cap2: f64,
+) -> bool {
+    let mut list = CellList::default();
+    let mut any = false;
+    for &(key, start, end) in cells {
+        let r = start as usize - base..end as usize - base;
+        let (px, py, pz) = (&xs[0][r.clone()], &xs[1][r.clone()], &xs[2][r.clone()]);
+        let d = &mut d2[r];
+        if d.len() >= 4 && grid.cell_list(key, cap2, &mut list) {
+            d.fill(cap2);
+            for g in list.segments() {
+                let (ax, ay, az, dx, dy, dz, inv) = (g[0], g[1], g[2], g[3], g[4], g[5], g[6]);
+                for (((d, &x), &y), &z) in d.iter_mut().zip(px).zip(py).zip(pz) {
+                    let (wx, wy, wz) = (x - ax, y - ay, z - az);
+                    let t = ((wx * dx + wy * dy + wz * dz) * inv).clamp(0.0, 1.0);
+                    let (ex, ey, ez) = (wx - dx * t, wy - dy * t, wz - dz * t);
+                    *d = d.min(ex * ex + ey * ey + ez * ez);
+                }
+            }
+        } else {
+            for (((d, &x), &y), &z) in d.iter_mut().zip(px).zip(py).zip(pz) {
+                *d = grid.capped_d2(&Vector3::new(x, y, z), cap2);
+            }
+        }
+        any |= d.iter().any(|&v| v < cap2);
+    }
+    any
 }
 
 fn check_set(c: &CandidateSet) -> Result<()> {
