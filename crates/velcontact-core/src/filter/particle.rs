@@ -841,8 +841,9 @@ pub fn systematic_resample_n(
         return;
     }
     let (mut acc, mut j) = (weights[0], 0usize);
+    let inv = 1.0 / m as f64;
     for k in 0..m {
-        let u = (u0 + k as f64) / m as f64;
+        let u = (u0 + k as f64) * inv;
         while u > acc && j + 1 < n {
             j += 1;
             acc += weights[j];
