@@ -16,7 +16,10 @@
 //!   candidate polyline's segments, not only its points, and capped at
 //!   `4 sigma_me` (a floor on the likelihood, so that one step whose curve is
 //!   off cannot wipe out the cloud). The nearest segment is found through a
-//!   uniform grid of `4 sigma_me` cells rebuilt each step in reused buffers;
+//!   uniform grid of `4 sigma_me` cells rebuilt each step in reused buffers:
+//!   the particles are grouped by cell, and each occupied cell's list of the
+//!   segments that can be nearest to any of its points is built once and
+//!   measured against all of its particles;
 //! * systematic resampling when the effective sample size falls below a
 //!   fraction of the particle count.
 //!
