@@ -60,3 +60,27 @@ def test_fig10_within_5mm_within_50ms(variant: str, cylinder) -> None:
     # a point within 5 mm.
     assert np.sum(errs < 5e-3) >= 16, f"{variant}: {np.round(errs * 1e3, 1)} mm at 50 ms"
     assert errs.max() < 1e-2 and np.median(errs) < 3.5e-3, f"{variant}: {np.round(errs * 1e3, 1)} mm"
+
+
+def test_projection_onto_the_surface(cylinder) -> None:
+    """``project_to_surface`` moves the particles onto the cylinder each step.
+    It sharpens the estimate where the contact is on a face (pivot and tip),
+    and is off by default because near a rim it keeps the rim mode alive
+    (measured, seeds 0-19: pivot and roll 0 of 20 within 5 mm with it, 20
+    without; pivot and tip median 0.6 mm with it, 1.0 mm without)."""
+    m, surface = cylinder
+    fall = simulate(**VARIANTS["pivot_and_tip"])
+    T = len(fall.t)
+    k0 = int(np.argmax(fall.in_contact))
+    k50 = int(np.searchsorted(fall.t, fall.t[k0] + 0.05 - 1e-9))
+    errs = []
+    for seed in range(5):
+        loc = vc.SpatialLocalizer(m, "cylinder", surface, seed=seed, project_to_surface=True)
+        est = loc.localize_series(
+            np.zeros((T, 0)), np.zeros((T, 0)), fall.in_contact,
+            base_poses=fall.base_pose, base_twists=fall.base_twist, t=fall.t,
+        )
+        errs.append(np.linalg.norm(est[k50] - fall.contact_world[k50]))
+    assert max(errs) < 5e-3, np.round(np.array(errs) * 1e3, 1)
+    with pytest.raises(TypeError):
+        vc.SpatialLocalizer(m, "cylinder", surface, project_to_surface="yes")

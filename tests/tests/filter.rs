@@ -437,3 +437,53 @@ fn a_rolling_ball_is_tracked_within_the_measurement_noise_at_low_speed() {
         "a straight roll pinned the contact: {spread}"
     );
 }
+
+#[test]
+fn particles_projected_onto_the_surface_stay_on_it_and_converge() {
+    use velcontact_core::geometry::SurfaceProjector;
+    let (x, sets, poses) = pivot_series(30, 1);
+    let shape = CollisionShape::Cylinder {
+        radius: 0.02,
+        length: 0.15,
+    };
+    let s =
+        Surface::from_shape(&shape, &Isometry3::identity(), &SamplingOptions::default()).unwrap();
+    let pj = SurfaceProjector::new(&s).unwrap();
+    let opts = FilterOptions {
+        num_particles: 2000,
+        measurement_std: 0.002,
+        motion_std: 0.0003,
+        ..Default::default()
+    };
+    let mut f = ParticleFilter::new(opts).unwrap();
+    f.reset(&sets[0]).unwrap();
+    let mut moved = 0;
+    for k in 1..sets.len() {
+        f.step(&sets[k], Some(&(poses[k] * poses[k - 1].inverse())))
+            .unwrap();
+        let pose = poses[k];
+        let before = f.particles().to_vec();
+        f.project_particles(|p| {
+            let local = pose.inverse_transform_point(&Point3::from(*p));
+            pj.closest_point_on_face(&local.coords)
+                .map_or(*p, |q| (pose * Point3::from(q)).coords)
+        });
+        moved += before
+            .iter()
+            .zip(f.particles())
+            .filter(|(a, b)| a != b)
+            .count();
+        // Every particle is on the side (|r| = R) or was left off it, near
+        // an edge.
+        for p in f.particles() {
+            let l = pose.inverse_transform_point(&Point3::from(*p));
+            let on_side = (l.x.hypot(l.y) - 0.02).abs() < 1e-12 && l.z.abs() <= 0.075;
+            let on_cap = (l.z.abs() - 0.075).abs() < 1e-12 && l.x.hypot(l.y) <= 0.02;
+            let near_rim = (l.x.hypot(l.y) - 0.02) > -1e-12 && l.z.abs() - 0.075 > -1e-12;
+            assert!(on_side || on_cap || near_rim, "{l:?}");
+        }
+    }
+    assert!(moved > 1000, "{moved}");
+    let modes = f.modes(0.005, 0.01);
+    assert!((modes[0].0 - x).norm() < 1e-3, "{modes:?} vs {x:?}");
+}

@@ -223,8 +223,10 @@ impl SpatialLocalizer {
     /// ``filter_options``: any of ``num_particles``, ``motion_std``,
     /// ``measurement_std``, ``motion_model``, ``seed``, ``moving_std``,
     /// ``switch_prob``, ``resample_threshold``, ``alpha_slow``,
-    /// ``alpha_fast``; the rest default from the
-    /// surface (``measurement_std`` twice its spacing), which works untuned
+    /// ``alpha_fast``, and ``project_to_surface`` (move the particles onto
+    /// the link's surface each step; off by default); the rest default
+    /// from the surface (``measurement_std`` 1e-3 of its radius within
+    /// 20 um and 1 mm, ``motion_std`` a fifth of it), which works untuned
     /// on links from about 1 to 50 cm.
     #[new]
     #[pyo3(signature = (model, link, surface, **filter_options))]
@@ -239,6 +241,7 @@ impl SpatialLocalizer {
         let mut fo = CoreSpatial::default_filter_options(&surface.inner);
         let mut switch_prob = 0.05;
         let mut model_name = "stationary".to_string();
+        let mut project = false;
         if let Some(d) = filter_options {
             for (k, v) in d.iter() {
                 let key: String = k.extract()?;
@@ -253,10 +256,11 @@ impl SpatialLocalizer {
                     "alpha_fast" => fo.alpha_fast = v.extract()?,
                     "switch_prob" => switch_prob = v.extract()?,
                     "motion_model" => model_name = v.extract()?,
+                    "project_to_surface" => project = v.extract()?,
                     other => {
                         return Err(invalid(
                             "filter_options",
-                            "num_particles, motion_std, measurement_std, motion_model, seed, moving_std, switch_prob, resample_threshold, alpha_slow or alpha_fast",
+                            "num_particles, motion_std, measurement_std, motion_model, seed, moving_std, switch_prob, resample_threshold, alpha_slow, alpha_fast or project_to_surface",
                             format!("'{other}'"),
                         ));
                     }
@@ -264,7 +268,9 @@ impl SpatialLocalizer {
             }
         }
         fo.motion_model = motion_model(&model_name, switch_prob)?;
-        let inner = CoreSpatial::new((*surface.inner).clone(), id, Some(fo)).py()?;
+        let inner = CoreSpatial::new((*surface.inner).clone(), id, Some(fo))
+            .and_then(|s| s.with_projection(project))
+            .py()?;
         Ok(Self { inner, model: m })
     }
 

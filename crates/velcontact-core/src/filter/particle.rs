@@ -682,6 +682,18 @@ impl ParticleFilter {
         }
     }
 
+    /// Moves every particle to `f(particle)`, in parallel: for instance onto
+    /// the link's surface, where the contact is
+    /// ([`crate::geometry::SurfaceProjector`], mapped through the link's
+    /// pose). Weights are kept; the estimate is updated.
+    pub fn project_particles(&mut self, f: impl Fn(&Vector3<f64>) -> Vector3<f64> + Sync) {
+        self.particles.par_iter_mut().for_each(|x| *x = f(x));
+        if let Some(e) = self.estimate {
+            let e = self.summarize(e.ess, e.likelihood, e.injected);
+            self.estimate = Some(e);
+        }
+    }
+
     /// Separate modes of the particle cloud (several contacts on one link):
     /// particles taken by weight, each joining the first mode within
     /// `radius` (m) of its seed. Returns `(centre, weight)` for modes above

@@ -21,11 +21,13 @@
 mod build;
 mod mesh;
 mod pieces;
+mod project;
 mod sampling;
 mod surface;
 
 pub use mesh::{TriMesh, load_mesh};
 pub use pieces::Piece;
+pub use project::{MAX_PROJECTION_PIECES, SurfaceProjector};
 pub use sampling::{SamplingMode, SamplingOptions};
 pub use surface::{Restriction, SampleKind, Surface, SurfaceStats};
 

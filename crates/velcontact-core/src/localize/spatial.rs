@@ -5,7 +5,7 @@ use nalgebra::{Isometry3, Point3, Vector3};
 
 use super::velocity::{Candidates, LocalizerOptions, MotionStatus, VelocityLocalizer};
 use crate::filter::{CandidateSet, FilterOptions, ParticleFilter};
-use crate::geometry::Surface;
+use crate::geometry::{Surface, SurfaceProjector};
 use crate::kinematics::{Data, forward_kinematics, link_twist_in};
 use crate::model::{LinkId, Model};
 use crate::spatial::Twist;
@@ -20,6 +20,7 @@ pub struct SpatialLocalizer {
     localizer: VelocityLocalizer,
     link: LinkId,
     filter_options: FilterOptions,
+    projector: Option<SurfaceProjector>,
 }
 
 impl SpatialLocalizer {
@@ -40,7 +41,30 @@ impl SpatialLocalizer {
             localizer: VelocityLocalizer::new(surface, LocalizerOptions::default())?,
             link,
             filter_options: fo,
+            projector: None,
         })
+    }
+
+    /// With `on`, every step also moves the particles onto the link's
+    /// surface at its current pose (the contact is on it), through a
+    /// [`SurfaceProjector`]; this removes the cloud's spread off the
+    /// surface, which the candidate curves (on it) otherwise only bound by
+    /// the measurement noise. Particles whose nearest surface point is on a
+    /// convex edge or rim are left in place: projecting them would gather
+    /// the wedge of space around the edge onto it and favour edge modes.
+    /// Errors when the surface cannot be projected onto. Off by default.
+    pub fn with_projection(mut self, on: bool) -> Result<Self> {
+        self.projector = if on {
+            Some(SurfaceProjector::new(self.localizer.surface())?)
+        } else {
+            None
+        };
+        Ok(self)
+    }
+
+    /// Whether particles are projected onto the surface each step.
+    pub fn projects(&self) -> bool {
+        self.projector.is_some()
     }
 
     /// The defaults [`SpatialLocalizer::new`] uses for `surface` of radius
@@ -163,6 +187,17 @@ impl SpatialLocalizer {
             } else {
                 let motion = prev_pose.map(|p0| pose * p0.inverse());
                 filter.step(&set, motion.as_ref())?;
+            }
+            if let (true, Some(pj)) = (active, &self.projector) {
+                // Only onto faces: particles whose nearest surface point is
+                // on an edge or rim stay where they are.
+                filter.project_particles(|x| {
+                    let local = pose.inverse_transform_point(&Point3::from(*x));
+                    match pj.closest_point_on_face(&local.coords) {
+                        Some(q) => (pose * Point3::from(q)).coords,
+                        None => *x,
+                    }
+                });
             }
             prev_pose = Some(pose);
             // The heaviest mode: a pivot leaves minor modes at the other
