@@ -169,7 +169,7 @@ pub struct ParticleFilter {
     cell_slot: Vec<u32>,
     epoch: u32,
     /// Per-chunk partial sums of [`ParticleFilter::summarize`].
-    partials: Vec<[f64; 8]>,
+    partials: Vec<[f64; 12]>,
 }
 
 fn stream(seed: u64, step: u64, i: u64) -> SplitMix64 {
@@ -406,6 +406,8 @@ impl ParticleFilter {
         // The particles themselves stay in place, so their random streams
         // do not depend on where they are.
         let mut any_within = false;
+        // The largest log-weight, taken with the update.
+        let mut mx = f64::NEG_INFINITY;
         if have {
             self.group_by_cell();
             let inside = self.cells.last().map_or(0, |c| c.2 as usize);
@@ -421,11 +423,16 @@ impl ParticleFilter {
                 cap2,
             );
             let (d2, rank) = (&self.sorted_d2, &self.rank);
-            self.logw
+            mx = self
+                .logw
                 .par_iter_mut()
                 .zip(rank.par_iter())
                 .with_min_len(1024)
-                .for_each(|(lw, &k)| *lw -= d2[k as usize] * inv2);
+                .map(|(lw, &k)| {
+                    *lw -= d2[k as usize] * inv2;
+                    *lw
+                })
+                .reduce(|| f64::NEG_INFINITY, f64::max);
         }
         // Recovery, total: for `RESTART_AFTER` steps in a row no particle
         // was within the gate (4 sigma) of the candidates, so the belief
@@ -449,11 +456,13 @@ impl ParticleFilter {
         // Normalize: parallel over fixed chunks, partial sums added in chunk
         // order, so the bits do not depend on the thread count.
         const CHUNK: usize = 1024;
-        let mx = self
-            .logw
-            .par_iter()
-            .copied()
-            .reduce(|| f64::NEG_INFINITY, f64::max);
+        if !have {
+            mx = self
+                .logw
+                .par_iter()
+                .copied()
+                .reduce(|| f64::NEG_INFINITY, f64::max);
+        }
         let sums = &mut self.chunk_sums;
         sums.clear();
         sums.resize(self.logw.len().div_ceil(CHUNK), 0.0);
@@ -581,13 +590,21 @@ impl ParticleFilter {
         let n = self.opts.num_particles;
         let mut r = stream(self.opts.seed, self.step, u64::MAX - 1);
         let u0 = r.uniform();
+        let kept = n - fresh;
+        // The sources in order (cheap, serial), then the copies in parallel.
+        let src = &mut self.order;
+        systematic_resample_n(&self.weights, kept, u0, |k, j| src[k] = j as u32);
         let (particles, moving) = (&self.particles, &self.moving);
         let (sp, sm) = (&mut self.scratch_p, &mut self.scratch_m);
-        let kept = n - fresh;
-        systematic_resample_n(&self.weights, kept, u0, |k, j| {
-            sp[k] = particles[j];
-            sm[k] = moving[j];
-        });
+        sp[..kept]
+            .par_iter_mut()
+            .zip(sm[..kept].par_iter_mut())
+            .zip(src[..kept].par_iter())
+            .with_min_len(1024)
+            .for_each(|((x, m), &j)| {
+                *x = particles[j as usize];
+                *m = moving[j as usize];
+            });
         if fresh > 0 {
             let (seed, step) = (self.opts.seed, self.step);
             let mixture = matches!(self.opts.motion_model, MotionModel::Mixture { .. });
@@ -606,8 +623,14 @@ impl ParticleFilter {
         std::mem::swap(&mut self.particles, &mut self.scratch_p);
         std::mem::swap(&mut self.moving, &mut self.scratch_m);
         let lw = -(n as f64).ln();
-        self.logw.iter_mut().for_each(|w| *w = lw);
-        self.weights.iter_mut().for_each(|w| *w = 1.0 / n as f64);
+        self.logw
+            .par_iter_mut()
+            .zip(self.weights.par_iter_mut())
+            .with_min_len(1024)
+            .for_each(|(l, w)| {
+                *l = lw;
+                *w = 1.0 / n as f64;
+            });
     }
 
     /// Mean, covariance, mode and moving weight of the cloud, in parallel
@@ -616,58 +639,55 @@ impl ParticleFilter {
     fn summarize(&mut self, ess: f64, likelihood: f64, injected: f64) -> FilterEstimate {
         const CHUNK: usize = 1024;
         let (xs, ws, mv) = (&self.particles, &self.weights, &self.moving);
+        // One pass, about the first particle (so the second moments do not
+        // cancel): [sum w d (3), sum w d d^T (xx xy xz yy yz zz), sum
+        // moving w, best w, best index] for d = x - x_0.
+        let x0 = xs[0];
         let parts = &mut self.partials;
         parts.clear();
-        parts.resize(xs.len().div_ceil(CHUNK), [0.0; 8]);
-        // [sum w x (3), sum moving w, best w, best index]
+        parts.resize(xs.len().div_ceil(CHUNK), [0.0; 12]);
         parts.par_iter_mut().enumerate().for_each(|(c, p)| {
             let a = c * CHUNK;
-            let (mut m, mut moving, mut best, mut bw) =
-                (Vector3::zeros(), 0.0, a, f64::NEG_INFINITY);
+            let mut q = [0.0; 12];
+            q[10] = f64::NEG_INFINITY;
+            q[11] = a as f64;
             for i in a..(a + CHUNK).min(xs.len()) {
-                m += xs[i] * ws[i];
+                let (d, w) = (xs[i] - x0, ws[i]);
+                q[0] += d.x * w;
+                q[1] += d.y * w;
+                q[2] += d.z * w;
+                q[3] += d.x * d.x * w;
+                q[4] += d.x * d.y * w;
+                q[5] += d.x * d.z * w;
+                q[6] += d.y * d.y * w;
+                q[7] += d.y * d.z * w;
+                q[8] += d.z * d.z * w;
                 if mv[i] {
-                    moving += ws[i];
+                    q[9] += w;
                 }
-                if ws[i] > bw {
-                    bw = ws[i];
-                    best = i;
+                if w > q[10] {
+                    q[10] = w;
+                    q[11] = i as f64;
                 }
-            }
-            *p = [m.x, m.y, m.z, moving, bw, best as f64, 0.0, 0.0];
-        });
-        let (mut mean, mut moving, mut best, mut bw) =
-            (Vector3::zeros(), 0.0, 0usize, f64::NEG_INFINITY);
-        for p in parts.iter() {
-            mean += Vector3::new(p[0], p[1], p[2]);
-            moving += p[3];
-            if p[4] > bw {
-                bw = p[4];
-                best = p[5] as usize;
-            }
-        }
-        // [sum w d d^T: xx, xy, xz, yy, yz, zz]
-        parts.par_iter_mut().enumerate().for_each(|(c, p)| {
-            let a = c * CHUNK;
-            let mut q = [0.0; 8];
-            for i in a..(a + CHUNK).min(xs.len()) {
-                let (d, w) = (xs[i] - mean, ws[i]);
-                q[0] += d.x * d.x * w;
-                q[1] += d.x * d.y * w;
-                q[2] += d.x * d.z * w;
-                q[3] += d.y * d.y * w;
-                q[4] += d.y * d.z * w;
-                q[5] += d.z * d.z * w;
             }
             *p = q;
         });
-        let mut q = [0.0; 6];
+        let mut q = [0.0; 10];
+        let (mut best, mut bw) = (0usize, f64::NEG_INFINITY);
         for p in parts.iter() {
-            for k in 0..6 {
+            for k in 0..10 {
                 q[k] += p[k];
             }
+            if p[10] > bw {
+                bw = p[10];
+                best = p[11] as usize;
+            }
         }
-        let cov = Matrix3::new(q[0], q[1], q[2], q[1], q[3], q[4], q[2], q[4], q[5]);
+        let m = Vector3::new(q[0], q[1], q[2]);
+        let mean = x0 + m;
+        let moving = q[9];
+        let cov =
+            Matrix3::new(q[3], q[4], q[5], q[4], q[6], q[7], q[5], q[7], q[8]) - m * m.transpose();
         let largest = cov.symmetric_eigenvalues().max().max(0.0).sqrt();
         let tol = self.opts.converge_std.unwrap_or(self.opts.measurement_std);
         FilterEstimate {
