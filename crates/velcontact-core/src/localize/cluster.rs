@@ -99,9 +99,13 @@ fn finish(
     s.best.resize(s.sums.len(), (f64::INFINITY, 0));
     s.spread.clear();
     s.spread.resize(s.sums.len(), 0.0);
+    // The weighted sums become means, once per cluster.
+    for e in s.sums.iter_mut() {
+        e.0 /= e.1;
+    }
     for i in 0..n {
         let k = s.label[i] as usize;
-        let mean = s.sums[k].0 / s.sums[k].1;
+        let mean = s.sums[k].0;
         let d2 = (points[i] - mean).norm_squared();
         s.spread[k] += d2;
         if d2 < s.best[k].0 {
