@@ -73,20 +73,39 @@ fn contact_series(
         let c = loc
             .candidates(&tw, if k == 0 { Some(&approach) } else { None }, None)
             .unwrap();
-        let mut set = CandidateSet::default();
-        set.points.extend(
-            c.zero_set
-                .points
-                .iter()
-                .map(|p| (pose * Point3::from(*p)).coords),
-        );
-        set.segments.extend_from_slice(&c.zero_set.segments);
-        sets.push(set);
+        sets.push(world_set(&c, &pose));
         poses.push(pose);
         truth.push((pose * Point3::from(c_star)).coords);
         pose *= se3_exp(&(tw * dt));
     }
     (x_world, sets, poses, truth)
+}
+
+/// A step's exact candidate curve mapped to the world by the link pose.
+fn world_set(c: &velcontact_core::localize::Candidates, pose: &Isometry3<f64>) -> CandidateSet {
+    CandidateSet {
+        points: c
+            .zero_set
+            .points
+            .iter()
+            .map(|p| (pose * Point3::from(*p)).coords)
+            .collect(),
+        segments: c.zero_set.segments.clone(),
+    }
+}
+
+/// The options of the moving-contact scenes: 2000 particles, a 2 mm
+/// measurement and 0.3 mm steps for both hypotheses.
+fn scene_options(model: MotionModel, seed: u64) -> FilterOptions {
+    FilterOptions {
+        num_particles: 2000,
+        measurement_std: 0.002,
+        motion_std: 0.0003,
+        moving_std: Some(0.0003),
+        motion_model: model,
+        seed,
+        ..Default::default()
+    }
 }
 
 fn run(sets: &[CandidateSet], poses: &[Isometry3<f64>], opts: FilterOptions) -> ParticleFilter {
@@ -147,16 +166,7 @@ fn a_sliding_contact_needs_the_moving_model() {
         let mut moving_weight = 0.0;
         let mut e: Vec<f64> = (0..20)
             .map(|seed| {
-                let opts = FilterOptions {
-                    num_particles: 2000,
-                    measurement_std: 0.002,
-                    motion_std: 0.0003,
-                    moving_std: Some(0.0003),
-                    motion_model: model,
-                    seed,
-                    ..Default::default()
-                };
-                let f = run(&sets, &poses, opts);
+                let f = run(&sets, &poses, scene_options(model, seed));
                 moving_weight += f.estimate().unwrap().moving_fraction / 20.0;
                 (f.modes(0.005, 0.01)[0].0 - last).norm()
             })
@@ -186,14 +196,7 @@ fn a_sliding_contact_needs_the_moving_model() {
     // A stationary pivot is the other way round: the mixture stays with
     // it (the pivot test above covers the stationary model).
     let (x, sets, poses) = pivot_series(30, 1);
-    let opts = FilterOptions {
-        num_particles: 2000,
-        measurement_std: 0.002,
-        motion_std: 0.0003,
-        moving_std: Some(0.0003),
-        motion_model: MotionModel::Mixture { switch_prob: 0.05 },
-        ..Default::default()
-    };
+    let opts = scene_options(MotionModel::Mixture { switch_prob: 0.05 }, 0);
     let mixture = run(&sets, &poses, opts);
     assert!((mixture.modes(0.005, 0.01)[0].0 - x).norm() < 1e-3);
 }
@@ -364,15 +367,7 @@ fn rolling_series(
             pose.rotation.inverse() * w_world,
         );
         let c = loc.candidates(&tw, Some(&approach), None).unwrap();
-        let mut set = CandidateSet::default();
-        set.points.extend(
-            c.zero_set
-                .points
-                .iter()
-                .map(|p| (pose * Point3::from(*p)).coords),
-        );
-        set.segments.extend_from_slice(&c.zero_set.segments);
-        sets.push(set);
+        sets.push(world_set(&c, &pose));
         poses.push(pose);
         truth.push(Vector3::new(pose.translation.x, pose.translation.y, 0.0));
         pose = Isometry3::from_parts(
@@ -399,16 +394,8 @@ fn a_rolling_ball_is_tracked_within_the_measurement_noise_at_low_speed() {
     for model in [MotionModel::Stationary, MotionModel::Moving] {
         let mut errs: Vec<f64> = (0..8)
             .map(|seed| {
-                let opts = FilterOptions {
-                    num_particles: 2000,
-                    measurement_std: 0.002,
-                    motion_std: 0.0003,
-                    moving_std: Some(0.0003),
-                    motion_model: model,
-                    seed,
-                    ..Default::default()
-                };
-                (run(&sets, &poses, opts).modes(0.005, 0.01)[0].0 - last).norm()
+                let f = run(&sets, &poses, scene_options(model, seed));
+                (f.modes(0.005, 0.01)[0].0 - last).norm()
             })
             .collect();
         errs.sort_by(f64::total_cmp);

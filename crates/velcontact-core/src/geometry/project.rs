@@ -69,8 +69,7 @@ impl SurfaceProjector {
     /// The closest point and the face normal there.
     fn closest(&self, p: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
         let mut best = (f64::INFINITY, *p, Vector3::z());
-        for f in &self.faces {
-            let (q, n) = closest_on_piece(f, p);
+        for (q, n) in self.faces.iter().filter_map(|f| closest_on_piece(f, p)) {
             let d = (q - p).norm_squared();
             if d < best.0 {
                 best = (d, q, n);
@@ -81,9 +80,9 @@ impl SurfaceProjector {
 }
 
 /// The closest point of one face piece to `p`, and the piece's outward
-/// normal there.
-fn closest_on_piece(piece: &Piece, p: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
-    match piece {
+/// normal there; `None` for edges and rims, which bound faces.
+fn closest_on_piece(piece: &Piece, p: &Vector3<f64>) -> Option<(Vector3<f64>, Vector3<f64>)> {
+    Some(match piece {
         Piece::Triangle {
             vertices, normal, ..
         } => (closest_on_triangle(p, vertices), *normal),
@@ -151,26 +150,8 @@ fn closest_on_piece(piece: &Piece, p: &Vector3<f64>) -> (Vector3<f64>, Vector3<f
             }
             (center + n * *radius, n)
         }
-        // Bounds of faces, never passed in.
-        Piece::Edge { ends, normals, .. } => {
-            (closest_on_segment(p, &ends[0], &ends[1]), normals[0])
-        }
-        Piece::Rim {
-            pose, radius, z, ..
-        } => {
-            let q = pose.inverse_transform_point(&Point3::from(*p));
-            let r = q.x.hypot(q.y);
-            let (cx, cy) = if r > 1e-300 {
-                (q.x / r, q.y / r)
-            } else {
-                (1.0, 0.0)
-            };
-            (
-                (pose * Point3::new(radius * cx, radius * cy, *z)).coords,
-                pose.rotation * Vector3::new(cx, cy, 0.0),
-            )
-        }
-    }
+        Piece::Edge { .. } | Piece::Rim { .. } => return None,
+    })
 }
 
 fn closest_on_segment(p: &Vector3<f64>, a: &Vector3<f64>, b: &Vector3<f64>) -> Vector3<f64> {
