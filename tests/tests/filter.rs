@@ -39,20 +39,10 @@ fn contact_series(
     Vec<Isometry3<f64>>,
     Vec<Vector3<f64>>,
 ) {
-    let shape = CollisionShape::Cylinder {
+    let loc = localizer(&CollisionShape::Cylinder {
         radius: 0.02,
         length: 0.15,
-    };
-    let s = Surface::from_shape(
-        &shape,
-        &Isometry3::identity(),
-        &SamplingOptions {
-            spacing: Some(0.002),
-            ..Default::default()
-        },
-    )
-    .unwrap();
-    let loc = VelocityLocalizer::new(s, LocalizerOptions::default()).unwrap();
+    });
     let c_star = Vector3::new(0.02 * 0.6, 0.02 * 0.8, 0.031); // on the side
     // A tangent of the side at c*: around the circumference and along the axis.
     let tangent = Vector3::new(-0.8, 0.6, 1.0).normalize();
@@ -79,6 +69,20 @@ fn contact_series(
         pose *= se3_exp(&(tw * dt));
     }
     (x_world, sets, poses, truth)
+}
+
+/// The default localizer over `shape` sampled every 2 mm.
+fn localizer(shape: &CollisionShape) -> VelocityLocalizer {
+    let s = Surface::from_shape(
+        shape,
+        &Isometry3::identity(),
+        &SamplingOptions {
+            spacing: Some(0.002),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    VelocityLocalizer::new(s, LocalizerOptions::default()).unwrap()
 }
 
 /// A step's exact candidate curve mapped to the world by the link pose.
@@ -121,12 +125,7 @@ fn run(sets: &[CandidateSet], poses: &[Isometry3<f64>], opts: FilterOptions) -> 
 #[test]
 fn converges_on_a_stationary_pivot() {
     let (x, sets, poses) = pivot_series(30, 1);
-    let opts = FilterOptions {
-        num_particles: 2000,
-        measurement_std: 0.002,
-        motion_std: 0.0003,
-        ..Default::default()
-    };
+    let opts = scene_options(MotionModel::Stationary, 0);
     let f = run(&sets, &poses, opts);
     // A pivot keeps every point whose normal line passes through the
     // contact: here the rim points above and below it, whose cones hold the
@@ -337,16 +336,7 @@ fn rolling_series(
     turn: f64,
 ) -> (Vec<CandidateSet>, Vec<Isometry3<f64>>, Vec<Vector3<f64>>) {
     let r = 0.03;
-    let s = Surface::from_shape(
-        &CollisionShape::Sphere { radius: r },
-        &Isometry3::identity(),
-        &SamplingOptions {
-            spacing: Some(0.002),
-            ..Default::default()
-        },
-    )
-    .unwrap();
-    let loc = VelocityLocalizer::new(s, LocalizerOptions::default()).unwrap();
+    let loc = localizer(&CollisionShape::Sphere { radius: r });
     let mut pose = Isometry3::new(Vector3::new(0.2, 0.1, r), Vector3::new(0.4, -0.3, 0.2));
     let (mut sets, mut poses, mut truth) = (Vec::new(), Vec::new(), Vec::new());
     let dt = 1e-3;
@@ -405,12 +395,7 @@ fn a_rolling_ball_is_tracked_within_the_measurement_noise_at_low_speed() {
     // Without the turning the candidate circles only translate, and every
     // point of the lower half-circle stays as consistent as the contact.
     let (sets, poses, _) = rolling_series(61, 0.05, 0.0);
-    let opts = FilterOptions {
-        num_particles: 2000,
-        measurement_std: 0.002,
-        motion_std: 0.0003,
-        ..Default::default()
-    };
+    let opts = scene_options(MotionModel::Stationary, 0);
     let f = run(&sets, &poses, opts);
     let spread = f
         .estimate()
@@ -436,12 +421,7 @@ fn particles_projected_onto_the_surface_stay_on_it_and_converge() {
     let s =
         Surface::from_shape(&shape, &Isometry3::identity(), &SamplingOptions::default()).unwrap();
     let pj = SurfaceProjector::new(&s).unwrap();
-    let opts = FilterOptions {
-        num_particles: 2000,
-        measurement_std: 0.002,
-        motion_std: 0.0003,
-        ..Default::default()
-    };
+    let opts = scene_options(MotionModel::Stationary, 0);
     let mut f = ParticleFilter::new(opts).unwrap();
     f.reset(&sets[0]).unwrap();
     let mut moved = 0;
