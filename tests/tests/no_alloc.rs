@@ -184,3 +184,55 @@ fn localization_allocates_nothing_in_steady_state() {
         assert_eq!(allocs() - before, 0, "tracker on {shape:?}");
     }
 }
+
+#[test]
+fn filter_steps_allocate_nothing_once_grown() {
+    use velcontact_core::filter::{CandidateSet, FilterOptions, MotionModel, ParticleFilter};
+    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    // A helix-like curve, shifted a little each step.
+    let sets: Vec<CandidateSet> = (0..40)
+        .map(|k| CandidateSet {
+            points: (0..200)
+                .map(|i| {
+                    let s = i as f64 / 199.0 * 6.0 + k as f64 * 0.01;
+                    Vector3::new(0.02 * s.cos(), 0.02 * s.sin(), 0.025 * s)
+                })
+                .collect(),
+            segments: (0..199).map(|i| [i, i + 1]).collect(),
+        })
+        .collect();
+    let motion =
+        nalgebra::Isometry3::new(Vector3::new(1e-4, 0.0, 0.0), Vector3::new(0.0, 0.0, 1e-3));
+    let mut f = ParticleFilter::new(FilterOptions {
+        num_particles: 3000,
+        motion_model: MotionModel::Mixture { switch_prob: 0.05 },
+        ..Default::default()
+    })
+    .unwrap();
+    // One worker, so that every allocation of a step is on the counted
+    // thread.
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let (warm, steady) = pool.install(|| {
+        f.reset(&sets[0]).unwrap();
+        let before = allocs();
+        for s in &sets[1..10] {
+            f.step(s, Some(&motion)).unwrap();
+        }
+        let warm = allocs() - before;
+        let before = allocs();
+        for s in &sets[10..] {
+            std::hint::black_box(f.step(s, Some(&motion)).unwrap());
+        }
+        (warm, allocs() - before)
+    });
+    // The first steps grow the buffers: proof that this thread's count sees
+    // the filter's work.
+    assert!(warm > 0, "no allocation counted while the buffers grew");
+    assert_eq!(
+        steady, 0,
+        "allocations in steady filter steps (warm-up made {warm})"
+    );
+}
