@@ -586,7 +586,7 @@ pub fn localize(
     series: &Series,
     name: &str,
     progress: Option<&indicatif::ProgressBar>,
-    mut sink: impl FnMut(&Row, &Isometry3<f64>, &[Vector3<f64>]) -> Result<()>,
+    mut sink: impl FnMut(&Row, &Isometry3<f64>, &StepCandidates) -> Result<()>,
 ) -> Result<Outcome> {
     let m = &p.model;
     let nq = m.nq();
@@ -676,7 +676,6 @@ pub fn localize(
         .iter()
         .map(|(_, l)| ContactTracker::new(l.clone(), TrackerOptions::default()))
         .collect();
-    let mut cand_pts: Vec<Vector3<f64>> = Vec::new();
     let (mut estimates, mut contacts) = (0usize, 0usize);
     // Batches of steps: kinematics and candidate sets in parallel (they are
     // independent per step), then the trackers in order (they are not).
@@ -789,16 +788,6 @@ pub fn localize(
                 };
                 contacts += in_contact[k] as usize;
                 estimates += local.is_some() as usize;
-                let c = tr.candidates();
-                cand_pts.clear();
-                if in_contact[k] {
-                    if !c.zero_set.points.is_empty() {
-                        cand_pts.extend_from_slice(&c.zero_set.points);
-                    } else {
-                        let surf = tr.localizer().surface();
-                        cand_pts.extend(c.indices.iter().map(|&i| surf.points()[i as usize]));
-                    }
-                }
                 sink(
                     &Row {
                         t_ns: series.stamps[k],
@@ -810,7 +799,11 @@ pub fn localize(
                         flag: st.flag,
                     },
                     &pose,
-                    &cand_pts,
+                    &StepCandidates {
+                        cands: tr.candidates(),
+                        surface: tr.localizer().surface(),
+                        active: in_contact[k],
+                    },
                 )?;
             }
         }
@@ -824,6 +817,29 @@ pub fn localize(
         skipped: all_skipped,
         extra_names: series.extra_names.clone(),
     })
+}
+
+/// One step's candidate set for one link as its tracker used it, read
+/// only by sinks that want it (the CSV does not).
+pub struct StepCandidates<'a> {
+    cands: &'a Candidates,
+    surface: &'a Surface,
+    active: bool,
+}
+
+impl<'a> StepCandidates<'a> {
+    /// The candidate points (link frame, m): the exact zero set's points, or
+    /// the candidate samples; none outside contact.
+    pub fn points(&self) -> impl Iterator<Item = Vector3<f64>> + 'a {
+        let (c, surface) = (self.cands, self.surface);
+        let exact = self.active && !c.zero_set.points.is_empty();
+        let sampled = self.active && !exact;
+        let zs: &'a [Vector3<f64>] = if exact { &c.zero_set.points } else { &[] };
+        let idx: &'a [u32] = if sampled { &c.indices } else { &[] };
+        zs.iter()
+            .copied()
+            .chain(idx.iter().map(move |&i| surface.points()[i as usize]))
+    }
 }
 
 /// One step and link of a batch: its twist, pose and candidate set.

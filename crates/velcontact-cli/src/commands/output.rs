@@ -18,7 +18,7 @@ use foxglove::messages::{
 use nalgebra::{Isometry3, Vector3};
 use velcontact_core::model::CollisionShape;
 
-use super::localize::{Prepared, Row};
+use super::localize::{Prepared, Row, StepCandidates};
 
 /// `geometry_msgs/msg/PointStamped` in `ros2msg` form.
 pub const POINT_STAMPED: &str = "std_msgs/Header header
@@ -263,7 +263,7 @@ impl<'p> McapOut<'p> {
         &mut self,
         r: &Row,
         link_pose: &Isometry3<f64>,
-        cands: &[Vector3<f64>],
+        cands: &StepCandidates,
     ) -> Result<()> {
         let li = r.link;
         let name = self.names[li].clone();
@@ -290,7 +290,7 @@ impl<'p> McapOut<'p> {
         }
         if r.in_contact {
             self.cloud_bytes.clear();
-            for c in cands {
+            for c in cands.points() {
                 for v in [c.x as f32, c.y as f32, c.z as f32] {
                     self.cloud_bytes.extend_from_slice(&v.to_le_bytes());
                 }
