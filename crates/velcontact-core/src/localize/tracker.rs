@@ -108,6 +108,8 @@ pub struct ContactTracker {
     steps_in_contact: usize,
     max_speed: f64,
     contact_start: Option<f64>,
+    /// Per cluster of the step: whether it is on a face (scratch).
+    face: Vec<bool>,
 }
 
 impl ContactTracker {
@@ -122,6 +124,7 @@ impl ContactTracker {
             steps_in_contact: 0,
             max_speed: 0.0,
             contact_start: None,
+            face: Vec::new(),
         }
     }
 
@@ -249,10 +252,12 @@ impl ContactTracker {
                 (None, Some((p, _))) => -(c.point - p).norm(),
                 (None, None) => c.size as f64,
             };
-            let key = |c: &super::Cluster| (on_face(c), score(c));
-            if let Some(best) = clusters.iter().max_by(|a, b| {
-                let (ka, kb) = (key(a), key(b));
-                ka.0.cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
+            // Each cluster's side once, not at every comparison.
+            self.face.clear();
+            self.face.extend(clusters.iter().map(on_face));
+            let face = &self.face;
+            if let Some((_, best)) = clusters.iter().enumerate().max_by(|(i, a), (j, b)| {
+                face[*i].cmp(&face[*j]).then(score(a).total_cmp(&score(b)))
             }) {
                 self.estimate = Some((best.point, best.normal));
                 out.flag = if clusters.len() > 1 {
