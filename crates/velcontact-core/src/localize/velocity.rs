@@ -231,30 +231,20 @@ impl VelocityLocalizer {
         out.threshold = if gate.is_some() { f64::NAN } else { eps };
         let rows = &s.rows;
         let nf = s.num_faces;
-        let accept_face = |i: usize, out: &mut Candidates| {
-            let c = rows[0][i] * va[0]
-                + rows[1][i] * va[1]
-                + rows[2][i] * va[2]
-                + rows[3][i] * va[3]
-                + rows[4][i] * va[4]
-                + rows[5][i] * va[5];
-            let thr = match gate {
-                None => eps,
-                Some((cov, k)) => k * quad(&s.row(i), cov).sqrt(),
-            };
-            if c.abs() < thr || (gate.is_some() && c.abs() <= thr) {
-                if !s.observable[i] {
-                    out.unobservable.push(i as u32);
+        // Face sample `i`, whose `c_n` = `c` is within the threshold: a
+        // candidate, unless unobservable or failing eq. 9.
+        let keep = |i: usize, c: f64, out: &mut Candidates| {
+            if !s.observable[i] {
+                out.unobservable.push(i as u32);
+                return;
+            }
+            if let Some(b) = &before {
+                if s.row(i).dot(b) <= margin {
                     return;
                 }
-                if let Some(b) = &before {
-                    if s.row(i).dot(b) <= margin {
-                        return;
-                    }
-                }
-                out.indices.push(i as u32);
-                out.normal_velocity.push(c);
             }
+            out.indices.push(i as u32);
+            out.normal_velocity.push(c);
         };
         // Without a gate: `c_n` of a whole block first, in a loop free of
         // branches that the compiler vectorizes, then the few hits.
@@ -273,7 +263,7 @@ impl VelocityLocalizer {
             }
             for (j, &cj) in c.iter().enumerate() {
                 if cj.abs() < eps {
-                    accept_face(a + j, out);
+                    keep(a + j, cj, out);
                 }
             }
         };
@@ -285,9 +275,18 @@ impl VelocityLocalizer {
                     scan_block(a, (a + BLOCK).min(nf), out);
                 }
             }
-        } else {
+        } else if let Some((cov, k)) = gate {
+            // The statistical gate `|c_n| <= k sigma`, sample by sample.
             for i in 0..nf {
-                accept_face(i, out);
+                let c = rows[0][i] * va[0]
+                    + rows[1][i] * va[1]
+                    + rows[2][i] * va[2]
+                    + rows[3][i] * va[3]
+                    + rows[4][i] * va[4]
+                    + rows[5][i] * va[5];
+                if c.abs() <= k * quad(&s.row(i), cov).sqrt() {
+                    keep(i, c, out);
+                }
             }
         }
         // Edges and corners: some normal of the cone has |c_n| within the threshold.
