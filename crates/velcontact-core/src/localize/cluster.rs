@@ -139,11 +139,16 @@ pub(crate) fn cluster_zero_set(
     let mut half_len = std::mem::take(&mut s.half);
     half_len.clear();
     half_len.resize(n, 0.0);
+    let mut degree = std::mem::take(&mut s.slot);
+    degree.clear();
+    degree.resize(n, 0);
     for seg in &zs.segments {
         s.uf.union(seg[0], seg[1]);
         let l = (zs.points[seg[1] as usize] - zs.points[seg[0] as usize]).norm() * 0.5;
-        half_len[seg[0] as usize] += l;
-        half_len[seg[1] as usize] += l;
+        for &e in seg {
+            half_len[e as usize] += l;
+            degree[e as usize] += 1;
+        }
     }
     // Join nearby points: pieces meeting at an edge, and isolated points.
     // A point inside a polyline is joined already, and pieces meet at their
@@ -153,13 +158,6 @@ pub(crate) fn cluster_zero_set(
     // all points goes quadratic when a curve runs at constant x (a loop
     // around a box).
     let mut order = std::mem::take(&mut s.order);
-    let mut degree = std::mem::take(&mut s.slot);
-    degree.clear();
-    degree.resize(n, 0);
-    for seg in &zs.segments {
-        degree[seg[0] as usize] += 1;
-        degree[seg[1] as usize] += 1;
-    }
     order.clear();
     order.extend((0..n as u32).filter(|&i| degree[i as usize] <= 1));
     let join2 = join * join;
