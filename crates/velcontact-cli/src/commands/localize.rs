@@ -1037,42 +1037,29 @@ pub fn run(args: &Args) -> Result<bool> {
             )
         })
         .collect();
-    // Files in parallel (two at a time on two cores), each to its own outputs.
-    let workers = std::thread::available_parallelism()
-        .map_or(2, |n| n.get())
-        .min(jobs.len().max(1));
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let results: Vec<std::sync::Mutex<Option<Result<Outcome>>>> =
-        jobs.iter().map(|_| std::sync::Mutex::new(None)).collect();
-    std::thread::scope(|scope| {
-        for _ in 0..workers {
-            scope.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    let Some((path, csv, mcap, pb)) = jobs.get(i) else {
-                        break;
-                    };
-                    let r = run_file(
-                        &s,
-                        &prepared,
-                        path,
-                        csv.as_deref(),
-                        mcap.as_deref(),
-                        pb.as_ref(),
-                    );
-                    if let Some(pb) = pb {
-                        pb.finish_and_clear();
-                    }
-                    *results[i].lock().expect("result slot") = Some(r);
-                }
-            });
-        }
-    });
+    // Files in parallel on the pool, each to its own outputs (each file's
+    // batches run on the same pool).
+    let results: Vec<Result<Outcome>> = jobs
+        .par_iter()
+        .map(|(path, csv, mcap, pb)| {
+            let r = run_file(
+                &s,
+                &prepared,
+                path,
+                csv.as_deref(),
+                mcap.as_deref(),
+                pb.as_ref(),
+            );
+            if let Some(pb) = pb {
+                pb.finish_and_clear();
+            }
+            r
+        })
+        .collect();
     let mut any_skipped = false;
     let mut first_error = None;
     let mut failed = 0;
     for ((path, ..), r) in jobs.iter().zip(results) {
-        let r = r.into_inner().expect("result slot").expect("every job ran");
         match r {
             Ok(out) => {
                 eprintln!(
