@@ -264,6 +264,126 @@ fn zero_sets_match_closed_forms() {
     }
 }
 
+fn box_surface(spacing: f64) -> Surface {
+    Surface::from_shape(
+        &CollisionShape::Box {
+            size: Vector3::new(0.2, 0.03, 0.02),
+        },
+        &Isometry3::identity(),
+        &opts(spacing),
+    )
+    .unwrap()
+}
+
+/// A twist whose zero set on the box runs along its long edges: a turn
+/// about the long axis `x` through a point off the box, plus a slide.
+fn edge_twist() -> Twist {
+    Twist::new(Vector3::new(0.02, 0.3, -0.2), Vector3::new(4.0, 0.3, 0.2))
+}
+
+#[test]
+fn edge_zero_sets_are_exact_and_do_not_depend_on_the_sampling() {
+    let tw = edge_twist();
+    let (fine, coarse) = (
+        localizer(box_surface(0.001))
+            .candidates(&tw, None, None)
+            .unwrap(),
+        localizer(box_surface(0.004))
+            .candidates(&tw, None, None)
+            .unwrap(),
+    );
+    // The edges are straight: the pieces are the same whatever the sample
+    // spacing, and every point has c_n = 0 at its cone normal.
+    assert_eq!(fine.zero_set.points.len(), coarse.zero_set.points.len());
+    assert_relative_eq!(
+        fine.zero_set.length(),
+        coarse.zero_set.length(),
+        max_relative = 1e-12
+    );
+    let on_edges = fine
+        .zero_set
+        .points
+        .iter()
+        .filter(|p| {
+            let at = |x: f64, h: f64| (x.abs() - h).abs() < 1e-12;
+            [at(p.y, 0.015), at(p.z, 0.01), at(p.x, 0.1)]
+                .iter()
+                .filter(|&&b| b)
+                .count()
+                >= 2
+        })
+        .count();
+    assert!(on_edges >= 4, "{on_edges} zero-set points on edges");
+    assert!(
+        fine.zero_set.points.len() < 120,
+        "{} points",
+        fine.zero_set.points.len()
+    );
+    for (p, n) in fine.zero_set.points.iter().zip(&fine.zero_set.normals) {
+        assert!(tw.normal_velocity(p, n).abs() < 1e-12);
+    }
+    // Each cluster's point is the point of its polyline nearest to the
+    // length-weighted centroid: with one cluster, nearest over all segments.
+    for c in [&fine, &coarse] {
+        let zs = &c.zero_set;
+        assert_eq!(c.clusters.len(), 1);
+        let (mut sum, mut len) = (Vector3::zeros(), 0.0);
+        for s in &zs.segments {
+            let (a, b) = (zs.points[s[0] as usize], zs.points[s[1] as usize]);
+            sum += (a + b) * 0.5 * (b - a).norm();
+            len += (b - a).norm();
+        }
+        let mean = sum / len;
+        let rep = c.clusters[0].point;
+        assert!(dist_to_zero_set(zs, &rep) < 1e-12);
+        assert!((rep - mean).norm() <= dist_to_zero_set(zs, &mean) + 1e-12);
+        assert!(c.clusters[0].normal.norm() > 1.0 - 1e-12);
+    }
+    assert!((fine.clusters[0].point - coarse.clusters[0].point).norm() < 1e-9);
+}
+
+#[test]
+fn the_sign_test_cuts_the_zero_set_where_it_changes() {
+    // Eq. 9 keeps the part of the zero set that approached before contact;
+    // the kept part must end where `c_n(t0-) = margin`, not at a sample.
+    let tw = edge_twist();
+    let tb = Twist::new(Vector3::new(0.0, -0.1, 0.3), Vector3::new(0.5, 2.0, -1.0));
+    let loc = localizer(box_surface(0.003));
+    let all = loc.candidates(&tw, None, None).unwrap();
+    let kept = loc.candidates(&tw, Some(&tb), None).unwrap();
+    let margin = loc.approach_threshold(&tb);
+    let g = |p: &Vector3<f64>, n: &Vector3<f64>| tb.normal_velocity(p, n) - margin;
+    // The expected length: each segment's part with g > 0, its normal
+    // interpolated between its ends as the zero set represents it.
+    let zs = &all.zero_set;
+    let mut expected = 0.0;
+    for s in &zs.segments {
+        let (a, b) = (s[0] as usize, s[1] as usize);
+        let m = 4000;
+        let inside = (0..m)
+            .filter(|&k| {
+                let u = (k as f64 + 0.5) / m as f64;
+                let p = zs.points[a] * (1.0 - u) + zs.points[b] * u;
+                let n = (zs.normals[a] * (1.0 - u) + zs.normals[b] * u).normalize();
+                g(&p, &n) > 0.0
+            })
+            .count();
+        expected += (zs.points[b] - zs.points[a]).norm() * inside as f64 / m as f64;
+    }
+    let got = kept.zero_set.length();
+    assert!(
+        expected > 0.0 && expected < 0.95 * zs.length(),
+        "the test must cut"
+    );
+    assert_relative_eq!(got, expected, max_relative = 2e-3);
+    // Kept points pass, but for the cuts, on the test's zero up to its
+    // linear interpolation along a segment (exact on faces; on an edge the
+    // normal turns along it): 1e-3 against point speeds of 0.3 m/s.
+    for (p, n) in kept.zero_set.points.iter().zip(&kept.zero_set.normals) {
+        assert!(g(p, n) > -1e-3, "a kept point fails the test: {}", g(p, n));
+    }
+}
+
 #[test]
 fn hierarchy_gives_the_same_set_as_a_full_scan() {
     let mut rng = Rng(8);

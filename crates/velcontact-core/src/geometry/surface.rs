@@ -102,6 +102,8 @@ pub struct Surface {
     /// For sample `num_faces + j`: its cone rows are `cone_rows[cone_start[j]..cone_start[j + 1]]`.
     pub(crate) cone_start: Vec<u32>,
     pub(crate) cone_rows: Vec<Vector6<f64>>,
+    /// `cone_rows` one array per component, for a vectorized scan.
+    pub(crate) cone_cols: [Vec<f64>; 6],
     pub(crate) cone_normals: Vec<Vector3<f64>>,
     pub(crate) observable: Vec<bool>,
     /// Orthonormal basis of the twists the link can have (empty: all).
@@ -129,6 +131,7 @@ impl Clone for Surface {
             num_faces: self.num_faces,
             cone_start: self.cone_start.clone(),
             cone_rows: self.cone_rows.clone(),
+            cone_cols: self.cone_cols.clone(),
             cone_normals: self.cone_normals.clone(),
             observable: self.observable.clone(),
             motion_basis: self.motion_basis.clone(),
@@ -248,6 +251,7 @@ impl SurfaceBuilder {
             num_faces,
             cone_start: vec![0],
             cone_rows: Vec::new(),
+            cone_cols: Default::default(),
             cone_normals: Vec::new(),
             observable: vec![true; n],
             motion_basis: Vec::new(),
@@ -293,6 +297,7 @@ impl SurfaceBuilder {
             };
         }
         s.build_blocks();
+        s.build_cone_cols();
         Ok(s)
     }
 }
@@ -310,6 +315,14 @@ pub(crate) fn block_live(b: &Block, v: &[f64; 6], eps: f64) -> bool {
 }
 
 impl Surface {
+    /// Copies `cone_rows` into `cone_cols`.
+    pub(crate) fn build_cone_cols(&mut self) {
+        for (k, col) in self.cone_cols.iter_mut().enumerate() {
+            col.clear();
+            col.extend(self.cone_rows.iter().map(|a| a[k]));
+        }
+    }
+
     pub(crate) fn build_blocks(&mut self) {
         self.blocks.clear();
         for start in (0..self.num_faces).step_by(BLOCK) {
@@ -555,6 +568,7 @@ impl Surface {
         self.cone_start = start;
         self.cone_rows = rows;
         self.cone_normals = normals;
+        self.build_cone_cols();
         self.stats.unobservable = count;
         count
     }

@@ -9,10 +9,13 @@ use crate::geometry::Surface;
 /// in space.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Cluster {
-    /// Representative point (link frame, m): the member nearest to the
-    /// members' (weighted) mean, so it lies on the surface.
+    /// Representative point (link frame, m), on the candidates nearest to
+    /// their (weighted) mean, so it lies on the surface: for samples the
+    /// member nearest to it; for a zero set the point of the cluster's
+    /// polyline nearest to it (independent of how finely it is sampled).
     pub point: Vector3<f64>,
-    /// The normal at the representative point.
+    /// The normal at the representative point (on a zero-set segment, the
+    /// normalized interpolation of its ends' normals).
     pub normal: Vector3<f64>,
     /// RMS distance of the members from their mean (m).
     pub spread: f64,
@@ -70,6 +73,7 @@ pub(crate) struct ClusterScratch {
 fn finish(
     points: &[Vector3<f64>],
     normals: &[Vector3<f64>],
+    segments: &[[u32; 2]],
     weights: impl Fn(usize) -> f64,
     lengths: impl Fn(usize) -> f64,
     s: &mut ClusterScratch,
@@ -122,6 +126,28 @@ fn finish(
             size: e.2,
             length: e.3,
         });
+    }
+    // On a polyline, the nearest point may lie inside a segment.
+    for seg in segments {
+        let (a, b) = (seg[0] as usize, seg[1] as usize);
+        let k = s.label[a] as usize;
+        let (pa, d) = (points[a], points[b] - points[a]);
+        let dd = d.norm_squared();
+        if dd <= 0.0 {
+            continue;
+        }
+        let u = ((s.sums[k].0 - pa).dot(&d) / dd).clamp(0.0, 1.0);
+        if u <= 0.0 || u >= 1.0 {
+            continue;
+        }
+        let p = pa + d * u;
+        let d2 = (p - s.sums[k].0).norm_squared();
+        if d2 < s.best[k].0 {
+            s.best[k].0 = d2;
+            let n = normals[a] * (1.0 - u) + normals[b] * u;
+            out[k].point = p;
+            out[k].normal = n.try_normalize(1e-300).unwrap_or(normals[a]);
+        }
     }
 }
 
@@ -184,6 +210,7 @@ pub(crate) fn cluster_zero_set(
     finish(
         &zs.points,
         &zs.normals,
+        &zs.segments,
         |i| if hl[i] > 0.0 { hl[i] } else { 1.0 },
         |i| hl[i],
         s,
@@ -248,6 +275,7 @@ pub(crate) fn cluster_samples(
     finish(
         pts,
         nrm,
+        &[],
         |k| w[idx[k] as usize].max(1e-300),
         |_| 0.0,
         s,

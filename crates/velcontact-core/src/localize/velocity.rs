@@ -93,6 +93,9 @@ pub struct Candidates {
     pub threshold: f64,
     scratch: ClusterScratch,
     remap: Vec<u32>,
+    vals: Vec<f64>,
+    cone_c: Vec<f64>,
+    cone_b: Vec<f64>,
     pts: Vec<Vector3<f64>>,
     nrm: Vec<Vector3<f64>>,
 }
@@ -289,28 +292,41 @@ impl VelocityLocalizer {
                 }
             }
         }
-        // Edges and corners: some normal of the cone has |c_n| within the threshold.
+        // Edges and corners: some normal of the cone has |c_n| within the
+        // threshold. `c_n` (and `c_n(t0-)`) of every cone row first, in one
+        // vectorized pass over the columns, then each cone's range.
+        let mut cvals = std::mem::take(&mut out.cone_c);
+        let mut bvals = std::mem::take(&mut out.cone_b);
+        dot_cols(&s.cone_cols, &va, &mut cvals);
+        if let Some(b) = &before {
+            dot_cols(
+                &s.cone_cols,
+                &[b[0], b[1], b[2], b[3], b[4], b[5]],
+                &mut bvals,
+            );
+        }
         for j in 0..s.len() - nf {
             let i = nf + j;
             let (a0, a1) = (s.cone_start[j] as usize, s.cone_start[j + 1] as usize);
-            let (mut lo, mut hi, mut sig, mut any_before) =
-                (f64::INFINITY, f64::NEG_INFINITY, 0.0f64, before.is_none());
-            for a in &s.cone_rows[a0..a1] {
-                let c = a.dot(&v);
-                lo = lo.min(c);
-                hi = hi.max(c);
-                if let Some((cov, _)) = gate {
-                    sig = sig.max(quad(a, cov).sqrt());
-                }
-                if let Some(b) = &before {
-                    any_before |= a.dot(b) > margin;
-                }
+            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+            for &c in &cvals[a0..a1] {
+                lo = if c < lo { c } else { lo };
+                hi = if c > hi { c } else { hi };
             }
             let thr = match gate {
                 None => eps,
-                Some((_, k)) => k * sig,
+                Some((cov, k)) => {
+                    let sig = s.cone_rows[a0..a1]
+                        .iter()
+                        .fold(0.0f64, |m, a| m.max(quad(a, cov).sqrt()));
+                    k * sig
+                }
             };
-            if lo <= thr && hi >= -thr && (any_before || !s.observable[i]) {
+            if !(lo <= thr && hi >= -thr) {
+                continue;
+            }
+            let any_before = before.is_none() || bvals[a0..a1].iter().any(|&x| x > margin);
+            if any_before || !s.observable[i] {
                 if s.observable[i] {
                     out.indices.push(i as u32);
                     out.normal_velocity.push(if lo <= 0.0 && hi >= 0.0 {
@@ -325,11 +341,19 @@ impl VelocityLocalizer {
                 }
             }
         }
+        out.cone_c = cvals;
+        out.cone_b = bvals;
         if self.options.exact && s.exact_available() && out.status == MotionStatus::Ok {
             let tiny = 1e-12 * vmax;
             extract_with(s, twist, tiny, &mut out.zero_set, &mut out.remap);
             if let Some(tb) = twist_before {
-                filter_zero_set_before(&mut out.zero_set, tb, margin, &mut out.remap);
+                filter_zero_set_before(
+                    &mut out.zero_set,
+                    tb,
+                    margin,
+                    &mut out.vals,
+                    &mut out.remap,
+                );
             }
             cluster_zero_set(
                 &out.zero_set,
@@ -417,10 +441,37 @@ fn count_range(r: &[Vec<f64>; 6], va: &[f64; 6], a: usize, e: usize, eps: f64) -
     n
 }
 
-/// Keeps the zero-set points with `c_n(t0-) > margin` (eq. 9).
-fn filter_zero_set_before(zs: &mut ZeroSet, tb: &Twist, margin: f64, remap: &mut Vec<u32>) {
-    zs.retain(
-        |z, i| z.normals[i].dot(&(tb.linear + tb.angular.cross(&z.points[i]))) > margin,
+/// `out[k] = cols[..][k] . v` for every row `k` of a column-stored matrix.
+fn dot_cols(cols: &[Vec<f64>; 6], v: &[f64; 6], out: &mut Vec<f64>) {
+    let n = cols[0].len();
+    out.clear();
+    out.resize(n, 0.0);
+    let (r0, r1, r2, r3, r4, r5) = (
+        &cols[0][..n],
+        &cols[1][..n],
+        &cols[2][..n],
+        &cols[3][..n],
+        &cols[4][..n],
+        &cols[5][..n],
+    );
+    for (i, o) in out.iter_mut().enumerate() {
+        *o =
+            r0[i] * v[0] + r1[i] * v[1] + r2[i] * v[2] + r3[i] * v[3] + r4[i] * v[4] + r5[i] * v[5];
+    }
+}
+
+/// Keeps the parts of the zero set with `c_n(t0-) > margin` (eq. 9),
+/// cutting segments where the test changes.
+fn filter_zero_set_before(
+    zs: &mut ZeroSet,
+    tb: &Twist,
+    margin: f64,
+    vals: &mut Vec<f64>,
+    remap: &mut Vec<u32>,
+) {
+    zs.retain_cut(
+        |p, n| n.dot(&(tb.linear + tb.angular.cross(p))) - margin,
+        vals,
         remap,
     );
 }

@@ -86,6 +86,40 @@ impl ZeroSet {
         });
     }
 
+    /// Keeps the parts of the zero set where `g(point, normal) > 0`: the
+    /// points where it holds, and the segments between them; a segment
+    /// with one end kept is cut where `g` crosses zero, interpolated
+    /// linearly (exact on flat faces, where `g` is affine along it), so the
+    /// kept part ends where the test does, not at the last sample.
+    /// `vals` and `remap` are scratch.
+    pub(crate) fn retain_cut(
+        &mut self,
+        g: impl Fn(&Vector3<f64>, &Vector3<f64>) -> f64,
+        vals: &mut Vec<f64>,
+        remap: &mut Vec<u32>,
+    ) {
+        let n0 = self.points.len();
+        vals.clear();
+        vals.extend((0..n0).map(|i| g(&self.points[i], &self.normals[i])));
+        for k in 0..self.segments.len() {
+            let [a, b] = self.segments[k];
+            let (va, vb) = (vals[a as usize], vals[b as usize]);
+            if (va > 0.0) == (vb > 0.0) {
+                continue;
+            }
+            let u = va / (va - vb);
+            let (pa, pb) = (self.points[a as usize], self.points[b as usize]);
+            let (na, nb) = (self.normals[a as usize], self.normals[b as usize]);
+            let n = (na * (1.0 - u) + nb * u)
+                .try_normalize(1e-300)
+                .unwrap_or(na);
+            let m = self.push(pa + (pb - pa) * u, n, self.elements[a as usize]);
+            self.segments[k] = if va > 0.0 { [a, m] } else { [m, b] };
+        }
+        let v = &*vals;
+        self.retain(|_, i| i >= n0 || v[i] > 0.0, remap);
+    }
+
     /// Total length of the segments (m).
     pub fn length(&self) -> f64 {
         self.segments
@@ -179,7 +213,7 @@ pub(crate) fn extract_with(
                 element,
             } => {
                 let (active, k) = observable_normals(surface, ends, normals);
-                edge_zero_set(twist, ends, &active[..k], *element, tiny, fine, out);
+                edge_zero_set(twist, ends, &active[..k], *element, tiny, out);
             }
             Piece::Sphere {
                 center,
@@ -419,7 +453,6 @@ fn edge_zero_set(
     normals: &[Vector3<f64>],
     element: u32,
     tiny: f64,
-    fine: f64,
     out: &mut ZeroSet,
 ) {
     let len = (ends[1] - ends[0]).norm();
@@ -444,7 +477,15 @@ fn edge_zero_set(
     }
     let cuts = &mut cuts[..nc];
     cuts.sort_by(f64::total_cmp);
-    let m = ((len / fine).ceil() as usize).max(1);
+    let (g1, g2) = match normals {
+        [n1, n2, ..] => (
+            [cn(t, &ends[0], n1), cn(t, &ends[1], n1)],
+            [cn(t, &ends[0], n2), cn(t, &ends[1], n2)],
+        ),
+        _ => ([0.0; 2], [0.0; 2]),
+    };
+    // f_i(s) = g_i[0] + s (g_i[1] - g_i[0]).
+    let f = |g: &[f64; 2], s: f64| g[0] + s * (g[1] - g[0]);
     for w in cuts.windows(2) {
         let (a, b) = (w[0], w[1]);
         if b - a <= 1e-12 {
@@ -454,12 +495,47 @@ fn edge_zero_set(
         if cone_zero_normal(t, &mid, normals, tiny).is_none() {
             continue;
         }
-        // Sample the interval finely (its normal varies along it).
-        let k = ((m as f64 * (b - a)).ceil() as usize).max(1);
+        // The positions are exact for any sampling (the edge is straight);
+        // the points are there for the normal, which turns along the
+        // interval: `n ~ (1 - u) n1 + u n2` with `u = |f1| / (|f1| + |f2|)`.
+        // Sample `u` uniformly, at most 1/8 apart (about 11 degrees on a
+        // right-angled edge), independent of the edge's length; `s(u)`
+        // solves `(1 - u)|f1(s)| = u |f2(s)|`, linear in `s` as both keep
+        // their sign inside the interval.
+        let sm = 0.5 * (a + b);
+        let (sg1, sg2) = (f(&g1, sm).signum(), f(&g2, sm).signum());
+        let u_at = |s: f64| {
+            let (h1, h2) = ((sg1 * f(&g1, s)).max(0.0), (sg2 * f(&g2, s)).max(0.0));
+            if h1 + h2 > 0.0 { h1 / (h1 + h2) } else { 0.5 }
+        };
+        let (ua, ub) = (u_at(a), u_at(b));
+        let k = if normals.len() >= 2 {
+            ((ub - ua).abs() * EDGE_NORMAL_STEPS).ceil().max(1.0) as usize
+        } else {
+            1
+        };
+        let (d1, d2) = (sg1 * (g1[1] - g1[0]), sg2 * (g2[1] - g2[0]));
+        let (e1, e2) = (sg1 * g1[0], sg2 * g2[0]);
+        let s_of = |q: usize| {
+            if q == 0 {
+                return a;
+            }
+            if q == k {
+                return b;
+            }
+            let u = ua + (ub - ua) * q as f64 / k as f64;
+            // (1 - u)(e1 + s d1) = u (e2 + s d2).
+            let den = (1.0 - u) * d1 - u * d2;
+            let s = (u * e2 - (1.0 - u) * e1) / den;
+            if s.is_finite() {
+                s.clamp(a, b)
+            } else {
+                a + (b - a) * q as f64 / k as f64
+            }
+        };
         let mut prev = None;
         for q in 0..=k {
-            let s = a + (b - a) * q as f64 / k as f64;
-            let c = at(s);
+            let c = at(s_of(q));
             let n = tangent_cone_normal(t, &c, normals);
             let i = out.push(c, n, element);
             if let Some(p) = prev {
@@ -469,6 +545,10 @@ fn edge_zero_set(
         }
     }
 }
+
+/// Edge zero sets are sampled at `1 / EDGE_NORMAL_STEPS` steps of the
+/// cone parameter `u` (see [`edge_zero_set`]).
+const EDGE_NORMAL_STEPS: f64 = 8.0;
 
 /// The normals (at most two) that the motion can observe at `pts`.
 fn observable_normals(
