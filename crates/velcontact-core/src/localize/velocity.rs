@@ -7,7 +7,7 @@ use rayon::prelude::*;
 use super::cluster::{Cluster, ClusterScratch, cluster_samples, cluster_zero_set};
 use super::zero_set::{ZeroSet, extract_with};
 use crate::geometry::Surface;
-use crate::geometry::surface_internals::{BLOCK, block_live};
+use crate::geometry::surface_internals::{BLOCK, SUPER, block_live};
 use crate::spatial::Twist;
 use crate::{Error, Result};
 
@@ -249,34 +249,28 @@ impl VelocityLocalizer {
             out.indices.push(i as u32);
             out.normal_velocity.push(c);
         };
-        // Without a gate: `c_n` of a whole block first, in a loop free of
-        // branches that the compiler vectorizes, then the few hits.
-        let scan_block = |a: usize, e: usize, out: &mut Candidates| {
-            let mut c = [0.0f64; BLOCK];
-            let c = &mut c[..e - a];
-            let r = |k: usize| &rows[k][a..e];
-            let (r0, r1, r2, r3, r4, r5) = (r(0), r(1), r(2), r(3), r(4), r(5));
-            for (j, c) in c.iter_mut().enumerate() {
-                *c = r0[j] * va[0]
-                    + r1[j] * va[1]
-                    + r2[j] * va[2]
-                    + r3[j] * va[3]
-                    + r4[j] * va[4]
-                    + r5[j] * va[5];
-            }
-            for (j, &cj) in c.iter().enumerate() {
-                if cj.abs() < eps {
-                    keep(a + j, cj, out);
-                }
-            }
-        };
         if gate.is_none() {
-            if self.options.hierarchy {
-                s.for_each_live_block(&va, eps, |a, e| scan_block(a, e, out));
-            } else {
-                for a in (0..nf).step_by(BLOCK) {
-                    scan_block(a, (a + BLOCK).min(nf), out);
+            scan_faces(s, &va, eps, self.options.hierarchy, out);
+            if before.is_some() || s.stats.unobservable > 0 {
+                // The hits that need a further test, filtered in place.
+                let mut w = 0;
+                for r in 0..out.indices.len() {
+                    let (i, c) = (out.indices[r], out.normal_velocity[r]);
+                    if !s.observable[i as usize] {
+                        out.unobservable.push(i);
+                        continue;
+                    }
+                    if let Some(b) = &before {
+                        if s.row(i as usize).dot(b) <= margin {
+                            continue;
+                        }
+                    }
+                    out.indices[w] = i;
+                    out.normal_velocity[w] = c;
+                    w += 1;
                 }
+                out.indices.truncate(w);
+                out.normal_velocity.truncate(w);
             }
         } else if let Some((cov, k)) = gate {
             // The statistical gate `|c_n| <= k sigma`, sample by sample.
@@ -305,37 +299,62 @@ impl VelocityLocalizer {
                 &mut bvals,
             );
         }
-        for j in 0..s.len() - nf {
-            let i = nf + j;
-            let (a0, a1) = (s.cone_start[j] as usize, s.cone_start[j + 1] as usize);
-            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-            for &c in &cvals[a0..a1] {
-                lo = if c < lo { c } else { lo };
-                hi = if c > hi { c } else { hi };
+        // The cones within the threshold as a bit mask per 64 samples (no
+        // branch per sample: which edges qualify is not predictable), then
+        // one iteration per hit.
+        let ne = s.len() - nf;
+        let (mut los, mut his) = ([0.0f64; 64], [0.0f64; 64]);
+        for j0 in (0..ne).step_by(64) {
+            let j1 = (j0 + 64).min(ne);
+            let mut mask = 0u64;
+            for j in j0..j1 {
+                let (a0, a1) = (s.cone_start[j] as usize, s.cone_start[j + 1] as usize);
+                // Edges have two normals (a well-predicted branch); corners
+                // and mesh vertices more.
+                let (lo, hi) = if a1 == a0 + 2 {
+                    let (x, y) = (cvals[a0], cvals[a0 + 1]);
+                    (if x < y { x } else { y }, if x < y { y } else { x })
+                } else {
+                    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+                    for &c in &cvals[a0..a1] {
+                        lo = if c < lo { c } else { lo };
+                        hi = if c > hi { c } else { hi };
+                    }
+                    (lo, hi)
+                };
+                let thr = match gate {
+                    None => eps,
+                    Some((cov, k)) => {
+                        let sig = s.cone_rows[a0..a1]
+                            .iter()
+                            .fold(0.0f64, |m, a| m.max(quad(a, cov).sqrt()));
+                        k * sig
+                    }
+                };
+                los[j - j0] = lo;
+                his[j - j0] = hi;
+                mask |= u64::from((lo <= thr) & (hi >= -thr)) << (j - j0);
             }
-            let thr = match gate {
-                None => eps,
-                Some((cov, k)) => {
-                    let sig = s.cone_rows[a0..a1]
-                        .iter()
-                        .fold(0.0f64, |m, a| m.max(quad(a, cov).sqrt()));
-                    k * sig
-                }
-            };
-            if !(lo <= thr && hi >= -thr) {
-                continue;
-            }
-            let any_before = before.is_none() || bvals[a0..a1].iter().any(|&x| x > margin);
-            if any_before || !s.observable[i] {
+            while mask != 0 {
+                let q = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                let (j, lo, hi) = (j0 + q, los[q], his[q]);
+                let i = nf + j;
+                let any_before = before.is_none() || {
+                    let (a0, a1) = (s.cone_start[j] as usize, s.cone_start[j + 1] as usize);
+                    bvals[a0..a1].iter().any(|&x| x > margin)
+                };
                 if s.observable[i] {
-                    out.indices.push(i as u32);
-                    out.normal_velocity.push(if lo <= 0.0 && hi >= 0.0 {
-                        0.0
-                    } else if lo > 0.0 {
-                        lo
-                    } else {
-                        hi
-                    });
+                    if any_before {
+                        out.indices.push(i as u32);
+                        out.normal_velocity.push(if lo <= 0.0 && hi >= 0.0 {
+                            0.0
+                        } else if lo > 0.0 {
+                            lo
+                        } else {
+                            hi
+                        });
+                    }
                 } else {
                     out.unobservable.push(i as u32);
                 }
@@ -441,11 +460,115 @@ fn count_range(r: &[Vec<f64>; 6], va: &[f64; 6], a: usize, e: usize, eps: f64) -
     n
 }
 
+/// Algorithm 1's scan of the face samples without a gate: appends every
+/// face sample with `|a . V| < eps` (and its `c_n`) to `out.indices` and
+/// `out.normal_velocity`, skipping the blocks whose bounds exclude it.
+fn scan_faces(s: &Surface, va: &[f64; 6], eps: f64, hierarchy: bool, out: &mut Candidates) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, the only feature the function enables;
+        // calling a `target_feature` function is otherwise safe code.
+        #[allow(unsafe_code)]
+        return unsafe { scan_faces_avx2(s, va, eps, hierarchy, out) };
+    }
+    scan_faces_impl(s, va, eps, hierarchy, out)
+}
+
+/// [`scan_faces_impl`] compiled for AVX2: four lanes where baseline x86-64
+/// has two. The arithmetic is the same (no fused multiply-add), so the set
+/// is.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn scan_faces_avx2(s: &Surface, va: &[f64; 6], eps: f64, hierarchy: bool, out: &mut Candidates) {
+    scan_faces_impl(s, va, eps, hierarchy, out)
+}
+
+#[inline(always)]
+fn scan_faces_impl(s: &Surface, va: &[f64; 6], eps: f64, hierarchy: bool, out: &mut Candidates) {
+    let nf = s.num_faces;
+    if !hierarchy {
+        for a in (0..nf).step_by(BLOCK) {
+            scan_block(&s.rows, va, eps, a, (a + BLOCK).min(nf), out);
+        }
+        return;
+    }
+    // The blocks whose bounds meet the band, through their superblocks (as
+    // `Surface::for_each_live_block`, written out so that the kernel is
+    // inlined into this function and built with its target features).
+    for (si, sb) in s.superblocks.iter().enumerate() {
+        if !block_live(sb, va, eps) {
+            continue;
+        }
+        let first = si * SUPER;
+        for (k, b) in s.blocks[first..(first + SUPER).min(s.blocks.len())]
+            .iter()
+            .enumerate()
+        {
+            if block_live(b, va, eps) {
+                let bi = first + k;
+                scan_block(
+                    &s.rows,
+                    va,
+                    eps,
+                    bi * BLOCK,
+                    ((bi + 1) * BLOCK).min(nf),
+                    out,
+                );
+            }
+        }
+    }
+}
+
+// The hit mask is a `u64`, one bit per sample of a block.
+const _: () = assert!(BLOCK <= 64);
+
+/// The face samples `a..e` (at most one block) with `|a . V| < eps`:
+/// `c_n` of the whole block first, in a loop free of branches that the
+/// compiler vectorizes, then the few hits.
+#[inline(always)]
+fn scan_block(
+    rows: &[Vec<f64>; 6],
+    va: &[f64; 6],
+    eps: f64,
+    a: usize,
+    e: usize,
+    out: &mut Candidates,
+) {
+    let mut c = [0.0f64; BLOCK];
+    let c = &mut c[..e - a];
+    let r = |k: usize| &rows[k][a..e];
+    let (r0, r1, r2, r3, r4, r5) = (r(0), r(1), r(2), r(3), r(4), r(5));
+    for (j, c) in c.iter_mut().enumerate() {
+        *c = r0[j] * va[0]
+            + r1[j] * va[1]
+            + r2[j] * va[2]
+            + r3[j] * va[3]
+            + r4[j] * va[4]
+            + r5[j] * va[5];
+    }
+    // The hits as a bit mask (a compare and a movemask per vector), then
+    // one iteration per hit rather than a branch per sample.
+    let mut mask = 0u64;
+    for (j, &cj) in c.iter().enumerate() {
+        mask |= u64::from(cj.abs() < eps) << j;
+    }
+    while mask != 0 {
+        let j = mask.trailing_zeros() as usize;
+        mask &= mask - 1;
+        out.indices.push((a + j) as u32);
+        out.normal_velocity.push(c[j]);
+    }
+}
+
 /// `out[k] = cols[..][k] . v` for every row `k` of a column-stored matrix.
 fn dot_cols(cols: &[Vec<f64>; 6], v: &[f64; 6], out: &mut Vec<f64>) {
     let n = cols[0].len();
-    out.clear();
-    out.resize(n, 0.0);
+    // Every entry is written below: resize only when the size changes, so
+    // that a steady loop does not clear the buffer first.
+    if out.len() != n {
+        out.clear();
+        out.resize(n, 0.0);
+    }
     let (r0, r1, r2, r3, r4, r5) = (
         &cols[0][..n],
         &cols[1][..n],
@@ -592,5 +715,47 @@ impl VelocityLocalizer {
                 n
             })
             .sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::SamplingOptions;
+    use crate::model::CollisionShape;
+    use nalgebra::Isometry3;
+
+    /// The AVX2 build of the face scan finds the same samples with the same
+    /// bits as the baseline build, with and without the block hierarchy.
+    #[test]
+    fn face_scan_builds_agree() {
+        let s = Surface::from_shape(
+            &CollisionShape::Capsule {
+                radius: 0.03,
+                length: 0.2,
+            },
+            &Isometry3::identity(),
+            &SamplingOptions {
+                spacing: Some(0.002),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let mut rng = crate::rng::SplitMix64::new(3);
+        for _ in 0..50 {
+            let va: [f64; 6] = std::array::from_fn(|_| rng.normal());
+            let eps = 0.05 * rng.uniform();
+            for hierarchy in [true, false] {
+                let (mut a, mut b) = (Candidates::default(), Candidates::default());
+                scan_faces_impl(&s, &va, eps, hierarchy, &mut a);
+                scan_faces(&s, &va, eps, hierarchy, &mut b);
+                assert_eq!(a.indices, b.indices);
+                let bits = |c: &Candidates| -> Vec<u64> {
+                    c.normal_velocity.iter().map(|x| x.to_bits()).collect()
+                };
+                assert_eq!(bits(&a), bits(&b));
+                assert!(!a.indices.is_empty());
+            }
+        }
     }
 }
