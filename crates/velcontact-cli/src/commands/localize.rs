@@ -24,6 +24,7 @@ use velcontact_core::model::{LinkId, LoadOptions, Model};
 use velcontact_core::signal::finite_difference;
 use velcontact_core::spatial::Twist;
 
+use super::fixed::Line;
 use super::log::{self, BaseSample, Msg, Topics};
 use super::output::McapOut;
 
@@ -586,7 +587,7 @@ pub fn localize(
     series: &Series,
     name: &str,
     progress: Option<&indicatif::ProgressBar>,
-    mut sink: impl FnMut(&Row, &Isometry3<f64>, &StepCandidates) -> Result<()>,
+    mut sink: impl FnMut(&Row, &Isometry3<f64>, &StepCandidates) -> Result<()> + Send,
 ) -> Result<Outcome> {
     let m = &p.model;
     let nq = m.nq();
@@ -678,21 +679,29 @@ pub fn localize(
         .collect();
     let (mut estimates, mut contacts) = (0usize, 0usize);
     // Batches of steps: kinematics and candidate sets in parallel (they are
-    // independent per step), then the trackers in order (they are not).
-    // Each slot holds its own candidate buffers: 256 steps keep them in
-    // cache (2048 ran 35% slower). Overlapping the trackers of one batch
-    // with the next batch's computation was tried and ran 15% slower on
-    // two cores (three busy threads).
+    // independent per step), then the trackers and the sink in order (they
+    // are not). Each slot holds its own candidate buffers: 256 steps keep
+    // them in cache (2048 ran 35% slower). The trackers and sink of one
+    // batch run beside the computation of the next, through `rayon::join`
+    // on the pool's own threads: on two cores, one thread starts the next
+    // batch while the other runs the serial part, then joins it. (A
+    // dedicated thread for the serial part ran 15% slower: three busy
+    // threads on two cores.)
     const BATCH: usize = 256;
-    let mut slots: Vec<Slot> = (0..BATCH.min(steps) * nl)
-        .map(|_| Slot::default())
-        .collect();
+    let cap = BATCH.min(steps) * nl;
+    let mut cur: Vec<Slot> = (0..cap).map(|_| Slot::default()).collect();
+    let mut next: Vec<Slot> = (0..cap).map(|_| Slot::default()).collect();
     let mut poses: Vec<Isometry3<f64>> = if s.position {
         vec![Isometry3::identity(); (BATCH.min(steps) + 1) * nl]
     } else {
         Vec::new()
     };
-    for k0 in (0..steps).step_by(BATCH) {
+    let (usable, in_contact, t) = (&usable, &in_contact, &t);
+    let base = &base;
+    // Kinematics and candidate sets of the batch starting at `k0`; `poses`
+    // holds the link poses of the step before the batch on entry and of
+    // its last step on exit (the position method's finite motion).
+    let compute = |k0: usize, slots: &mut [Slot], poses: &mut [Isometry3<f64>]| {
         let k1 = (k0 + BATCH).min(steps);
         if let Some(pb) = progress {
             pb.set_position(k0 as u64);
@@ -707,14 +716,12 @@ pub fn localize(
                     if !usable[k] {
                         return;
                     }
-                    if let Err(e) = step_kinematics(m, data, p, series, qd, &base, k, slots) {
+                    if let Err(e) = step_kinematics(m, data, p, series, qd, base, k, slots) {
                         slots[0].err =
                             Some(e.context(format!("{name}: joint state at t = {:.6} s", t[k])));
                     }
                 },
             );
-        // The link poses of the batch, after those of the step before it,
-        // for the position method's finite motion.
         if s.position {
             for j in 0..k1 - k0 {
                 for li in 0..nl {
@@ -722,7 +729,7 @@ pub fn localize(
                 }
             }
         }
-        let poses_ref = &poses;
+        let poses_ref = &*poses;
         slots[..(k1 - k0) * nl]
             .par_chunks_mut(nl)
             .enumerate()
@@ -757,6 +764,10 @@ pub fn localize(
                 poses[li] = slots[(k1 - k0 - 1) * nl + li].pose;
             }
         }
+    };
+    // The trackers and the sink over the computed batch starting at `k0`.
+    let mut serial = |k0: usize, slots: &mut [Slot]| -> Result<()> {
+        let k1 = (k0 + BATCH).min(steps);
         for k in k0..k1 {
             if !usable[k] {
                 continue;
@@ -807,6 +818,24 @@ pub fn localize(
                 )?;
             }
         }
+        Ok(())
+    };
+    if steps > 0 {
+        compute(0, &mut cur, &mut poses);
+    }
+    for k0 in (0..steps).step_by(BATCH) {
+        let k_next = k0 + BATCH;
+        let done = if k_next < steps {
+            let (done, ()) = rayon::join(
+                || serial(k0, &mut cur),
+                || compute(k_next, &mut next, &mut poses),
+            );
+            done
+        } else {
+            serial(k0, &mut cur)
+        };
+        done?;
+        std::mem::swap(&mut cur, &mut next);
     }
     let mut all_skipped = series.scan.skipped.clone();
     all_skipped.extend(skipped);
@@ -884,24 +913,39 @@ fn step_kinematics(
 /// The CSV header.
 pub const CSV_HEADER: &str = "t,link,in_contact,x,y,z,wx,wy,wz,n_candidates,flag";
 
-/// Writes one CSV row (no allocation: numbers are formatted straight into
-/// the writer).
+/// Writes one CSV row (no allocation: numbers are formatted into a stack
+/// buffer, with the same text as `{:.9}`, and written at once).
 pub fn write_csv_row(w: &mut impl Write, link: &str, r: &Row) -> std::io::Result<()> {
-    write!(
-        w,
-        "{}.{:09},{},{}",
-        r.t_ns.div_euclid(1_000_000_000),
-        r.t_ns.rem_euclid(1_000_000_000),
-        link,
-        r.in_contact as u8
-    )?;
+    let mut l = Line::default();
+    let secs = r.t_ns.div_euclid(1_000_000_000);
+    if secs < 0 {
+        l.push(b"-");
+    }
+    l.push_u64(secs.unsigned_abs());
+    l.push(b".");
+    l.push_9(r.t_ns.rem_euclid(1_000_000_000) as u64);
+    l.push(b",");
+    w.write_all(l.as_bytes())?;
+    w.write_all(link.as_bytes())?;
+    let mut l = Line::default();
+    l.push(if r.in_contact { b",1" } else { b",0" });
     for v in [r.local, r.world] {
         match v {
-            Some(v) => write!(w, ",{:.9},{:.9},{:.9}", v.x, v.y, v.z)?,
-            None => w.write_all(b",nan,nan,nan")?,
+            Some(v) => {
+                for x in [v.x, v.y, v.z] {
+                    l.push(b",");
+                    l.push_f64_9(x);
+                }
+            }
+            None => l.push(b",nan,nan,nan"),
         }
     }
-    writeln!(w, ",{},{}", r.n_candidates, r.flag.name())
+    l.push(b",");
+    l.push_u64(r.n_candidates as u64);
+    l.push(b",");
+    l.push(r.flag.name().as_bytes());
+    l.push(b"\n");
+    w.write_all(l.as_bytes())
 }
 
 /// `<path>.tmp` beside `path`.
@@ -953,13 +997,14 @@ fn run_file(
     }
     let link_names: Vec<&str> = s.links.iter().map(|l| l.0.as_str()).collect();
     // Outputs go to temporary files, renamed only when all went well.
-    let mut csv_out: Box<dyn Write> = match csv {
+    // `Send`: the sink runs on the pool's threads (see `localize`).
+    let mut csv_out: Box<dyn Write + Send> = match csv {
         Some(c) => Box::new(std::io::BufWriter::with_capacity(
             1 << 20,
             std::fs::File::create(tmp_path(c))
                 .with_context(|| format!("creating {}", tmp_path(c).display()))?,
         )),
-        None => Box::new(std::io::BufWriter::new(std::io::stdout().lock())),
+        None => Box::new(std::io::BufWriter::new(std::io::stdout())),
     };
     let mut mcap_out = match mcap {
         Some(o) => Some(McapOut::create(&tmp_path(o), p, &link_names)?),
@@ -1104,5 +1149,53 @@ pub fn run(args: &Args) -> Result<bool> {
         Some(e) if !many => Err(e),
         Some(_) => bail!("{failed} of {} inputs failed (see above)", jobs.len()),
         None => Ok(any_skipped),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_rows_match_the_standard_formatting() {
+        for (t_ns, local, flag) in [
+            (
+                1_700_000_000_123_456_789i64,
+                Some(Vector3::new(0.012345678951, -0.5, 1e-12)),
+                TrackFlag::Tracked,
+            ),
+            (-1_500_000_000, None, TrackFlag::NoContact),
+            (
+                0,
+                Some(Vector3::new(-0.0, 3.0, -2.5e-10)),
+                TrackFlag::Ambiguous,
+            ),
+        ] {
+            let r = Row {
+                t_ns,
+                link: 0,
+                in_contact: local.is_some(),
+                local,
+                world: local.map(|v| v * 2.0),
+                n_candidates: 224,
+                flag,
+            };
+            let mut got = Vec::new();
+            write_csv_row(&mut got, "foot_link", &r).unwrap();
+            let mut want = format!(
+                "{}.{:09},foot_link,{}",
+                t_ns.div_euclid(1_000_000_000),
+                t_ns.rem_euclid(1_000_000_000),
+                r.in_contact as u8
+            );
+            for v in [r.local, r.world] {
+                match v {
+                    Some(v) => want += &format!(",{:.9},{:.9},{:.9}", v.x, v.y, v.z),
+                    None => want += ",nan,nan,nan",
+                }
+            }
+            want += &format!(",224,{}\n", flag.name());
+            assert_eq!(String::from_utf8(got).unwrap(), want);
+        }
     }
 }

@@ -1,5 +1,6 @@
 //! Subcommands, and the log reading and writing they share.
 pub mod demo;
+pub mod fixed;
 pub mod info;
 pub mod inspect;
 pub mod localize;
