@@ -562,6 +562,25 @@ fn scan_block(
 
 /// `out[k] = cols[..][k] . v` for every row `k` of a column-stored matrix.
 fn dot_cols(cols: &[Vec<f64>; 6], v: &[f64; 6], out: &mut Vec<f64>) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, the only feature the function enables;
+        // calling a `target_feature` function is otherwise safe code.
+        #[allow(unsafe_code)]
+        return unsafe { dot_cols_avx2(cols, v, out) };
+    }
+    dot_cols_impl(cols, v, out)
+}
+
+/// [`dot_cols_impl`] for AVX2 (the same arithmetic, four lanes).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn dot_cols_avx2(cols: &[Vec<f64>; 6], v: &[f64; 6], out: &mut Vec<f64>) {
+    dot_cols_impl(cols, v, out)
+}
+
+#[inline(always)]
+fn dot_cols_impl(cols: &[Vec<f64>; 6], v: &[f64; 6], out: &mut Vec<f64>) {
     let n = cols[0].len();
     // Every entry is written below: resize only when the size changes, so
     // that a steady loop does not clear the buffer first.

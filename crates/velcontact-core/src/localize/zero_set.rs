@@ -535,8 +535,15 @@ fn edge_zero_set(
         };
         let mut prev = None;
         for q in 0..=k {
-            let c = at(s_of(q));
-            let n = tangent_cone_normal(t, &c, normals);
+            let sq = s_of(q);
+            let c = at(sq);
+            // The cone normal with c_n = 0, from the affine f_i.
+            let n = match normals {
+                [n1, n2, ..] => (n1 * f(&g2, sq).abs() + n2 * f(&g1, sq).abs())
+                    .try_normalize(1e-300)
+                    .unwrap_or(*n1),
+                _ => tangent_cone_normal(t, &c, normals),
+            };
             let i = out.push(c, n, element);
             if let Some(p) = prev {
                 out.seg(p, i);
