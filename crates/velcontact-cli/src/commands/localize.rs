@@ -706,6 +706,11 @@ pub fn localize(
         if let Some(pb) = progress {
             pb.set_position(k0 as u64);
         }
+        // The velocity method's candidate sets need only their own step's
+        // kinematics: one pass does both while the slot is in cache. The
+        // position method's finite motion needs the step before, so its
+        // kinematics come first for the whole batch.
+        let fused = !s.position;
         slots[..(k1 - k0) * nl]
             .par_chunks_mut(nl)
             .enumerate()
@@ -719,9 +724,27 @@ pub fn localize(
                     if let Err(e) = step_kinematics(m, data, p, series, qd, base, k, slots) {
                         slots[0].err =
                             Some(e.context(format!("{name}: joint state at t = {:.6} s", t[k])));
+                        return;
+                    }
+                    if fused && in_contact[k] {
+                        for ((_, loc), slot) in p.links.iter().zip(slots.iter_mut()) {
+                            if let Err(e) =
+                                loc.candidates_into(&slot.twist, None, None, &mut slot.cands)
+                            {
+                                slot.err =
+                                    Some(anyhow::Error::from(e).context(format!(
+                                        "{name}: joint state at t = {:.6} s",
+                                        t[k]
+                                    )));
+                                break;
+                            }
+                        }
                     }
                 },
             );
+        if fused {
+            return;
+        }
         if s.position {
             for j in 0..k1 - k0 {
                 for li in 0..nl {
