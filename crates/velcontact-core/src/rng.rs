@@ -12,6 +12,7 @@ impl SplitMix64 {
     }
 
     /// The next 64 random bits.
+    #[inline]
     pub fn next_u64(&mut self) -> u64 {
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = self.0;
@@ -21,6 +22,7 @@ impl SplitMix64 {
     }
 
     /// Uniform in `[0, 1)` with 53 random bits.
+    #[inline]
     pub fn uniform(&mut self) -> f64 {
         (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
     }
@@ -61,13 +63,39 @@ impl SplitMix64 {
     /// comparison for 98.8% of the draws, a second uniform or the tail
     /// (Marsaglia's exponential method beyond `R`) for the rest. The low 8
     /// bits pick the layer, the high 53 the position in it.
+    #[inline]
     pub fn normal(&mut self) -> f64 {
+        self.normal_in(&ZIGGURAT)
+    }
+
+    /// Three standard normal draws, in order (the table looked up once).
+    #[inline]
+    pub fn normal3(&mut self) -> [f64; 3] {
         let z = &*ZIGGURAT;
+        let a = self.normal_in(z);
+        let b = self.normal_in(z);
+        [a, b, self.normal_in(z)]
+    }
+
+    #[inline(always)]
+    fn normal_in(&mut self, z: &Ziggurat) -> f64 {
+        let bits = self.next_u64();
+        let i = (bits & 0xff) as usize;
+        let u = 2.0 * ((bits >> 11) as f64 * (1.0 / (1u64 << 53) as f64)) - 1.0;
+        let x = u * z.x[i];
+        // The fast path, inlined; the rest (1.2% of draws) is not.
+        if x.abs() < z.x[i + 1] {
+            return x;
+        }
+        self.normal_slow(z, i, u, x)
+    }
+
+    /// The rest of [`SplitMix64::normal`] after a first draw `(i, u, x)`
+    /// that missed its layer's core.
+    #[cold]
+    #[inline(never)]
+    fn normal_slow(&mut self, z: &Ziggurat, mut i: usize, mut u: f64, mut x: f64) -> f64 {
         loop {
-            let bits = self.next_u64();
-            let i = (bits & 0xff) as usize;
-            let u = 2.0 * ((bits >> 11) as f64 * (1.0 / (1u64 << 53) as f64)) - 1.0;
-            let x = u * z.x[i];
             if x.abs() < z.x[i + 1] {
                 return x;
             }
@@ -84,6 +112,10 @@ impl SplitMix64 {
             if z.f[i + 1] + (z.f[i] - z.f[i + 1]) * self.uniform() < (-0.5 * x * x).exp() {
                 return x;
             }
+            let bits = self.next_u64();
+            i = (bits & 0xff) as usize;
+            u = 2.0 * ((bits >> 11) as f64 * (1.0 / (1u64 << 53) as f64)) - 1.0;
+            x = u * z.x[i];
         }
     }
 }

@@ -182,9 +182,7 @@ fn stream(seed: u64, step: u64, i: u64) -> SplitMix64 {
 
 /// A standard normal 3-vector (ziggurat draws, [`SplitMix64::normal`]).
 fn gauss3(r: &mut SplitMix64) -> Vector3<f64> {
-    let x = r.normal();
-    let y = r.normal();
-    Vector3::new(x, y, r.normal())
+    Vector3::from(r.normal3())
 }
 
 impl ParticleFilter {
