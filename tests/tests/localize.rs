@@ -387,41 +387,67 @@ fn the_sign_test_cuts_the_zero_set_where_it_changes() {
 #[test]
 fn hierarchy_gives_the_same_set_as_a_full_scan() {
     let mut rng = Rng(8);
-    let s = Surface::from_shape(
-        &CollisionShape::Capsule {
-            radius: 0.03,
-            length: 0.2,
-        },
-        &Isometry3::new(Vector3::new(0.0, 0.0, 0.1), Vector3::zeros()),
-        &opts(0.002),
-    )
-    .unwrap();
-    let fast = VelocityLocalizer::new(
-        s.clone(),
-        LocalizerOptions {
-            exact: false,
-            ..Default::default()
-        },
-    )
-    .unwrap();
-    let slow = VelocityLocalizer::new(
-        s,
-        LocalizerOptions {
-            exact: false,
-            hierarchy: false,
-            ..Default::default()
-        },
-    )
-    .unwrap();
-    for _ in 0..50 {
-        let tw = rng.twist(1.0);
-        let (a, b) = (
-            fast.candidates(&tw, None, None).unwrap(),
-            slow.candidates(&tw, None, None).unwrap(),
-        );
-        assert_eq!(a.indices, b.indices);
-        let eps = fast.threshold_for(&tw);
-        assert_eq!(fast.count_within(&tw, eps), slow.count_within(&tw, eps));
+    // A smooth capsule (face samples only), and a thin bar and a mesh,
+    // whose edge and corner samples have block bounds of their own.
+    let shapes = [
+        (
+            CollisionShape::Capsule {
+                radius: 0.03,
+                length: 0.2,
+            },
+            0.002,
+        ),
+        (
+            CollisionShape::Box {
+                size: Vector3::new(0.2, 0.02, 0.02),
+            },
+            0.0029,
+        ),
+    ];
+    let mut surfaces: Vec<Surface> = shapes
+        .iter()
+        .map(|(shape, spacing)| {
+            Surface::from_shape(
+                shape,
+                &Isometry3::new(Vector3::new(0.0, 0.0, 0.1), Vector3::zeros()),
+                &opts(*spacing),
+            )
+            .unwrap()
+        })
+        .collect();
+    surfaces.push(Surface::from_mesh(&octahedron(0.05), &opts(0.003)).unwrap());
+    for s in surfaces {
+        let fast = VelocityLocalizer::new(
+            s.clone(),
+            LocalizerOptions {
+                exact: false,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let slow = VelocityLocalizer::new(
+            s,
+            LocalizerOptions {
+                exact: false,
+                hierarchy: false,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        for _ in 0..50 {
+            let tw = rng.twist(1.0);
+            let (a, b) = (
+                fast.candidates(&tw, None, None).unwrap(),
+                slow.candidates(&tw, None, None).unwrap(),
+            );
+            assert_eq!(a.indices, b.indices);
+            let bits = |c: &velcontact_core::localize::Candidates| -> Vec<u64> {
+                c.normal_velocity.iter().map(|x| x.to_bits()).collect()
+            };
+            assert_eq!(bits(&a), bits(&b));
+            let eps = fast.threshold_for(&tw);
+            assert_eq!(fast.count_within(&tw, eps), slow.count_within(&tw, eps));
+        }
     }
 }
 

@@ -70,8 +70,9 @@ impl Restriction {
     }
 }
 
-/// Interval bounds of the rows `a` over a block of consecutive face samples,
-/// for skipping blocks whose `a . V` is far from zero.
+/// Interval bounds of the rows `a` over a block of consecutive face samples
+/// (or of the cone rows of consecutive edge and corner samples), for
+/// skipping blocks whose `a . V` is far from zero.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Block {
     pub lo: [f64; 6],
@@ -86,9 +87,10 @@ pub(crate) const SUPER: usize = 16;
 /// Samples of a link's surface in the link frame, structure of arrays.
 ///
 /// Face samples come first (`0..num_faces()`), then edge and corner samples
-/// with their cones of normals. Within each group samples are sorted along
-/// a Morton curve, so that consecutive samples are close in space and in
-/// normal, which the block bounds of the candidate search rely on.
+/// with their cones of normals. Within each group samples are sorted by the
+/// side of the cube their normal points to, then along a Morton curve, so
+/// that consecutive samples are close in space and in normal, which the
+/// block bounds of the candidate search rely on.
 #[derive(Debug)]
 pub struct Surface {
     pub(crate) points: Vec<Vector3<f64>>,
@@ -104,6 +106,8 @@ pub struct Surface {
     pub(crate) cone_rows: Vec<Vector6<f64>>,
     /// `cone_rows` one array per component, for a vectorized scan.
     pub(crate) cone_cols: [Vec<f64>; 6],
+    /// Bounds of the cone rows of each 64 edge and corner samples.
+    pub(crate) cone_blocks: Vec<Block>,
     pub(crate) cone_normals: Vec<Vector3<f64>>,
     pub(crate) observable: Vec<bool>,
     /// Orthonormal basis of the twists the link can have (empty: all).
@@ -132,6 +136,7 @@ impl Clone for Surface {
             cone_start: self.cone_start.clone(),
             cone_rows: self.cone_rows.clone(),
             cone_cols: self.cone_cols.clone(),
+            cone_blocks: self.cone_blocks.clone(),
             cone_normals: self.cone_normals.clone(),
             observable: self.observable.clone(),
             motion_basis: self.motion_basis.clone(),
@@ -232,9 +237,25 @@ impl SurfaceBuilder {
             };
             spread(q(c.x, lo.x)) | spread(q(c.y, lo.y)) << 1 | spread(q(c.z, lo.z)) << 2
         };
+        // The side of the cube its normal points to (the normal's largest
+        // component and its sign): a block of samples then lies on one side,
+        // where the rows' normal parts are close, and its bounds are tight.
+        // Position alone mixes the faces of a thin link (all four long faces
+        // of a 2 cm bar fall in one Morton cell), and no block could be
+        // skipped.
+        let side = |n: &Vector3<f64>| -> u8 {
+            let k = n.iamax();
+            2 * k as u8 + u8::from(n[k] < 0.0)
+        };
         let mut order: Vec<usize> = (0..n).collect();
-        let keys: Vec<(bool, u64)> = (0..n)
-            .map(|i| (self.kinds[i] != SampleKind::Face, morton(&self.points[i])))
+        let keys: Vec<(bool, u8, u64)> = (0..n)
+            .map(|i| {
+                (
+                    self.kinds[i] != SampleKind::Face,
+                    side(&self.normals[i]),
+                    morton(&self.points[i]),
+                )
+            })
             .collect();
         order.sort_by_key(|&i| keys[i]);
         let num_faces = order
@@ -252,6 +273,7 @@ impl SurfaceBuilder {
             cone_start: vec![0],
             cone_rows: Vec::new(),
             cone_cols: Default::default(),
+            cone_blocks: Vec::new(),
             cone_normals: Vec::new(),
             observable: vec![true; n],
             motion_basis: Vec::new(),
@@ -315,11 +337,29 @@ pub(crate) fn block_live(b: &Block, v: &[f64; 6], eps: f64) -> bool {
 }
 
 impl Surface {
-    /// Copies `cone_rows` into `cone_cols`.
+    /// Copies `cone_rows` into `cone_cols`, and bounds the rows of each 64
+    /// cone samples (`cone_blocks`).
     pub(crate) fn build_cone_cols(&mut self) {
         for (k, col) in self.cone_cols.iter_mut().enumerate() {
             col.clear();
             col.extend(self.cone_rows.iter().map(|a| a[k]));
+        }
+        let ne = self.len() - self.num_faces;
+        self.cone_blocks.clear();
+        for j0 in (0..ne).step_by(64) {
+            let j1 = (j0 + 64).min(ne);
+            let mut b = Block {
+                lo: [f64::INFINITY; 6],
+                hi: [f64::NEG_INFINITY; 6],
+            };
+            let (a0, a1) = (self.cone_start[j0] as usize, self.cone_start[j1] as usize);
+            for a in &self.cone_rows[a0..a1] {
+                for k in 0..6 {
+                    b.lo[k] = b.lo[k].min(a[k]);
+                    b.hi[k] = b.hi[k].max(a[k]);
+                }
+            }
+            self.cone_blocks.push(b);
         }
     }
 

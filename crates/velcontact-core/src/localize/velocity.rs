@@ -306,6 +306,15 @@ impl VelocityLocalizer {
         let (mut los, mut his) = ([0.0f64; 64], [0.0f64; 64]);
         for j0 in (0..ne).step_by(64) {
             let j1 = (j0 + 64).min(ne);
+            // No cone row of the chunk within the threshold: no hit. (The
+            // bound is summed in the rows' order, so it is one of the
+            // rounded dot products too; the test is inclusive, as below.)
+            if gate.is_none()
+                && self.options.hierarchy
+                && !cone_block_live(&s.cone_blocks[j0 / 64], &va, eps)
+            {
+                continue;
+            }
             let mut mask = 0u64;
             for j in j0..j1 {
                 let (a0, a1) = (s.cone_start[j] as usize, s.cone_start[j + 1] as usize);
@@ -558,6 +567,19 @@ fn scan_block(
         out.indices.push((a + j) as u32);
         out.normal_velocity.push(c[j]);
     }
+}
+
+/// Whether the bound of `a . V` over a chunk of cone rows meets `[-eps,
+/// eps]` (inclusive, as the cone test is).
+#[inline]
+fn cone_block_live(b: &crate::geometry::surface_internals::Block, v: &[f64; 6], eps: f64) -> bool {
+    let (mut lo, mut hi) = (0.0, 0.0);
+    for k in 0..6 {
+        let (x, y) = (b.lo[k] * v[k], b.hi[k] * v[k]);
+        lo += x.min(y);
+        hi += x.max(y);
+    }
+    lo <= eps && hi >= -eps
 }
 
 /// `out[k] = cols[..][k] . v` for every row `k` of a column-stored matrix.
