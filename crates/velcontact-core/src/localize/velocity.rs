@@ -287,33 +287,45 @@ impl VelocityLocalizer {
             }
         }
         // Edges and corners: some normal of the cone has |c_n| within the
-        // threshold. `c_n` (and `c_n(t0-)`) of every cone row first, in one
-        // vectorized pass over the columns, then each cone's range.
+        // threshold. Chunk by chunk of 64 samples: those whose bounds meet
+        // the threshold get their rows' `c_n` in one vectorized pass, then
+        // each cone's range.
         let mut cvals = std::mem::take(&mut out.cone_c);
         let mut bvals = std::mem::take(&mut out.cone_b);
-        dot_cols(&s.cone_cols, &va, &mut cvals);
-        if let Some(b) = &before {
-            dot_cols(
-                &s.cone_cols,
-                &[b[0], b[1], b[2], b[3], b[4], b[5]],
-                &mut bvals,
-            );
+        let nrows = s.cone_rows.len();
+        for buf in [&mut cvals, &mut bvals] {
+            // Entries are written before they are read: resized only when
+            // the size changes, so that a steady loop does not clear them.
+            if buf.len() != nrows {
+                buf.clear();
+                buf.resize(nrows, 0.0);
+            }
         }
+        let vb = before.map(|b| [b[0], b[1], b[2], b[3], b[4], b[5]]);
         // The cones within the threshold as a bit mask per 64 samples (no
         // branch per sample: which edges qualify is not predictable), then
         // one iteration per hit.
         let ne = s.len() - nf;
+        let plain = before.is_none() && s.stats.unobservable == 0;
         let (mut los, mut his) = ([0.0f64; 64], [0.0f64; 64]);
         for j0 in (0..ne).step_by(64) {
             let j1 = (j0 + 64).min(ne);
             // No cone row of the chunk within the threshold: no hit. (The
-            // bound is summed in the rows' order, so it is one of the
-            // rounded dot products too; the test is inclusive, as below.)
+            // bound is summed in the order of the dot products below, and
+            // rounding is monotone, so it bounds their rounded values too;
+            // the test is inclusive, as the cone test is.)
             if gate.is_none()
                 && self.options.hierarchy
                 && !cone_block_live(&s.cone_blocks[j0 / 64], &va, eps)
             {
                 continue;
+            }
+            // `c_n` (and `c_n(t0-)`) of the chunk's cone rows, in one
+            // vectorized pass over the columns.
+            let (r0, r1) = (s.cone_start[j0] as usize, s.cone_start[j1] as usize);
+            dot_cols(&s.cone_cols, &va, r0, r1, &mut cvals[r0..r1]);
+            if let Some(vb) = &vb {
+                dot_cols(&s.cone_cols, vb, r0, r1, &mut bvals[r0..r1]);
             }
             let mut mask = 0u64;
             for j in j0..j1 {
@@ -344,6 +356,32 @@ impl VelocityLocalizer {
                 his[j - j0] = hi;
                 mask |= u64::from((lo <= thr) & (hi >= -thr)) << (j - j0);
             }
+            // `c_n` reported for a hit: 0 when the cone straddles zero, else
+            // the end nearer to it.
+            let reported = |lo: f64, hi: f64| {
+                if lo <= 0.0 && hi >= 0.0 {
+                    0.0
+                } else if lo > 0.0 {
+                    lo
+                } else {
+                    hi
+                }
+            };
+            if plain {
+                // Every hit is kept: gathered here, appended at once.
+                let (mut hit_i, mut hit_c) = ([0u32; 64], [0.0f64; 64]);
+                let mut m = 0;
+                while mask != 0 {
+                    let q = mask.trailing_zeros() as usize;
+                    mask &= mask - 1;
+                    hit_i[m] = (nf + j0 + q) as u32;
+                    hit_c[m] = reported(los[q], his[q]);
+                    m += 1;
+                }
+                out.indices.extend_from_slice(&hit_i[..m]);
+                out.normal_velocity.extend_from_slice(&hit_c[..m]);
+                continue;
+            }
             while mask != 0 {
                 let q = mask.trailing_zeros() as usize;
                 mask &= mask - 1;
@@ -356,13 +394,7 @@ impl VelocityLocalizer {
                 if s.observable[i] {
                     if any_before {
                         out.indices.push(i as u32);
-                        out.normal_velocity.push(if lo <= 0.0 && hi >= 0.0 {
-                            0.0
-                        } else if lo > 0.0 {
-                            lo
-                        } else {
-                            hi
-                        });
+                        out.normal_velocity.push(reported(lo, hi));
                     }
                 } else {
                     out.unobservable.push(i as u32);
@@ -582,42 +614,37 @@ fn cone_block_live(b: &crate::geometry::surface_internals::Block, v: &[f64; 6], 
     lo <= eps && hi >= -eps
 }
 
-/// `out[k] = cols[..][k] . v` for every row `k` of a column-stored matrix.
-fn dot_cols(cols: &[Vec<f64>; 6], v: &[f64; 6], out: &mut Vec<f64>) {
+/// `out[k - a] = cols[..][k] . v` for the rows `k` in `a..e` of a
+/// column-stored matrix (`out.len() == e - a`).
+fn dot_cols(cols: &[Vec<f64>; 6], v: &[f64; 6], a: usize, e: usize, out: &mut [f64]) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2, the only feature the function enables;
         // calling a `target_feature` function is otherwise safe code.
         #[allow(unsafe_code)]
-        return unsafe { dot_cols_avx2(cols, v, out) };
+        return unsafe { dot_cols_avx2(cols, v, a, e, out) };
     }
-    dot_cols_impl(cols, v, out)
+    dot_cols_impl(cols, v, a, e, out)
 }
 
 /// [`dot_cols_impl`] for AVX2 (the same arithmetic, four lanes).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn dot_cols_avx2(cols: &[Vec<f64>; 6], v: &[f64; 6], out: &mut Vec<f64>) {
-    dot_cols_impl(cols, v, out)
+fn dot_cols_avx2(cols: &[Vec<f64>; 6], v: &[f64; 6], a: usize, e: usize, out: &mut [f64]) {
+    dot_cols_impl(cols, v, a, e, out)
 }
 
 #[inline(always)]
-fn dot_cols_impl(cols: &[Vec<f64>; 6], v: &[f64; 6], out: &mut Vec<f64>) {
-    let n = cols[0].len();
-    // Every entry is written below: resize only when the size changes, so
-    // that a steady loop does not clear the buffer first.
-    if out.len() != n {
-        out.clear();
-        out.resize(n, 0.0);
-    }
+fn dot_cols_impl(cols: &[Vec<f64>; 6], v: &[f64; 6], a: usize, e: usize, out: &mut [f64]) {
     let (r0, r1, r2, r3, r4, r5) = (
-        &cols[0][..n],
-        &cols[1][..n],
-        &cols[2][..n],
-        &cols[3][..n],
-        &cols[4][..n],
-        &cols[5][..n],
+        &cols[0][a..e],
+        &cols[1][a..e],
+        &cols[2][a..e],
+        &cols[3][a..e],
+        &cols[4][a..e],
+        &cols[5][a..e],
     );
+    let out = &mut out[..e - a];
     for (i, o) in out.iter_mut().enumerate() {
         *o =
             r0[i] * v[0] + r1[i] * v[1] + r2[i] * v[2] + r3[i] * v[3] + r4[i] * v[4] + r5[i] * v[5];
