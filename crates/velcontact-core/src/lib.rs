@@ -41,6 +41,37 @@
 //! # Ok::<(), velcontact_core::Error>(())
 //! ```
 
+/// Defines `fn $name(args) -> ret` that calls the `#[inline(always)]`
+/// kernel `$kernel(args)` through a build of it for AVX2 when the CPU has
+/// it (chosen at run time), else the baseline build. The kernels use no
+/// fused multiply-add, so both builds give the same bits; AVX2 has four
+/// lanes where baseline x86-64 has two.
+macro_rules! avx2_dispatch {
+    ($(#[$meta:meta])* fn $name:ident($($arg:ident: $ty:ty),* $(,)?) -> $ret:ty = $kernel:ident;) => {
+        $(#[$meta])*
+        fn $name($($arg: $ty),*) -> $ret {
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx2")]
+                fn avx2($($arg: $ty),*) -> $ret {
+                    $kernel($($arg),*)
+                }
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: the CPU has AVX2, the only feature the function
+                    // enables; calling a `target_feature` function is
+                    // otherwise safe code.
+                    #[allow(unsafe_code)]
+                    return unsafe { avx2($($arg),*) };
+                }
+            }
+            $kernel($($arg),*)
+        }
+    };
+    ($(#[$meta:meta])* fn $name:ident($($arg:ident: $ty:ty),* $(,)?) = $kernel:ident;) => {
+        avx2_dispatch! { $(#[$meta])* fn $name($($arg: $ty),*) -> () = $kernel; }
+    };
+}
+
 pub mod dynamics;
 pub mod error;
 pub mod filter;

@@ -701,6 +701,7 @@ pub fn localize(
     // Kinematics and candidate sets of the batch starting at `k0`; `poses`
     // holds the link poses of the step before the batch on entry and of
     // its last step on exit (the position method's finite motion).
+    let ctx = |k: usize| format!("{name}: joint state at t = {:.6} s", t[k]);
     let compute = |k0: usize, slots: &mut [Slot], poses: &mut [Isometry3<f64>]| {
         let k1 = (k0 + BATCH).min(steps);
         if let Some(pb) = progress {
@@ -722,8 +723,7 @@ pub fn localize(
                         return;
                     }
                     if let Err(e) = step_kinematics(m, data, p, series, qd, base, k, slots) {
-                        slots[0].err =
-                            Some(e.context(format!("{name}: joint state at t = {:.6} s", t[k])));
+                        slots[0].err = Some(e.context(ctx(k)));
                         return;
                     }
                     if fused && in_contact[k] {
@@ -731,11 +731,7 @@ pub fn localize(
                             if let Err(e) =
                                 loc.candidates_into(&slot.twist, None, None, &mut slot.cands)
                             {
-                                slot.err =
-                                    Some(anyhow::Error::from(e).context(format!(
-                                        "{name}: joint state at t = {:.6} s",
-                                        t[k]
-                                    )));
+                                slot.err = Some(anyhow::Error::from(e).context(ctx(k)));
                                 break;
                             }
                         }
@@ -745,11 +741,12 @@ pub fn localize(
         if fused {
             return;
         }
-        if s.position {
-            for j in 0..k1 - k0 {
-                for li in 0..nl {
-                    poses[(j + 1) * nl + li] = slots[j * nl + li].pose;
-                }
+        // The position method: each step's finite motion since the one
+        // before (Sec. V-A), from the batch's poses after those of the step
+        // before it; a first step keeps eq. 5.
+        for j in 0..k1 - k0 {
+            for li in 0..nl {
+                poses[(j + 1) * nl + li] = slots[j * nl + li].pose;
             }
         }
         let poses_ref = &*poses;
@@ -763,10 +760,7 @@ pub fn localize(
                 }
                 for ((_, loc), (li, slot)) in p.links.iter().zip(slots.iter_mut().enumerate()) {
                     let r = (|| -> Result<()> {
-                        if s.position && k > 0 && usable[k - 1] {
-                            // The finite motion since the previous step
-                            // (Sec. V-A's position-based method); a first
-                            // step keeps eq. 5.
+                        if k > 0 && usable[k - 1] {
                             let p0 = poses_ref[j * nl + li];
                             slot.twist = finite_motion_twist(&p0, &slot.pose, t[k] - t[k - 1])?;
                         }
@@ -776,16 +770,13 @@ pub fn localize(
                         Ok(())
                     })();
                     if let Err(e) = r {
-                        slot.err =
-                            Some(e.context(format!("{name}: joint state at t = {:.6} s", t[k])));
+                        slot.err = Some(e.context(ctx(k)));
                         break;
                     }
                 }
             });
-        if s.position {
-            for li in 0..nl {
-                poses[li] = slots[(k1 - k0 - 1) * nl + li].pose;
-            }
+        for li in 0..nl {
+            poses[li] = slots[(k1 - k0 - 1) * nl + li].pose;
         }
     };
     // The trackers and the sink over the computed batch starting at `k0`.

@@ -766,29 +766,19 @@ fn measure_cells(
         );
         return a || b;
     }
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU has AVX2, the only feature the function enables;
-        // calling a `target_feature` function is otherwise safe code.
-        #[allow(unsafe_code)]
-        return unsafe { measure_run_avx2(grid, cells, base, xs, d2, cap2) };
-    }
-    measure_run(grid, cells, base, xs, d2, cap2)
+    measure_run_dispatch(grid, cells, base, xs, d2, cap2)
 }
 
-/// [`measure_run`] compiled for AVX2: four lanes where baseline x86-64 has
-/// two. The arithmetic is the same (no fused multiply-add), so the bits are.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn measure_run_avx2(
-    grid: &SegmentGrid,
-    cells: &[(u32, u32, u32)],
-    base: usize,
-    xs: [&[f64]; 3],
-    d2: &mut [f64],
-    cap2: f64,
-) -> bool {
-    measure_run(grid, cells, base, xs, d2, cap2)
+avx2_dispatch! {
+    /// [`measure_run`], for AVX2 when the CPU has it.
+    fn measure_run_dispatch(
+        grid: &SegmentGrid,
+        cells: &[(u32, u32, u32)],
+        base: usize,
+        xs: [&[f64]; 3],
+        d2: &mut [f64],
+        cap2: f64,
+    ) -> bool = measure_run;
 }
 
 /// The distances of [`measure_cells`] for a run of cells, one thread: per

@@ -33,5 +33,5 @@ pub use surface::{Restriction, SampleKind, Surface, SurfaceStats};
 
 /// Internals shared with `localize`.
 pub(crate) mod surface_internals {
-    pub(crate) use super::surface::{BLOCK, Block, SUPER, block_live};
+    pub(crate) use super::surface::{BLOCK, block_bound, block_live};
 }

@@ -324,15 +324,24 @@ impl SurfaceBuilder {
     }
 }
 
-/// Whether the interval bound of `a . V` over a block meets `(-eps, eps)`.
+/// The interval bound `(lo, hi)` of `a . V` over a block, summed in the
+/// order of the kernels' dot products (`a_0 V_0 + a_1 V_1 + ...`): rounding
+/// is monotone, so it bounds their rounded values too.
 #[inline]
-pub(crate) fn block_live(b: &Block, v: &[f64; 6], eps: f64) -> bool {
+pub(crate) fn block_bound(b: &Block, v: &[f64; 6]) -> (f64, f64) {
     let (mut lo, mut hi) = (0.0, 0.0);
     for k in 0..6 {
         let (x, y) = (b.lo[k] * v[k], b.hi[k] * v[k]);
         lo += x.min(y);
         hi += x.max(y);
     }
+    (lo, hi)
+}
+
+/// Whether the interval bound of `a . V` over a block meets `(-eps, eps)`.
+#[inline]
+pub(crate) fn block_live(b: &Block, v: &[f64; 6], eps: f64) -> bool {
+    let (lo, hi) = block_bound(b, v);
     lo < eps && hi > -eps
 }
 
@@ -398,30 +407,31 @@ impl Surface {
             .collect();
     }
 
-    /// Calls `f(start, end)` for each block of face samples whose bounds of
-    /// `a . V` reach into `(-eps, eps)`, skipping superblocks first.
-    #[inline]
-    pub(crate) fn for_each_live_block(
+    /// The ranges `start..end` of the blocks of face samples whose bounds
+    /// of `a . V` reach into `(-eps, eps)`, skipping superblocks first. An
+    /// iterator rather than a callback, so that the caller's kernel stays in
+    /// the caller and is built with its target features.
+    pub(crate) fn live_blocks(
         &self,
         va: &[f64; 6],
         eps: f64,
-        mut f: impl FnMut(usize, usize),
-    ) {
-        for (si, sb) in self.superblocks.iter().enumerate() {
-            if !block_live(sb, va, eps) {
-                continue;
-            }
-            let first = si * SUPER;
-            for (k, b) in self.blocks[first..(first + SUPER).min(self.blocks.len())]
-                .iter()
-                .enumerate()
-            {
-                if block_live(b, va, eps) {
-                    let bi = first + k;
-                    f(bi * BLOCK, ((bi + 1) * BLOCK).min(self.num_faces));
-                }
-            }
-        }
+    ) -> impl Iterator<Item = (usize, usize)> + '_ {
+        let (va, nf) = (*va, self.num_faces);
+        self.superblocks
+            .iter()
+            .enumerate()
+            .filter(move |(_, sb)| block_live(sb, &va, eps))
+            .flat_map(move |(si, _)| {
+                let first = si * SUPER;
+                self.blocks[first..(first + SUPER).min(self.blocks.len())]
+                    .iter()
+                    .enumerate()
+                    .filter(move |(_, b)| block_live(b, &va, eps))
+                    .map(move |(k, _)| {
+                        let bi = first + k;
+                        (bi * BLOCK, ((bi + 1) * BLOCK).min(nf))
+                    })
+            })
     }
 
     /// A surface from given samples (link frame): points `(k, 3)` and outward

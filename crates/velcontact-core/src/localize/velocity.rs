@@ -7,7 +7,7 @@ use rayon::prelude::*;
 use super::cluster::{Cluster, ClusterScratch, cluster_samples, cluster_zero_set};
 use super::zero_set::{ZeroSet, extract_with};
 use crate::geometry::Surface;
-use crate::geometry::surface_internals::{BLOCK, SUPER, block_live};
+use crate::geometry::surface_internals::{BLOCK, block_bound, block_live};
 use crate::spatial::Twist;
 use crate::{Error, Result};
 
@@ -310,14 +310,10 @@ impl VelocityLocalizer {
         let (mut los, mut his) = ([0.0f64; 64], [0.0f64; 64]);
         for j0 in (0..ne).step_by(64) {
             let j1 = (j0 + 64).min(ne);
-            // No cone row of the chunk within the threshold: no hit. (The
-            // bound is summed in the order of the dot products below, and
-            // rounding is monotone, so it bounds their rounded values too;
-            // the test is inclusive, as the cone test is.)
-            if gate.is_none()
-                && self.options.hierarchy
-                && !cone_block_live(&s.cone_blocks[j0 / 64], &va, eps)
-            {
+            // No cone row of the chunk within the threshold: no hit (the
+            // test is inclusive, as the cone test is).
+            let (blo, bhi) = block_bound(&s.cone_blocks[j0 / 64], &va);
+            if gate.is_none() && self.options.hierarchy && !(blo <= eps && bhi >= -eps) {
                 continue;
             }
             // `c_n` (and `c_n(t0-)`) of the chunk's cone rows, in one
@@ -466,7 +462,9 @@ impl VelocityLocalizer {
         let r = &s.rows;
         let mut n = 0;
         if self.options.hierarchy {
-            s.for_each_live_block(&va, eps, |a, e| n += count_range(r, &va, a, e, eps));
+            for (a, e) in s.live_blocks(&va, eps) {
+                n += count_range(r, &va, a, e, eps);
+            }
         } else {
             n = count_range(r, &va, 0, s.num_faces, eps);
         }
@@ -501,27 +499,17 @@ fn count_range(r: &[Vec<f64>; 6], va: &[f64; 6], a: usize, e: usize, eps: f64) -
     n
 }
 
-/// Algorithm 1's scan of the face samples without a gate: appends every
-/// face sample with `|a . V| < eps` (and its `c_n`) to `out.indices` and
-/// `out.normal_velocity`, skipping the blocks whose bounds exclude it.
-fn scan_faces(s: &Surface, va: &[f64; 6], eps: f64, hierarchy: bool, out: &mut Candidates) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU has AVX2, the only feature the function enables;
-        // calling a `target_feature` function is otherwise safe code.
-        #[allow(unsafe_code)]
-        return unsafe { scan_faces_avx2(s, va, eps, hierarchy, out) };
-    }
-    scan_faces_impl(s, va, eps, hierarchy, out)
-}
-
-/// [`scan_faces_impl`] compiled for AVX2: four lanes where baseline x86-64
-/// has two. The arithmetic is the same (no fused multiply-add), so the set
-/// is.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn scan_faces_avx2(s: &Surface, va: &[f64; 6], eps: f64, hierarchy: bool, out: &mut Candidates) {
-    scan_faces_impl(s, va, eps, hierarchy, out)
+avx2_dispatch! {
+    /// Algorithm 1's scan of the face samples without a gate: appends every
+    /// face sample with `|a . V| < eps` (and its `c_n`) to `out.indices` and
+    /// `out.normal_velocity`, skipping the blocks whose bounds exclude it.
+    fn scan_faces(
+        s: &Surface,
+        va: &[f64; 6],
+        eps: f64,
+        hierarchy: bool,
+        out: &mut Candidates,
+    ) = scan_faces_impl;
 }
 
 #[inline(always)]
@@ -533,35 +521,10 @@ fn scan_faces_impl(s: &Surface, va: &[f64; 6], eps: f64, hierarchy: bool, out: &
         }
         return;
     }
-    // The blocks whose bounds meet the band, through their superblocks (as
-    // `Surface::for_each_live_block`, written out so that the kernel is
-    // inlined into this function and built with its target features).
-    for (si, sb) in s.superblocks.iter().enumerate() {
-        if !block_live(sb, va, eps) {
-            continue;
-        }
-        let first = si * SUPER;
-        for (k, b) in s.blocks[first..(first + SUPER).min(s.blocks.len())]
-            .iter()
-            .enumerate()
-        {
-            if block_live(b, va, eps) {
-                let bi = first + k;
-                scan_block(
-                    &s.rows,
-                    va,
-                    eps,
-                    bi * BLOCK,
-                    ((bi + 1) * BLOCK).min(nf),
-                    out,
-                );
-            }
-        }
+    for (a, e) in s.live_blocks(va, eps) {
+        scan_block(&s.rows, va, eps, a, e, out);
     }
 }
-
-// The hit mask is a `u64`, one bit per sample of a block.
-const _: () = assert!(BLOCK <= 64);
 
 /// The face samples `a..e` (at most one block) with `|a . V| < eps`:
 /// `c_n` of the whole block first, in a loop free of branches that the
@@ -601,37 +564,16 @@ fn scan_block(
     }
 }
 
-/// Whether the bound of `a . V` over a chunk of cone rows meets `[-eps,
-/// eps]` (inclusive, as the cone test is).
-#[inline]
-fn cone_block_live(b: &crate::geometry::surface_internals::Block, v: &[f64; 6], eps: f64) -> bool {
-    let (mut lo, mut hi) = (0.0, 0.0);
-    for k in 0..6 {
-        let (x, y) = (b.lo[k] * v[k], b.hi[k] * v[k]);
-        lo += x.min(y);
-        hi += x.max(y);
-    }
-    lo <= eps && hi >= -eps
-}
-
-/// `out[k - a] = cols[..][k] . v` for the rows `k` in `a..e` of a
-/// column-stored matrix (`out.len() == e - a`).
-fn dot_cols(cols: &[Vec<f64>; 6], v: &[f64; 6], a: usize, e: usize, out: &mut [f64]) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU has AVX2, the only feature the function enables;
-        // calling a `target_feature` function is otherwise safe code.
-        #[allow(unsafe_code)]
-        return unsafe { dot_cols_avx2(cols, v, a, e, out) };
-    }
-    dot_cols_impl(cols, v, a, e, out)
-}
-
-/// [`dot_cols_impl`] for AVX2 (the same arithmetic, four lanes).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn dot_cols_avx2(cols: &[Vec<f64>; 6], v: &[f64; 6], a: usize, e: usize, out: &mut [f64]) {
-    dot_cols_impl(cols, v, a, e, out)
+avx2_dispatch! {
+    /// `out[k - a] = cols[..][k] . v` for the rows `k` in `a..e` of a
+    /// column-stored matrix (`out.len() == e - a`).
+    fn dot_cols(
+        cols: &[Vec<f64>; 6],
+        v: &[f64; 6],
+        a: usize,
+        e: usize,
+        out: &mut [f64],
+    ) = dot_cols_impl;
 }
 
 #[inline(always)]
@@ -699,7 +641,9 @@ impl VelocityLocalizer {
             }
         };
         if self.options.hierarchy {
-            s.for_each_live_block(&va, eps, &mut visit);
+            for (a, e) in s.live_blocks(&va, eps) {
+                visit(a, e);
+            }
         } else {
             for a in (0..s.num_faces).step_by(BLOCK) {
                 visit(a, (a + BLOCK).min(s.num_faces));
