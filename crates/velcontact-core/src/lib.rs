@@ -47,9 +47,9 @@
 /// fused multiply-add, so both builds give the same bits; AVX2 has four
 /// lanes where baseline x86-64 has two.
 macro_rules! avx2_dispatch {
-    ($(#[$meta:meta])* fn $name:ident($($arg:ident: $ty:ty),* $(,)?) -> $ret:ty = $kernel:ident;) => {
+    ($(#[$meta:meta])* $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) -> $ret:ty = $kernel:ident;) => {
         $(#[$meta])*
-        fn $name($($arg: $ty),*) -> $ret {
+        $vis fn $name($($arg: $ty),*) -> $ret {
             #[cfg(target_arch = "x86_64")]
             {
                 #[target_feature(enable = "avx2")]
@@ -67,8 +67,8 @@ macro_rules! avx2_dispatch {
             $kernel($($arg),*)
         }
     };
-    ($(#[$meta:meta])* fn $name:ident($($arg:ident: $ty:ty),* $(,)?) = $kernel:ident;) => {
-        avx2_dispatch! { $(#[$meta])* fn $name($($arg: $ty),*) -> () = $kernel; }
+    ($(#[$meta:meta])* $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) = $kernel:ident;) => {
+        avx2_dispatch! { $(#[$meta])* $vis fn $name($($arg: $ty),*) -> () = $kernel; }
     };
 }
 

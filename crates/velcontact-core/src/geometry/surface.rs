@@ -108,11 +108,30 @@ pub struct Surface {
     pub(crate) cone_cols: [Vec<f64>; 6],
     /// Bounds of the cone rows of each 64 edge and corner samples.
     pub(crate) cone_blocks: Vec<Block>,
+    /// Per cone sample, its first two rows one array per component (first
+    /// row: columns 0-5; second: 6-11; a one-row cone repeats it): an edge's
+    /// whole cone, for the vectorized cone test.
+    pub(crate) cone_pair: [Vec<f64>; 12],
+    /// The cone samples with more than two rows (corners, mesh vertices),
+    /// ascending: their further rows are tested one by one.
+    pub(crate) cone_more: Vec<u32>,
     pub(crate) cone_normals: Vec<Vector3<f64>>,
     pub(crate) observable: Vec<bool>,
     /// Orthonormal basis of the twists the link can have (empty: all).
     pub(crate) motion_basis: Vec<Vector6<f64>>,
     pub(crate) pieces: Vec<Piece>,
+    /// Rows `a = [n; c x n]` at the corners of the flat pieces (a
+    /// triangle's three corners with its normal, an edge's two ends with
+    /// each of its normals, a segment's two ends), one array per component:
+    /// the zero-set extraction skips a piece whose rows' `a . V` all keep
+    /// one sign, as `c_n` is affine over it.
+    pub(crate) piece_cols: [Vec<f64>; 6],
+    /// For piece `p`: its rows are `piece_start[p]..piece_start[p + 1]`
+    /// (none for curved pieces, which are never skipped).
+    pub(crate) piece_start: Vec<u32>,
+    /// Whether piece `p` may be skipped so (not a triangle the motion cannot
+    /// observe, which the extraction counts as degenerate).
+    pub(crate) piece_skip: Vec<bool>,
     pub(crate) clip: Vec<Restriction>,
     pub(crate) exact_available: bool,
     pub(crate) spacing: f64,
@@ -137,10 +156,15 @@ impl Clone for Surface {
             cone_rows: self.cone_rows.clone(),
             cone_cols: self.cone_cols.clone(),
             cone_blocks: self.cone_blocks.clone(),
+            cone_pair: self.cone_pair.clone(),
+            cone_more: self.cone_more.clone(),
             cone_normals: self.cone_normals.clone(),
             observable: self.observable.clone(),
             motion_basis: self.motion_basis.clone(),
             pieces: self.pieces.clone(),
+            piece_cols: self.piece_cols.clone(),
+            piece_start: self.piece_start.clone(),
+            piece_skip: self.piece_skip.clone(),
             clip: self.clip.clone(),
             exact_available: self.exact_available,
             spacing: self.spacing,
@@ -274,10 +298,15 @@ impl SurfaceBuilder {
             cone_rows: Vec::new(),
             cone_cols: Default::default(),
             cone_blocks: Vec::new(),
+            cone_pair: Default::default(),
+            cone_more: Vec::new(),
             cone_normals: Vec::new(),
             observable: vec![true; n],
             motion_basis: Vec::new(),
             pieces: self.pieces,
+            piece_cols: Default::default(),
+            piece_start: Vec::new(),
+            piece_skip: Vec::new(),
             clip: Vec::new(),
             exact_available: true,
             spacing: self.spacing,
@@ -320,6 +349,7 @@ impl SurfaceBuilder {
         }
         s.build_blocks();
         s.build_cone_cols();
+        s.build_piece_rows();
         Ok(s)
     }
 }
@@ -346,7 +376,8 @@ pub(crate) fn block_live(b: &Block, v: &[f64; 6], eps: f64) -> bool {
 }
 
 impl Surface {
-    /// Copies `cone_rows` into `cone_cols`, and bounds the rows of each 64
+    /// Copies `cone_rows` into `cone_cols` and `cone_pair`, lists the cones
+    /// of more than two rows (`cone_more`), and bounds the rows of each 64
     /// cone samples (`cone_blocks`).
     pub(crate) fn build_cone_cols(&mut self) {
         for (k, col) in self.cone_cols.iter_mut().enumerate() {
@@ -354,6 +385,21 @@ impl Surface {
             col.extend(self.cone_rows.iter().map(|a| a[k]));
         }
         let ne = self.len() - self.num_faces;
+        for col in self.cone_pair.iter_mut() {
+            col.clear();
+        }
+        self.cone_more.clear();
+        for j in 0..ne {
+            let (a0, a1) = (self.cone_start[j] as usize, self.cone_start[j + 1] as usize);
+            let second = if a1 > a0 + 1 { a0 + 1 } else { a0 };
+            for k in 0..6 {
+                self.cone_pair[k].push(self.cone_rows[a0][k]);
+                self.cone_pair[6 + k].push(self.cone_rows[second][k]);
+            }
+            if a1 > a0 + 2 {
+                self.cone_more.push(j as u32);
+            }
+        }
         self.cone_blocks.clear();
         for j0 in (0..ne).step_by(64) {
             let j1 = (j0 + 64).min(ne);
@@ -370,6 +416,43 @@ impl Surface {
             }
             self.cone_blocks.push(b);
         }
+    }
+
+    /// Fills `piece_cols`, `piece_start` and `piece_skip` from the pieces
+    /// and the motion basis.
+    pub(crate) fn build_piece_rows(&mut self) {
+        let mut rows: Vec<Vector6<f64>> = Vec::new();
+        let (mut start, mut skip) = (vec![0u32], Vec::with_capacity(self.pieces.len()));
+        for piece in &self.pieces {
+            let may = match piece {
+                Piece::Triangle {
+                    vertices, normal, ..
+                } => {
+                    rows.extend(vertices.iter().map(|c| normal_velocity_row(c, normal)));
+                    let k = rows.len();
+                    rows[k - 3..].iter().any(|a| self.row_observable(a, 1e-9))
+                }
+                Piece::Edge { ends, normals, .. } => {
+                    for n in normals {
+                        rows.extend(ends.iter().map(|c| normal_velocity_row(c, n)));
+                    }
+                    true
+                }
+                Piece::Segment { ends, normal, .. } => {
+                    rows.extend(ends.iter().map(|c| normal_velocity_row(c, normal)));
+                    true
+                }
+                _ => false,
+            };
+            start.push(rows.len() as u32);
+            skip.push(may);
+        }
+        for (k, col) in self.piece_cols.iter_mut().enumerate() {
+            col.clear();
+            col.extend(rows.iter().map(|a| a[k]));
+        }
+        self.piece_start = start;
+        self.piece_skip = skip;
     }
 
     pub(crate) fn build_blocks(&mut self) {
@@ -619,6 +702,7 @@ impl Surface {
         self.cone_rows = rows;
         self.cone_normals = normals;
         self.build_cone_cols();
+        self.build_piece_rows();
         self.stats.unobservable = count;
         count
     }

@@ -180,19 +180,31 @@ pub(crate) fn cluster_zero_set(
     // A point inside a polyline is joined already, and pieces meet at their
     // ends, so loose ends (points on one segment) are joined to the loose
     // ends near them, and isolated points (on none) to any point near
-    // them. Only the loose ends, a few per curve, are swept in x: a sweep
-    // over all points goes quadratic when a curve runs at constant x (a
-    // loop around a box).
+    // them. Only the loose ends, a few per curve, are swept: a sweep over
+    // all points goes quadratic when a curve runs at a constant coordinate
+    // (a loop around a box).
     let mut order = std::mem::take(&mut s.order);
     order.clear();
     order.extend((0..n as u32).filter(|&i| degree[i as usize] <= 1));
     let join2 = join * join;
     let near =
         |a: u32, b: u32| (zs.points[a as usize] - zs.points[b as usize]).norm_squared() <= join2;
-    // Loose ends sorted by x, each compared with those within `join` of it
-    // in x: a few dozen per step, and no pair is missed (a pair within
-    // `join` is within it in x).
-    let x = |i: u32| zs.points[i as usize].x;
+    // The sweep runs along the axis over which the loose ends spread most:
+    // along a constant coordinate every pair would be within `join` in it
+    // (the pieces across a bar's faces end on a ring around it).
+    let (mut lo, mut hi) = (
+        Vector3::repeat(f64::INFINITY),
+        Vector3::repeat(f64::NEG_INFINITY),
+    );
+    for &i in &order {
+        lo = lo.inf(&zs.points[i as usize]);
+        hi = hi.sup(&zs.points[i as usize]);
+    }
+    let axis = (hi - lo).imax();
+    // Loose ends sorted along the axis, each compared with those within
+    // `join` of it along it: a few dozen per step, and no pair is missed (a
+    // pair within `join` is within it along any axis).
+    let x = |i: u32| zs.points[i as usize][axis];
     order.sort_unstable_by(|&a, &b| x(a).total_cmp(&x(b)));
     for (k, &a) in order.iter().enumerate() {
         if degree[a as usize] == 0 {

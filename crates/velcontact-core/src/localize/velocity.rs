@@ -316,6 +316,34 @@ impl VelocityLocalizer {
             if gate.is_none() && self.options.hierarchy && !(blo <= eps && bhi >= -eps) {
                 continue;
             }
+            // `c_n` reported for a hit: 0 when the cone straddles zero, else
+            // the end nearer to it.
+            let reported = |lo: f64, hi: f64| {
+                if lo <= 0.0 && hi >= 0.0 {
+                    0.0
+                } else if lo > 0.0 {
+                    lo
+                } else {
+                    hi
+                }
+            };
+            if plain && gate.is_none() {
+                // Every hit is kept: the chunk's cone ranges and hits in one
+                // vectorized pass, the hits gathered and appended at once.
+                let mut mask = cone_chunk(s, &va, eps, j0, j1, &mut los, &mut his);
+                let (mut hit_i, mut hit_c) = ([0u32; 64], [0.0f64; 64]);
+                let mut m = 0;
+                while mask != 0 {
+                    let q = mask.trailing_zeros() as usize;
+                    mask &= mask - 1;
+                    hit_i[m] = (nf + j0 + q) as u32;
+                    hit_c[m] = reported(los[q], his[q]);
+                    m += 1;
+                }
+                out.indices.extend_from_slice(&hit_i[..m]);
+                out.normal_velocity.extend_from_slice(&hit_c[..m]);
+                continue;
+            }
             // `c_n` (and `c_n(t0-)`) of the chunk's cone rows, in one
             // vectorized pass over the columns.
             let (r0, r1) = (s.cone_start[j0] as usize, s.cone_start[j1] as usize);
@@ -352,32 +380,6 @@ impl VelocityLocalizer {
                 his[j - j0] = hi;
                 mask |= u64::from((lo <= thr) & (hi >= -thr)) << (j - j0);
             }
-            // `c_n` reported for a hit: 0 when the cone straddles zero, else
-            // the end nearer to it.
-            let reported = |lo: f64, hi: f64| {
-                if lo <= 0.0 && hi >= 0.0 {
-                    0.0
-                } else if lo > 0.0 {
-                    lo
-                } else {
-                    hi
-                }
-            };
-            if plain {
-                // Every hit is kept: gathered here, appended at once.
-                let (mut hit_i, mut hit_c) = ([0u32; 64], [0.0f64; 64]);
-                let mut m = 0;
-                while mask != 0 {
-                    let q = mask.trailing_zeros() as usize;
-                    mask &= mask - 1;
-                    hit_i[m] = (nf + j0 + q) as u32;
-                    hit_c[m] = reported(los[q], his[q]);
-                    m += 1;
-                }
-                out.indices.extend_from_slice(&hit_i[..m]);
-                out.normal_velocity.extend_from_slice(&hit_c[..m]);
-                continue;
-            }
             while mask != 0 {
                 let q = mask.trailing_zeros() as usize;
                 mask &= mask - 1;
@@ -401,7 +403,14 @@ impl VelocityLocalizer {
         out.cone_b = bvals;
         if self.options.exact && s.exact_available() && out.status == MotionStatus::Ok {
             let tiny = 1e-12 * vmax;
-            extract_with(s, twist, tiny, &mut out.zero_set, &mut out.remap);
+            extract_with(
+                s,
+                twist,
+                tiny,
+                &mut out.zero_set,
+                &mut out.vals,
+                &mut out.remap,
+            );
             if let Some(tb) = twist_before {
                 filter_zero_set_before(
                     &mut out.zero_set,
@@ -565,9 +574,89 @@ fn scan_block(
 }
 
 avx2_dispatch! {
+    /// Algorithm 1's test of the cone samples `j0..j1` (at most 64, indices
+    /// among the cone samples) without a gate: the range `lo[j - j0]`,
+    /// `hi[j - j0]` of `c_n = a . V` over each one's cone of rows, and the
+    /// mask of those whose range meets `[-eps, eps]` (bit `j - j0`). Each
+    /// `c_n` is summed in the order of [`dot_cols`], so the hits are those
+    /// of the row-by-row test.
+    fn cone_chunk(
+        s: &Surface,
+        va: &[f64; 6],
+        eps: f64,
+        j0: usize,
+        j1: usize,
+        lo: &mut [f64; 64],
+        hi: &mut [f64; 64],
+    ) -> u64 = cone_chunk_impl;
+}
+
+#[inline(always)]
+fn cone_chunk_impl(
+    s: &Surface,
+    va: &[f64; 6],
+    eps: f64,
+    j0: usize,
+    j1: usize,
+    lo: &mut [f64; 64],
+    hi: &mut [f64; 64],
+) -> u64 {
+    let n = j1 - j0;
+    let p = |k: usize| &s.cone_pair[k][j0..j1];
+    let (x0, x1, x2, x3, x4, x5) = (p(0), p(1), p(2), p(3), p(4), p(5));
+    let (y0, y1, y2, y3, y4, y5) = (p(6), p(7), p(8), p(9), p(10), p(11));
+    let (l, h) = (&mut lo[..n], &mut hi[..n]);
+    // Every cone's first two rows, in a loop free of branches that the
+    // compiler vectorizes.
+    for j in 0..n {
+        let x = x0[j] * va[0]
+            + x1[j] * va[1]
+            + x2[j] * va[2]
+            + x3[j] * va[3]
+            + x4[j] * va[4]
+            + x5[j] * va[5];
+        let y = y0[j] * va[0]
+            + y1[j] * va[1]
+            + y2[j] * va[2]
+            + y3[j] * va[3]
+            + y4[j] * va[4]
+            + y5[j] * va[5];
+        l[j] = if x < y { x } else { y };
+        h[j] = if x < y { y } else { x };
+    }
+    // The further rows of the chunk's corners and mesh vertices.
+    let cols = &s.cone_cols;
+    let m0 = s.cone_more.partition_point(|&j| (j as usize) < j0);
+    for &j in &s.cone_more[m0..] {
+        let j = j as usize;
+        if j >= j1 {
+            break;
+        }
+        let (a0, a1) = (s.cone_start[j] as usize, s.cone_start[j + 1] as usize);
+        for a in a0 + 2..a1 {
+            let c = cols[0][a] * va[0]
+                + cols[1][a] * va[1]
+                + cols[2][a] * va[2]
+                + cols[3][a] * va[3]
+                + cols[4][a] * va[4]
+                + cols[5][a] * va[5];
+            let q = j - j0;
+            l[q] = if c < l[q] { c } else { l[q] };
+            h[q] = if c > h[q] { c } else { h[q] };
+        }
+    }
+    // The test is inclusive, as the row-by-row test is.
+    let mut mask = 0u64;
+    for j in 0..n {
+        mask |= u64::from((l[j] <= eps) & (h[j] >= -eps)) << j;
+    }
+    mask
+}
+
+avx2_dispatch! {
     /// `out[k - a] = cols[..][k] . v` for the rows `k` in `a..e` of a
     /// column-stored matrix (`out.len() == e - a`).
-    fn dot_cols(
+    pub(crate) fn dot_cols(
         cols: &[Vec<f64>; 6],
         v: &[f64; 6],
         a: usize,
@@ -768,6 +857,96 @@ mod tests {
                 assert_eq!(bits(&a), bits(&b));
                 assert!(!a.indices.is_empty());
             }
+        }
+    }
+
+    /// The vectorized cone test (both builds) gives each cone's range of
+    /// `c_n` to the bit, and the hits, of the row-by-row test: on a box
+    /// (edges, and corners of three rows), the same box under planar motion
+    /// (whose unobservable normals leave cones of one row) and a mesh's
+    /// edges.
+    #[test]
+    fn cone_chunks_match_the_row_by_row_test() {
+        let boxed = Surface::from_shape(
+            &CollisionShape::Box {
+                size: nalgebra::Vector3::new(0.2, 0.02, 0.02),
+            },
+            &Isometry3::translation(0.0, 0.0, 0.1),
+            &SamplingOptions {
+                spacing: Some(0.0029),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let v = |x: f64, y: f64, z: f64| nalgebra::Vector3::new(x, y, z);
+        let r = 0.05;
+        let mesh = crate::geometry::TriMesh::new(
+            vec![
+                v(r, 0.0, 0.0),
+                v(-r, 0.0, 0.0),
+                v(0.0, r, 0.0),
+                v(0.0, -r, 0.0),
+                v(0.0, 0.0, r),
+                v(0.0, 0.0, -r),
+            ],
+            vec![
+                [0, 2, 4],
+                [2, 1, 4],
+                [1, 3, 4],
+                [3, 0, 4],
+                [2, 0, 5],
+                [1, 2, 5],
+                [3, 1, 5],
+                [0, 3, 5],
+            ],
+        )
+        .unwrap();
+        let meshed = Surface::from_mesh(
+            &mesh,
+            &SamplingOptions {
+                spacing: Some(0.003),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let mut rng = crate::rng::SplitMix64::new(5);
+        for s in [boxed, meshed] {
+            let ne = s.len() - s.num_faces;
+            let mut rows = vec![0.0; s.cone_rows.len()];
+            let mut hits = 0u32;
+            for _ in 0..50 {
+                let va: [f64; 6] = std::array::from_fn(|_| rng.normal());
+                let eps = 0.02 * rng.uniform();
+                dot_cols_impl(&s.cone_cols, &va, 0, rows.len(), &mut rows);
+                for j0 in (0..ne).step_by(64) {
+                    let j1 = (j0 + 64).min(ne);
+                    let (mut lo, mut hi) = ([0.0; 64], [0.0; 64]);
+                    let (mut lo2, mut hi2) = ([0.0; 64], [0.0; 64]);
+                    let m = cone_chunk(&s, &va, eps, j0, j1, &mut lo, &mut hi);
+                    let m2 = cone_chunk_impl(&s, &va, eps, j0, j1, &mut lo2, &mut hi2);
+                    assert_eq!(m, m2);
+                    let mut want = 0u64;
+                    for j in j0..j1 {
+                        let (a0, a1) = (s.cone_start[j] as usize, s.cone_start[j + 1] as usize);
+                        let c = &rows[a0..a1];
+                        let l = c.iter().copied().fold(f64::INFINITY, f64::min);
+                        let h = c.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                        let q = j - j0;
+                        assert_eq!(
+                            (lo[q].to_bits(), hi[q].to_bits()),
+                            (l.to_bits(), h.to_bits())
+                        );
+                        assert_eq!(
+                            (lo2[q].to_bits(), hi2[q].to_bits()),
+                            (l.to_bits(), h.to_bits())
+                        );
+                        want |= u64::from(l <= eps && h >= -eps) << q;
+                    }
+                    assert_eq!(m, want);
+                    hits += m.count_ones();
+                }
+            }
+            assert!(hits > 0);
         }
     }
 }

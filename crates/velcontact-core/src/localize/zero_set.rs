@@ -13,6 +13,7 @@
 use nalgebra::{Isometry3, Point3, Vector3};
 
 use crate::geometry::{Piece, Surface};
+use crate::localize::velocity::dot_cols;
 use crate::spatial::{Twist, transform_twist_inverse};
 
 /// The exact zero set: points (link frame) with the normal at which
@@ -139,8 +140,8 @@ fn cn(t: &Twist, c: &Vector3<f64>, n: &Vector3<f64>) -> f64 {
 /// as zero at a vertex. Points outside the surface's restrictions are
 /// dropped, and pieces the motion cannot observe are skipped.
 pub fn extract(surface: &Surface, twist: &Twist, tiny: f64, out: &mut ZeroSet) {
-    let mut remap = Vec::new();
-    extract_with(surface, twist, tiny, out, &mut remap);
+    let (mut vals, mut remap) = (Vec::new(), Vec::new());
+    extract_with(surface, twist, tiny, out, &mut vals, &mut remap);
 }
 
 /// [`extract`] with caller-owned scratch (allocation-free once grown).
@@ -149,11 +150,41 @@ pub(crate) fn extract_with(
     twist: &Twist,
     tiny: f64,
     out: &mut ZeroSet,
+    vals: &mut Vec<f64>,
     remap: &mut Vec<u32>,
 ) {
     out.clear();
     let fine = surface.spacing() * 0.5;
-    for piece in surface.pieces() {
+    // `c_n` at the corners of the flat pieces, in one vectorized pass: a
+    // piece whose corners all keep one sign, clear of `tiny` and of the
+    // rounding by which `a . V` and `n . (v + w x c)` differ (1e-9 of the
+    // largest point speed, far above it), has no zero set and is skipped.
+    let v = twist.to_vector();
+    let va = [v[0], v[1], v[2], v[3], v[4], v[5]];
+    let nrows = surface.piece_cols[0].len();
+    if vals.len() != nrows {
+        // Every entry is written before it is read: resized only when the
+        // size changes, so that a steady loop does not clear it.
+        vals.clear();
+        vals.resize(nrows, 0.0);
+    }
+    dot_cols(&surface.piece_cols, &va, 0, nrows, vals);
+    let margin = tiny + 1e-9 * (twist.linear.norm() + twist.angular.norm() * surface.radius());
+    for (p, piece) in surface.pieces().iter().enumerate() {
+        let (r0, r1) = (
+            surface.piece_start[p] as usize,
+            surface.piece_start[p + 1] as usize,
+        );
+        if r1 > r0 && surface.piece_skip[p] {
+            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+            for &c in &vals[r0..r1] {
+                lo = lo.min(c);
+                hi = hi.max(c);
+            }
+            if lo > margin || hi < -margin {
+                continue;
+            }
+        }
         match piece {
             Piece::Triangle {
                 vertices,
@@ -212,8 +243,8 @@ pub(crate) fn extract_with(
                 normals,
                 element,
             } => {
-                let (active, k) = observable_normals(surface, ends, normals);
-                edge_zero_set(twist, ends, &active[..k], *element, tiny, out);
+                let active = observable_normals(surface, ends, normals);
+                edge_zero_set(twist, ends, active, *element, tiny, out);
             }
             Piece::Sphere {
                 center,
@@ -391,8 +422,9 @@ pub(crate) fn extract_with(
                     let th = 2.0 * std::f64::consts::PI * k as f64 / m as f64;
                     let radial = pose.rotation * Vector3::new(th.cos(), th.sin(), 0.0);
                     let c = (pose * Point3::new(radius * th.cos(), radius * th.sin(), *z)).coords;
-                    let (act, na) = observable_normals(surface, &[c], &[radial, axial]);
-                    match cone_zero_normal(twist, &c, &act[..na], tiny) {
+                    let both = [radial, axial];
+                    let act = observable_normals(surface, &[c], &both);
+                    match cone_zero_normal(twist, &c, act, tiny) {
                         Some(n) if k < m => {
                             let i = out.push(c, n, *element);
                             if let Some(p) = prev {
@@ -466,17 +498,26 @@ fn edge_zero_set(
     // f_i(s) is linear along the edge: find the sub-intervals where a cone
     // normal has c_n = 0, splitting at the zeros of each f_i.
     let at = |s: f64| ends[0] + (ends[1] - ends[0]) * s;
-    let mut cuts = [0.0, 1.0, 1.0, 1.0];
-    let mut nc = 2;
+    // Each zero `f0 / (f0 - f1)` of a sign change lies in [0, 1] (rounding
+    // is monotone), so the cuts are 0, the zeros in order, and 1.
+    let mut zeros = [1.0; 2];
+    let mut nz = 0;
     for n in normals.iter().take(2) {
         let (f0, f1) = (cn(t, &ends[0], n), cn(t, &ends[1], n));
         if f0 * f1 < 0.0 {
-            cuts[nc] = f0 / (f0 - f1);
-            nc += 1;
+            zeros[nz] = f0 / (f0 - f1);
+            nz += 1;
         }
     }
-    let cuts = &mut cuts[..nc];
-    cuts.sort_by(f64::total_cmp);
+    if zeros[1] < zeros[0] {
+        zeros.swap(0, 1);
+    }
+    let all = [0.0, zeros[0], zeros[1], 1.0];
+    let cuts = match nz {
+        0 => &[0.0, 1.0][..],
+        1 => &all[..3],
+        _ => &all[..],
+    };
     let (g1, g2) = match normals {
         [n1, n2, ..] => (
             [cn(t, &ends[0], n1), cn(t, &ends[1], n1)],
@@ -557,21 +598,21 @@ fn edge_zero_set(
 /// cone parameter `u` (see [`edge_zero_set`]).
 const EDGE_NORMAL_STEPS: f64 = 8.0;
 
-/// The normals (at most two) that the motion can observe at `pts`.
-fn observable_normals(
+/// The normals (at most two) that the motion can observe at `pts`, as a
+/// part of `normals` (not a copy: copying them into a fixed array at a
+/// variable index stalled the loads that read it back).
+fn observable_normals<'a>(
     surface: &Surface,
     pts: &[Vector3<f64>],
-    normals: &[Vector3<f64>; 2],
-) -> ([Vector3<f64>; 2], usize) {
-    let mut out = [Vector3::zeros(); 2];
-    let mut k = 0;
-    for n in normals {
-        if observable(surface, pts, n) {
-            out[k] = *n;
-            k += 1;
-        }
+    normals: &'a [Vector3<f64>; 2],
+) -> &'a [Vector3<f64>] {
+    let seen = |n: &Vector3<f64>| observable(surface, pts, n);
+    match (seen(&normals[0]), seen(&normals[1])) {
+        (true, true) => &normals[..],
+        (true, false) => &normals[..1],
+        (false, true) => &normals[1..],
+        (false, false) => &[],
     }
-    (out, k)
 }
 
 fn observable(surface: &Surface, pts: &[Vector3<f64>], n: &Vector3<f64>) -> bool {
@@ -601,4 +642,122 @@ pub fn to_world(zs: &ZeroSet, pose_world_link: &Isometry3<f64>) -> Vec<Vector3<f
         .iter()
         .map(|p| (pose_world_link * Point3::from(*p)).coords)
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::{SamplingOptions, TriMesh};
+    use crate::model::CollisionShape;
+    use nalgebra::Vector6;
+
+    /// Skipping the flat pieces whose corners keep one sign changes nothing,
+    /// to the bit: on a box, the same box under planar motion (whose
+    /// unobservable triangles count as degenerate and are never skipped),
+    /// and a mesh; for random twists, pure translations (whole faces at
+    /// zero) and rotations about axes through corners.
+    #[test]
+    fn skipping_pieces_leaves_the_zero_set_unchanged() {
+        let o = |spacing: f64| SamplingOptions {
+            spacing: Some(spacing),
+            ..Default::default()
+        };
+        let boxed = Surface::from_shape(
+            &CollisionShape::Box {
+                size: Vector3::new(0.2, 0.02, 0.04),
+            },
+            &Isometry3::translation(0.03, 0.0, 0.1),
+            &o(0.003),
+        )
+        .unwrap();
+        let mut planar = boxed.clone();
+        let e = |k: usize| Vector6::from_fn(|i, _| f64::from(i == k));
+        planar.mark_unobservable(&[e(0), e(1), e(5)], 1e-9);
+        let v = |x: f64, y: f64, z: f64| Vector3::new(x, y, z);
+        let mesh = TriMesh::new(
+            vec![
+                v(0.05, 0.0, 0.0),
+                v(-0.05, 0.0, 0.0),
+                v(0.0, 0.05, 0.0),
+                v(0.0, -0.05, 0.0),
+                v(0.0, 0.0, 0.05),
+                v(0.0, 0.0, -0.05),
+            ],
+            vec![
+                [0, 2, 4],
+                [2, 1, 4],
+                [1, 3, 4],
+                [3, 0, 4],
+                [2, 0, 5],
+                [1, 2, 5],
+                [3, 1, 5],
+                [0, 3, 5],
+            ],
+        )
+        .unwrap();
+        let meshed = Surface::from_mesh(&mesh, &o(0.004)).unwrap();
+        let mut rng = crate::rng::SplitMix64::new(9);
+        let (mut skipped, mut kept) = (0usize, 0usize);
+        for s in [boxed, planar, meshed] {
+            assert!(s.piece_skip.iter().any(|&k| k));
+            let mut full = s.clone();
+            full.piece_skip.iter_mut().for_each(|k| *k = false);
+            let corner = s.pieces().iter().find_map(|p| match p {
+                Piece::Edge { ends, .. } => Some(ends[0]),
+                _ => None,
+            });
+            let mut twists: Vec<Twist> = (0..60)
+                .map(|_| {
+                    Twist::new(
+                        Vector3::from_fn(|_, _| rng.normal()),
+                        Vector3::from_fn(|_, _| rng.normal()),
+                    )
+                })
+                .collect();
+            for k in 0..3 {
+                twists.push(Twist::new(e(k).fixed_rows::<3>(0).into(), Vector3::zeros()));
+                // A rotation about an axis through a corner.
+                let w = Vector3::from_fn(|i, _| f64::from(i == k) + 0.3);
+                let c = corner.unwrap();
+                twists.push(Twist::new(-w.cross(&c), w));
+            }
+            for tw in &twists {
+                let tiny = 1e-12 * (tw.linear.norm() + tw.angular.norm() * s.radius());
+                let (mut a, mut b) = (ZeroSet::default(), ZeroSet::default());
+                extract(&s, tw, tiny, &mut a);
+                extract(&full, tw, tiny, &mut b);
+                let bits = |z: &ZeroSet| -> Vec<u64> {
+                    z.points
+                        .iter()
+                        .chain(&z.normals)
+                        .flat_map(|p| p.iter().map(|x| x.to_bits()).collect::<Vec<_>>())
+                        .collect()
+                };
+                assert_eq!(bits(&a), bits(&b));
+                assert_eq!(a.segments, b.segments);
+                assert_eq!(a.elements, b.elements);
+                assert_eq!(a.degenerate_pieces, b.degenerate_pieces);
+                // How many pieces the test skips.
+                let v = tw.to_vector();
+                let va = [v[0], v[1], v[2], v[3], v[4], v[5]];
+                let n = s.piece_cols[0].len();
+                let mut vals = vec![0.0; n];
+                dot_cols(&s.piece_cols, &va, 0, n, &mut vals);
+                for p in 0..s.pieces().len() {
+                    let r = s.piece_start[p] as usize..s.piece_start[p + 1] as usize;
+                    if s.piece_skip[p] && !r.is_empty() {
+                        let pos = vals[r.clone()].iter().all(|&x| x > 0.0);
+                        let neg = vals[r].iter().all(|&x| x < 0.0);
+                        if pos || neg {
+                            skipped += 1;
+                        } else {
+                            kept += 1;
+                        }
+                    }
+                }
+            }
+        }
+        // The test has pieces of both kinds.
+        assert!(skipped > 100 && kept > 100, "{skipped} {kept}");
+    }
 }
