@@ -1,12 +1,17 @@
 //! Reading ROS 2 robot logs from MCAP files: joint states and contact flags,
 //! decoded from CDR (or JSON) by hand, without a ROS install.
 
-use std::collections::BTreeMap;
+use std::borrow::Cow;
+use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
+use std::sync::Arc;
 
 use anyhow::{Context, Result, bail};
-use mcap::read::{Options, RawMessageStream};
+use mcap::Channel;
+use mcap::read::{ChannelAccumulator, Options, RawMessageStream};
+use mcap::records::{self, Record};
 use nalgebra::{Isometry3, Quaternion, UnitQuaternion, Vector3};
+use rayon::prelude::*;
 use velcontact_core::spatial::Twist;
 
 /// `sensor_msgs/msg/JointState`, as much of it as localization needs.
@@ -441,102 +446,488 @@ pub fn scan(
 }
 
 /// [`scan`] over bytes already in memory; `name` names them in messages.
+///
+/// Chunks are decompressed and decoded in parallel (on rayon's pool), a
+/// window of them at a time, and their messages handed to `f` in order.
+/// A chunk that cannot be read on yields the messages before the fault and
+/// a note in [`Scan::skipped`], and the scan goes on with the next chunk.
+/// A file whose record framing is broken (truncated) is read by the
+/// streaming reader instead, up to the fault.
 pub fn scan_bytes(
     bytes: &[u8],
     name: &str,
     topics: &Topics<'_>,
-    mut f: impl FnMut(Msg<'_>, u64) -> Result<()>,
+    f: impl FnMut(Msg<'_>, u64) -> Result<()>,
 ) -> Result<Scan> {
     if bytes.is_empty() {
         bail!("{name}: empty file, not an MCAP log");
     }
-    let mut stream = RawMessageStream::new_with_options(bytes, Options::IgnoreEndMagic.into())
-        .with_context(|| format!("{name}: not an MCAP file"))?;
-    let mut out = Scan::default();
-    let mut kinds: BTreeMap<u16, (Kind, String)> = BTreeMap::new();
-    let mut index = 0u64;
+    match top_level(bytes) {
+        Some(tops) => scan_chunked(bytes, name, topics, &tops, f),
+        None => scan_stream(bytes, name, topics, f),
+    }
+}
+
+/// A top-level record of the data section that the scan uses.
+enum Top<'a> {
+    Schema(records::SchemaHeader, Cow<'a, [u8]>),
+    Channel(records::Channel),
+    Message(records::MessageHeader, Cow<'a, [u8]>),
+    Chunk(records::ChunkHeader, Cow<'a, [u8]>),
+}
+
+/// The records of `buf` (op code, little-endian length, body) as op code
+/// and body, borrowed from it, unparsed (the scan parses only the kinds it
+/// uses: a message index, say, would be parsed into a list only to be
+/// dropped); `None` when a record runs past the end.
+fn records(buf: &[u8]) -> impl Iterator<Item = Option<(u8, &[u8])>> + '_ {
+    let mut pos = 0usize;
+    std::iter::from_fn(move || {
+        if pos >= buf.len() {
+            return None;
+        }
+        let rest = &buf[pos..];
+        let body = rest
+            .get(1..9)
+            .map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes")))
+            .and_then(|len| usize::try_from(len).ok())
+            .and_then(|n| rest.get(9..9usize.checked_add(n)?));
+        match body {
+            Some(body) => {
+                pos += 9 + body.len();
+                Some(Some((rest[0], body)))
+            }
+            None => {
+                pos = buf.len();
+                Some(None)
+            }
+        }
+    })
+}
+
+/// Parses a record of one of the kinds the scan uses (`None` for others).
+fn parse_used(op: u8, body: &[u8]) -> Option<mcap::McapResult<Record<'_>>> {
+    use mcap::records::op;
+    matches!(
+        op,
+        op::SCHEMA | op::CHANNEL | op::MESSAGE | op::CHUNK | op::DATA_END
+    )
+    .then(|| mcap::read::parse_record(op, body))
+}
+
+/// The data section's records in file order, borrowed from `bytes`, up to
+/// the data end record (the summary after it repeats schemas and
+/// channels); `None` when the file does not start with the MCAP magic or
+/// its record framing is broken (a truncated file).
+fn top_level(bytes: &[u8]) -> Option<Vec<Top<'_>>> {
+    let body = bytes.strip_prefix(mcap::MAGIC)?;
+    let mut out = Vec::new();
+    for record in records(body) {
+        let (op, body) = record?;
+        let Some(record) = parse_used(op, body) else {
+            continue;
+        };
+        match record.ok()? {
+            Record::Schema { header, data } => out.push(Top::Schema(header, data)),
+            Record::Channel(c) => out.push(Top::Channel(c)),
+            Record::Message { header, data } => out.push(Top::Message(header, data)),
+            Record::Chunk { header, data } => out.push(Top::Chunk(header, data)),
+            Record::DataEnd(_) => break,
+            _ => {}
+        }
+    }
+    Some(out)
+}
+
+/// A chunk's records, decompressed (into `buf`, reused between chunks) and
+/// checked against its size and CRC. The output is never allowed past the
+/// size the header gives, so a corrupt header cannot make it allocate more
+/// than the data inflates to.
+fn chunk_data<'b>(
+    header: &records::ChunkHeader,
+    data: &'b [u8],
+    buf: &'b mut Vec<u8>,
+) -> Result<&'b [u8]> {
+    use std::io::Read;
+    let size = header.uncompressed_size;
+    buf.clear();
+    let mut inflate = |r: &mut dyn Read| -> Result<()> {
+        buf.reserve(size.min(64 * data.len() as u64 + 4096) as usize);
+        r.take(size.saturating_add(1)).read_to_end(buf)?;
+        Ok(())
+    };
+    let out: &[u8] = match header.compression.as_str() {
+        "" => data,
+        "zstd" => {
+            inflate(&mut zstd::stream::read::Decoder::with_buffer(data)?)?;
+            buf
+        }
+        "lz4" => {
+            inflate(&mut lz4::Decoder::new(data)?)?;
+            buf
+        }
+        c => bail!("compression '{c}' (expected zstd, lz4 or none)"),
+    };
+    if out.len() as u64 != size {
+        bail!(
+            "the chunk holds {} bytes uncompressed, its header says {size}",
+            out.len()
+        );
+    }
+    if header.uncompressed_crc != 0 {
+        let crc = crc32fast::hash(out);
+        if crc != header.uncompressed_crc {
+            bail!(
+                "chunk CRC {crc:#010x}, its header says {:#010x}",
+                header.uncompressed_crc
+            );
+        }
+    }
+    Ok(out)
+}
+
+/// Which of the named topics `topic` is.
+fn kind_of(topic: &str, topics: &Topics<'_>) -> Kind {
+    if topic == topics.joint {
+        Kind::Joint
+    } else if Some(topic) == topics.contact {
+        Kind::Contact
+    } else if Some(topic) == topics.odom {
+        Kind::Odom
+    } else if Some(topic) == topics.pose {
+        Kind::Pose
+    } else if Some(topic) == topics.twist {
+        Kind::Twist
+    } else {
+        Kind::Other
+    }
+}
+
+/// How a chunk's decoder reads a channel's messages.
+#[derive(Clone)]
+struct ChanKind {
+    kind: Kind,
+    encoding: String,
+}
+
+/// A chunk's records in order, its messages decoded where their channel
+/// was known to the decoder.
+#[derive(Default)]
+struct ChunkOut {
+    items: Vec<Item>,
+    /// The joint names of its joint states, one list per change.
+    names: Vec<Vec<String>>,
+    /// The positions and velocities of its joint states.
+    vals: Vec<f64>,
+}
+
+enum Item {
+    Schema(records::SchemaHeader, Vec<u8>),
+    Channel(records::Channel),
+    Msg(records::MessageHeader, Body),
+    /// The chunk cannot be read past here (corrupt data, a bad CRC).
+    Broken(String),
+}
+
+enum Body {
+    Joint {
+        stamp_ns: i64,
+        /// Index in [`ChunkOut::names`].
+        names: usize,
+        position: std::ops::Range<usize>,
+        velocity: std::ops::Range<usize>,
+    },
+    Contact(bool),
+    Base(BaseSample),
+    Other,
+    Undecodable(String),
+    /// On a channel the decoder did not know: decoded in order instead.
+    Raw(Vec<u8>),
+}
+
+/// Decodes one chunk into `out` (cleared first; its buffers and the
+/// decompression buffer `buf` are reused between chunks): `known` are the
+/// channels of the top level; those defined inside the chunk come first.
+fn decode_chunk(
+    header: &records::ChunkHeader,
+    data: &[u8],
+    known: &HashMap<u16, ChanKind>,
+    topics: &Topics<'_>,
+    out: &mut ChunkOut,
+    buf: &mut Vec<u8>,
+) {
+    out.items.clear();
+    out.names.clear();
+    out.vals.clear();
+    let data = match chunk_data(header, data, buf) {
+        Ok(d) => d,
+        Err(e) => {
+            out.items.push(Item::Broken(format!("{e:#}")));
+            return;
+        }
+    };
+    let mut local: HashMap<u16, ChanKind> = HashMap::new();
     let mut js = JointState::default();
-    loop {
-        let msg = match stream.next() {
-            None => break,
-            Some(Ok(m)) => m,
+    // Whether `js.name` may differ from the last list pushed (after a
+    // message that failed half-way through its names).
+    let mut stale = true;
+    for record in records(data) {
+        let Some((op, body)) = record else {
+            out.items
+                .push(Item::Broken("a record runs past the chunk's end".into()));
+            break;
+        };
+        let record = match parse_used(op, body) {
+            None => continue,
+            Some(Ok(r)) => r,
             Some(Err(e)) => {
-                out.skipped.push(format!(
-                    "{name}: reading stopped after message {index}: {e}"
-                ));
+                out.items.push(Item::Broken(e.to_string()));
                 break;
             }
         };
-        index += 1;
-        let id = msg.header.channel_id;
-        let t = msg.header.log_time;
-        out.start_ns = Some(out.start_ns.map_or(t, |s| s.min(t)));
-        #[allow(clippy::map_entry)] // the entry would borrow `kinds` across the channel lookup
-        if !kinds.contains_key(&id) {
-            let Some(ch) = stream.get_channel(id) else {
-                out.skipped
-                    .push(format!("{name}: message {index} on unknown channel {id}"));
-                continue;
-            };
-            let topic = ch.topic.as_str();
-            let kind = if topic == topics.joint {
-                Kind::Joint
-            } else if Some(topic) == topics.contact {
-                Kind::Contact
-            } else if Some(topic) == topics.odom {
-                Kind::Odom
-            } else if Some(topic) == topics.pose {
-                Kind::Pose
-            } else if Some(topic) == topics.twist {
-                Kind::Twist
-            } else {
-                Kind::Other
-            };
-            out.topics
-                .entry(ch.topic.clone())
+        match record {
+            Record::Schema { header, data } => {
+                out.items.push(Item::Schema(header, data.into_owned()));
+            }
+            Record::Channel(c) => {
+                let ck = ChanKind {
+                    kind: kind_of(&c.topic, topics),
+                    encoding: c.message_encoding.clone(),
+                };
+                local.insert(c.id, ck);
+                out.items.push(Item::Channel(c));
+            }
+            Record::Message { header, data } => {
+                let id = header.channel_id;
+                let body = match local.get(&id).or_else(|| known.get(&id)) {
+                    None => Body::Raw(data.into_owned()),
+                    Some(ck) => match ck.kind {
+                        Kind::Other => Body::Other,
+                        Kind::Joint => match decode_joint(&ck.encoding, &data, &mut js) {
+                            Ok(()) => {
+                                if js.names_changed || stale || out.names.is_empty() {
+                                    out.names.push(js.name.clone());
+                                    stale = false;
+                                }
+                                let p0 = out.vals.len();
+                                out.vals.extend_from_slice(&js.position);
+                                let p1 = out.vals.len();
+                                out.vals.extend_from_slice(&js.velocity);
+                                Body::Joint {
+                                    stamp_ns: js.stamp_ns,
+                                    names: out.names.len() - 1,
+                                    position: p0..p1,
+                                    velocity: p1..out.vals.len(),
+                                }
+                            }
+                            Err(e) => {
+                                stale = true;
+                                Body::Undecodable(e.to_string())
+                            }
+                        },
+                        Kind::Contact => match decode_bool(&ck.encoding, &data) {
+                            Ok(b) => Body::Contact(b),
+                            Err(e) => Body::Undecodable(e.to_string()),
+                        },
+                        kind => match decode_base(kind, &ck.encoding, &data) {
+                            Ok(b) => Body::Base(b),
+                            Err(e) => Body::Undecodable(e.to_string()),
+                        },
+                    },
+                };
+                out.items.push(Item::Msg(header, body));
+            }
+            _ => {}
+        }
+    }
+}
+
+/// A joint state in `encoding` into `js`.
+fn decode_joint(encoding: &str, data: &[u8], js: &mut JointState) -> Result<()> {
+    match encoding {
+        "cdr" => decode_joint_state_cdr(data, js),
+        "json" => decode_joint_state_json(data, js),
+        e => bail!("message encoding '{e}' (expected cdr or json)"),
+    }
+}
+
+/// A message's payload: its bytes, or what a chunk's decoder made of them.
+enum Payload<'p> {
+    Raw(&'p [u8]),
+    Decoded(&'p Body, &'p ChunkOut, usize),
+}
+
+/// A channel as the scan has met it, with its counts.
+struct ChanState {
+    kind: Kind,
+    topic: String,
+    schema: String,
+    encoding: String,
+    count: u64,
+    first: u64,
+    last: u64,
+}
+
+/// The state of a scan between messages.
+struct ScanState<'n, 't> {
+    name: &'n str,
+    topics: &'t Topics<'t>,
+    out: Scan,
+    /// The channels with messages, in the order of their first message.
+    chans: Vec<ChanState>,
+    by_id: HashMap<u16, usize>,
+    /// The channel of the last message: most messages are on the channel
+    /// of the one before.
+    last: Option<(u16, usize)>,
+    index: u64,
+    js: JointState,
+    /// The chunk number and names list last copied into `js.name`.
+    names_from: Option<(usize, usize)>,
+}
+
+impl<'n, 't> ScanState<'n, 't> {
+    fn new(name: &'n str, topics: &'t Topics<'t>) -> Self {
+        Self {
+            name,
+            topics,
+            out: Scan::default(),
+            chans: Vec::new(),
+            by_id: HashMap::new(),
+            last: None,
+            index: 0,
+            js: JointState::default(),
+            names_from: None,
+        }
+    }
+
+    /// The scan's results: the channels' counts gathered per topic (the
+    /// schema and encoding of its first channel).
+    fn finish(mut self) -> Scan {
+        for c in self.chans {
+            let st = self
+                .out
+                .topics
+                .entry(c.topic)
                 .or_insert_with(|| TopicStats {
-                    schema: ch
-                        .schema
-                        .as_ref()
-                        .map(|s| s.name.clone())
-                        .unwrap_or_default(),
-                    encoding: ch.message_encoding.clone(),
-                    first: t,
-                    last: t,
+                    schema: c.schema,
+                    encoding: c.encoding,
+                    first: c.first,
+                    last: c.last,
                     ..Default::default()
                 });
-            kinds.insert(id, (kind, ch.topic.clone()));
+            st.count += c.count;
+            st.first = st.first.min(c.first);
+            st.last = st.last.max(c.last);
         }
-        let (kind, topic) = &kinds[&id];
-        let st = out.topics.get_mut(topic).expect("registered");
+        self.out
+    }
+
+    /// Counts the message, and hands it to `f` if it is on a named topic
+    /// and decodes.
+    fn message<'a>(
+        &mut self,
+        header: &records::MessageHeader,
+        payload: Payload<'_>,
+        channel: impl FnOnce(u16) -> Option<Arc<Channel<'a>>>,
+        f: &mut impl FnMut(Msg<'_>, u64) -> Result<()>,
+    ) -> Result<()> {
+        let name = self.name;
+        self.index += 1;
+        let index = self.index;
+        let id = header.channel_id;
+        let t = header.log_time;
+        let out = &mut self.out;
+        out.start_ns = Some(out.start_ns.map_or(t, |s| s.min(t)));
+        let ci = match self.last {
+            Some((last, ci)) if last == id => ci,
+            _ => {
+                let ci = match self.by_id.get(&id) {
+                    Some(&ci) => ci,
+                    None => {
+                        let Some(ch) = channel(id) else {
+                            out.skipped
+                                .push(format!("{name}: message {index} on unknown channel {id}"));
+                            return Ok(());
+                        };
+                        self.chans.push(ChanState {
+                            kind: kind_of(&ch.topic, self.topics),
+                            topic: ch.topic.clone(),
+                            schema: ch
+                                .schema
+                                .as_ref()
+                                .map(|s| s.name.clone())
+                                .unwrap_or_default(),
+                            encoding: ch.message_encoding.clone(),
+                            count: 0,
+                            first: t,
+                            last: t,
+                        });
+                        self.by_id.insert(id, self.chans.len() - 1);
+                        self.chans.len() - 1
+                    }
+                };
+                self.last = Some((id, ci));
+                ci
+            }
+        };
+        let st = &mut self.chans[ci];
         st.count += 1;
         st.first = st.first.min(t);
         st.last = st.last.max(t);
+        let (kind, topic, encoding) = (&st.kind, &st.topic, &st.encoding);
         if *kind == Kind::Other {
-            continue;
+            return Ok(());
         }
-        let encoding = &st.encoding;
-        let decoded: Result<Msg<'_>> = match kind {
-            Kind::Joint => match encoding.as_str() {
-                "cdr" => decode_joint_state_cdr(&msg.data, &mut js),
-                "json" => decode_joint_state_json(&msg.data, &mut js),
-                e => Err(anyhow::anyhow!(
-                    "message encoding '{e}' (expected cdr or json)"
+        let js = &mut self.js;
+        let decoded: Result<Msg<'_>> = match payload {
+            Payload::Raw(data) => match kind {
+                Kind::Joint => {
+                    self.names_from = None;
+                    decode_joint(encoding, data, js).map(|()| {
+                        if js.stamp_ns == 0 {
+                            js.stamp_ns = t as i64;
+                        }
+                        Msg::Joint(&*js)
+                    })
+                }
+                Kind::Contact => decode_bool(encoding, data).map(|b| Msg::Contact(t as i64, b)),
+                _ => decode_base(*kind, encoding, data).map(|b| Msg::Base(stamped(b, t))),
+            },
+            Payload::Decoded(body, chunk, number) => match (kind, body) {
+                (
+                    Kind::Joint,
+                    Body::Joint {
+                        stamp_ns,
+                        names,
+                        position,
+                        velocity,
+                    },
+                ) => {
+                    js.stamp_ns = if *stamp_ns == 0 { t as i64 } else { *stamp_ns };
+                    js.names_changed = false;
+                    if self.names_from != Some((number, *names)) {
+                        let new = &chunk.names[*names];
+                        if js.name != *new {
+                            js.name.clone_from(new);
+                            js.names_changed = true;
+                        }
+                        self.names_from = Some((number, *names));
+                    }
+                    js.position.clear();
+                    js.position.extend_from_slice(&chunk.vals[position.clone()]);
+                    js.velocity.clear();
+                    js.velocity.extend_from_slice(&chunk.vals[velocity.clone()]);
+                    Ok(Msg::Joint(&*js))
+                }
+                (Kind::Contact, Body::Contact(b)) => Ok(Msg::Contact(t as i64, *b)),
+                (Kind::Odom | Kind::Pose | Kind::Twist, Body::Base(b)) => {
+                    Ok(Msg::Base(stamped(*b, t)))
+                }
+                (_, Body::Undecodable(e)) => Err(anyhow::anyhow!("{e}")),
+                _ => Err(anyhow::anyhow!(
+                    "decoded as another channel than the one in force"
                 )),
-            }
-            .map(|()| {
-                if js.stamp_ns == 0 {
-                    js.stamp_ns = t as i64;
-                }
-                Msg::Joint(&js)
-            }),
-            Kind::Contact => decode_bool(encoding, &msg.data).map(|b| Msg::Contact(t as i64, b)),
-            _ => decode_base(*kind, encoding, &msg.data).map(|mut b| {
-                if b.t_ns == 0 {
-                    b.t_ns = t as i64;
-                }
-                Msg::Base(b)
-            }),
+            },
         };
         match decoded {
             Ok(m) => f(m, index)?,
@@ -545,8 +936,172 @@ pub fn scan_bytes(
                 st.schema
             )),
         }
+        Ok(())
     }
-    Ok(out)
+}
+
+/// `b` with the log time `t` (ns) for a zero header stamp.
+fn stamped(mut b: BaseSample, t: u64) -> BaseSample {
+    if b.t_ns == 0 {
+        b.t_ns = t as i64;
+    }
+    b
+}
+
+/// The scan over the top-level records: chunks decoded in parallel, a
+/// window at a time, then their records taken in order.
+fn scan_chunked(
+    bytes: &[u8],
+    name: &str,
+    topics: &Topics<'_>,
+    tops: &[Top<'_>],
+    mut f: impl FnMut(Msg<'_>, u64) -> Result<()>,
+) -> Result<Scan> {
+    // The channels a chunk's decoder knows: those of the summary section
+    // (writers put channel records inside the chunks, so the top level may
+    // have none), of the top level, and those met in the chunks of earlier
+    // windows. The scan itself links messages to channels in file order,
+    // as the streaming reader does; a message decoded under a channel not
+    // yet in force there is dropped as on an unknown channel.
+    let chan_kind = |c: &records::Channel| ChanKind {
+        kind: kind_of(&c.topic, topics),
+        encoding: c.message_encoding.clone(),
+    };
+    let mut known: HashMap<u16, ChanKind> = HashMap::new();
+    if let Ok(Some(summary)) = mcap::read::Summary::read(bytes) {
+        for (id, c) in &summary.channels {
+            let ck = ChanKind {
+                kind: kind_of(&c.topic, topics),
+                encoding: c.message_encoding.clone(),
+            };
+            known.insert(*id, ck);
+        }
+    }
+    for t in tops {
+        if let Top::Channel(c) = t {
+            known.insert(c.id, chan_kind(c));
+        }
+    }
+    let chunks: Vec<(&records::ChunkHeader, &[u8])> = tops
+        .iter()
+        .filter_map(|t| match t {
+            Top::Chunk(h, d) => Some((h, &d[..])),
+            _ => None,
+        })
+        .collect();
+    // A few chunks per thread per window: enough to balance, few enough
+    // that decoded messages do not pile up in memory.
+    let window = 4 * rayon::current_num_threads().max(1);
+    let mut acc = ChannelAccumulator::default();
+    let mut s = ScanState::new(name, topics);
+    let mut decoded: Vec<ChunkOut> = (0..window).map(|_| ChunkOut::default()).collect();
+    let (mut next_chunk, mut first_decoded, mut in_window) = (0, 0, 0);
+    let stop = |s: &mut ScanState, e: &dyn std::fmt::Display| {
+        s.out.skipped.push(format!(
+            "{name}: reading stopped after message {}: {e}",
+            s.index
+        ));
+    };
+    'tops: for top in tops {
+        match top {
+            Top::Schema(h, d) => {
+                if let Err(e) = acc.add_schema(h.clone(), Cow::Borrowed(&d[..])) {
+                    stop(&mut s, &e);
+                    break;
+                }
+            }
+            Top::Channel(c) => {
+                if let Err(e) = acc.add_channel(c.clone()) {
+                    stop(&mut s, &e);
+                    break;
+                }
+            }
+            Top::Message(h, d) => s.message(h, Payload::Raw(d), |id| acc.get(id), &mut f)?,
+            Top::Chunk(..) => {
+                if next_chunk >= first_decoded + in_window {
+                    first_decoded = next_chunk;
+                    let end = (next_chunk + window).min(chunks.len());
+                    in_window = end - next_chunk;
+                    decoded[..in_window]
+                        .par_iter_mut()
+                        .zip(&chunks[next_chunk..end])
+                        .for_each_init(Vec::new, |buf, (out, (h, d))| {
+                            decode_chunk(h, d, &known, topics, out, buf)
+                        });
+                }
+                let number = next_chunk;
+                let chunk = &decoded[number - first_decoded];
+                next_chunk += 1;
+                for item in &chunk.items {
+                    match item {
+                        Item::Schema(h, d) => {
+                            if let Err(e) = acc.add_schema(h.clone(), Cow::Owned(d.clone())) {
+                                stop(&mut s, &e);
+                                break 'tops;
+                            }
+                        }
+                        Item::Channel(c) => {
+                            if let Err(e) = acc.add_channel(c.clone()) {
+                                stop(&mut s, &e);
+                                break 'tops;
+                            }
+                            known.insert(c.id, chan_kind(c));
+                        }
+                        Item::Msg(h, Body::Raw(d)) => {
+                            s.message(h, Payload::Raw(d), |id| acc.get(id), &mut f)?;
+                        }
+                        Item::Msg(h, body) => s.message(
+                            h,
+                            Payload::Decoded(body, chunk, number),
+                            |id| acc.get(id),
+                            &mut f,
+                        )?,
+                        Item::Broken(e) => {
+                            s.out.skipped.push(format!(
+                                "{name}: chunk {} skipped from after message {} on: {e}",
+                                number + 1,
+                                s.index
+                            ));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    Ok(s.finish())
+}
+
+/// The scan through the streaming reader, which reads a file with broken
+/// framing up to the fault.
+fn scan_stream(
+    bytes: &[u8],
+    name: &str,
+    topics: &Topics<'_>,
+    mut f: impl FnMut(Msg<'_>, u64) -> Result<()>,
+) -> Result<Scan> {
+    let mut stream = RawMessageStream::new_with_options(bytes, Options::IgnoreEndMagic.into())
+        .with_context(|| format!("{name}: not an MCAP file"))?;
+    let mut s = ScanState::new(name, topics);
+    loop {
+        let msg = match stream.next() {
+            None => break,
+            Some(Ok(m)) => m,
+            Some(Err(e)) => {
+                s.out.skipped.push(format!(
+                    "{name}: reading stopped after message {}: {e}",
+                    s.index
+                ));
+                break;
+            }
+        };
+        s.message(
+            &msg.header,
+            Payload::Raw(&msg.data),
+            |id| stream.get_channel(id),
+            &mut f,
+        )?;
+    }
+    Ok(s.finish())
 }
 
 #[cfg(test)]
@@ -597,6 +1152,199 @@ mod tests {
         assert_eq!(js.stamp_ns, 12_500_000_000);
         for cut in [3, 10, data.len() - 9] {
             assert!(decode_joint_state_cdr(&data[..cut], &mut js).is_err());
+        }
+    }
+
+    /// A log of 300 joint states (names swapped at message 100, one cut
+    /// short at 200), contact flags and an unnamed topic, written with
+    /// `opts`.
+    fn log_with(opts: mcap::WriteOptions) -> Vec<u8> {
+        let mut w = opts
+            .create(std::io::Cursor::new(Vec::new()))
+            .expect("writer");
+        let js = w
+            .add_schema("sensor_msgs/msg/JointState", "ros2msg", b"")
+            .unwrap();
+        let b = w.add_schema("std_msgs/msg/Bool", "ros2msg", b"").unwrap();
+        let none = BTreeMap::new();
+        let joint = w.add_channel(js, "/joint_states", "cdr", &none).unwrap();
+        let contact = w.add_channel(b, "/contact", "cdr", &none).unwrap();
+        let other = w.add_channel(0, "/camera", "cdr", &none).unwrap();
+        let mut put = |ch: u16, seq: u32, t: u64, data: &[u8]| {
+            let header = records::MessageHeader {
+                channel_id: ch,
+                sequence: seq,
+                log_time: t,
+                publish_time: t,
+            };
+            w.write_to_known_channel(&header, data).unwrap();
+        };
+        for k in 0..300u32 {
+            let t = 1_000_000 * (k as u64 + 1);
+            let names: &[&str] = if k < 100 { &["a", "b"] } else { &["b", "a"] };
+            let mut data = cdr_joint_state(names, &[k as f64, 0.5], &[1.0, -(k as f64)]);
+            if k == 200 {
+                data.truncate(30);
+            }
+            put(joint, k, t, &data);
+            if k % 3 == 0 {
+                put(contact, k, t, &[0, 1, 0, 0, (k % 2) as u8]);
+            }
+            if k % 7 == 0 {
+                put(other, k, t, &[0, 1, 0, 0, 9, 9, 9, 9]);
+            }
+        }
+        w.finish().unwrap();
+        w.into_inner().into_inner()
+    }
+
+    /// What a scan reports: every message handed over, the skipped notes,
+    /// the topics and the start.
+    fn events(bytes: &[u8], chunked: bool) -> (Vec<String>, Vec<String>, Vec<String>) {
+        let topics = Topics {
+            joint: "/joint_states",
+            contact: Some("/contact"),
+            ..Default::default()
+        };
+        let mut ev = Vec::new();
+        let f = |m: Msg<'_>, index: u64| {
+            ev.push(match m {
+                Msg::Joint(j) => format!(
+                    "{index} joint {} {} {:?} {:?} {:?}",
+                    j.stamp_ns, j.names_changed, j.name, j.position, j.velocity
+                ),
+                Msg::Contact(t, b) => format!("{index} contact {t} {b}"),
+                Msg::Base(b) => format!("{index} base {}", b.t_ns),
+            });
+            Ok(())
+        };
+        let scan = if chunked {
+            let tops = top_level(bytes).expect("intact framing");
+            scan_chunked(bytes, "x", &topics, &tops, f).unwrap()
+        } else {
+            scan_stream(bytes, "x", &topics, f).unwrap()
+        };
+        let mut meta: Vec<String> = scan
+            .topics
+            .iter()
+            .map(|(t, s)| {
+                format!(
+                    "{t} {} {} {} {} {}",
+                    s.schema, s.encoding, s.count, s.first, s.last
+                )
+            })
+            .collect();
+        meta.push(format!("start {:?}", scan.start_ns));
+        (ev, scan.skipped, meta)
+    }
+
+    /// The chunked scan hands over the same messages, notes and counts as
+    /// the streaming reader: chunks compressed with zstd, lz4 or not at
+    /// all, channels defined inside the chunks with or without a summary
+    /// that repeats them, and no chunks at all.
+    #[test]
+    fn chunked_scan_matches_the_streaming_reader() {
+        use mcap::{Compression, WriteOptions};
+        let small =
+            |c: Option<Compression>| WriteOptions::new().compression(c).chunk_size(Some(2048));
+        let logs = [
+            small(Some(Compression::Zstd)),
+            small(Some(Compression::Lz4)),
+            small(None),
+            small(Some(Compression::Zstd)).emit_summary_records(false),
+            WriteOptions::new().use_chunks(false),
+            WriteOptions::new(),
+        ]
+        .map(log_with);
+        for (k, bytes) in logs.iter().enumerate() {
+            let tops = top_level(bytes).expect("intact framing");
+            let chunks = tops.iter().filter(|t| matches!(t, Top::Chunk(..))).count();
+            if k < 4 {
+                assert!(chunks > 10, "log {k}: {chunks} chunks");
+            }
+            let (a, b) = (events(bytes, true), events(bytes, false));
+            assert_eq!(a, b, "log {k}");
+            // 299 joint states, 100 flags; one joint state undecodable.
+            assert_eq!(a.0.len(), 399, "log {k}");
+            assert_eq!(a.1.len(), 1, "log {k}: {:?}", a.1);
+            assert!(a.1[0].contains("undecodable"), "{:?}", a.1);
+        }
+    }
+
+    /// A chunk whose data is corrupt, or whose CRC does not match, is
+    /// skipped with a note naming it; the chunks after it are read.
+    #[test]
+    fn a_corrupt_chunk_is_skipped_and_the_rest_read() {
+        let bytes = log_with(
+            mcap::WriteOptions::new()
+                .compression(Some(mcap::Compression::Zstd))
+                .chunk_size(Some(2048)),
+        );
+        // The chunk records' offsets in the file.
+        let mut offsets = Vec::new();
+        let mut pos = 8;
+        for r in records(&bytes[8..]) {
+            let (op, body) = r.unwrap();
+            if op == mcap::records::op::CHUNK {
+                offsets.push(pos);
+            }
+            if op == mcap::records::op::DATA_END {
+                break;
+            }
+            pos += 9 + body.len();
+        }
+        let (clean, ..) = events(&bytes, true);
+        // The joint states and flags the third chunk holds.
+        let topics = Topics {
+            joint: "/joint_states",
+            contact: Some("/contact"),
+            ..Default::default()
+        };
+        let summary = mcap::read::Summary::read(&bytes).unwrap().unwrap();
+        let known: HashMap<u16, ChanKind> = summary
+            .channels
+            .iter()
+            .map(|(id, c)| {
+                let ck = ChanKind {
+                    kind: kind_of(&c.topic, &topics),
+                    encoding: c.message_encoding.clone(),
+                };
+                (*id, ck)
+            })
+            .collect();
+        let tops = top_level(&bytes).unwrap();
+        let Some(Top::Chunk(h, d)) = tops.iter().filter(|t| matches!(t, Top::Chunk(..))).nth(2)
+        else {
+            unreachable!()
+        };
+        let mut out = ChunkOut::default();
+        decode_chunk(h, d, &known, &topics, &mut out, &mut Vec::new());
+        let in_third = out
+            .items
+            .iter()
+            .filter(|i| matches!(i, Item::Msg(_, Body::Joint { .. } | Body::Contact(_))))
+            .count();
+        assert!(in_third > 5, "{in_third}");
+        // Corrupt compressed data, then a wrong CRC (at offset 24 of the
+        // chunk header).
+        for (what, at, note) in [("data", 60, "chunk 3"), ("crc", 9 + 24, "CRC")] {
+            let mut bad = bytes.clone();
+            bad[offsets[2] + at] ^= 0x5a;
+            let (ev, skipped, _) = events(&bad, true);
+            assert_eq!(skipped.len(), 2, "{what}: {skipped:?}");
+            let s = skipped
+                .iter()
+                .find(|s| s.contains("chunk 3 skipped"))
+                .expect(what);
+            assert!(s.contains(note), "{what}: {s}");
+            // Everything but the third chunk's messages is handed over.
+            assert_eq!(ev.len() + in_third, clean.len(), "{what}");
+            // scan_bytes takes the chunked path for it too.
+            let n = scan_bytes(&bad, "x", &topics, |_, _| Ok(()))
+                .unwrap()
+                .skipped
+                .len();
+            assert_eq!(n, 2);
         }
     }
 }
