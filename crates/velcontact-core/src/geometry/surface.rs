@@ -138,6 +138,9 @@ pub struct Surface {
     pub(crate) radius: f64,
     pub(crate) blocks: Vec<Block>,
     pub(crate) superblocks: Vec<Block>,
+    /// `blocks` one array per bound (`lo` of component `k` at `k`, `hi` at
+    /// `6 + k`), for testing a superblock's blocks in one vectorized pass.
+    pub(crate) block_cols: [Vec<f64>; 12],
     pub(crate) neighbors: OnceLock<(Vec<u32>, Vec<u32>)>,
     pub(crate) stats: SurfaceStats,
 }
@@ -171,6 +174,7 @@ impl Clone for Surface {
             radius: self.radius,
             blocks: self.blocks.clone(),
             superblocks: self.superblocks.clone(),
+            block_cols: self.block_cols.clone(),
             neighbors: OnceLock::new(),
             stats: self.stats,
         }
@@ -313,6 +317,7 @@ impl SurfaceBuilder {
             radius: 0.0,
             blocks: Vec::new(),
             superblocks: Vec::new(),
+            block_cols: Default::default(),
             neighbors: OnceLock::new(),
             stats: SurfaceStats {
                 degenerate_triangles: self.degenerate_triangles,
@@ -373,6 +378,66 @@ pub(crate) fn block_bound(b: &Block, v: &[f64; 6]) -> (f64, f64) {
 pub(crate) fn block_live(b: &Block, v: &[f64; 6], eps: f64) -> bool {
     let (lo, hi) = block_bound(b, v);
     lo < eps && hi > -eps
+}
+
+/// The live blocks of face samples, superblock by superblock (see
+/// [`Surface::live_blocks`]).
+// A superblock's live blocks are bits of a `u32`.
+const _: () = assert!(SUPER <= 32);
+pub(crate) struct LiveBlocks<'a> {
+    s: &'a Surface,
+    va: [f64; 6],
+    eps: f64,
+    next_super: usize,
+    /// The first block of the current superblock, and its live blocks as
+    /// bits.
+    first: usize,
+    mask: u32,
+}
+
+impl LiveBlocks<'_> {
+    /// The live blocks among `b0..b1` (at most [`SUPER`]) as bits: the
+    /// bounds of [`block_bound`], summed in its order, over the blocks'
+    /// columns in a loop free of branches that the compiler vectorizes.
+    #[inline(always)]
+    fn mask(&self, b0: usize, b1: usize) -> u32 {
+        let c = &self.s.block_cols;
+        let (v, eps) = (&self.va, self.eps);
+        let mut mask = 0u32;
+        for j in b0..b1 {
+            let (mut lo, mut hi) = (0.0, 0.0);
+            for k in 0..6 {
+                let (x, y) = (c[k][j] * v[k], c[6 + k][j] * v[k]);
+                lo += if x < y { x } else { y };
+                hi += if x < y { y } else { x };
+            }
+            mask |= u32::from((lo < eps) & (hi > -eps)) << (j - b0);
+        }
+        mask
+    }
+}
+
+impl Iterator for LiveBlocks<'_> {
+    type Item = (usize, usize);
+
+    #[inline(always)]
+    fn next(&mut self) -> Option<(usize, usize)> {
+        while self.mask == 0 {
+            let si = self.next_super;
+            if si >= self.s.superblocks.len() {
+                return None;
+            }
+            self.next_super += 1;
+            if block_live(&self.s.superblocks[si], &self.va, self.eps) {
+                self.first = si * SUPER;
+                let end = (self.first + SUPER).min(self.s.blocks.len());
+                self.mask = self.mask(self.first, end);
+            }
+        }
+        let bi = self.first + self.mask.trailing_zeros() as usize;
+        self.mask &= self.mask - 1;
+        Some((bi * BLOCK, ((bi + 1) * BLOCK).min(self.s.num_faces)))
+    }
 }
 
 impl Surface {
@@ -471,6 +536,10 @@ impl Surface {
             }
             self.blocks.push(b);
         }
+        for k in 0..6 {
+            self.block_cols[k] = self.blocks.iter().map(|b| b.lo[k]).collect();
+            self.block_cols[6 + k] = self.blocks.iter().map(|b| b.hi[k]).collect();
+        }
         self.superblocks = self
             .blocks
             .chunks(SUPER)
@@ -493,28 +562,18 @@ impl Surface {
     /// The ranges `start..end` of the blocks of face samples whose bounds
     /// of `a . V` reach into `(-eps, eps)`, skipping superblocks first. An
     /// iterator rather than a callback, so that the caller's kernel stays in
-    /// the caller and is built with its target features.
-    pub(crate) fn live_blocks(
-        &self,
-        va: &[f64; 6],
-        eps: f64,
-    ) -> impl Iterator<Item = (usize, usize)> + '_ {
-        let (va, nf) = (*va, self.num_faces);
-        self.superblocks
-            .iter()
-            .enumerate()
-            .filter(move |(_, sb)| block_live(sb, &va, eps))
-            .flat_map(move |(si, _)| {
-                let first = si * SUPER;
-                self.blocks[first..(first + SUPER).min(self.blocks.len())]
-                    .iter()
-                    .enumerate()
-                    .filter(move |(_, b)| block_live(b, &va, eps))
-                    .map(move |(k, _)| {
-                        let bi = first + k;
-                        (bi * BLOCK, ((bi + 1) * BLOCK).min(nf))
-                    })
-            })
+    /// the caller and is built with its target features; it inlines, so
+    /// the test of a superblock's blocks is built with them too.
+    #[inline(always)]
+    pub(crate) fn live_blocks(&self, va: &[f64; 6], eps: f64) -> LiveBlocks<'_> {
+        LiveBlocks {
+            s: self,
+            va: *va,
+            eps,
+            next_super: 0,
+            first: 0,
+            mask: 0,
+        }
     }
 
     /// A surface from given samples (link frame): points `(k, 3)` and outward

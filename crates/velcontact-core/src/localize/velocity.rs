@@ -329,19 +329,11 @@ impl VelocityLocalizer {
             };
             if plain && gate.is_none() {
                 // Every hit is kept: the chunk's cone ranges and hits in one
-                // vectorized pass, the hits gathered and appended at once.
-                let mut mask = cone_chunk(s, &va, eps, j0, j1, &mut los, &mut his);
-                let (mut hit_i, mut hit_c) = ([0u32; 64], [0.0f64; 64]);
-                let mut m = 0;
-                while mask != 0 {
-                    let q = mask.trailing_zeros() as usize;
-                    mask &= mask - 1;
-                    hit_i[m] = (nf + j0 + q) as u32;
-                    hit_c[m] = reported(los[q], his[q]);
-                    m += 1;
-                }
-                out.indices.extend_from_slice(&hit_i[..m]);
-                out.normal_velocity.extend_from_slice(&hit_c[..m]);
+                // vectorized pass, the hits appended at once.
+                let mask = cone_chunk(s, &va, eps, j0, j1, &mut los, &mut his);
+                append_hits(out, mask, |q| {
+                    ((nf + j0 + q) as u32, reported(los[q], his[q]))
+                });
                 continue;
             }
             // `c_n` (and `c_n(t0-)`) of the chunk's cone rows, in one
@@ -565,12 +557,28 @@ fn scan_block(
     for (j, &cj) in c.iter().enumerate() {
         mask |= u64::from(cj.abs() < eps) << j;
     }
-    while mask != 0 {
-        let j = mask.trailing_zeros() as usize;
-        mask &= mask - 1;
-        out.indices.push((a + j) as u32);
-        out.normal_velocity.push(c[j]);
-    }
+    append_hits(out, mask, |j| ((a + j) as u32, c[j]));
+}
+
+/// Appends the hits of `mask` (bit `j` set: the `j`-th sample of a chunk)
+/// to `out.indices` and `out.normal_velocity`, `hit(j)` giving each one's
+/// index and `c_n`. Through `extend` over a counted range, so each vector
+/// is grown once and its length kept in a register (pushes one by one
+/// stored and reloaded the length at every hit; copies through a buffer
+/// called `memcpy`).
+#[inline(always)]
+fn append_hits(out: &mut Candidates, mask: u64, hit: impl Fn(usize) -> (u32, f64)) {
+    let n = mask.count_ones() as usize;
+    let bits = move || {
+        let mut m = mask;
+        (0..n).map(move |_| {
+            let j = m.trailing_zeros() as usize;
+            m &= m - 1;
+            j
+        })
+    };
+    out.indices.extend(bits().map(|j| hit(j).0));
+    out.normal_velocity.extend(bits().map(|j| hit(j).1));
 }
 
 avx2_dispatch! {
