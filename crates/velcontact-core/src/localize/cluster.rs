@@ -64,6 +64,8 @@ pub(crate) struct ClusterScratch {
     pub spread: Vec<f64>,
     pub half: Vec<f64>,
     pub order: Vec<u32>,
+    /// Loose ends with their coordinate along the sweep.
+    pub keyed: Vec<(f64, u32)>,
     /// Per surface sample: its position among the candidates, `u32::MAX`
     /// when not one; left all `u32::MAX` between calls, so a call resets
     /// only the entries it set instead of the whole surface.
@@ -84,8 +86,14 @@ fn finish(
     s.slot.clear();
     s.slot.resize(n, u32::MAX);
     s.sums.clear();
+    // Every parent precedes its child (a union hangs the larger root under
+    // the smaller), so one pass in order leaves each point's root.
+    let parent = &mut s.uf.parent;
     for i in 0..n {
-        let r = s.uf.find(i as u32) as usize;
+        parent[i] = parent[parent[i] as usize];
+    }
+    for i in 0..n {
+        let r = s.uf.parent[i] as usize;
         if s.slot[r] == u32::MAX {
             s.slot[r] = s.sums.len() as u32;
             s.sums.push((Vector3::zeros(), 0.0, 0, 0.0));
@@ -201,12 +209,15 @@ pub(crate) fn cluster_zero_set(
         hi = hi.sup(&zs.points[i as usize]);
     }
     let axis = (hi - lo).imax();
-    // Loose ends sorted along the axis, each compared with those within
-    // `join` of it along it: a few dozen per step, and no pair is missed (a
-    // pair within `join` is within it along any axis).
-    let x = |i: u32| zs.points[i as usize][axis];
-    order.sort_unstable_by(|&a, &b| x(a).total_cmp(&x(b)));
-    for (k, &a) in order.iter().enumerate() {
+    // Loose ends sorted along the axis (each with its coordinate, so that
+    // the sort compares numbers, not points), each compared with those
+    // within `join` of it along it: a few dozen per step, and no pair is
+    // missed (a pair within `join` is within it along any axis).
+    let mut keyed = std::mem::take(&mut s.keyed);
+    keyed.clear();
+    keyed.extend(order.iter().map(|&i| (zs.points[i as usize][axis], i)));
+    keyed.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+    for (k, &(xa, a)) in keyed.iter().enumerate() {
         if degree[a as usize] == 0 {
             for b in 0..n as u32 {
                 if b != a && near(a, b) {
@@ -214,8 +225,8 @@ pub(crate) fn cluster_zero_set(
                 }
             }
         }
-        for &b in &order[k + 1..] {
-            if x(b) - x(a) > join {
+        for &(xb, b) in &keyed[k + 1..] {
+            if xb - xa > join {
                 break;
             }
             if near(a, b) {
@@ -223,6 +234,7 @@ pub(crate) fn cluster_zero_set(
             }
         }
     }
+    s.keyed = keyed;
     s.order = order;
     s.slot = degree;
     let hl = &half_len;

@@ -464,6 +464,22 @@ fn cone_zero_normal(
     }
 }
 
+/// Whether [`cone_zero_normal`] finds a normal, without normalizing it: a
+/// vector's norm is at most 1e-300 exactly when its squared norm is 0 (the
+/// smallest positive square, 5e-324, has a root of 2e-162).
+fn cone_has_zero_normal(t: &Twist, c: &Vector3<f64>, normals: &[Vector3<f64>], tiny: f64) -> bool {
+    match normals {
+        [] => false,
+        [n] => cn(t, c, n).abs() <= tiny,
+        [n1, n2, ..] => {
+            let (f1, f2) = (cn(t, c, n1), cn(t, c, n2));
+            !(f1.abs() <= tiny && f2.abs() <= tiny)
+                && f1 * f2 <= 0.0
+                && (n1 * f2.abs() + n2 * f1.abs()).norm_squared() > 0.0
+        }
+    }
+}
+
 /// The cone normal with zero normal velocity at `c`, assuming one exists:
 /// `n ~ |f2| n1 + |f1| n2` for `f_i = n_i . u`.
 fn tangent_cone_normal(t: &Twist, c: &Vector3<f64>, normals: &[Vector3<f64>]) -> Vector3<f64> {
@@ -533,7 +549,7 @@ fn edge_zero_set(
             continue;
         }
         let mid = at(0.5 * (a + b));
-        if cone_zero_normal(t, &mid, normals, tiny).is_none() {
+        if !cone_has_zero_normal(t, &mid, normals, tiny) {
             continue;
         }
         // The positions are exact for any sampling (the edge is straight);
@@ -759,5 +775,35 @@ mod tests {
         }
         // The test has pieces of both kinds.
         assert!(skipped > 100 && kept > 100, "{skipped} {kept}");
+    }
+
+    /// The cheap test agrees with finding the normal, on random cones and
+    /// on the edge cases: both ends at zero, one at zero, opposite normals.
+    #[test]
+    fn cone_zero_test_agrees_with_the_normal() {
+        let mut rng = crate::rng::SplitMix64::new(4);
+        let mut r3 = || Vector3::from_fn(|_, _| rng.normal());
+        let z = Vector3::zeros();
+        let mut agree = 0;
+        for k in 0..2000 {
+            let (n1, mut n2) = (r3().normalize(), r3().normalize());
+            if k % 10 == 0 {
+                n2 = -n1;
+            }
+            let c = r3() * 0.1;
+            let t = match k % 4 {
+                0 => Twist::new(z, z),
+                1 => Twist::new(r3(), z),
+                _ => Twist::new(r3(), r3()),
+            };
+            for tiny in [0.0, 1e-12, 0.5] {
+                for normals in [&[][..], &[n1][..], &[n1, n2][..]] {
+                    let a = cone_has_zero_normal(&t, &c, normals, tiny);
+                    assert_eq!(a, cone_zero_normal(&t, &c, normals, tiny).is_some());
+                    agree += usize::from(a);
+                }
+            }
+        }
+        assert!(agree > 1000, "{agree}");
     }
 }
