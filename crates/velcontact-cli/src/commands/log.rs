@@ -449,9 +449,10 @@ pub fn scan(
 ///
 /// Chunks are decompressed and decoded in parallel (on rayon's pool), a
 /// window of them at a time, and their messages handed to `f` in order.
-/// A chunk that cannot be read on yields the messages before the fault and
-/// a note in [`Scan::skipped`], and the scan goes on with the next chunk.
-/// A file whose record framing is broken (truncated) is read by the
+/// A chunk whose data does not decompress to its stated size and CRC is
+/// skipped whole, one whose records stop parsing is read up to there; each
+/// leaves a note in [`Scan::skipped`], and the scan goes on with the next
+/// chunk. A file whose record framing is broken (truncated) is read by the
 /// streaming reader instead, up to the fault.
 pub fn scan_bytes(
     bytes: &[u8],
