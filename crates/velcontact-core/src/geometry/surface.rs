@@ -112,8 +112,8 @@ pub struct Surface {
     /// row: columns 0-5; second: 6-11; a one-row cone repeats it): an edge's
     /// whole cone, for the vectorized cone test.
     pub(crate) cone_pair: [Vec<f64>; 12],
-    /// The cone samples with more than two rows (corners, mesh vertices),
-    /// ascending: their further rows are tested one by one.
+    /// The cone samples with more than two rows (corners), ascending: their
+    /// further rows are tested one by one.
     pub(crate) cone_more: Vec<u32>,
     pub(crate) cone_normals: Vec<Vector3<f64>>,
     pub(crate) observable: Vec<bool>,

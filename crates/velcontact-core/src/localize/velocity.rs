@@ -347,7 +347,7 @@ impl VelocityLocalizer {
             for j in j0..j1 {
                 let (a0, a1) = (s.cone_start[j] as usize, s.cone_start[j + 1] as usize);
                 // Edges have two normals (a well-predicted branch); corners
-                // and mesh vertices more.
+                // more.
                 let (lo, hi) = if a1 == a0 + 2 {
                     let (x, y) = (cvals[a0], cvals[a0 + 1]);
                     (if x < y { x } else { y }, if x < y { y } else { x })
@@ -632,7 +632,7 @@ fn cone_chunk_impl(
         l[j] = if x < y { x } else { y };
         h[j] = if x < y { y } else { x };
     }
-    // The further rows of the chunk's corners and mesh vertices.
+    // The further rows of the chunk's corners (cones of three or more faces).
     let cols = &s.cone_cols;
     let m0 = s.cone_more.partition_point(|&j| (j as usize) < j0);
     for &j in &s.cone_more[m0..] {
