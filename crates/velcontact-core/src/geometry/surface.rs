@@ -380,10 +380,11 @@ pub(crate) fn block_live(b: &Block, v: &[f64; 6], eps: f64) -> bool {
     lo < eps && hi > -eps
 }
 
-/// The live blocks of face samples, superblock by superblock (see
-/// [`Surface::live_blocks`]).
 // A superblock's live blocks are bits of a `u32`.
 const _: () = assert!(SUPER <= 32);
+
+/// The live blocks of face samples, superblock by superblock (see
+/// [`Surface::live_blocks`]).
 pub(crate) struct LiveBlocks<'a> {
     s: &'a Surface,
     va: [f64; 6],
