@@ -490,8 +490,8 @@ fn records(buf: &[u8]) -> impl Iterator<Item = Option<(u8, &[u8])>> + '_ {
         let rest = &buf[pos..];
         let body = rest
             .get(1..9)
-            .map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes")))
-            .and_then(|len| usize::try_from(len).ok())
+            .and_then(|b| <[u8; 8]>::try_from(b).ok())
+            .and_then(|len| usize::try_from(u64::from_le_bytes(len)).ok())
             .and_then(|n| rest.get(9..9usize.checked_add(n)?));
         match body {
             Some(body) => {
