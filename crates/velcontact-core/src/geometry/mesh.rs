@@ -151,3 +151,30 @@ pub fn load_mesh(path: &Path, scale: &Vector3<f64>) -> Result<TriMesh> {
     mesh.orient_outward();
     Ok(mesh)
 }
+
+/// A regular octahedron of circumradius `r` (m) about the origin, for tests.
+#[cfg(test)]
+pub(crate) fn octahedron(r: f64) -> TriMesh {
+    let v = |x: f64, y: f64, z: f64| Vector3::new(x, y, z);
+    TriMesh::new(
+        vec![
+            v(r, 0.0, 0.0),
+            v(-r, 0.0, 0.0),
+            v(0.0, r, 0.0),
+            v(0.0, -r, 0.0),
+            v(0.0, 0.0, r),
+            v(0.0, 0.0, -r),
+        ],
+        vec![
+            [0, 2, 4],
+            [2, 1, 4],
+            [1, 3, 4],
+            [3, 0, 4],
+            [2, 0, 5],
+            [1, 2, 5],
+            [3, 1, 5],
+            [0, 3, 5],
+        ],
+    )
+    .expect("a valid mesh")
+}

@@ -25,6 +25,8 @@ mod project;
 mod sampling;
 mod surface;
 
+#[cfg(test)]
+pub(crate) use mesh::octahedron;
 pub use mesh::{TriMesh, load_mesh};
 pub use pieces::Piece;
 pub use project::{MAX_PROJECTION_PIECES, SurfaceProjector};

@@ -617,18 +617,8 @@ fn cone_chunk_impl(
     // Every cone's first two rows, in a loop free of branches that the
     // compiler vectorizes.
     for j in 0..n {
-        let x = x0[j] * va[0]
-            + x1[j] * va[1]
-            + x2[j] * va[2]
-            + x3[j] * va[3]
-            + x4[j] * va[4]
-            + x5[j] * va[5];
-        let y = y0[j] * va[0]
-            + y1[j] * va[1]
-            + y2[j] * va[2]
-            + y3[j] * va[3]
-            + y4[j] * va[4]
-            + y5[j] * va[5];
+        let x = dot6([x0[j], x1[j], x2[j], x3[j], x4[j], x5[j]], va);
+        let y = dot6([y0[j], y1[j], y2[j], y3[j], y4[j], y5[j]], va);
         l[j] = if x < y { x } else { y };
         h[j] = if x < y { y } else { x };
     }
@@ -642,12 +632,7 @@ fn cone_chunk_impl(
         }
         let (a0, a1) = (s.cone_start[j] as usize, s.cone_start[j + 1] as usize);
         for a in a0 + 2..a1 {
-            let c = cols[0][a] * va[0]
-                + cols[1][a] * va[1]
-                + cols[2][a] * va[2]
-                + cols[3][a] * va[3]
-                + cols[4][a] * va[4]
-                + cols[5][a] * va[5];
+            let c = dot6(std::array::from_fn(|k| cols[k][a]), va);
             let q = j - j0;
             l[q] = if c < l[q] { c } else { l[q] };
             h[q] = if c > h[q] { c } else { h[q] };
@@ -659,6 +644,13 @@ fn cone_chunk_impl(
         mask |= u64::from((l[j] <= eps) & (h[j] >= -eps)) << j;
     }
     mask
+}
+
+/// `a . v`, summed in order (`a_0 v_0 + a_1 v_1 + ...`), the order every
+/// scan of Algorithm 1 uses, so that their `c_n` agree to the bit.
+#[inline(always)]
+fn dot6(a: [f64; 6], v: &[f64; 6]) -> f64 {
+    a[0] * v[0] + a[1] * v[1] + a[2] * v[2] + a[3] * v[3] + a[4] * v[4] + a[5] * v[5]
 }
 
 avx2_dispatch! {
@@ -886,29 +878,7 @@ mod tests {
             },
         )
         .unwrap();
-        let v = |x: f64, y: f64, z: f64| nalgebra::Vector3::new(x, y, z);
-        let r = 0.05;
-        let mesh = crate::geometry::TriMesh::new(
-            vec![
-                v(r, 0.0, 0.0),
-                v(-r, 0.0, 0.0),
-                v(0.0, r, 0.0),
-                v(0.0, -r, 0.0),
-                v(0.0, 0.0, r),
-                v(0.0, 0.0, -r),
-            ],
-            vec![
-                [0, 2, 4],
-                [2, 1, 4],
-                [1, 3, 4],
-                [3, 0, 4],
-                [2, 0, 5],
-                [1, 2, 5],
-                [3, 1, 5],
-                [0, 3, 5],
-            ],
-        )
-        .unwrap();
+        let mesh = crate::geometry::octahedron(0.05);
         let meshed = Surface::from_mesh(
             &mesh,
             &SamplingOptions {

@@ -663,7 +663,7 @@ pub fn to_world(zs: &ZeroSet, pose_world_link: &Isometry3<f64>) -> Vec<Vector3<f
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::{SamplingOptions, TriMesh};
+    use crate::geometry::SamplingOptions;
     use crate::model::CollisionShape;
     use nalgebra::Vector6;
 
@@ -689,28 +689,7 @@ mod tests {
         let mut planar = boxed.clone();
         let e = |k: usize| Vector6::from_fn(|i, _| f64::from(i == k));
         planar.mark_unobservable(&[e(0), e(1), e(5)], 1e-9);
-        let v = |x: f64, y: f64, z: f64| Vector3::new(x, y, z);
-        let mesh = TriMesh::new(
-            vec![
-                v(0.05, 0.0, 0.0),
-                v(-0.05, 0.0, 0.0),
-                v(0.0, 0.05, 0.0),
-                v(0.0, -0.05, 0.0),
-                v(0.0, 0.0, 0.05),
-                v(0.0, 0.0, -0.05),
-            ],
-            vec![
-                [0, 2, 4],
-                [2, 1, 4],
-                [1, 3, 4],
-                [3, 0, 4],
-                [2, 0, 5],
-                [1, 2, 5],
-                [3, 1, 5],
-                [0, 3, 5],
-            ],
-        )
-        .unwrap();
+        let mesh = crate::geometry::octahedron(0.05);
         let meshed = Surface::from_mesh(&mesh, &o(0.004)).unwrap();
         let mut rng = crate::rng::SplitMix64::new(9);
         let (mut skipped, mut kept) = (0usize, 0usize);
