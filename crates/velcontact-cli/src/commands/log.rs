@@ -452,8 +452,10 @@ pub fn scan(
 /// A chunk whose data does not decompress to its stated size and CRC is
 /// skipped whole, one whose records stop parsing is read up to there; each
 /// leaves a note in [`Scan::skipped`], and the scan goes on with the next
-/// chunk. A file whose record framing is broken (truncated) is read by the
-/// streaming reader instead, up to the fault.
+/// chunk. A file cut short (or with a top-level record that does not
+/// parse) is read up to the fault, the whole records of a cut chunk
+/// included, and the note says where reading stopped. (The `mcap` crate's
+/// streaming reader, used before, panics on some cut files.)
 pub fn scan_bytes(
     bytes: &[u8],
     name: &str,
@@ -463,10 +465,11 @@ pub fn scan_bytes(
     if bytes.is_empty() {
         bail!("{name}: empty file, not an MCAP log");
     }
-    match top_level(bytes) {
-        Some(tops) => scan_chunked(bytes, name, topics, &tops, f),
-        None => scan_stream(bytes, name, topics, f),
-    }
+    let Some(body) = bytes.strip_prefix(mcap::MAGIC) else {
+        bail!("{name}: not an MCAP file (it does not start with the MCAP magic bytes)");
+    };
+    let (tops, fault) = top_level(body);
+    scan_chunked(bytes, name, topics, &tops, fault, f)
 }
 
 /// A top-level record of the data section that the scan uses.
@@ -474,7 +477,9 @@ enum Top<'a> {
     Schema(records::SchemaHeader, Cow<'a, [u8]>),
     Channel(records::Channel),
     Message(records::MessageHeader, Cow<'a, [u8]>),
-    Chunk(records::ChunkHeader, Cow<'a, [u8]>),
+    /// A chunk, and whether it is whole (the last one of a truncated file
+    /// is not: its data are a prefix).
+    Chunk(records::ChunkHeader, Cow<'a, [u8]>, bool),
 }
 
 /// The records of `buf` (op code, little-endian length, body) as op code
@@ -516,37 +521,113 @@ fn parse_used(op: u8, body: &[u8]) -> Option<mcap::McapResult<Record<'_>>> {
     .then(|| mcap::read::parse_record(op, body))
 }
 
-/// The data section's records in file order, borrowed from `bytes`, up to
-/// the data end record (the summary after it repeats schemas and
-/// channels); `None` when the file does not start with the MCAP magic or
-/// its record framing is broken (a truncated file).
-fn top_level(bytes: &[u8]) -> Option<Vec<Top<'_>>> {
-    let body = bytes.strip_prefix(mcap::MAGIC)?;
+/// The data section's records in file order, borrowed from `body` (the
+/// file after its magic bytes), up to the data end record (the summary
+/// after it repeats schemas and channels); with why reading stopped before
+/// it, if it did. A file cut inside a chunk keeps that chunk's prefix, whose
+/// whole records are read.
+fn top_level(body: &[u8]) -> (Vec<Top<'_>>, Option<String>) {
     let mut out = Vec::new();
-    for record in records(body) {
-        let (op, body) = record?;
-        let Some(record) = parse_used(op, body) else {
+    let mut pos = 0usize;
+    while pos < body.len() {
+        let rest = &body[pos..];
+        let len = rest
+            .get(1..9)
+            .and_then(|b| <[u8; 8]>::try_from(b).ok())
+            .map(u64::from_le_bytes);
+        let Some(len) = len else {
+            return (
+                out,
+                Some(format!(
+                    "the file ends inside a record's header, at byte {}",
+                    pos + 8
+                )),
+            );
+        };
+        let op = rest[0];
+        let whole = usize::try_from(len)
+            .ok()
+            .and_then(|n| rest.get(9..9usize.checked_add(n)?));
+        let Some(rec) = whole else {
+            // Cut short: a chunk's header and the start of its data are kept.
+            if op == mcap::records::op::CHUNK {
+                if let Some((header, data)) = partial_chunk(&rest[9..]) {
+                    out.push(Top::Chunk(header, Cow::Borrowed(data), false));
+                }
+            }
+            return (
+                out,
+                Some(format!(
+                    "the file ends inside a record of {len} bytes at byte {} (truncated)",
+                    pos + 8
+                )),
+            );
+        };
+        pos += 9 + rec.len();
+        let Some(record) = parse_used(op, rec) else {
             continue;
         };
-        match record.ok()? {
-            Record::Schema { header, data } => out.push(Top::Schema(header, data)),
-            Record::Channel(c) => out.push(Top::Channel(c)),
-            Record::Message { header, data } => out.push(Top::Message(header, data)),
-            Record::Chunk { header, data } => out.push(Top::Chunk(header, data)),
-            Record::DataEnd(_) => break,
-            _ => {}
+        match record {
+            Ok(Record::Schema { header, data }) => out.push(Top::Schema(header, data)),
+            Ok(Record::Channel(c)) => out.push(Top::Channel(c)),
+            Ok(Record::Message { header, data }) => out.push(Top::Message(header, data)),
+            Ok(Record::Chunk { header, data }) => out.push(Top::Chunk(header, data, true)),
+            Ok(Record::DataEnd(_)) => break,
+            Ok(_) => {}
+            Err(e) => {
+                let at = pos - 9 - rec.len() + 8;
+                return (
+                    out,
+                    Some(format!("the record at byte {at} does not parse: {e}")),
+                );
+            }
         }
     }
-    Some(out)
+    (out, None)
+}
+
+/// The header of a chunk record cut short, and the part of its compressed
+/// data that is there (`None` when not even the header is).
+fn partial_chunk(body: &[u8]) -> Option<(records::ChunkHeader, &[u8])> {
+    let u64_at = |at: usize| {
+        body.get(at..at + 8)
+            .and_then(|b| <[u8; 8]>::try_from(b).ok())
+            .map(u64::from_le_bytes)
+    };
+    let u32_at = |at: usize| {
+        body.get(at..at + 4)
+            .and_then(|b| <[u8; 4]>::try_from(b).ok())
+            .map(u32::from_le_bytes)
+    };
+    let n = u32_at(28)? as usize;
+    let compression = String::from_utf8(body.get(32..32usize.checked_add(n)?)?.to_vec()).ok()?;
+    let at = 32 + n;
+    let header = records::ChunkHeader {
+        message_start_time: u64_at(0)?,
+        message_end_time: u64_at(8)?,
+        uncompressed_size: u64_at(16)?,
+        uncompressed_crc: u32_at(24)?,
+        compression,
+        compressed_size: u64_at(at)?,
+    };
+    let data = &body[at + 8..];
+    let data = &data[..data
+        .len()
+        .min(usize::try_from(header.compressed_size).ok()?)];
+    Some((header, data))
 }
 
 /// A chunk's records, decompressed (into `buf`, reused between chunks) and
 /// checked against its size and CRC. The output is never allowed past the
 /// size the header gives, so a corrupt header cannot make it allocate more
 /// than the data inflates to.
+///
+/// For a chunk cut short (`whole` false), the data decompressed before the
+/// cut are returned, unchecked.
 fn chunk_data<'b>(
     header: &records::ChunkHeader,
     data: &'b [u8],
+    whole: bool,
     buf: &'b mut Vec<u8>,
 ) -> Result<&'b [u8]> {
     use std::io::Read;
@@ -554,21 +635,36 @@ fn chunk_data<'b>(
     buf.clear();
     let mut inflate = |r: &mut dyn Read| -> Result<()> {
         buf.reserve(size.min(64 * data.len() as u64 + 4096) as usize);
-        r.take(size.saturating_add(1)).read_to_end(buf)?;
+        // On an error, what was read before it stays in `buf`.
+        let read = r.take(size.saturating_add(1)).read_to_end(buf);
+        if whole {
+            read?;
+        }
         Ok(())
     };
     let out: &[u8] = match header.compression.as_str() {
         "" => data,
         "zstd" => {
-            inflate(&mut zstd::stream::read::Decoder::with_buffer(data)?)?;
+            match zstd::stream::read::Decoder::with_buffer(data) {
+                Ok(mut d) => inflate(&mut d)?,
+                Err(e) if whole => return Err(e.into()),
+                Err(_) => {}
+            }
             buf
         }
         "lz4" => {
-            inflate(&mut lz4::Decoder::new(data)?)?;
+            match lz4::Decoder::new(data) {
+                Ok(mut d) => inflate(&mut d)?,
+                Err(e) if whole => return Err(e.into()),
+                Err(_) => {}
+            }
             buf
         }
         c => bail!("compression '{c}' (expected zstd, lz4 or none)"),
     };
+    if !whole {
+        return Ok(out);
+    }
     if out.len() as u64 != size {
         bail!(
             "the chunk holds {} bytes uncompressed, its header says {size}",
@@ -652,6 +748,7 @@ enum Body {
 fn decode_chunk(
     header: &records::ChunkHeader,
     data: &[u8],
+    whole: bool,
     known: &HashMap<u16, ChanKind>,
     topics: &Topics<'_>,
     out: &mut ChunkOut,
@@ -660,7 +757,7 @@ fn decode_chunk(
     out.items.clear();
     out.names.clear();
     out.vals.clear();
-    let data = match chunk_data(header, data, buf) {
+    let data = match chunk_data(header, data, whole, buf) {
         Ok(d) => d,
         Err(e) => {
             out.items.push(Item::Broken(format!("{e:#}")));
@@ -674,8 +771,11 @@ fn decode_chunk(
     let mut stale = true;
     for record in records(data) {
         let Some((op, body)) = record else {
-            out.items
-                .push(Item::Broken("a record runs past the chunk's end".into()));
+            // (In a chunk cut short, the last record is expected to be.)
+            if whole {
+                out.items
+                    .push(Item::Broken("a record runs past the chunk's end".into()));
+            }
             break;
         };
         let record = match parse_used(op, body) {
@@ -956,6 +1056,7 @@ fn scan_chunked(
     name: &str,
     topics: &Topics<'_>,
     tops: &[Top<'_>],
+    fault: Option<String>,
     mut f: impl FnMut(Msg<'_>, u64) -> Result<()>,
 ) -> Result<Scan> {
     // The channels a chunk's decoder knows: those of the summary section
@@ -983,10 +1084,10 @@ fn scan_chunked(
             known.insert(c.id, chan_kind(c));
         }
     }
-    let chunks: Vec<(&records::ChunkHeader, &[u8])> = tops
+    let chunks: Vec<(&records::ChunkHeader, &[u8], bool)> = tops
         .iter()
         .filter_map(|t| match t {
-            Top::Chunk(h, d) => Some((h, &d[..])),
+            Top::Chunk(h, d, whole) => Some((h, &d[..], *whole)),
             _ => None,
         })
         .collect();
@@ -997,23 +1098,20 @@ fn scan_chunked(
     let mut s = ScanState::new(name, topics);
     let mut decoded: Vec<ChunkOut> = (0..window).map(|_| ChunkOut::default()).collect();
     let (mut next_chunk, mut first_decoded, mut in_window) = (0, 0, 0);
-    let stop = |s: &mut ScanState, e: &dyn std::fmt::Display| {
-        s.out.skipped.push(format!(
-            "{name}: reading stopped after message {}: {e}",
-            s.index
-        ));
-    };
+    // Why reading stopped: a schema or channel that does not link (where
+    // the streaming reader stops too), else the fault in the file if any.
+    let mut fail: Option<String> = None;
     'tops: for top in tops {
         match top {
             Top::Schema(h, d) => {
                 if let Err(e) = acc.add_schema(h.clone(), Cow::Borrowed(&d[..])) {
-                    stop(&mut s, &e);
+                    fail = Some(e.to_string());
                     break;
                 }
             }
             Top::Channel(c) => {
                 if let Err(e) = acc.add_channel(c.clone()) {
-                    stop(&mut s, &e);
+                    fail = Some(e.to_string());
                     break;
                 }
             }
@@ -1026,8 +1124,8 @@ fn scan_chunked(
                     decoded[..in_window]
                         .par_iter_mut()
                         .zip(&chunks[next_chunk..end])
-                        .for_each_init(Vec::new, |buf, (out, (h, d))| {
-                            decode_chunk(h, d, &known, topics, out, buf)
+                        .for_each_init(Vec::new, |buf, (out, (h, d, whole))| {
+                            decode_chunk(h, d, *whole, &known, topics, out, buf)
                         });
                 }
                 let number = next_chunk;
@@ -1037,13 +1135,13 @@ fn scan_chunked(
                     match item {
                         Item::Schema(h, d) => {
                             if let Err(e) = acc.add_schema(h.clone(), Cow::Owned(d.clone())) {
-                                stop(&mut s, &e);
+                                fail = Some(e.to_string());
                                 break 'tops;
                             }
                         }
                         Item::Channel(c) => {
                             if let Err(e) = acc.add_channel(c.clone()) {
-                                stop(&mut s, &e);
+                                fail = Some(e.to_string());
                                 break 'tops;
                             }
                             known.insert(c.id, chan_kind(c));
@@ -1069,11 +1167,19 @@ fn scan_chunked(
             }
         }
     }
+    if let Some(why) = fail.or(fault) {
+        s.out.skipped.push(format!(
+            "{name}: reading stopped after message {}: {why}",
+            s.index
+        ));
+    }
     Ok(s.finish())
 }
 
-/// The scan through the streaming reader, which reads a file with broken
-/// framing up to the fault.
+/// The scan through the `mcap` crate's streaming reader: the reference the
+/// tests hold [`scan_chunked`] to. (It is not used on user files: it
+/// panics on some truncated ones.)
+#[cfg(test)]
 fn scan_stream(
     bytes: &[u8],
     name: &str,
@@ -1220,8 +1326,8 @@ mod tests {
             Ok(())
         };
         let scan = if chunked {
-            let tops = top_level(bytes).expect("intact framing");
-            scan_chunked(bytes, "x", &topics, &tops, f).unwrap()
+            let (tops, fault) = top_level(&bytes[8..]);
+            scan_chunked(bytes, "x", &topics, &tops, fault, f).unwrap()
         } else {
             scan_stream(bytes, "x", &topics, f).unwrap()
         };
@@ -1258,7 +1364,8 @@ mod tests {
         ]
         .map(log_with);
         for (k, bytes) in logs.iter().enumerate() {
-            let tops = top_level(bytes).expect("intact framing");
+            let (tops, fault) = top_level(&bytes[8..]);
+            assert!(fault.is_none());
             let chunks = tops.iter().filter(|t| matches!(t, Top::Chunk(..))).count();
             if k < 4 {
                 assert!(chunks > 10, "log {k}: {chunks} chunks");
@@ -1313,13 +1420,13 @@ mod tests {
                 (*id, ck)
             })
             .collect();
-        let tops = top_level(&bytes).unwrap();
-        let Some(Top::Chunk(h, d)) = tops.iter().filter(|t| matches!(t, Top::Chunk(..))).nth(2)
+        let (tops, _) = top_level(&bytes[8..]);
+        let Some(Top::Chunk(h, d, _)) = tops.iter().filter(|t| matches!(t, Top::Chunk(..))).nth(2)
         else {
             unreachable!()
         };
         let mut out = ChunkOut::default();
-        decode_chunk(h, d, &known, &topics, &mut out, &mut Vec::new());
+        decode_chunk(h, d, true, &known, &topics, &mut out, &mut Vec::new());
         let in_third = out
             .items
             .iter()
@@ -1347,5 +1454,86 @@ mod tests {
                 .len();
             assert_eq!(n, 2);
         }
+    }
+
+    /// Damaged logs never panic the scan: random bytes flipped, runs
+    /// overwritten and cuts, on chunked (zstd, lz4, none) and unchunked
+    /// logs. Each yields a scan or an error.
+    #[test]
+    fn damaged_logs_never_panic() {
+        use mcap::{Compression, WriteOptions};
+        let small =
+            |c: Option<Compression>| WriteOptions::new().compression(c).chunk_size(Some(2048));
+        let logs = [
+            small(Some(Compression::Zstd)),
+            small(Some(Compression::Lz4)),
+            small(None),
+            WriteOptions::new().use_chunks(false),
+        ]
+        .map(log_with);
+        let topics = Topics {
+            joint: "/joint_states",
+            contact: Some("/contact"),
+            ..Default::default()
+        };
+        let mut rng = velcontact_core::rng::SplitMix64::new(11);
+        let (mut ok, mut err) = (0, 0);
+        for bytes in &logs {
+            for k in 0..150 {
+                let mut bad = bytes.clone();
+                let at = (rng.uniform() * bad.len() as f64) as usize % bad.len();
+                match k % 3 {
+                    0 => bad[at] ^= 1 << (k % 8),
+                    1 => {
+                        let end = (at + 16).min(bad.len());
+                        bad[at..end].fill(0xff);
+                    }
+                    _ => bad.truncate(at),
+                }
+                match scan_bytes(&bad, "x", &topics, |_, _| Ok(())) {
+                    Ok(_) => ok += 1,
+                    Err(_) => err += 1,
+                }
+            }
+        }
+        assert!(ok > 100, "{ok} scans, {err} errors");
+    }
+
+    /// A log cut anywhere is read up to the cut, whole records of a cut
+    /// chunk included, as the streaming reader reads it (where that reader
+    /// does not panic), with a note that reading stopped.
+    #[test]
+    fn a_truncated_log_is_read_up_to_the_cut() {
+        let bytes = log_with(
+            mcap::WriteOptions::new()
+                .compression(Some(mcap::Compression::Zstd))
+                .chunk_size(Some(2048)),
+        );
+        // Where the data end record starts: cuts after it lose only the
+        // summary.
+        let mut data_end = 8;
+        for r in records(&bytes[8..]) {
+            let (op, body) = r.unwrap();
+            if op == mcap::records::op::DATA_END {
+                break;
+            }
+            data_end += 9 + body.len();
+        }
+        let (mut compared, mut partial) = (0, 0);
+        for k in 1..40 {
+            let cut = &bytes[..bytes.len() * k / 40];
+            let (ev, skipped, _) = events(cut, true);
+            let stopped = skipped.iter().any(|s| s.contains("reading stopped"));
+            assert_eq!(stopped, cut.len() < data_end + 9, "cut {k}: {skipped:?}");
+            let reference = std::panic::catch_unwind(|| events(cut, false));
+            if let Ok((want, ..)) = reference {
+                assert_eq!(ev, want, "cut {k}");
+                compared += 1;
+            }
+            // Messages from the chunk the cut falls in.
+            let (tops, _) = top_level(&cut[8..]);
+            partial += usize::from(tops.iter().any(|t| matches!(t, Top::Chunk(_, _, false))));
+        }
+        assert!(compared > 20 && partial > 10, "{compared} {partial}");
     }
 }
