@@ -482,28 +482,51 @@ enum Top<'a> {
     Chunk(records::ChunkHeader, Cow<'a, [u8]>, bool),
 }
 
-/// The records of `buf` (op code, little-endian length, body) as op code
-/// and body, borrowed from it, unparsed (the scan parses only the kinds it
-/// uses: a message index, say, would be parsed into a list only to be
-/// dropped); `None` when a record runs past the end.
+/// One record framed at the start of a buffer: op code, little-endian
+/// length, body.
+enum Framed<'b> {
+    /// Its op code and body.
+    Whole(u8, &'b [u8]),
+    /// Cut short by the end of the buffer: its op code, the length it
+    /// claims and the part of its body that is there; `None` when even its
+    /// op code and length are cut.
+    Cut(Option<(u8, u64, &'b [u8])>),
+}
+
+/// Frames the record at the start of `rest` (not empty).
+fn frame(rest: &[u8]) -> Framed<'_> {
+    let Some(len) = rest
+        .get(1..9)
+        .and_then(|b| <[u8; 8]>::try_from(b).ok())
+        .map(u64::from_le_bytes)
+    else {
+        return Framed::Cut(None);
+    };
+    let body = usize::try_from(len)
+        .ok()
+        .and_then(|n| rest.get(9..9usize.checked_add(n)?));
+    match body {
+        Some(body) => Framed::Whole(rest[0], body),
+        None => Framed::Cut(Some((rest[0], len, &rest[9..]))),
+    }
+}
+
+/// The records of `buf` as op code and body, borrowed from it, unparsed
+/// (the scan parses only the kinds it uses: a message index, say, would be
+/// parsed into a list only to be dropped); `None` for a record cut short,
+/// which ends them.
 fn records(buf: &[u8]) -> impl Iterator<Item = Option<(u8, &[u8])>> + '_ {
     let mut pos = 0usize;
     std::iter::from_fn(move || {
         if pos >= buf.len() {
             return None;
         }
-        let rest = &buf[pos..];
-        let body = rest
-            .get(1..9)
-            .and_then(|b| <[u8; 8]>::try_from(b).ok())
-            .and_then(|len| usize::try_from(u64::from_le_bytes(len)).ok())
-            .and_then(|n| rest.get(9..9usize.checked_add(n)?));
-        match body {
-            Some(body) => {
+        match frame(&buf[pos..]) {
+            Framed::Whole(op, body) => {
                 pos += 9 + body.len();
-                Some(Some((rest[0], body)))
+                Some(Some((op, body)))
             }
-            None => {
+            Framed::Cut(_) => {
                 pos = buf.len();
                 Some(None)
             }
@@ -530,38 +553,26 @@ fn top_level(body: &[u8]) -> (Vec<Top<'_>>, Option<String>) {
     let mut out = Vec::new();
     let mut pos = 0usize;
     while pos < body.len() {
-        let rest = &body[pos..];
-        let len = rest
-            .get(1..9)
-            .and_then(|b| <[u8; 8]>::try_from(b).ok())
-            .map(u64::from_le_bytes);
-        let Some(len) = len else {
-            return (
-                out,
-                Some(format!(
-                    "the file ends inside a record's header, at byte {}",
-                    pos + 8
-                )),
-            );
-        };
-        let op = rest[0];
-        let whole = usize::try_from(len)
-            .ok()
-            .and_then(|n| rest.get(9..9usize.checked_add(n)?));
-        let Some(rec) = whole else {
-            // Cut short: a chunk's header and the start of its data are kept.
-            if op == mcap::records::op::CHUNK {
-                if let Some((header, data)) = partial_chunk(&rest[9..]) {
-                    out.push(Top::Chunk(header, Cow::Borrowed(data), false));
-                }
+        // Byte offsets in messages count the file's magic bytes.
+        let at = pos + mcap::MAGIC.len();
+        let (op, rec) = match frame(&body[pos..]) {
+            Framed::Whole(op, rec) => (op, rec),
+            Framed::Cut(None) => {
+                let why = format!("the file ends inside a record's header, at byte {at}");
+                return (out, Some(why));
             }
-            return (
-                out,
-                Some(format!(
-                    "the file ends inside a record of {len} bytes at byte {} (truncated)",
-                    pos + 8
-                )),
-            );
+            Framed::Cut(Some((op, len, part))) => {
+                // A chunk's header and the start of its data are kept.
+                if op == mcap::records::op::CHUNK {
+                    if let Some((header, data)) = partial_chunk(part) {
+                        out.push(Top::Chunk(header, Cow::Borrowed(data), false));
+                    }
+                }
+                let why = format!(
+                    "the file ends inside a record of {len} bytes at byte {at} (truncated)"
+                );
+                return (out, Some(why));
+            }
         };
         pos += 9 + rec.len();
         let Some(record) = parse_used(op, rec) else {
@@ -575,7 +586,6 @@ fn top_level(body: &[u8]) -> (Vec<Top<'_>>, Option<String>) {
             Ok(Record::DataEnd(_)) => break,
             Ok(_) => {}
             Err(e) => {
-                let at = pos - 9 - rec.len() + 8;
                 return (
                     out,
                     Some(format!("the record at byte {at} does not parse: {e}")),
@@ -586,35 +596,16 @@ fn top_level(body: &[u8]) -> (Vec<Top<'_>>, Option<String>) {
     (out, None)
 }
 
-/// The header of a chunk record cut short, and the part of its compressed
-/// data that is there (`None` when not even the header is).
+/// The header of a chunk record cut short (parsed as `mcap` parses it), and
+/// the part of its compressed data that is there (`None` when not even the
+/// header is).
 fn partial_chunk(body: &[u8]) -> Option<(records::ChunkHeader, &[u8])> {
-    let u64_at = |at: usize| {
-        body.get(at..at + 8)
-            .and_then(|b| <[u8; 8]>::try_from(b).ok())
-            .map(u64::from_le_bytes)
-    };
-    let u32_at = |at: usize| {
-        body.get(at..at + 4)
-            .and_then(|b| <[u8; 4]>::try_from(b).ok())
-            .map(u32::from_le_bytes)
-    };
-    let n = u32_at(28)? as usize;
-    let compression = String::from_utf8(body.get(32..32usize.checked_add(n)?)?.to_vec()).ok()?;
-    let at = 32 + n;
-    let header = records::ChunkHeader {
-        message_start_time: u64_at(0)?,
-        message_end_time: u64_at(8)?,
-        uncompressed_size: u64_at(16)?,
-        uncompressed_crc: u32_at(24)?,
-        compression,
-        compressed_size: u64_at(at)?,
-    };
-    let data = &body[at + 8..];
-    let data = &data[..data
-        .len()
-        .min(usize::try_from(header.compressed_size).ok()?)];
-    Some((header, data))
+    use binrw::BinReaderExt;
+    let mut c = std::io::Cursor::new(body);
+    let header: records::ChunkHeader = c.read_le().ok()?;
+    let data = &body[usize::try_from(c.position()).ok()?..];
+    let n = usize::try_from(header.compressed_size).unwrap_or(usize::MAX);
+    Some((header, &data[..data.len().min(n)]))
 }
 
 /// A chunk's records, decompressed (into `buf`, reused between chunks) and
@@ -707,6 +698,16 @@ struct ChanKind {
     encoding: String,
 }
 
+impl ChanKind {
+    /// For a channel on `topic` in `encoding`.
+    fn new(topic: &str, encoding: &str, topics: &Topics<'_>) -> Self {
+        Self {
+            kind: kind_of(topic, topics),
+            encoding: encoding.to_string(),
+        }
+    }
+}
+
 /// A chunk's records in order, its messages decoded where their channel
 /// was known to the decoder.
 #[derive(Default)]
@@ -791,11 +792,7 @@ fn decode_chunk(
                 out.items.push(Item::Schema(header, data.into_owned()));
             }
             Record::Channel(c) => {
-                let ck = ChanKind {
-                    kind: kind_of(&c.topic, topics),
-                    encoding: c.message_encoding.clone(),
-                };
-                local.insert(c.id, ck);
+                local.insert(c.id, ChanKind::new(&c.topic, &c.message_encoding, topics));
                 out.items.push(Item::Channel(c));
             }
             Record::Message { header, data } => {
@@ -1065,18 +1062,11 @@ fn scan_chunked(
     // windows. The scan itself links messages to channels in file order,
     // as the streaming reader does; a message decoded under a channel not
     // yet in force there is dropped as on an unknown channel.
-    let chan_kind = |c: &records::Channel| ChanKind {
-        kind: kind_of(&c.topic, topics),
-        encoding: c.message_encoding.clone(),
-    };
+    let chan_kind = |c: &records::Channel| ChanKind::new(&c.topic, &c.message_encoding, topics);
     let mut known: HashMap<u16, ChanKind> = HashMap::new();
     if let Ok(Some(summary)) = mcap::read::Summary::read(bytes) {
         for (id, c) in &summary.channels {
-            let ck = ChanKind {
-                kind: kind_of(&c.topic, topics),
-                encoding: c.message_encoding.clone(),
-            };
-            known.insert(*id, ck);
+            known.insert(*id, ChanKind::new(&c.topic, &c.message_encoding, topics));
         }
     }
     for t in tops {
@@ -1305,14 +1295,36 @@ mod tests {
         w.into_inner().into_inner()
     }
 
+    /// The topics the test logs name.
+    const TOPICS: Topics<'static> = Topics {
+        joint: "/joint_states",
+        contact: Some("/contact"),
+        odom: None,
+        pose: None,
+        twist: None,
+    };
+
+    /// The test log written six ways: 2 kB chunks compressed with zstd, lz4
+    /// or not at all, zstd chunks without a summary, no chunks, and the
+    /// writer's defaults.
+    fn log_variants() -> [Vec<u8>; 6] {
+        use mcap::{Compression, WriteOptions};
+        let small =
+            |c: Option<Compression>| WriteOptions::new().compression(c).chunk_size(Some(2048));
+        [
+            small(Some(Compression::Zstd)),
+            small(Some(Compression::Lz4)),
+            small(None),
+            small(Some(Compression::Zstd)).emit_summary_records(false),
+            WriteOptions::new().use_chunks(false),
+            WriteOptions::new(),
+        ]
+        .map(log_with)
+    }
+
     /// What a scan reports: every message handed over, the skipped notes,
     /// the topics and the start.
     fn events(bytes: &[u8], chunked: bool) -> (Vec<String>, Vec<String>, Vec<String>) {
-        let topics = Topics {
-            joint: "/joint_states",
-            contact: Some("/contact"),
-            ..Default::default()
-        };
         let mut ev = Vec::new();
         let f = |m: Msg<'_>, index: u64| {
             ev.push(match m {
@@ -1327,9 +1339,9 @@ mod tests {
         };
         let scan = if chunked {
             let (tops, fault) = top_level(&bytes[8..]);
-            scan_chunked(bytes, "x", &topics, &tops, fault, f).unwrap()
+            scan_chunked(bytes, "x", &TOPICS, &tops, fault, f).unwrap()
         } else {
-            scan_stream(bytes, "x", &topics, f).unwrap()
+            scan_stream(bytes, "x", &TOPICS, f).unwrap()
         };
         let mut meta: Vec<String> = scan
             .topics
@@ -1351,18 +1363,7 @@ mod tests {
     /// that repeats them, and no chunks at all.
     #[test]
     fn chunked_scan_matches_the_streaming_reader() {
-        use mcap::{Compression, WriteOptions};
-        let small =
-            |c: Option<Compression>| WriteOptions::new().compression(c).chunk_size(Some(2048));
-        let logs = [
-            small(Some(Compression::Zstd)),
-            small(Some(Compression::Lz4)),
-            small(None),
-            small(Some(Compression::Zstd)).emit_summary_records(false),
-            WriteOptions::new().use_chunks(false),
-            WriteOptions::new(),
-        ]
-        .map(log_with);
+        let logs = log_variants();
         for (k, bytes) in logs.iter().enumerate() {
             let (tops, fault) = top_level(&bytes[8..]);
             assert!(fault.is_none());
@@ -1403,22 +1404,11 @@ mod tests {
         }
         let (clean, ..) = events(&bytes, true);
         // The joint states and flags the third chunk holds.
-        let topics = Topics {
-            joint: "/joint_states",
-            contact: Some("/contact"),
-            ..Default::default()
-        };
         let summary = mcap::read::Summary::read(&bytes).unwrap().unwrap();
         let known: HashMap<u16, ChanKind> = summary
             .channels
             .iter()
-            .map(|(id, c)| {
-                let ck = ChanKind {
-                    kind: kind_of(&c.topic, &topics),
-                    encoding: c.message_encoding.clone(),
-                };
-                (*id, ck)
-            })
+            .map(|(id, c)| (*id, ChanKind::new(&c.topic, &c.message_encoding, &TOPICS)))
             .collect();
         let (tops, _) = top_level(&bytes[8..]);
         let Some(Top::Chunk(h, d, _)) = tops.iter().filter(|t| matches!(t, Top::Chunk(..))).nth(2)
@@ -1426,7 +1416,7 @@ mod tests {
             unreachable!()
         };
         let mut out = ChunkOut::default();
-        decode_chunk(h, d, true, &known, &topics, &mut out, &mut Vec::new());
+        decode_chunk(h, d, true, &known, &TOPICS, &mut out, &mut Vec::new());
         let in_third = out
             .items
             .iter()
@@ -1448,7 +1438,7 @@ mod tests {
             // Everything but the third chunk's messages is handed over.
             assert_eq!(ev.len() + in_third, clean.len(), "{what}");
             // scan_bytes takes the chunked path for it too.
-            let n = scan_bytes(&bad, "x", &topics, |_, _| Ok(()))
+            let n = scan_bytes(&bad, "x", &TOPICS, |_, _| Ok(()))
                 .unwrap()
                 .skipped
                 .len();
@@ -1457,25 +1447,11 @@ mod tests {
     }
 
     /// Damaged logs never panic the scan: random bytes flipped, runs
-    /// overwritten and cuts, on chunked (zstd, lz4, none) and unchunked
-    /// logs. Each yields a scan or an error.
+    /// overwritten and cuts, on each of the test log's variants. Each
+    /// yields a scan or an error.
     #[test]
     fn damaged_logs_never_panic() {
-        use mcap::{Compression, WriteOptions};
-        let small =
-            |c: Option<Compression>| WriteOptions::new().compression(c).chunk_size(Some(2048));
-        let logs = [
-            small(Some(Compression::Zstd)),
-            small(Some(Compression::Lz4)),
-            small(None),
-            WriteOptions::new().use_chunks(false),
-        ]
-        .map(log_with);
-        let topics = Topics {
-            joint: "/joint_states",
-            contact: Some("/contact"),
-            ..Default::default()
-        };
+        let logs = log_variants();
         let mut rng = velcontact_core::rng::SplitMix64::new(11);
         let (mut ok, mut err) = (0, 0);
         for bytes in &logs {
@@ -1490,7 +1466,7 @@ mod tests {
                     }
                     _ => bad.truncate(at),
                 }
-                match scan_bytes(&bad, "x", &topics, |_, _| Ok(())) {
+                match scan_bytes(&bad, "x", &TOPICS, |_, _| Ok(())) {
                     Ok(_) => ok += 1,
                     Err(_) => err += 1,
                 }

@@ -191,9 +191,14 @@ pub(crate) fn cluster_zero_set(
     // them. Only the loose ends, a few per curve, are swept: a sweep over
     // all points goes quadratic when a curve runs at a constant coordinate
     // (a loop around a box).
-    let mut order = std::mem::take(&mut s.order);
-    order.clear();
-    order.extend((0..n as u32).filter(|&i| degree[i as usize] <= 1));
+    // The loose ends, each with its coordinate along the sweep (set below).
+    let mut keyed = std::mem::take(&mut s.keyed);
+    keyed.clear();
+    keyed.extend(
+        (0..n as u32)
+            .filter(|&i| degree[i as usize] <= 1)
+            .map(|i| (0.0, i)),
+    );
     let join2 = join * join;
     let near =
         |a: u32, b: u32| (zs.points[a as usize] - zs.points[b as usize]).norm_squared() <= join2;
@@ -204,18 +209,18 @@ pub(crate) fn cluster_zero_set(
         Vector3::repeat(f64::INFINITY),
         Vector3::repeat(f64::NEG_INFINITY),
     );
-    for &i in &order {
+    for &(_, i) in &keyed {
         lo = lo.inf(&zs.points[i as usize]);
         hi = hi.sup(&zs.points[i as usize]);
     }
     let axis = (hi - lo).imax();
-    // Loose ends sorted along the axis (each with its coordinate, so that
-    // the sort compares numbers, not points), each compared with those
-    // within `join` of it along it: a few dozen per step, and no pair is
-    // missed (a pair within `join` is within it along any axis).
-    let mut keyed = std::mem::take(&mut s.keyed);
-    keyed.clear();
-    keyed.extend(order.iter().map(|&i| (zs.points[i as usize][axis], i)));
+    // Loose ends sorted along the axis (by their coordinate, so that the
+    // sort compares numbers, not points), each compared with those within
+    // `join` of it along it: a few dozen per step, and no pair is missed (a
+    // pair within `join` is within it along any axis).
+    for e in keyed.iter_mut() {
+        e.0 = zs.points[e.1 as usize][axis];
+    }
     keyed.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
     for (k, &(xa, a)) in keyed.iter().enumerate() {
         if degree[a as usize] == 0 {
@@ -235,7 +240,6 @@ pub(crate) fn cluster_zero_set(
         }
     }
     s.keyed = keyed;
-    s.order = order;
     s.slot = degree;
     let hl = &half_len;
     finish(

@@ -544,12 +544,7 @@ fn scan_block(
     let r = |k: usize| &rows[k][a..e];
     let (r0, r1, r2, r3, r4, r5) = (r(0), r(1), r(2), r(3), r(4), r(5));
     for (j, c) in c.iter_mut().enumerate() {
-        *c = r0[j] * va[0]
-            + r1[j] * va[1]
-            + r2[j] * va[2]
-            + r3[j] * va[3]
-            + r4[j] * va[4]
-            + r5[j] * va[5];
+        *c = dot6([r0[j], r1[j], r2[j], r3[j], r4[j], r5[j]], va);
     }
     // The hits as a bit mask (a compare and a movemask per vector), then
     // one iteration per hit rather than a branch per sample.
@@ -647,7 +642,9 @@ fn cone_chunk_impl(
 }
 
 /// `a . v`, summed in order (`a_0 v_0 + a_1 v_1 + ...`), the order every
-/// scan of Algorithm 1 uses, so that their `c_n` agree to the bit.
+/// scan of Algorithm 1 uses, so that their `c_n` agree to the bit. Callers
+/// read `a` from separate slice bindings, which keeps the loops free of
+/// bounds checks and vectorized (see the note above `count_range`).
 #[inline(always)]
 fn dot6(a: [f64; 6], v: &[f64; 6]) -> f64 {
     a[0] * v[0] + a[1] * v[1] + a[2] * v[2] + a[3] * v[3] + a[4] * v[4] + a[5] * v[5]
@@ -677,8 +674,7 @@ fn dot_cols_impl(cols: &[Vec<f64>; 6], v: &[f64; 6], a: usize, e: usize, out: &m
     );
     let out = &mut out[..e - a];
     for (i, o) in out.iter_mut().enumerate() {
-        *o =
-            r0[i] * v[0] + r1[i] * v[1] + r2[i] * v[2] + r3[i] * v[3] + r4[i] * v[4] + r5[i] * v[5];
+        *o = dot6([r0[i], r1[i], r2[i], r3[i], r4[i], r5[i]], v);
     }
 }
 

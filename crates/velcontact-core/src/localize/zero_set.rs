@@ -159,6 +159,8 @@ pub(crate) fn extract_with(
     // piece whose corners all keep one sign, clear of `tiny` and of the
     // rounding by which `a . V` and `n . (v + w x c)` differ (1e-9 of the
     // largest point speed, far above it), has no zero set and is skipped.
+    // The pieces kept recompute `c_n` at their corners as `n . (v + w x c)`,
+    // so that the zero set is the same, to the bit, as without the skip.
     let v = twist.to_vector();
     let va = [v[0], v[1], v[2], v[3], v[4], v[5]];
     let nrows = surface.piece_cols[0].len();
