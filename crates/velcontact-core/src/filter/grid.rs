@@ -46,12 +46,19 @@ const ID_CAP: usize = 512;
 /// Most segments a [`CellList`] holds.
 pub(crate) const LIST_CAP: usize = 96;
 
-/// The segments that can be nearest to the points of one cell, as
-/// `[a, d, 1 / |d|^2, 0]`.
+/// The segments that can be nearest to the points of one cell, each as
+/// `[a, d, 1 / |d|^2, d(c, s)]` (start, direction `b - a`, inverse squared
+/// length, 0 for a point, and distance from the cell's centre `c`), sorted
+/// by `d(c, s)`.
 #[derive(Clone, Debug)]
 pub(crate) struct CellList {
     seg: [[f64; 8]; LIST_CAP],
     len: usize,
+    centre: [f64; 3],
+    /// Scratch of [`SegmentGrid::cell_list`]: the segment references
+    /// gathered, and the unique ones with their distances from the centre.
+    ids: [u32; ID_CAP],
+    dc: [(f64, u32); ID_CAP],
 }
 
 impl Default for CellList {
@@ -59,22 +66,63 @@ impl Default for CellList {
         Self {
             seg: [[0.0; 8]; LIST_CAP],
             len: 0,
+            centre: [0.0; 3],
+            ids: [0; ID_CAP],
+            dc: [(0.0, 0); ID_CAP],
         }
     }
 }
 
+/// Particles measured together by [`CellList::capped_d2_lanes`].
+pub(crate) const LANES: usize = 4;
+
 impl CellList {
-    /// `min(d^2, cap2)` over the list's segments (tests; the filter
-    /// measures a cell's particles together).
+    /// `min(d^2, cap2)` over the list's segments for a point `p` of the
+    /// list's cell (tests; the filter measures four at a time).
     #[cfg(test)]
     pub fn capped_d2(&self, p: &Vector3<f64>, cap2: f64) -> f64 {
-        min_d2(&self.seg[..self.len], &[p.x, p.y, p.z], cap2)
+        self.capped_d2_lanes(&[[p.x; LANES], [p.y; LANES], [p.z; LANES]], cap2)[0]
     }
 
-    /// The segments, as `[a, d, 1 / |d|^2, 0]`.
-    #[inline]
-    pub fn segments(&self) -> &[[f64; 8]] {
-        &self.seg[..self.len]
+    /// `min(d^2, cap2)` over the list's segments for four points of the
+    /// list's cell (`p[axis][lane]`): exactly the minimum over every
+    /// segment, but the scan stops once no later segment can matter. A
+    /// point `p` of the cell has `d(p, s) >= d(c, s) - |p - c|`, and the
+    /// list is sorted by `d(c, s)`; so once `d(c, s) - |p - c|`, less a
+    /// relative slack of `1e-12` (far above rounding), is positive and its
+    /// square exceeds the lane's best, no later segment can be nearer to
+    /// that lane, nor within the cap. The scan ends when that holds for
+    /// all four lanes (tested every second segment).
+    #[inline(always)]
+    pub fn capped_d2_lanes(&self, p: &[[f64; LANES]; 3], cap2: f64) -> [f64; LANES] {
+        let c = &self.centre;
+        let mut delta = [0.0; LANES];
+        for l in 0..LANES {
+            let (qx, qy, qz) = (p[0][l] - c[0], p[1][l] - c[1], p[2][l] - c[2]);
+            delta[l] = (qx * qx + qy * qy + qz * qz).sqrt();
+        }
+        let mut best = [cap2; LANES];
+        for (j, g) in self.seg[..self.len].iter().enumerate() {
+            if j % 2 == 0 {
+                let dc = g[7];
+                let mut done = true;
+                for l in 0..LANES {
+                    let lb = (dc - delta[l]) - 1e-12 * (dc + delta[l]);
+                    done &= (lb > 0.0) & (lb * lb > best[l]);
+                }
+                if done {
+                    break;
+                }
+            }
+            let (ax, ay, az, dx, dy, dz, inv) = (g[0], g[1], g[2], g[3], g[4], g[5], g[6]);
+            for l in 0..LANES {
+                let (wx, wy, wz) = (p[0][l] - ax, p[1][l] - ay, p[2][l] - az);
+                let t = ((wx * dx + wy * dy + wz * dz) * inv).clamp(0.0, 1.0);
+                let (ex, ey, ez) = (wx - dx * t, wy - dy * t, wz - dz * t);
+                best[l] = best[l].min(ex * ex + ey * ey + ez * ez);
+            }
+        }
+        best
     }
 }
 
@@ -278,7 +326,9 @@ impl SegmentGrid {
             if !(u >= 0.0 && u < self.dims[k] as f64) {
                 return u32::MAX;
             }
-            i[k] = u as usize;
+            // Through `u32`: `u` is below the grid's size, and a float to
+            // 64-bit unsigned conversion is a long sequence on x86-64.
+            i[k] = u as u32 as usize;
         }
         self.index(i[0], i[1], i[2]) as u32
     }
@@ -296,7 +346,7 @@ impl SegmentGrid {
         let ny = self.dims[1];
         let k = key as usize;
         let (x, y, z) = (k / (ny * nz), (k / nz) % ny, k % nz);
-        let mut ids = [0u32; ID_CAP];
+        let ids = &mut out.ids;
         let mut n = 0;
         let e = self.reach;
         for xi in x.saturating_sub(e)..=(x + e).min(self.dims[0] - 1) {
@@ -323,7 +373,7 @@ impl SegmentGrid {
         ];
         let r = h * 3f64.sqrt();
         // Distances from the centre, unique segments only.
-        let mut dc = [0.0f64; ID_CAP];
+        let dc = &mut out.dc;
         let mut m = 0;
         let mut upper = f64::INFINITY;
         for j in 0..n {
@@ -331,24 +381,31 @@ impl SegmentGrid {
                 continue;
             }
             let d = self.segs[ids[j] as usize].d2(&c).sqrt();
-            ids[m] = ids[j];
-            dc[m] = d;
+            dc[m] = (d, ids[j]);
             upper = upper.min(d + r);
             m += 1;
         }
         // (With a little slack for rounding.)
         let bound = (upper.min(cap2.sqrt()) + r) * (1.0 + 1e-9);
+        let mut len = 0;
         for j in 0..m {
-            if dc[j] <= bound {
-                if out.len == LIST_CAP {
-                    return false;
-                }
-                let g = &self.segs[ids[j] as usize];
-                out.seg[out.len] = [
-                    g.a[0], g.a[1], g.a[2], g.d[0], g.d[1], g.d[2], g.inv_l2, 0.0,
-                ];
-                out.len += 1;
+            if dc[j].0 <= bound {
+                dc[len] = dc[j];
+                len += 1;
             }
+        }
+        if len > LIST_CAP {
+            return false;
+        }
+        let kept = &mut dc[..len];
+        // By distance from the centre, ties by index: the same list for the
+        // same cell whatever the order the segments were gathered in.
+        kept.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        out.centre = c;
+        out.len = len;
+        for (o, &(d, id)) in out.seg.iter_mut().zip(kept.iter()) {
+            let g = &self.segs[id as usize];
+            *o = [g.a[0], g.a[1], g.a[2], g.d[0], g.d[1], g.d[2], g.inv_l2, d];
         }
         true
     }
@@ -500,7 +557,25 @@ mod tests {
                 inside += 1;
                 let got = if g.cell_list(key, cap * cap, &mut list) {
                     listed += 1;
-                    list.capped_d2(&p, cap * cap)
+                    // Sorted by distance from the centre.
+                    assert!(list.seg[..list.len].windows(2).all(|w| w[0][7] <= w[1][7]));
+                    // Four lanes: `p` and three other points of its cell.
+                    let lo = g.cell_of(&p).map(|i| i as f64);
+                    let mut lanes = [[p.x; LANES], [p.y; LANES], [p.z; LANES]];
+                    for l in 1..LANES {
+                        for k in 0..3 {
+                            lanes[k][l] = g.origin[k] + (lo[k] + u()) * g.cell;
+                        }
+                        let q = Vector3::new(lanes[0][l], lanes[1][l], lanes[2][l]);
+                        assert_eq!(g.key(&q), key);
+                    }
+                    let four = list.capped_d2_lanes(&lanes, cap * cap);
+                    for (l, got) in four.iter().enumerate().skip(1) {
+                        let q = Vector3::new(lanes[0][l], lanes[1][l], lanes[2][l]);
+                        assert_eq!(*got, g.brute_d2(&q).min(cap * cap), "lane {l} at {q:?}");
+                    }
+                    assert_eq!(four[0], list.capped_d2(&p, cap * cap));
+                    four[0]
                 } else {
                     g.capped_d2(&p, cap * cap)
                 };

@@ -3,7 +3,7 @@
 use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
 use rayon::prelude::*;
 
-use super::grid::{CellList, SegmentGrid};
+use super::grid::{CellList, LANES, SegmentGrid};
 use crate::rng::SplitMix64;
 use crate::{Error, Result};
 
@@ -766,7 +766,15 @@ fn measure_cells(
         );
         return a || b;
     }
-    measure_run_dispatch(grid, cells, base, xs, d2, cap2)
+    LIST.with_borrow_mut(|list| measure_run_dispatch(grid, cells, base, xs, d2, cap2, list))
+}
+
+thread_local! {
+    /// Each thread's candidate list and its scratch (16 KiB), made once
+    /// (zeroing them for each run of cells cost a tenth of the
+    /// measurement). Borrowed outside the AVX2 kernel: a closure does not
+    /// inherit its caller's target features.
+    static LIST: std::cell::RefCell<Box<CellList>> = std::cell::RefCell::new(Box::default());
 }
 
 avx2_dispatch! {
@@ -778,13 +786,15 @@ avx2_dispatch! {
         xs: [&[f64]; 3],
         d2: &mut [f64],
         cap2: f64,
+        list: &mut CellList,
     ) -> bool = measure_run;
 }
 
 /// The distances of [`measure_cells`] for a run of cells, one thread: per
-/// cell, the loop over its list's segments is outside and the loop over its
-/// particles inside, free of dependences, so it vectorizes. Cells of fewer
-/// than four particles are queried directly, which is cheaper than a list.
+/// cell, its particles are measured four at a time against its list
+/// ([`CellList::capped_d2_lanes`], whose arithmetic over the four lanes
+/// vectorizes). Cells of fewer than four particles are queried directly,
+/// which is cheaper than a list.
 #[inline(always)]
 fn measure_run(
     grid: &SegmentGrid,
@@ -793,22 +803,27 @@ fn measure_run(
     xs: [&[f64]; 3],
     d2: &mut [f64],
     cap2: f64,
+    list: &mut CellList,
 ) -> bool {
-    let mut list = CellList::default();
     let mut any = false;
     for &(key, start, end) in cells {
         let r = start as usize - base..end as usize - base;
         let (px, py, pz) = (&xs[0][r.clone()], &xs[1][r.clone()], &xs[2][r.clone()]);
         let d = &mut d2[r];
-        if d.len() >= 4 && grid.cell_list(key, cap2, &mut list) {
-            d.fill(cap2);
-            for g in list.segments() {
-                let (ax, ay, az, dx, dy, dz, inv) = (g[0], g[1], g[2], g[3], g[4], g[5], g[6]);
-                for (((d, &x), &y), &z) in d.iter_mut().zip(px).zip(py).zip(pz) {
-                    let (wx, wy, wz) = (x - ax, y - ay, z - az);
-                    let t = ((wx * dx + wy * dy + wz * dz) * inv).clamp(0.0, 1.0);
-                    let (ex, ey, ez) = (wx - dx * t, wy - dy * t, wz - dz * t);
-                    *d = d.min(ex * ex + ey * ey + ez * ez);
+        if d.len() >= 4 && grid.cell_list(key, cap2, list) {
+            // Four particles at a time; a short last group repeats its
+            // last particle in the spare lanes.
+            for at in (0..d.len()).step_by(LANES) {
+                let mut p = [[0.0; LANES]; 3];
+                for l in 0..LANES {
+                    let i = (at + l).min(d.len() - 1);
+                    p[0][l] = px[i];
+                    p[1][l] = py[i];
+                    p[2][l] = pz[i];
+                }
+                let best = list.capped_d2_lanes(&p, cap2);
+                for (d, b) in d[at..].iter_mut().zip(best) {
+                    *d = b;
                 }
             }
         } else {
