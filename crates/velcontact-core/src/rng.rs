@@ -28,6 +28,9 @@ impl SplitMix64 {
     }
 }
 
+/// Generators drawn together by [`SplitMix64::normal3_lanes`].
+pub const NORMAL_LANES: usize = 8;
+
 /// Layers of the ziggurat: `X[i]` the right edge of layer `i` (`X[0] = V /
 /// f(R)` for the base strip with its tail, `X[1] = R`, `X[256] = 0`) and
 /// `F[i] = f(X[i])`, `f(x) = exp(-x^2 / 2)`.
@@ -77,6 +80,48 @@ impl SplitMix64 {
         [a, b, self.normal_in(z)]
     }
 
+    /// [`SplitMix64::normal3`] for [`NORMAL_LANES`] generators at once,
+    /// through the ziggurat's fast path only: `out[l]` holds generator
+    /// `l`'s three draws, and bit `l` of the result is set where one of
+    /// them left the fast path, in which case `out[l]` and `gens[l]` are
+    /// not what [`SplitMix64::normal3`] gives (draw that lane again from a
+    /// copy of its generator). Elsewhere they are, to the bit: the same
+    /// integer and floating-point operations, in lanes, so a compiler can
+    /// vectorize them (64-bit multiplies, table gathers).
+    #[inline(always)]
+    pub fn normal3_lanes(
+        gens: &mut [SplitMix64; NORMAL_LANES],
+        out: &mut [[f64; 3]; NORMAL_LANES],
+    ) -> u32 {
+        let z = &*ZIGGURAT;
+        let mut st = [0u64; NORMAL_LANES];
+        for (s, g) in st.iter_mut().zip(gens.iter()) {
+            *s = g.0;
+        }
+        let mut miss = [false; NORMAL_LANES];
+        for d in 0..3 {
+            for l in 0..NORMAL_LANES {
+                st[l] = st[l].wrapping_add(0x9E37_79B9_7F4A_7C15);
+                let mut b = st[l];
+                b = (b ^ (b >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+                b = (b ^ (b >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+                b ^= b >> 31;
+                let i = (b & 0xff) as usize;
+                let u = 2.0 * ((b >> 11) as f64 * (1.0 / (1u64 << 53) as f64)) - 1.0;
+                let x = u * z.x[i];
+                // (`x` is finite: no NaN to negate the test.)
+                miss[l] |= x.abs() >= z.x[i + 1];
+                out[l][d] = x;
+            }
+        }
+        for (g, s) in gens.iter_mut().zip(st) {
+            g.0 = s;
+        }
+        miss.iter()
+            .enumerate()
+            .fold(0, |m, (l, &x)| m | ((x as u32) << l))
+    }
+
     #[inline(always)]
     fn normal_in(&mut self, z: &Ziggurat) -> f64 {
         let bits = self.next_u64();
@@ -123,6 +168,39 @@ impl SplitMix64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn lane_draws_are_the_scalar_draws_where_they_stay_on_the_fast_path() {
+        let (mut lanes, mut missed) = (0, 0);
+        let mut out = [[0.0; 3]; NORMAL_LANES];
+        for g in 0..4000u64 {
+            let mut gens: [SplitMix64; NORMAL_LANES] =
+                std::array::from_fn(|l| SplitMix64::new(g * 977 + l as u64));
+            let before = gens.clone();
+            let miss = SplitMix64::normal3_lanes(&mut gens, &mut out);
+            for l in 0..NORMAL_LANES {
+                let mut r = before[l].clone();
+                let want = r.normal3();
+                lanes += 1;
+                if miss >> l & 1 == 1 {
+                    missed += 1;
+                    // A flagged lane really left the fast path: its scalar
+                    // draws took more bits.
+                    let mut fast = before[l].clone();
+                    (0..3).for_each(|_| {
+                        fast.next_u64();
+                    });
+                    assert_ne!(fast.0, r.0, "lane {l} of {g} flagged but fast");
+                } else {
+                    assert_eq!(out[l].map(f64::to_bits), want.map(f64::to_bits));
+                    assert_eq!(gens[l].0, r.0);
+                }
+            }
+        }
+        // Three draws, each off the fast path 1.2% of the time.
+        let frac = missed as f64 / lanes as f64;
+        assert!((0.02..0.06).contains(&frac), "{frac}");
+    }
 
     #[test]
     fn ziggurat_layers_close_and_draws_are_standard_normal() {

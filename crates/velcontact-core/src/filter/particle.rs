@@ -1,10 +1,12 @@
 //! The particle filter.
 
 use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
+use std::sync::atomic::{AtomicU32, AtomicU64, Ordering::Relaxed};
+
 use rayon::prelude::*;
 
 use super::grid::{CellList, LANES, SegmentGrid};
-use crate::rng::SplitMix64;
+use crate::rng::{NORMAL_LANES, SplitMix64};
 use crate::{Error, Result};
 
 /// Grid cell of the per-step candidate index, in `measurement_std`: the
@@ -155,12 +157,15 @@ pub struct ParticleFilter {
     scratch_m: Vec<bool>,
     /// Per particle: its grid cell, then its cell's slot.
     keys: Vec<u32>,
-    /// Particle indices grouped by cell, and each particle's place there.
-    order: Vec<u32>,
+    /// Particle indices grouped by cell (written in parallel, hence
+    /// atomic), and each particle's place there.
+    order: Order,
     rank: Vec<u32>,
-    /// The particles in `order`, one array per coordinate, and their capped
-    /// squared distances.
-    sorted_x: [Vec<f64>; 3],
+    /// Per fixed chunk of particles, its cells (see [`ChunkCells`]).
+    chunk_cells: Vec<ChunkCells>,
+    /// Resampling sources.
+    src: Vec<u32>,
+    /// The capped squared distances of the particles in `order`.
     sorted_d2: Vec<f64>,
     /// Occupied cells: key and the range of their particles in `order`.
     cells: Vec<(u32, u32, u32)>,
@@ -172,12 +177,230 @@ pub struct ParticleFilter {
     partials: Vec<[f64; 12]>,
 }
 
+/// Particle indices in cell order, and their coordinates in that order
+/// (bits of `f64`), written in parallel at scattered places (hence
+/// atomic; relaxed stores and loads are plain moves).
+#[derive(Debug)]
+struct Order(Vec<AtomicU32>, [Vec<AtomicU64>; 3]);
+
+impl Order {
+    fn new(n: usize) -> Self {
+        let z = || (0..n).map(|_| AtomicU64::new(0)).collect();
+        Self((0..n).map(|_| AtomicU32::new(0)).collect(), [z(), z(), z()])
+    }
+}
+
+impl Clone for Order {
+    fn clone(&self) -> Self {
+        let c = |v: &Vec<AtomicU64>| v.iter().map(|a| AtomicU64::new(a.load(Relaxed))).collect();
+        Self(
+            self.0
+                .iter()
+                .map(|a| AtomicU32::new(a.load(Relaxed)))
+                .collect(),
+            [c(&self.1[0]), c(&self.1[1]), c(&self.1[2])],
+        )
+    }
+}
+
+/// Particles per chunk of [`ParticleFilter::group_by_cell`].
+const GROUP_CHUNK: usize = 512;
+
+/// Slots of a [`ChunkCells`] table: a power of two, twice the most cells a
+/// chunk can meet.
+const TABLE: usize = 2 * GROUP_CHUNK;
+
+/// One chunk's grid cells for [`ParticleFilter::group_by_cell`].
+#[derive(Clone, Debug)]
+struct ChunkCells {
+    /// Cells in the order first met, with their particle counts.
+    cells: Vec<(u32, u32)>,
+    /// Particles outside the grid.
+    outside: u32,
+    /// Open-addressing table from cell key to slot in `cells` (`u32::MAX`
+    /// keys are empty), emptied after each use.
+    table: Vec<(u32, u32)>,
+    /// Each cell's next place in the global order, and the next place of
+    /// the particles outside the grid.
+    cursor: Vec<u32>,
+    out_cursor: u32,
+}
+
+impl Default for ChunkCells {
+    fn default() -> Self {
+        Self {
+            cells: Vec::with_capacity(GROUP_CHUNK),
+            outside: 0,
+            table: vec![(u32::MAX, 0); TABLE],
+            cursor: Vec::with_capacity(GROUP_CHUNK),
+            out_cursor: 0,
+        }
+    }
+}
+
+impl ChunkCells {
+    /// Finds the cells of `keys` and their counts, and replaces each key
+    /// by its cell's slot (`u32::MAX` stays: outside the grid).
+    fn count(&mut self, keys: &mut [u32]) {
+        self.cells.clear();
+        self.outside = 0;
+        let (mut last, mut slot) = (u32::MAX, 0u32);
+        for key in keys.iter_mut() {
+            if *key == u32::MAX {
+                self.outside += 1;
+                continue;
+            }
+            if *key != last {
+                last = *key;
+                // Fibonacci hashing, linear probing.
+                let mut h =
+                    (key.wrapping_mul(0x9E37_79B9) >> (32 - TABLE.trailing_zeros())) as usize;
+                loop {
+                    let (k, s) = self.table[h];
+                    if k == *key {
+                        slot = s;
+                        break;
+                    }
+                    if k == u32::MAX {
+                        slot = self.cells.len() as u32;
+                        self.table[h] = (*key, slot);
+                        self.cells.push((*key, 0));
+                        break;
+                    }
+                    h = (h + 1) & (TABLE - 1);
+                }
+            }
+            self.cells[slot as usize].1 += 1;
+            *key = slot;
+        }
+        // Empty the table for the next step.
+        for &(key, _) in &self.cells {
+            let mut h = (key.wrapping_mul(0x9E37_79B9) >> (32 - TABLE.trailing_zeros())) as usize;
+            while self.table[h].0 != key {
+                h = (h + 1) & (TABLE - 1);
+            }
+            self.table[h].0 = u32::MAX;
+        }
+    }
+}
+
 fn stream(seed: u64, step: u64, i: u64) -> SplitMix64 {
     let mut s = SplitMix64::new(
         seed ^ step.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ i.wrapping_mul(0xD1B5_4A32_D192_ED03),
     );
     s.next_u64();
     s
+}
+
+/// The motion step's parameters (see [`ParticleFilter::step`]).
+struct Motion {
+    seed: u64,
+    step: u64,
+    switch: f64,
+    motion: Isometry3<f64>,
+    s_mo: f64,
+    s_mv: f64,
+}
+
+/// [`move_run`], built for AVX-512 (64-bit multiplies and table gathers
+/// in vector registers) when the CPU has it, else as is.
+fn move_dispatch(
+    mv: &Motion,
+    grid: &SegmentGrid,
+    base: usize,
+    xs: &mut [Vector3<f64>],
+    ms: &mut [bool],
+    keys: &mut [u32],
+) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx2,avx512f,avx512dq,avx512vl")]
+        fn avx512(
+            mv: &Motion,
+            grid: &SegmentGrid,
+            base: usize,
+            xs: &mut [Vector3<f64>],
+            ms: &mut [bool],
+            keys: &mut [u32],
+        ) {
+            move_run(mv, grid, base, xs, ms, keys)
+        }
+        if std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512dq")
+            && std::arch::is_x86_feature_detected!("avx512vl")
+        {
+            // SAFETY: the CPU has every feature the function enables;
+            // calling a `target_feature` function is otherwise safe code.
+            #[allow(unsafe_code)]
+            return unsafe { avx512(mv, grid, base, xs, ms, keys) };
+        }
+    }
+    move_run(mv, grid, base, xs, ms, keys)
+}
+
+/// The motion of particles `base..base + xs.len()` (eq. 13, and the
+/// moving hypothesis), and their grid cells. Without hypothesis switches,
+/// the Gaussian steps of [`NORMAL_LANES`] particles are drawn together
+/// ([`SplitMix64::normal3_lanes`]); a particle whose draws left the
+/// ziggurat's fast path (3.6%) is drawn again alone. Either way each
+/// particle gets the bits of its own stream's [`gauss3`].
+#[inline(always)]
+fn move_run(
+    mv: &Motion,
+    grid: &SegmentGrid,
+    base: usize,
+    xs: &mut [Vector3<f64>],
+    ms: &mut [bool],
+    keys: &mut [u32],
+) {
+    let mut j = 0;
+    if mv.switch == 0.0 {
+        let mut out = [[0.0; 3]; NORMAL_LANES];
+        while j + NORMAL_LANES <= xs.len() {
+            let mut gens: [SplitMix64; NORMAL_LANES] =
+                std::array::from_fn(|l| stream(mv.seed, mv.step, (base + j + l) as u64));
+            let miss = SplitMix64::normal3_lanes(&mut gens, &mut out);
+            for l in 0..NORMAL_LANES {
+                let k = j + l;
+                let n = (miss >> l & 1 == 0).then_some(&out[l]);
+                keys[k] = move_one(mv, grid, base + k, &mut xs[k], &mut ms[k], n);
+            }
+            j += NORMAL_LANES;
+        }
+    }
+    for k in j..xs.len() {
+        keys[k] = move_one(mv, grid, base + k, &mut xs[k], &mut ms[k], None);
+    }
+}
+
+/// One particle's motion, with its Gaussian draws `n` when already made;
+/// returns its grid cell. A function, not a closure in [`move_run`]: a
+/// closure does not inherit its caller's target features.
+#[inline(always)]
+fn move_one(
+    mv: &Motion,
+    grid: &SegmentGrid,
+    i: usize,
+    x: &mut Vector3<f64>,
+    m: &mut bool,
+    n: Option<&[f64; 3]>,
+) -> u32 {
+    let mut r = stream(mv.seed, mv.step, i as u64);
+    if mv.switch > 0.0 && r.uniform() < mv.switch {
+        *m = !*m;
+    }
+    let s = if *m {
+        *x = (mv.motion * Point3::from(*x)).coords;
+        mv.s_mv
+    } else {
+        mv.s_mo
+    };
+    let n = match n {
+        Some(n) => Vector3::from(*n),
+        None => gauss3(&mut r),
+    };
+    *x += n * s;
+    grid.key(x)
 }
 
 /// A standard normal 3-vector (ziggurat draws, [`SplitMix64::normal`]).
@@ -257,9 +480,12 @@ impl ParticleFilter {
             scratch_p: vec![Vector3::zeros(); n],
             scratch_m: vec![false; n],
             keys: vec![0; n],
-            order: vec![0; n],
+            order: Order::new(n),
             rank: vec![0; n],
-            sorted_x: [vec![0.0; n], vec![0.0; n], vec![0.0; n]],
+            chunk_cells: (0..n.div_ceil(GROUP_CHUNK))
+                .map(|_| ChunkCells::default())
+                .collect(),
+            src: vec![0; n],
             sorted_d2: vec![0.0; n],
             cells: Vec::with_capacity(n + 1),
             cell_epoch: Vec::new(),
@@ -376,26 +602,26 @@ impl ParticleFilter {
         let inv2 = 0.5 / (me * me);
         let have = !candidates.points.is_empty();
         let n_f = self.opts.num_particles as f64;
-        // Motion, and each particle's grid cell.
+        // Motion, each particle's grid cell, and each chunk's cells.
+        let mv = Motion {
+            seed,
+            step,
+            switch,
+            motion,
+            s_mo,
+            s_mv,
+        };
         self.particles
-            .par_iter_mut()
-            .zip(self.moving.par_iter_mut())
-            .zip(self.keys.par_iter_mut())
+            .par_chunks_mut(GROUP_CHUNK)
+            .zip(self.moving.par_chunks_mut(GROUP_CHUNK))
+            .zip(self.keys.par_chunks_mut(GROUP_CHUNK))
+            .zip(self.chunk_cells.par_iter_mut())
             .enumerate()
-            .with_min_len(256)
-            .for_each(|(i, ((x, m), key))| {
-                let mut r = stream(seed, step, i as u64);
-                if switch > 0.0 && r.uniform() < switch {
-                    *m = !*m;
+            .for_each(|(c, (((xs, ms), keys), cc))| {
+                move_dispatch(&mv, grid, c * GROUP_CHUNK, xs, ms, keys);
+                if have {
+                    cc.count(keys);
                 }
-                let s = if *m {
-                    *x = (motion * Point3::from(*x)).coords;
-                    s_mv
-                } else {
-                    s_mo
-                };
-                *x += gauss3(&mut r) * s;
-                *key = grid.key(x);
             });
         // The particles grouped by cell (in the order the cells are first
         // met, so the same for any thread count), those outside the grid
@@ -411,7 +637,7 @@ impl ParticleFilter {
             let inside = self.cells.last().map_or(0, |c| c.2 as usize);
             let (d_in, d_out) = self.sorted_d2.split_at_mut(inside);
             d_out.iter_mut().for_each(|d| *d = cap2);
-            let [sx, sy, sz] = &self.sorted_x;
+            let [sx, sy, sz] = &self.order.1;
             any_within = measure_cells(
                 &self.grid,
                 &self.cells,
@@ -520,7 +746,13 @@ impl ParticleFilter {
     /// cell by cell, `rank` is each one's place in it, `sorted_x` the
     /// particles in that order, `cells` each occupied cell's key and range.
     /// A counting sort, stable, with the cells in the order they are first
-    /// met.
+    /// met; those outside the grid last. In parallel over fixed chunks of
+    /// particles, so the result does not depend on the thread count: each
+    /// chunk finds its cells and counts (in parallel), the chunks' cells
+    /// are merged in chunk order into the global cells and each chunk's
+    /// place in each of them (serial, over cells, not particles), then
+    /// each chunk writes its particles' places (in parallel). No serial
+    /// pass reads a per-particle array, which the other cores wrote.
     fn group_by_cell(&mut self) {
         let nc = self.grid.num_cells();
         if self.cell_epoch.len() < nc {
@@ -533,20 +765,19 @@ impl ParticleFilter {
             self.epoch = 1;
         }
         let e = self.epoch;
+        // The global cells in the order first met, their ranges, and each
+        // chunk's cursor in each of its cells.
         self.cells.clear();
-        for key in self.keys.iter_mut() {
-            if *key == u32::MAX {
-                continue;
+        for cc in &self.chunk_cells {
+            for &(key, count) in &cc.cells {
+                let k = key as usize;
+                if self.cell_epoch[k] != e {
+                    self.cell_epoch[k] = e;
+                    self.cell_slot[k] = self.cells.len() as u32;
+                    self.cells.push((key, 0, 0));
+                }
+                self.cells[self.cell_slot[k] as usize].2 += count;
             }
-            let k = *key as usize;
-            if self.cell_epoch[k] != e {
-                self.cell_epoch[k] = e;
-                self.cell_slot[k] = self.cells.len() as u32;
-                self.cells.push((*key, 0, 0));
-            }
-            let slot = self.cell_slot[k];
-            self.cells[slot as usize].2 += 1;
-            *key = slot;
         }
         let mut acc = 0u32;
         for c in self.cells.iter_mut() {
@@ -554,29 +785,41 @@ impl ParticleFilter {
             acc += c.2;
             c.2 = c.1;
         }
-        let mut out = acc as usize;
-        for (i, key) in self.keys.iter().enumerate() {
-            let at = if *key == u32::MAX {
-                out += 1;
-                out - 1
-            } else {
-                let c = &mut self.cells[*key as usize];
-                c.2 += 1;
-                (c.2 - 1) as usize
-            };
-            self.order[at] = i as u32;
-            self.rank[i] = at as u32;
+        let mut out = acc;
+        for cc in self.chunk_cells.iter_mut() {
+            cc.cursor.clear();
+            for &(key, count) in &cc.cells {
+                let c = &mut self.cells[self.cell_slot[key as usize] as usize];
+                cc.cursor.push(c.2);
+                c.2 += count;
+            }
+            cc.out_cursor = out;
+            out += cc.outside;
         }
-        let (p, order) = (&self.particles, &self.order);
-        let [sx, sy, sz] = &mut self.sorted_x;
-        sx.par_iter_mut()
-            .zip(sy.par_iter_mut())
-            .zip(sz.par_iter_mut())
-            .zip(order.par_iter())
-            .with_min_len(1024)
-            .for_each(|(((x, y), z), &i)| {
-                let q = &p[i as usize];
-                (*x, *y, *z) = (q.x, q.y, q.z);
+        // Each particle's place, and its coordinates there.
+        let (order, [sx, sy, sz]) = (&self.order.0, &self.order.1);
+        self.keys
+            .par_chunks(GROUP_CHUNK)
+            .zip(self.rank.par_chunks_mut(GROUP_CHUNK))
+            .zip(self.particles.par_chunks(GROUP_CHUNK))
+            .zip(self.chunk_cells.par_iter_mut())
+            .enumerate()
+            .for_each(|(c, (((keys, rank), xs), cc))| {
+                let base = c * GROUP_CHUNK;
+                for (i, ((&slot, r), x)) in keys.iter().zip(rank.iter_mut()).zip(xs).enumerate() {
+                    let cur = if slot == u32::MAX {
+                        &mut cc.out_cursor
+                    } else {
+                        &mut cc.cursor[slot as usize]
+                    };
+                    let at = *cur as usize;
+                    *cur += 1;
+                    *r = at as u32;
+                    order[at].store((base + i) as u32, Relaxed);
+                    sx[at].store(x.x.to_bits(), Relaxed);
+                    sy[at].store(x.y.to_bits(), Relaxed);
+                    sz[at].store(x.z.to_bits(), Relaxed);
+                }
             });
     }
 
@@ -590,7 +833,7 @@ impl ParticleFilter {
         let u0 = r.uniform();
         let kept = n - fresh;
         // The sources in order (cheap, serial), then the copies in parallel.
-        let src = &mut self.order;
+        let src = &mut self.src;
         systematic_resample_n(&self.weights, kept, u0, |k, j| src[k] = j as u32);
         let (particles, moving) = (&self.particles, &self.moving);
         let (sp, sm) = (&mut self.scratch_p, &mut self.scratch_m);
@@ -750,7 +993,7 @@ fn measure_cells(
     grid: &SegmentGrid,
     cells: &[(u32, u32, u32)],
     base: usize,
-    xs: [&[f64]; 3],
+    xs: [&[AtomicU64]; 3],
     d2: &mut [f64],
     cap2: f64,
 ) -> bool {
@@ -783,7 +1026,7 @@ avx2_dispatch! {
         grid: &SegmentGrid,
         cells: &[(u32, u32, u32)],
         base: usize,
-        xs: [&[f64]; 3],
+        xs: [&[AtomicU64]; 3],
         d2: &mut [f64],
         cap2: f64,
         list: &mut CellList,
@@ -800,7 +1043,7 @@ fn measure_run(
     grid: &SegmentGrid,
     cells: &[(u32, u32, u32)],
     base: usize,
-    xs: [&[f64]; 3],
+    xs: [&[AtomicU64]; 3],
     d2: &mut [f64],
     cap2: f64,
     list: &mut CellList,
@@ -817,9 +1060,9 @@ fn measure_run(
                 let mut p = [[0.0; LANES]; 3];
                 for l in 0..LANES {
                     let i = (at + l).min(d.len() - 1);
-                    p[0][l] = px[i];
-                    p[1][l] = py[i];
-                    p[2][l] = pz[i];
+                    p[0][l] = f64::from_bits(px[i].load(Relaxed));
+                    p[1][l] = f64::from_bits(py[i].load(Relaxed));
+                    p[2][l] = f64::from_bits(pz[i].load(Relaxed));
                 }
                 let best = list.capped_d2_lanes(&p, cap2);
                 for (d, b) in d[at..].iter_mut().zip(best) {
@@ -827,7 +1070,8 @@ fn measure_run(
                 }
             }
         } else {
-            for (((d, &x), &y), &z) in d.iter_mut().zip(px).zip(py).zip(pz) {
+            for (((d, x), y), z) in d.iter_mut().zip(px).zip(py).zip(pz) {
+                let [x, y, z] = [x, y, z].map(|v| f64::from_bits(v.load(Relaxed)));
                 *d = grid.capped_d2(&Vector3::new(x, y, z), cap2);
             }
         }
