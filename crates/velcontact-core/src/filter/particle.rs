@@ -163,8 +163,8 @@ pub struct ParticleFilter {
     rank: Vec<u32>,
     /// Per fixed chunk of particles, its cells (see [`ChunkCells`]).
     chunk_cells: Vec<ChunkCells>,
-    /// Resampling sources.
-    src: Vec<u32>,
+    /// Cumulative weights, for resampling.
+    cum: Vec<f64>,
     /// The capped squared distances of the particles in `order`.
     sorted_d2: Vec<f64>,
     /// Occupied cells: key and the range of their particles in `order`.
@@ -290,6 +290,47 @@ fn stream(seed: u64, step: u64, i: u64) -> SplitMix64 {
     );
     s.next_u64();
     s
+}
+
+/// Chunk of [`ParticleFilter::summarize`]'s partial sums; the
+/// normalization's chunk too, so the two share a pass.
+const SUMMARY_CHUNK: usize = 1024;
+
+/// The partial sums of the summary over particles `a..a + ws.len()` with
+/// normalized weights `ws`, about `x0` (so the second moments do not
+/// cancel): `[sum w d (3), sum w d d^T (xx xy xz yy yz zz), sum moving w,
+/// best w, best index]` for `d = x - x_0`.
+#[inline(always)]
+fn chunk_moments(
+    a: usize,
+    xs: &[Vector3<f64>],
+    ws: &[f64],
+    mv: &[bool],
+    x0: Vector3<f64>,
+) -> [f64; 12] {
+    let mut q = [0.0; 12];
+    q[10] = f64::NEG_INFINITY;
+    q[11] = a as f64;
+    for (i, (x, &w)) in (a..).zip(xs[a..].iter().zip(ws)) {
+        let d = x - x0;
+        q[0] += d.x * w;
+        q[1] += d.y * w;
+        q[2] += d.z * w;
+        q[3] += d.x * d.x * w;
+        q[4] += d.x * d.y * w;
+        q[5] += d.x * d.z * w;
+        q[6] += d.y * d.y * w;
+        q[7] += d.y * d.z * w;
+        q[8] += d.z * d.z * w;
+        if mv[i] {
+            q[9] += w;
+        }
+        if w > q[10] {
+            q[10] = w;
+            q[11] = i as f64;
+        }
+    }
+    q
 }
 
 /// The motion step's parameters (see [`ParticleFilter::step`]).
@@ -485,7 +526,7 @@ impl ParticleFilter {
             chunk_cells: (0..n.div_ceil(GROUP_CHUNK))
                 .map(|_| ChunkCells::default())
                 .collect(),
-            src: vec![0; n],
+            cum: vec![0.0; n],
             sorted_d2: vec![0.0; n],
             cells: Vec::with_capacity(n + 1),
             cell_epoch: Vec::new(),
@@ -679,7 +720,7 @@ impl ParticleFilter {
         }
         // Normalize: parallel over fixed chunks, partial sums added in chunk
         // order, so the bits do not depend on the thread count.
-        const CHUNK: usize = 1024;
+        const CHUNK: usize = SUMMARY_CHUNK;
         if !have {
             mx = self
                 .logw
@@ -704,21 +745,6 @@ impl ParticleFilter {
             });
         let sum: f64 = sums.iter().sum();
         let (inv, shift) = (1.0 / sum, mx + sum.ln());
-        self.weights
-            .par_chunks_mut(CHUNK)
-            .zip(self.logw.par_chunks_mut(CHUNK))
-            .zip(sums.par_iter_mut())
-            .for_each(|((w, lw), s)| {
-                let mut acc = 0.0;
-                for (w, lw) in w.iter_mut().zip(lw.iter_mut()) {
-                    *w *= inv;
-                    *lw -= shift;
-                    acc += *w * *w;
-                }
-                *s = acc;
-            });
-        let ess_den: f64 = sums.iter().sum();
-        let ess = 1.0 / ess_den;
         // The log-weights were normalized before the step, so `shift` is the
         // log of the predictive likelihood of this measurement.
         let likelihood = if have { shift.exp() } else { 1.0 };
@@ -734,7 +760,32 @@ impl ParticleFilter {
         }
         let n = self.opts.num_particles;
         let fresh = ((inject * n as f64).round() as usize).min(n);
-        let e = self.summarize(ess, likelihood, fresh as f64 / n as f64);
+        // Normalized weights and log-weights, the sum of squared weights
+        // (for the ESS) and the summary's partial sums, in one pass.
+        let (xs, mv) = (&self.particles, &self.moving);
+        let x0 = xs[0];
+        let parts = &mut self.partials;
+        parts.clear();
+        parts.resize(xs.len().div_ceil(SUMMARY_CHUNK), [0.0; 12]);
+        self.weights
+            .par_chunks_mut(CHUNK)
+            .zip(self.logw.par_chunks_mut(CHUNK))
+            .zip(sums.par_iter_mut())
+            .zip(parts.par_iter_mut())
+            .enumerate()
+            .for_each(|(c, (((w, lw), s), p))| {
+                let mut acc = 0.0;
+                for (w, lw) in w.iter_mut().zip(lw.iter_mut()) {
+                    *w *= inv;
+                    *lw -= shift;
+                    acc += *w * *w;
+                }
+                *s = acc;
+                *p = chunk_moments(c * CHUNK, xs, w, mv, x0);
+            });
+        let ess_den: f64 = sums.iter().sum();
+        let ess = 1.0 / ess_den;
+        let e = self.summary(x0, ess, likelihood, fresh as f64 / n as f64);
         if fresh > 0 || ess < self.opts.resample_threshold * n as f64 {
             self.resample(candidates, fresh);
         }
@@ -832,87 +883,81 @@ impl ParticleFilter {
         let mut r = stream(self.opts.seed, self.step, u64::MAX - 1);
         let u0 = r.uniform();
         let kept = n - fresh;
-        // The sources in order (cheap, serial), then the copies in parallel.
-        let src = &mut self.src;
-        systematic_resample_n(&self.weights, kept, u0, |k, j| src[k] = j as u32);
+        // The cumulative weights, added in order as the serial walk of
+        // `systematic_resample_n` adds them (cheap, serial). Then one
+        // parallel pass over fixed chunks of the new particles: a chunk of
+        // kept ones finds its first source by bisection and walks on from
+        // there, copying as it goes (the serial walk's sources, to the
+        // bit); the fresh ones are drawn from the candidates; and the
+        // weights become uniform.
+        let cum = &mut self.cum;
+        let mut acc = 0.0;
+        for (c, &w) in cum.iter_mut().zip(&self.weights) {
+            acc += w;
+            *c = acc;
+        }
+        let cum = &self.cum[..];
+        let (seed, step) = (self.opts.seed, self.step);
+        let mixture = matches!(self.opts.motion_model, MotionModel::Mixture { .. });
+        let moving_all = matches!(self.opts.motion_model, MotionModel::Moving);
+        let placer = Placer::new(candidates, &mut self.scratch_len);
         let (particles, moving) = (&self.particles, &self.moving);
-        let (sp, sm) = (&mut self.scratch_p, &mut self.scratch_m);
-        sp[..kept]
-            .par_iter_mut()
-            .zip(sm[..kept].par_iter_mut())
-            .zip(src[..kept].par_iter())
-            .with_min_len(1024)
-            .for_each(|((x, m), &j)| {
-                *x = particles[j as usize];
-                *m = moving[j as usize];
-            });
-        if fresh > 0 {
-            let (seed, step) = (self.opts.seed, self.step);
-            let mixture = matches!(self.opts.motion_model, MotionModel::Mixture { .. });
-            let moving_all = matches!(self.opts.motion_model, MotionModel::Moving);
-            let placer = Placer::new(candidates, &mut self.scratch_len);
-            sp[kept..]
-                .par_iter_mut()
-                .zip(sm[kept..].par_iter_mut())
-                .enumerate()
-                .for_each(|(i, (x, m))| {
+        let (lw, w) = (-(n as f64).ln(), 1.0 / n as f64);
+        self.scratch_p
+            .par_chunks_mut(RESAMPLE_CHUNK)
+            .zip(self.scratch_m.par_chunks_mut(RESAMPLE_CHUNK))
+            .zip(self.logw.par_chunks_mut(RESAMPLE_CHUNK))
+            .zip(self.weights.par_chunks_mut(RESAMPLE_CHUNK))
+            .enumerate()
+            .for_each(|(c, (((xs, ms), lws), ws))| {
+                let k0 = c * RESAMPLE_CHUNK;
+                let copies = kept.saturating_sub(k0).min(xs.len());
+                systematic_walk(cum, kept, u0, k0..k0 + copies, |k, j| {
+                    xs[k - k0] = particles[j];
+                    ms[k - k0] = moving[j];
+                });
+                for (k, (x, m)) in
+                    (k0 + copies..).zip(xs[copies..].iter_mut().zip(&mut ms[copies..]))
+                {
+                    let i = k - kept;
                     let mut r = stream(seed, step, (n + i) as u64);
                     *x = placer.place(i, fresh, &mut r);
                     *m = moving_all || (mixture && i % 2 == 1);
-                });
-        }
+                }
+                lws.fill(lw);
+                ws.fill(w);
+            });
         std::mem::swap(&mut self.particles, &mut self.scratch_p);
         std::mem::swap(&mut self.moving, &mut self.scratch_m);
-        let lw = -(n as f64).ln();
-        self.logw
-            .par_iter_mut()
-            .zip(self.weights.par_iter_mut())
-            .with_min_len(1024)
-            .for_each(|(l, w)| {
-                *l = lw;
-                *w = 1.0 / n as f64;
-            });
     }
 
     /// Mean, covariance, mode and moving weight of the cloud, in parallel
     /// over fixed chunks whose partial sums are added in chunk order (the
     /// same bits for any thread count).
     fn summarize(&mut self, ess: f64, likelihood: f64, injected: f64) -> FilterEstimate {
-        const CHUNK: usize = 1024;
         let (xs, ws, mv) = (&self.particles, &self.weights, &self.moving);
-        // One pass, about the first particle (so the second moments do not
-        // cancel): [sum w d (3), sum w d d^T (xx xy xz yy yz zz), sum
-        // moving w, best w, best index] for d = x - x_0.
         let x0 = xs[0];
         let parts = &mut self.partials;
         parts.clear();
-        parts.resize(xs.len().div_ceil(CHUNK), [0.0; 12]);
-        parts.par_iter_mut().enumerate().for_each(|(c, p)| {
-            let a = c * CHUNK;
-            let mut q = [0.0; 12];
-            q[10] = f64::NEG_INFINITY;
-            q[11] = a as f64;
-            for i in a..(a + CHUNK).min(xs.len()) {
-                let (d, w) = (xs[i] - x0, ws[i]);
-                q[0] += d.x * w;
-                q[1] += d.y * w;
-                q[2] += d.z * w;
-                q[3] += d.x * d.x * w;
-                q[4] += d.x * d.y * w;
-                q[5] += d.x * d.z * w;
-                q[6] += d.y * d.y * w;
-                q[7] += d.y * d.z * w;
-                q[8] += d.z * d.z * w;
-                if mv[i] {
-                    q[9] += w;
-                }
-                if w > q[10] {
-                    q[10] = w;
-                    q[11] = i as f64;
-                }
-            }
-            *p = q;
-        });
+        parts.resize(xs.len().div_ceil(SUMMARY_CHUNK), [0.0; 12]);
+        parts
+            .par_iter_mut()
+            .zip(ws.par_chunks(SUMMARY_CHUNK))
+            .enumerate()
+            .for_each(|(c, (p, w))| *p = chunk_moments(c * SUMMARY_CHUNK, xs, w, mv, x0));
+        self.summary(x0, ess, likelihood, injected)
+    }
+
+    /// The estimate from the partial sums of [`chunk_moments`] in
+    /// `partials`, added in chunk order.
+    fn summary(
+        &self,
+        x0: Vector3<f64>,
+        ess: f64,
+        likelihood: f64,
+        injected: f64,
+    ) -> FilterEstimate {
+        let parts = &self.partials;
         let mut q = [0.0; 10];
         let (mut best, mut bw) = (0usize, f64::NEG_INFINITY);
         for p in parts.iter() {
@@ -1107,6 +1152,38 @@ pub fn systematic_resample(weights: &[f64], u0: f64, take: impl FnMut(usize, usi
     systematic_resample_n(weights, weights.len(), u0, take)
 }
 
+/// Chunk of the resampling pass.
+const RESAMPLE_CHUNK: usize = 1024;
+
+/// The pointers `ks` (a range of `0..m`) of [`systematic_resample_n`]
+/// from the cumulative weights `cum` (`cum[j] = cum[j - 1] + w_j`, added
+/// in order): calls `take(k, j)` with the same `j` as the serial walk,
+/// starting from a bisection instead of from the first weight.
+fn systematic_walk(
+    cum: &[f64],
+    m: usize,
+    u0: f64,
+    ks: std::ops::Range<usize>,
+    mut take: impl FnMut(usize, usize),
+) {
+    let n = cum.len();
+    if n == 0 || ks.is_empty() {
+        return;
+    }
+    let inv = 1.0 / m as f64;
+    // The serial walk stops at the first `j` with `u <= cum[j]`, or at the
+    // last weight.
+    let u = (u0 + ks.start as f64) * inv;
+    let mut j = cum.partition_point(|&c| c < u).min(n - 1);
+    for k in ks {
+        let u = (u0 + k as f64) * inv;
+        while u > cum[j] && j + 1 < n {
+            j += 1;
+        }
+        take(k, j);
+    }
+}
+
 /// [`systematic_resample`] drawing `m` particles (`k = 0..m`, pointers
 /// `(u0 + k) / m`) from `weights`.
 pub fn systematic_resample_n(
@@ -1167,5 +1244,45 @@ impl<'a> Placer<'a> {
             } else {
                 0.5
             }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn chunked_walks_take_the_serial_walks_sources() {
+        let mut r = SplitMix64::new(11);
+        for (n, m) in [(1, 1), (5, 3), (1000, 1000), (3000, 2500), (4096, 4096)] {
+            // Skewed weights, some zero, as after a sharp measurement.
+            let mut w: Vec<f64> = (0..n)
+                .map(|_| {
+                    let u = r.uniform();
+                    if u < 0.2 { 0.0 } else { u.powi(8) }
+                })
+                .collect();
+            if w.iter().all(|&x| x == 0.0) {
+                w[0] = 1.0;
+            }
+            let s: f64 = w.iter().sum();
+            w.iter_mut().for_each(|x| *x /= s);
+            let mut cum = vec![0.0; n];
+            let mut acc = 0.0;
+            for (c, &x) in cum.iter_mut().zip(&w) {
+                acc += x;
+                *c = acc;
+            }
+            for u0 in [0.0, r.uniform(), 0.999_999] {
+                let mut serial = vec![usize::MAX; m];
+                systematic_resample_n(&w, m, u0, |k, j| serial[k] = j);
+                let mut chunked = vec![usize::MAX; m];
+                for k0 in (0..m).step_by(7) {
+                    let ks = k0..(k0 + 7).min(m);
+                    systematic_walk(&cum, m, u0, ks, |k, j| chunked[k] = j);
+                }
+                assert_eq!(chunked, serial, "n {n} m {m} u0 {u0}");
+            }
+        }
     }
 }
