@@ -119,7 +119,10 @@ impl CellList {
                 let (wx, wy, wz) = (p[0][l] - ax, p[1][l] - ay, p[2][l] - az);
                 let t = ((wx * dx + wy * dy + wz * dz) * inv).clamp(0.0, 1.0);
                 let (ex, ey, ez) = (wx - dx * t, wy - dy * t, wz - dz * t);
-                best[l] = best[l].min(ex * ex + ey * ey + ez * ez);
+                // A select, not `f64::min`, whose NaN rule costs two more
+                // instructions: squared distances are never NaN (nor -0).
+                let d2 = ex * ex + ey * ey + ez * ez;
+                best[l] = if d2 < best[l] { d2 } else { best[l] };
             }
         }
         best
