@@ -31,6 +31,8 @@ pub(crate) struct SegmentGrid {
     /// `[a, d, 1 / |d|^2, 0]` in one cache line, so a cell's scan reads
     /// contiguous memory.
     cell_segs: Vec<[f64; 8]>,
+    /// Per segment, the cells of its two ends.
+    ends: Vec<[[usize; 3]; 2]>,
 }
 
 /// `x.floor()` as an integer, without the libm call that `f64::floor`
@@ -250,6 +252,11 @@ impl SegmentGrid {
             }
         }));
         let ncell = self.dims[0] * self.dims[1] * self.dims[2];
+        self.ends.clear();
+        for (a, b) in self.a.iter().zip(&self.b) {
+            let e = [self.cell_of(a), self.cell_of(b)];
+            self.ends.push(e);
+        }
         self.start.clear();
         self.start.resize(ncell + 1, 0);
         // Count, prefix-sum, fill (a segment goes in every cell its box meets).
@@ -267,7 +274,7 @@ impl SegmentGrid {
                 self.fill.extend_from_slice(&self.start[..ncell]);
             }
             for k in 0..self.a.len() {
-                let (ca, cb) = (self.cell_of(&self.a[k]), self.cell_of(&self.b[k]));
+                let (ca, cb) = (self.ends[k][0], self.ends[k][1]);
                 for x in ca[0].min(cb[0])..=ca[0].max(cb[0]) {
                     for y in ca[1].min(cb[1])..=ca[1].max(cb[1]) {
                         for z in ca[2].min(cb[2])..=ca[2].max(cb[2]) {
@@ -294,8 +301,9 @@ impl SegmentGrid {
 
     #[inline]
     fn cell_of(&self, p: &Vector3<f64>) -> [usize; 3] {
+        // The integer floor: `f64::floor` is a libm call on baseline x86-64.
         let f = |k: usize| {
-            (((p[k] - self.origin[k]) / self.cell).floor().max(0.0) as usize).min(self.dims[k] - 1)
+            (floor((p[k] - self.origin[k]) / self.cell).max(0) as usize).min(self.dims[k] - 1)
         };
         [f(0), f(1), f(2)]
     }
