@@ -155,10 +155,11 @@ pub struct ParticleFilter {
     scratch_len: Vec<f64>,
     scratch_p: Vec<Vector3<f64>>,
     scratch_m: Vec<bool>,
-    /// Per particle: its grid cell, then its cell's slot.
+    /// Per particle: its grid cell, then its cell's slot in its chunk's
+    /// [`ChunkCells`] (`u32::MAX` outside the grid, both times).
     keys: Vec<u32>,
-    /// Particle indices grouped by cell (written in parallel, hence
-    /// atomic), and each particle's place there.
+    /// Particle indices grouped by cell, with their coordinates (written
+    /// in parallel, hence atomic), and each particle's place there.
     order: Order,
     rank: Vec<u32>,
     /// Per fixed chunk of particles, its cells (see [`ChunkCells`]).
@@ -238,6 +239,13 @@ impl Default for ChunkCells {
     }
 }
 
+/// A key's first slot in a [`ChunkCells`] table (Fibonacci hashing; the
+/// table probes linearly from there).
+#[inline(always)]
+fn home(key: u32) -> usize {
+    (key.wrapping_mul(0x9E37_79B9) >> (32 - TABLE.trailing_zeros())) as usize
+}
+
 impl ChunkCells {
     /// Finds the cells of `keys` and their counts, and replaces each key
     /// by its cell's slot (`u32::MAX` stays: outside the grid).
@@ -252,9 +260,7 @@ impl ChunkCells {
             }
             if *key != last {
                 last = *key;
-                // Fibonacci hashing, linear probing.
-                let mut h =
-                    (key.wrapping_mul(0x9E37_79B9) >> (32 - TABLE.trailing_zeros())) as usize;
+                let mut h = home(*key);
                 loop {
                     let (k, s) = self.table[h];
                     if k == *key {
@@ -275,7 +281,7 @@ impl ChunkCells {
         }
         // Empty the table for the next step.
         for &(key, _) in &self.cells {
-            let mut h = (key.wrapping_mul(0x9E37_79B9) >> (32 - TABLE.trailing_zeros())) as usize;
+            let mut h = home(key);
             while self.table[h].0 != key {
                 h = (h + 1) & (TABLE - 1);
             }
@@ -794,16 +800,17 @@ impl ParticleFilter {
     }
 
     /// Groups the particles by grid cell, from `keys`: `order` lists them
-    /// cell by cell, `rank` is each one's place in it, `sorted_x` the
-    /// particles in that order, `cells` each occupied cell's key and range.
-    /// A counting sort, stable, with the cells in the order they are first
-    /// met; those outside the grid last. In parallel over fixed chunks of
-    /// particles, so the result does not depend on the thread count: each
-    /// chunk finds its cells and counts (in parallel), the chunks' cells
-    /// are merged in chunk order into the global cells and each chunk's
-    /// place in each of them (serial, over cells, not particles), then
-    /// each chunk writes its particles' places (in parallel). No serial
-    /// pass reads a per-particle array, which the other cores wrote.
+    /// cell by cell with their coordinates, `rank` is each one's place in
+    /// it, `cells` each occupied cell's key and range. A counting sort,
+    /// stable, with the cells in the order they are first met; those
+    /// outside the grid last. In parallel over fixed chunks of particles,
+    /// so the result does not depend on the thread count: each chunk has
+    /// found its cells and counts in the motion pass
+    /// ([`ChunkCells::count`]); here the chunks' cells are merged in chunk
+    /// order into the global cells, with each chunk's place in each of
+    /// them (serial, over cells, not particles), then each chunk writes its
+    /// particles' places (in parallel). No serial pass reads a per-particle
+    /// array that the other cores wrote.
     fn group_by_cell(&mut self) {
         let nc = self.grid.num_cells();
         if self.cell_epoch.len() < nc {
