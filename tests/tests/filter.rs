@@ -203,27 +203,36 @@ fn a_sliding_contact_needs_the_moving_model() {
 #[test]
 fn same_seed_same_particles_on_one_or_two_threads() {
     let (_, sets, poses) = pivot_series(15, 2);
-    let opts = FilterOptions {
-        num_particles: 1000,
-        motion_model: MotionModel::Mixture { switch_prob: 0.05 },
-        seed: 9,
-        ..Default::default()
-    };
-    let one = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        .unwrap()
-        .install(|| run(&sets, &poses, opts));
-    let two = rayon::ThreadPoolBuilder::new()
-        .num_threads(2)
-        .build()
-        .unwrap()
-        .install(|| run(&sets, &poses, opts));
-    assert_eq!(one.particles(), two.particles());
-    assert_eq!(one.weights(), two.weights());
-    assert_eq!(one.moving(), two.moving());
-    let other = run(&sets, &poses, FilterOptions { seed: 10, ..opts });
-    assert_ne!(one.particles(), other.particles());
+    // The mixture draws hypothesis switches particle by particle; the
+    // stationary model draws eight particles' steps at a time. A count that
+    // is not a multiple of any chunk leaves short last chunks.
+    for (model, n) in [
+        (MotionModel::Mixture { switch_prob: 0.05 }, 1000),
+        (MotionModel::Stationary, 2053),
+    ] {
+        let opts = FilterOptions {
+            num_particles: n,
+            motion_model: model,
+            seed: 9,
+            ..Default::default()
+        };
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap()
+            .install(|| run(&sets, &poses, opts));
+        let two = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap()
+            .install(|| run(&sets, &poses, opts));
+        assert_eq!(one.particles(), two.particles(), "{model:?}");
+        assert_eq!(one.weights(), two.weights(), "{model:?}");
+        assert_eq!(one.moving(), two.moving(), "{model:?}");
+        assert_eq!(one.estimate(), two.estimate(), "{model:?}");
+        let other = run(&sets, &poses, FilterOptions { seed: 10, ..opts });
+        assert_ne!(one.particles(), other.particles(), "{model:?}");
+    }
 }
 
 #[test]
