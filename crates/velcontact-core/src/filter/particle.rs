@@ -218,9 +218,6 @@ struct ChunkCells {
     cells: Vec<(u32, u32)>,
     /// Particles outside the grid.
     outside: u32,
-    /// Open-addressing table from cell key to slot in `cells` (`u32::MAX`
-    /// keys are empty), emptied after each use.
-    table: Vec<(u32, u32)>,
     /// Each cell's next place in the global order, and the next place of
     /// the particles outside the grid.
     cursor: Vec<u32>,
@@ -232,7 +229,6 @@ impl Default for ChunkCells {
         Self {
             cells: Vec::with_capacity(GROUP_CHUNK),
             outside: 0,
-            table: vec![(u32::MAX, 0); TABLE],
             cursor: Vec::with_capacity(GROUP_CHUNK),
             out_cursor: 0,
         }
@@ -250,6 +246,10 @@ impl ChunkCells {
     /// Finds the cells of `keys` and their counts, and replaces each key
     /// by its cell's slot (`u32::MAX` stays: outside the grid).
     fn count(&mut self, keys: &mut [u32]) {
+        TABLE_SCRATCH.with_borrow_mut(|table| self.count_with(keys, table));
+    }
+
+    fn count_with(&mut self, keys: &mut [u32], table: &mut [(u32, u32)]) {
         self.cells.clear();
         self.outside = 0;
         let (mut last, mut slot) = (u32::MAX, 0u32);
@@ -262,14 +262,14 @@ impl ChunkCells {
                 last = *key;
                 let mut h = home(*key);
                 loop {
-                    let (k, s) = self.table[h];
+                    let (k, s) = table[h];
                     if k == *key {
                         slot = s;
                         break;
                     }
                     if k == u32::MAX {
                         slot = self.cells.len() as u32;
-                        self.table[h] = (*key, slot);
+                        table[h] = (*key, slot);
                         self.cells.push((*key, 0));
                         break;
                     }
@@ -279,15 +279,23 @@ impl ChunkCells {
             self.cells[slot as usize].1 += 1;
             *key = slot;
         }
-        // Empty the table for the next step.
+        // Empty the table for the next chunk.
         for &(key, _) in &self.cells {
             let mut h = home(key);
-            while self.table[h].0 != key {
+            while table[h].0 != key {
                 h = (h + 1) & (TABLE - 1);
             }
-            self.table[h].0 = u32::MAX;
+            table[h].0 = u32::MAX;
         }
     }
+}
+
+thread_local! {
+    /// Each thread's open-addressing table from cell key to slot for
+    /// [`ChunkCells::count`] (`u32::MAX` keys are empty), emptied after
+    /// each chunk: one table that stays in cache, not one per chunk.
+    static TABLE_SCRATCH: std::cell::RefCell<Box<[(u32, u32)]>> =
+        std::cell::RefCell::new(vec![(u32::MAX, 0); TABLE].into_boxed_slice());
 }
 
 fn stream(seed: u64, step: u64, i: u64) -> SplitMix64 {
