@@ -43,7 +43,7 @@ fn floor(x: f64) -> i64 {
     i - ((i as f64) > x) as i64
 }
 
-/// Most segment references gathered around a cell for [`SegmentGrid::cell_list`].
+/// Most segments gathered around a cell for [`SegmentGrid::cell_list`].
 const ID_CAP: usize = 512;
 /// Most segments a [`CellList`] holds.
 pub(crate) const LIST_CAP: usize = 96;
@@ -57,10 +57,13 @@ pub(crate) struct CellList {
     seg: [[f64; 8]; LIST_CAP],
     len: usize,
     centre: [f64; 3],
-    /// Scratch of [`SegmentGrid::cell_list`]: the segment references
-    /// gathered, and the unique ones with their distances from the centre.
+    /// Scratch of [`SegmentGrid::cell_list`]: the segments gathered, with
+    /// their distances from the centre, and per segment the call that last
+    /// gathered it (`stamp` counts the calls).
     ids: [u32; ID_CAP],
     dc: [(f64, u32); ID_CAP],
+    seen: Vec<u32>,
+    stamp: u32,
 }
 
 impl Default for CellList {
@@ -71,6 +74,8 @@ impl Default for CellList {
             centre: [0.0; 3],
             ids: [0; ID_CAP],
             dc: [(0.0, 0); ID_CAP],
+            seen: Vec::new(),
+            stamp: 0,
         }
     }
 }
@@ -357,7 +362,17 @@ impl SegmentGrid {
         let ny = self.dims[1];
         let k = key as usize;
         let (x, y, z) = (k / (ny * nz), (k / nz) % ny, k % nz);
-        let ids = &mut out.ids;
+        // Each segment once: `seen` holds, per segment, the call that last
+        // took it.
+        if out.seen.len() < self.segs.len() {
+            out.seen.resize(self.segs.len(), 0);
+        }
+        out.stamp = out.stamp.wrapping_add(1);
+        if out.stamp == 0 {
+            out.seen.iter_mut().for_each(|v| *v = 0);
+            out.stamp = 1;
+        }
+        let (ids, seen, stamp) = (&mut out.ids, &mut out.seen, out.stamp);
         let mut n = 0;
         let e = self.reach;
         for xi in x.saturating_sub(e)..=(x + e).min(self.dims[0] - 1) {
@@ -366,16 +381,20 @@ impl SegmentGrid {
                 for zi in z.saturating_sub(e)..=(z + e).min(nz - 1) {
                     let i = row + zi;
                     let (s, e) = (self.start[i] as usize, self.start[i + 1] as usize);
-                    if n + (e - s) > ID_CAP {
-                        return false;
+                    for &id in &self.items[s..e] {
+                        if seen[id as usize] != stamp {
+                            seen[id as usize] = stamp;
+                            if n == ID_CAP {
+                                return false;
+                            }
+                            ids[n] = id;
+                            n += 1;
+                        }
                     }
-                    ids[n..n + e - s].copy_from_slice(&self.items[s..e]);
-                    n += e - s;
                 }
             }
         }
-        let ids = &mut ids[..n];
-        ids.sort_unstable();
+        let ids = &ids[..n];
         let h = 0.5 * self.cell;
         let c = [
             self.origin[0] + (x as f64 + 0.5) * self.cell,
@@ -387,12 +406,9 @@ impl SegmentGrid {
         let dc = &mut out.dc;
         let mut m = 0;
         let mut upper = f64::INFINITY;
-        for j in 0..n {
-            if j > 0 && ids[j] == ids[j - 1] {
-                continue;
-            }
-            let d = self.segs[ids[j] as usize].d2(&c).sqrt();
-            dc[m] = (d, ids[j]);
+        for &id in ids {
+            let d = self.segs[id as usize].d2(&c).sqrt();
+            dc[m] = (d, id);
             upper = upper.min(d + r);
             m += 1;
         }
