@@ -178,28 +178,43 @@ pub struct ParticleFilter {
     partials: Vec<[f64; 12]>,
 }
 
-/// Particle indices in cell order, and their coordinates in that order
-/// (bits of `f64`), written in parallel at scattered places (hence
-/// atomic; relaxed stores and loads are plain moves).
+/// Particle indices in cell order, and their coordinates and log-weights in
+/// that order (bits of `f64`), written in parallel at scattered places
+/// (hence atomic; relaxed stores and loads are plain moves).
 #[derive(Debug)]
-struct Order(Vec<AtomicU32>, [Vec<AtomicU64>; 3]);
+struct Order(Vec<AtomicU32>, [Vec<AtomicU64>; 3], Vec<AtomicU64>);
+
+fn atomics(n: usize) -> Vec<AtomicU64> {
+    (0..n).map(|_| AtomicU64::new(0)).collect()
+}
+
+fn copy_atomics(v: &[AtomicU64]) -> Vec<AtomicU64> {
+    v.iter().map(|a| AtomicU64::new(a.load(Relaxed))).collect()
+}
 
 impl Order {
     fn new(n: usize) -> Self {
-        let z = || (0..n).map(|_| AtomicU64::new(0)).collect();
-        Self((0..n).map(|_| AtomicU32::new(0)).collect(), [z(), z(), z()])
+        Self(
+            (0..n).map(|_| AtomicU32::new(0)).collect(),
+            [atomics(n), atomics(n), atomics(n)],
+            atomics(n),
+        )
     }
 }
 
 impl Clone for Order {
     fn clone(&self) -> Self {
-        let c = |v: &Vec<AtomicU64>| v.iter().map(|a| AtomicU64::new(a.load(Relaxed))).collect();
         Self(
             self.0
                 .iter()
                 .map(|a| AtomicU32::new(a.load(Relaxed)))
                 .collect(),
-            [c(&self.1[0]), c(&self.1[1]), c(&self.1[2])],
+            [
+                copy_atomics(&self.1[0]),
+                copy_atomics(&self.1[1]),
+                copy_atomics(&self.1[2]),
+            ],
+            copy_atomics(&self.2),
         )
     }
 }
@@ -685,33 +700,31 @@ impl ParticleFilter {
         // The particles themselves stay in place, so their random streams
         // do not depend on where they are.
         let mut any_within = false;
-        // The largest log-weight, taken with the update.
+        // The largest updated log-weight, taken with the distances (from
+        // the log-weights in cell order); the update itself is made with
+        // the normalization below.
         let mut mx = f64::NEG_INFINITY;
         if have {
             self.group_by_cell();
             let inside = self.cells.last().map_or(0, |c| c.2 as usize);
             let (d_in, d_out) = self.sorted_d2.split_at_mut(inside);
             d_out.iter_mut().for_each(|d| *d = cap2);
-            let [sx, sy, sz] = &self.order.1;
-            any_within = measure_cells(
+            let ([sx, sy, sz], slw) = (&self.order.1, &self.order.2);
+            let m_out = slw[inside..]
+                .par_iter()
+                .with_min_len(1024)
+                .map(|lw| f64::from_bits(lw.load(Relaxed)) - cap2 * inv2)
+                .reduce(|| f64::NEG_INFINITY, f64::max);
+            let (any, m_in) = measure_cells(
                 &self.grid,
                 &self.cells,
                 0,
-                [&sx[..inside], &sy[..inside], &sz[..inside]],
+                [&sx[..inside], &sy[..inside], &sz[..inside], &slw[..inside]],
                 d_in,
                 cap2,
+                inv2,
             );
-            let (d2, rank) = (&self.sorted_d2, &self.rank);
-            mx = self
-                .logw
-                .par_iter_mut()
-                .zip(rank.par_iter())
-                .with_min_len(1024)
-                .map(|(lw, &k)| {
-                    *lw -= d2[k as usize] * inv2;
-                    *lw
-                })
-                .reduce(|| f64::NEG_INFINITY, f64::max);
+            (any_within, mx) = (any, m_in.max(m_out));
         }
         // Recovery, total: for `RESTART_AFTER` steps in a row no particle
         // was within the gate (4 sigma) of the candidates, so the belief
@@ -745,13 +758,20 @@ impl ParticleFilter {
         let sums = &mut self.chunk_sums;
         sums.clear();
         sums.resize(self.logw.len().div_ceil(CHUNK), 0.0);
+        let (d2, rank) = (&self.sorted_d2, &self.rank);
         self.weights
             .par_chunks_mut(CHUNK)
-            .zip(self.logw.par_chunks(CHUNK))
+            .zip(self.logw.par_chunks_mut(CHUNK))
+            .zip(rank.par_chunks(CHUNK))
             .zip(sums.par_iter_mut())
-            .for_each(|((w, lw), s)| {
+            .for_each(|(((w, lw), rank), s)| {
+                if have {
+                    for (lw, &k) in lw.iter_mut().zip(rank) {
+                        *lw -= d2[k as usize] * inv2;
+                    }
+                }
                 let mut acc = 0.0;
-                for (w, lw) in w.iter_mut().zip(lw) {
+                for (w, lw) in w.iter_mut().zip(lw.iter()) {
                     *w = (lw - mx).exp();
                     acc += *w;
                 }
@@ -863,16 +883,23 @@ impl ParticleFilter {
             out += cc.outside;
         }
         // Each particle's place, and its coordinates there.
-        let (order, [sx, sy, sz]) = (&self.order.0, &self.order.1);
+        let (order, [sx, sy, sz], slw) = (&self.order.0, &self.order.1, &self.order.2);
         self.keys
             .par_chunks(GROUP_CHUNK)
             .zip(self.rank.par_chunks_mut(GROUP_CHUNK))
             .zip(self.particles.par_chunks(GROUP_CHUNK))
+            .zip(self.logw.par_chunks(GROUP_CHUNK))
             .zip(self.chunk_cells.par_iter_mut())
             .enumerate()
-            .for_each(|(c, (((keys, rank), xs), cc))| {
+            .for_each(|(c, ((((keys, rank), xs), lws), cc))| {
                 let base = c * GROUP_CHUNK;
-                for (i, ((&slot, r), x)) in keys.iter().zip(rank.iter_mut()).zip(xs).enumerate() {
+                for (i, (((&slot, r), x), lw)) in keys
+                    .iter()
+                    .zip(rank.iter_mut())
+                    .zip(xs)
+                    .zip(lws)
+                    .enumerate()
+                {
                     let cur = if slot == u32::MAX {
                         &mut cc.out_cursor
                     } else {
@@ -885,6 +912,7 @@ impl ParticleFilter {
                     sx[at].store(x.x.to_bits(), Relaxed);
                     sy[at].store(x.y.to_bits(), Relaxed);
                     sz[at].store(x.z.to_bits(), Relaxed);
+                    slw[at].store(lw.to_bits(), Relaxed);
                 }
             });
     }
@@ -1045,31 +1073,42 @@ impl ParticleFilter {
 }
 
 /// The capped squared distances `d2` of the particles `xs` (one slice per
-/// coordinate) of `cells` (ranges counted from `base`): each cell's
-/// candidate list is built once and its particles are measured against it.
-/// Splits the cells in halves in parallel. Returns whether any particle is
-/// within the cap.
+/// coordinate, then their log-weights) of `cells` (ranges counted from
+/// `base`): each cell's candidate list is built once and its particles are
+/// measured against it. Splits the cells in halves in parallel. Returns
+/// whether any particle is within the cap, and the largest updated
+/// log-weight `lw - d^2 inv2`.
 fn measure_cells(
     grid: &SegmentGrid,
     cells: &[(u32, u32, u32)],
     base: usize,
-    xs: [&[AtomicU64]; 3],
+    xs: [&[AtomicU64]; 4],
     d2: &mut [f64],
     cap2: f64,
-) -> bool {
+    inv2: f64,
+) -> (bool, f64) {
     if cells.len() > 1 && d2.len() > 512 {
         let mid = cells.len() / 2;
         let at = cells[mid].1 as usize - base;
-        let ((x0, x1), (y0, y1), (z0, z1)) =
-            (xs[0].split_at(at), xs[1].split_at(at), xs[2].split_at(at));
+        let [(x0, x1), (y0, y1), (z0, z1), (l0, l1)] = xs.map(|v| v.split_at(at));
         let (dl, dr) = d2.split_at_mut(at);
         let (a, b) = rayon::join(
-            || measure_cells(grid, &cells[..mid], base, [x0, y0, z0], dl, cap2),
-            || measure_cells(grid, &cells[mid..], base + at, [x1, y1, z1], dr, cap2),
+            || measure_cells(grid, &cells[..mid], base, [x0, y0, z0, l0], dl, cap2, inv2),
+            || {
+                measure_cells(
+                    grid,
+                    &cells[mid..],
+                    base + at,
+                    [x1, y1, z1, l1],
+                    dr,
+                    cap2,
+                    inv2,
+                )
+            },
         );
-        return a || b;
+        return (a.0 || b.0, a.1.max(b.1));
     }
-    LIST.with_borrow_mut(|list| measure_run_dispatch(grid, cells, base, xs, d2, cap2, list))
+    LIST.with_borrow_mut(|list| measure_run_dispatch(grid, cells, base, xs, d2, cap2, inv2, list))
 }
 
 thread_local! {
@@ -1082,15 +1121,17 @@ thread_local! {
 
 avx2_dispatch! {
     /// [`measure_run`], for AVX2 when the CPU has it.
+    #[allow(clippy::too_many_arguments)]
     fn measure_run_dispatch(
         grid: &SegmentGrid,
         cells: &[(u32, u32, u32)],
         base: usize,
-        xs: [&[AtomicU64]; 3],
+        xs: [&[AtomicU64]; 4],
         d2: &mut [f64],
         cap2: f64,
+        inv2: f64,
         list: &mut CellList,
-    ) -> bool = measure_run;
+    ) -> (bool, f64) = measure_run;
 }
 
 /// The distances of [`measure_cells`] for a run of cells, one thread: per
@@ -1098,20 +1139,22 @@ avx2_dispatch! {
 /// ([`CellList::capped_d2_lanes`], whose arithmetic over the four lanes
 /// vectorizes). Cells of fewer than four particles are queried directly,
 /// which is cheaper than a list.
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn measure_run(
     grid: &SegmentGrid,
     cells: &[(u32, u32, u32)],
     base: usize,
-    xs: [&[AtomicU64]; 3],
+    xs: [&[AtomicU64]; 4],
     d2: &mut [f64],
     cap2: f64,
+    inv2: f64,
     list: &mut CellList,
-) -> bool {
-    let mut any = false;
+) -> (bool, f64) {
+    let (mut any, mut mx) = (false, f64::NEG_INFINITY);
     for &(key, start, end) in cells {
         let r = start as usize - base..end as usize - base;
-        let (px, py, pz) = (&xs[0][r.clone()], &xs[1][r.clone()], &xs[2][r.clone()]);
+        let [px, py, pz, lw] = xs.map(|v| &v[r.clone()]);
         let d = &mut d2[r];
         if d.len() >= 4 && grid.cell_list(key, cap2, list) {
             // Four particles at a time; a short last group repeats its
@@ -1135,9 +1178,12 @@ fn measure_run(
                 *d = grid.capped_d2(&Vector3::new(x, y, z), cap2);
             }
         }
-        any |= d.iter().any(|&v| v < cap2);
+        for (&d, lw) in d.iter().zip(lw) {
+            any |= d < cap2;
+            mx = mx.max(f64::from_bits(lw.load(Relaxed)) - d * inv2);
+        }
     }
-    any
+    (any, mx)
 }
 
 fn check_set(c: &CandidateSet) -> Result<()> {
