@@ -372,40 +372,18 @@ struct Motion {
     s_mv: f64,
 }
 
-/// [`move_run`], built for AVX-512 (64-bit multiplies and table gathers
-/// in vector registers) when the CPU has it, else as is.
-fn move_dispatch(
-    mv: &Motion,
-    grid: &SegmentGrid,
-    base: usize,
-    xs: &mut [Vector3<f64>],
-    ms: &mut [bool],
-    keys: &mut [u32],
-) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        #[target_feature(enable = "avx2,avx512f,avx512dq,avx512vl")]
-        fn avx512(
-            mv: &Motion,
-            grid: &SegmentGrid,
-            base: usize,
-            xs: &mut [Vector3<f64>],
-            ms: &mut [bool],
-            keys: &mut [u32],
-        ) {
-            move_run(mv, grid, base, xs, ms, keys)
-        }
-        if std::arch::is_x86_feature_detected!("avx512f")
-            && std::arch::is_x86_feature_detected!("avx512dq")
-            && std::arch::is_x86_feature_detected!("avx512vl")
-        {
-            // SAFETY: the CPU has every feature the function enables;
-            // calling a `target_feature` function is otherwise safe code.
-            #[allow(unsafe_code)]
-            return unsafe { avx512(mv, grid, base, xs, ms, keys) };
-        }
-    }
-    move_run(mv, grid, base, xs, ms, keys)
+simd_dispatch! {
+    ["avx2", "avx512f", "avx512dq", "avx512vl"]
+    /// [`move_run`], built for AVX-512 (64-bit multiplies and table
+    /// gathers in vector registers) when the CPU has it, else as is.
+    fn move_dispatch(
+        mv: &Motion,
+        grid: &SegmentGrid,
+        base: usize,
+        xs: &mut [Vector3<f64>],
+        ms: &mut [bool],
+        keys: &mut [u32],
+    ) = move_run;
 }
 
 /// The motion of particles `base..base + xs.len()` (eq. 13, and the
