@@ -1,6 +1,23 @@
 //! A small seeded generator (SplitMix64) for sampling: deterministic across
 //! platforms and thread counts, and no dependency.
 
+/// SplitMix64's state increment (the golden ratio in 64 bits).
+const GAMMA: u64 = 0x9E37_79B9_7F4A_7C15;
+
+/// SplitMix64's output function of a state.
+#[inline(always)]
+fn mix(mut z: u64) -> u64 {
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The high 53 of 64 random bits as a uniform in `[0, 1)`.
+#[inline(always)]
+fn unit(bits: u64) -> f64 {
+    (bits >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+}
+
 /// SplitMix64 (Steele, Lea and Flood 2014): 64-bit state, full period.
 #[derive(Clone, Debug)]
 pub struct SplitMix64(u64);
@@ -14,18 +31,24 @@ impl SplitMix64 {
     /// The next 64 random bits.
     #[inline]
     pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        self.0 = self.0.wrapping_add(GAMMA);
+        mix(self.0)
     }
 
     /// Uniform in `[0, 1)` with 53 random bits.
     #[inline]
     pub fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+        unit(self.next_u64())
     }
+}
+
+/// One ziggurat draw from 64 random bits: the layer `i` (low 8 bits), the
+/// position `u` in `[-1, 1)` (high 53 bits) and the candidate `u X[i]`.
+#[inline(always)]
+fn layer_draw(bits: u64, z: &Ziggurat) -> (usize, f64, f64) {
+    let i = (bits & 0xff) as usize;
+    let u = 2.0 * unit(bits) - 1.0;
+    (i, u, u * z.x[i])
 }
 
 /// Generators drawn together by [`SplitMix64::normal3_lanes`].
@@ -101,14 +124,8 @@ impl SplitMix64 {
         let mut miss = [false; NORMAL_LANES];
         for d in 0..3 {
             for l in 0..NORMAL_LANES {
-                st[l] = st[l].wrapping_add(0x9E37_79B9_7F4A_7C15);
-                let mut b = st[l];
-                b = (b ^ (b >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-                b = (b ^ (b >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-                b ^= b >> 31;
-                let i = (b & 0xff) as usize;
-                let u = 2.0 * ((b >> 11) as f64 * (1.0 / (1u64 << 53) as f64)) - 1.0;
-                let x = u * z.x[i];
+                st[l] = st[l].wrapping_add(GAMMA);
+                let (i, _, x) = layer_draw(mix(st[l]), z);
                 // (`x` is finite: no NaN to negate the test.)
                 miss[l] |= x.abs() >= z.x[i + 1];
                 out[l][d] = x;
@@ -124,10 +141,7 @@ impl SplitMix64 {
 
     #[inline(always)]
     fn normal_in(&mut self, z: &Ziggurat) -> f64 {
-        let bits = self.next_u64();
-        let i = (bits & 0xff) as usize;
-        let u = 2.0 * ((bits >> 11) as f64 * (1.0 / (1u64 << 53) as f64)) - 1.0;
-        let x = u * z.x[i];
+        let (i, u, x) = layer_draw(self.next_u64(), z);
         // The fast path, inlined; the rest (1.2% of draws) is not.
         if x.abs() < z.x[i + 1] {
             return x;
@@ -157,10 +171,7 @@ impl SplitMix64 {
             if z.f[i + 1] + (z.f[i] - z.f[i + 1]) * self.uniform() < (-0.5 * x * x).exp() {
                 return x;
             }
-            let bits = self.next_u64();
-            i = (bits & 0xff) as usize;
-            u = 2.0 * ((bits >> 11) as f64 * (1.0 / (1u64 << 53) as f64)) - 1.0;
-            x = u * z.x[i];
+            (i, u, x) = layer_draw(self.next_u64(), z);
         }
     }
 }

@@ -1307,15 +1307,20 @@ mod tests {
     /// The test log written six ways: 2 kB chunks compressed with zstd, lz4
     /// or not at all, zstd chunks without a summary, no chunks, and the
     /// writer's defaults.
+    /// Writer options with `compression` and small chunks (several per log).
+    fn small_chunks(compression: Option<mcap::Compression>) -> mcap::WriteOptions {
+        mcap::WriteOptions::new()
+            .compression(compression)
+            .chunk_size(Some(2048))
+    }
+
     fn log_variants() -> [Vec<u8>; 6] {
         use mcap::{Compression, WriteOptions};
-        let small =
-            |c: Option<Compression>| WriteOptions::new().compression(c).chunk_size(Some(2048));
         [
-            small(Some(Compression::Zstd)),
-            small(Some(Compression::Lz4)),
-            small(None),
-            small(Some(Compression::Zstd)).emit_summary_records(false),
+            small_chunks(Some(Compression::Zstd)),
+            small_chunks(Some(Compression::Lz4)),
+            small_chunks(None),
+            small_chunks(Some(Compression::Zstd)).emit_summary_records(false),
             WriteOptions::new().use_chunks(false),
             WriteOptions::new(),
         ]
@@ -1384,11 +1389,7 @@ mod tests {
     /// skipped with a note naming it; the chunks after it are read.
     #[test]
     fn a_corrupt_chunk_is_skipped_and_the_rest_read() {
-        let bytes = log_with(
-            mcap::WriteOptions::new()
-                .compression(Some(mcap::Compression::Zstd))
-                .chunk_size(Some(2048)),
-        );
+        let bytes = log_with(small_chunks(Some(mcap::Compression::Zstd)));
         // The chunk records' offsets in the file.
         let mut offsets = Vec::new();
         let mut pos = 8;
@@ -1480,11 +1481,7 @@ mod tests {
     /// does not panic), with a note that reading stopped.
     #[test]
     fn a_truncated_log_is_read_up_to_the_cut() {
-        let bytes = log_with(
-            mcap::WriteOptions::new()
-                .compression(Some(mcap::Compression::Zstd))
-                .chunk_size(Some(2048)),
-        );
+        let bytes = log_with(small_chunks(Some(mcap::Compression::Zstd)));
         // Where the data end record starts: cuts after it lose only the
         // summary.
         let mut data_end = 8;

@@ -1,7 +1,7 @@
 //! The particle filter.
 
 use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
-use std::sync::atomic::{AtomicU32, AtomicU64, Ordering::Relaxed};
+use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
 
 use rayon::prelude::*;
 
@@ -158,17 +158,16 @@ pub struct ParticleFilter {
     /// Per particle: its grid cell, then its cell's slot in its chunk's
     /// [`ChunkCells`] (`u32::MAX` outside the grid, both times).
     keys: Vec<u32>,
-    /// Particle indices grouped by cell, with their coordinates (written
-    /// in parallel, hence atomic), and each particle's place there.
-    order: Order,
+    /// The particles grouped by cell, and each particle's place there.
+    sorted: Sorted,
     rank: Vec<u32>,
     /// Per fixed chunk of particles, its cells (see [`ChunkCells`]).
     chunk_cells: Vec<ChunkCells>,
     /// Cumulative weights, for resampling.
     cum: Vec<f64>,
-    /// The capped squared distances of the particles in `order`.
+    /// The capped squared distances of the particles in `sorted`.
     sorted_d2: Vec<f64>,
-    /// Occupied cells: key and the range of their particles in `order`.
+    /// Occupied cells: key and the range of their particles in `sorted`.
     cells: Vec<(u32, u32, u32)>,
     /// Per grid cell: the step that last saw it occupied, and its slot.
     cell_epoch: Vec<u32>,
@@ -178,44 +177,28 @@ pub struct ParticleFilter {
     partials: Vec<[f64; 12]>,
 }
 
-/// Particle indices in cell order, and their coordinates and log-weights in
-/// that order (bits of `f64`), written in parallel at scattered places
+/// The particles' coordinates and log-weights in cell order (bits of
+/// `f64`: x, y, z, log-weight), written in parallel at scattered places
 /// (hence atomic; relaxed stores and loads are plain moves).
 #[derive(Debug)]
-struct Order(Vec<AtomicU32>, [Vec<AtomicU64>; 3], Vec<AtomicU64>);
+struct Sorted([Vec<AtomicU64>; 4]);
 
-fn atomics(n: usize) -> Vec<AtomicU64> {
-    (0..n).map(|_| AtomicU64::new(0)).collect()
-}
-
-fn copy_atomics(v: &[AtomicU64]) -> Vec<AtomicU64> {
-    v.iter().map(|a| AtomicU64::new(a.load(Relaxed))).collect()
-}
-
-impl Order {
+impl Sorted {
     fn new(n: usize) -> Self {
-        Self(
-            (0..n).map(|_| AtomicU32::new(0)).collect(),
-            [atomics(n), atomics(n), atomics(n)],
-            atomics(n),
-        )
+        Self(std::array::from_fn(|_| {
+            (0..n).map(|_| AtomicU64::new(0)).collect()
+        }))
     }
 }
 
-impl Clone for Order {
+impl Clone for Sorted {
     fn clone(&self) -> Self {
-        Self(
-            self.0
+        Self(std::array::from_fn(|k| {
+            self.0[k]
                 .iter()
-                .map(|a| AtomicU32::new(a.load(Relaxed)))
-                .collect(),
-            [
-                copy_atomics(&self.1[0]),
-                copy_atomics(&self.1[1]),
-                copy_atomics(&self.1[2]),
-            ],
-            copy_atomics(&self.2),
-        )
+                .map(|a| AtomicU64::new(a.load(Relaxed)))
+                .collect()
+        }))
     }
 }
 
@@ -528,7 +511,7 @@ impl ParticleFilter {
             scratch_p: vec![Vector3::zeros(); n],
             scratch_m: vec![false; n],
             keys: vec![0; n],
-            order: Order::new(n),
+            sorted: Sorted::new(n),
             rank: vec![0; n],
             chunk_cells: (0..n.div_ceil(GROUP_CHUNK))
                 .map(|_| ChunkCells::default())
@@ -687,7 +670,7 @@ impl ParticleFilter {
             let inside = self.cells.last().map_or(0, |c| c.2 as usize);
             let (d_in, d_out) = self.sorted_d2.split_at_mut(inside);
             d_out.iter_mut().for_each(|d| *d = cap2);
-            let ([sx, sy, sz], slw) = (&self.order.1, &self.order.2);
+            let [sx, sy, sz, slw] = &self.sorted.0;
             let m_out = slw[inside..]
                 .par_iter()
                 .with_min_len(1024)
@@ -805,9 +788,9 @@ impl ParticleFilter {
         Ok(e)
     }
 
-    /// Groups the particles by grid cell, from `keys`: `order` lists them
-    /// cell by cell with their coordinates, `rank` is each one's place in
-    /// it, `cells` each occupied cell's key and range. A counting sort,
+    /// Groups the particles by grid cell, from `keys`: `sorted` holds their
+    /// coordinates and log-weights cell by cell, `rank` each one's place
+    /// there, `cells` each occupied cell's key and range. A counting sort,
     /// stable, with the cells in the order they are first met; those
     /// outside the grid last. In parallel over fixed chunks of particles,
     /// so the result does not depend on the thread count: each chunk has
@@ -860,24 +843,16 @@ impl ParticleFilter {
             cc.out_cursor = out;
             out += cc.outside;
         }
-        // Each particle's place, and its coordinates there.
-        let (order, [sx, sy, sz], slw) = (&self.order.0, &self.order.1, &self.order.2);
+        // Each particle's place, and its coordinates and log-weight there.
+        let [sx, sy, sz, slw] = &self.sorted.0;
         self.keys
             .par_chunks(GROUP_CHUNK)
             .zip(self.rank.par_chunks_mut(GROUP_CHUNK))
             .zip(self.particles.par_chunks(GROUP_CHUNK))
             .zip(self.logw.par_chunks(GROUP_CHUNK))
             .zip(self.chunk_cells.par_iter_mut())
-            .enumerate()
-            .for_each(|(c, ((((keys, rank), xs), lws), cc))| {
-                let base = c * GROUP_CHUNK;
-                for (i, (((&slot, r), x), lw)) in keys
-                    .iter()
-                    .zip(rank.iter_mut())
-                    .zip(xs)
-                    .zip(lws)
-                    .enumerate()
-                {
+            .for_each(|((((keys, rank), xs), lws), cc)| {
+                for (((&slot, r), x), lw) in keys.iter().zip(rank.iter_mut()).zip(xs).zip(lws) {
                     let cur = if slot == u32::MAX {
                         &mut cc.out_cursor
                     } else {
@@ -886,7 +861,6 @@ impl ParticleFilter {
                     let at = *cur as usize;
                     *cur += 1;
                     *r = at as u32;
-                    order[at].store((base + i) as u32, Relaxed);
                     sx[at].store(x.x.to_bits(), Relaxed);
                     sy[at].store(x.y.to_bits(), Relaxed);
                     sz[at].store(x.z.to_bits(), Relaxed);
@@ -921,7 +895,7 @@ impl ParticleFilter {
         let (seed, step) = (self.opts.seed, self.step);
         let mixture = matches!(self.opts.motion_model, MotionModel::Mixture { .. });
         let moving_all = matches!(self.opts.motion_model, MotionModel::Moving);
-        let placer = Placer::new(candidates, &mut self.scratch_len);
+        let placer = (fresh > 0).then(|| Placer::new(candidates, &mut self.scratch_len));
         let (particles, moving) = (&self.particles, &self.moving);
         let (lw, w) = (-(n as f64).ln(), 1.0 / n as f64);
         self.scratch_p
@@ -937,13 +911,15 @@ impl ParticleFilter {
                     xs[k - k0] = particles[j];
                     ms[k - k0] = moving[j];
                 });
-                for (k, (x, m)) in
-                    (k0 + copies..).zip(xs[copies..].iter_mut().zip(&mut ms[copies..]))
-                {
-                    let i = k - kept;
-                    let mut r = stream(seed, step, (n + i) as u64);
-                    *x = placer.place(i, fresh, &mut r);
-                    *m = moving_all || (mixture && i % 2 == 1);
+                // The fresh ones, drawn from the candidates.
+                if let Some(placer) = &placer {
+                    let rest = xs[copies..].iter_mut().zip(&mut ms[copies..]);
+                    for (k, (x, m)) in (k0 + copies..).zip(rest) {
+                        let i = k - kept;
+                        let mut r = stream(seed, step, (n + i) as u64);
+                        *x = placer.place(i, fresh, &mut r);
+                        *m = moving_all || (mixture && i % 2 == 1);
+                    }
                 }
                 lws.fill(lw);
                 ws.fill(w);
