@@ -41,9 +41,9 @@ def test_fig10_within_5mm_within_50ms(variant: str, cylinder) -> None:
     k50 = int(np.searchsorted(fall.t, fall.t[k0] + 0.05 - 1e-9))
     assert fall.in_contact[k0:k50 + 1].all(), "the contact lasts 50 ms"
     # Twenty seeds, since one run is one draw of the filter. Measured
-    # (2026-12-13, seeds 0-19): 17, 20 and 20 of 20 within 5 mm, medians
-    # 2.8, 1.5 and 1.0 mm, worst 6.0, 2.4 and 4.3 mm; over 50 seeds 45, 50
-    # and 50 within 5 mm. The pure pivot is the hard case: its rotation axis
+    # (2026-12-13, modes by mean shift, seeds 0-19): 17, 20 and 20 of 20
+    # within 5 mm, medians 2.8, 1.4 and 0.8 mm, worst 9.1, 2.2 and 2.4 mm;
+    # over 50 seeds 43, 50 and 50 within 5 mm. The pure pivot is the hard case: its rotation axis
     # is tangent to the body at the contact, so neighbouring points drift
     # from the curve only quadratically.
     errs = []

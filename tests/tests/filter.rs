@@ -154,13 +154,12 @@ fn a_sliding_contact_needs_the_moving_model() {
     let (_, sets, poses, truth) = contact_series(31, 1, 0.3);
     let last = *truth.last().unwrap();
     assert!((last - truth[0]).norm() > 8e-3);
-    // Twenty seeds: as at a pivot, the rim points whose normal line passes
-    // through the contact stay consistent, and in some runs the heaviest
-    // mode ends on one of them (~46 mm off) whatever the model; and in some
-    // the stationary model's cloud, redrawn from the curve by the recovery
-    // draws, keeps up. Measured over 40 seeds (error at the end: first
-    // quartile, median, third quartile): stationary 4.3, 40.0, 40.1 mm;
-    // moving 1.1, 1.8, 46.6 mm; mixture 0.7, 1.4, 2.1 mm.
+    // Twenty seeds: in a few runs the stationary model's cloud, redrawn
+    // from the curve by the recovery draws, keeps up. Measured over 40
+    // seeds (error of the heaviest mode at the end: first quartile,
+    // median, third quartile, worst): stationary 40.0, 40.0, 40.1, 40.2 mm
+    // (4 of 40 within 1 cm); moving 0.12, 0.26, 0.56, 1.27 mm; mixture
+    // 0.48, 0.86, 1.25, 2.65 mm.
     let errs = |model: MotionModel| -> (Vec<f64>, f64) {
         let mut moving_weight = 0.0;
         let mut e: Vec<f64> = (0..20)
@@ -180,14 +179,12 @@ fn a_sliding_contact_needs_the_moving_model() {
         stationary[10] > 0.03,
         "the stationary model follows a sliding contact: {stationary:?}"
     );
-    assert!(moving[10] < 3e-3, "moving model, median: {moving:?}");
-    assert!(
-        moving[5] < 1.5e-3,
-        "moving model, first quartile: {moving:?}"
-    );
+    assert!(moving[10] < 1e-3, "moving model, median: {moving:?}");
+    assert!(moving[19] < 3e-3, "moving model, worst: {moving:?}");
     // The mixture copes, a little behind the pure model: particles that
     // switch to the stationary hypothesis lag until they die out.
-    assert!(mixture[10] < 3e-3, "mixture, median: {mixture:?}");
+    assert!(mixture[10] < 2e-3, "mixture, median: {mixture:?}");
+    assert!(mixture[19] < 4e-3, "mixture, worst: {mixture:?}");
     assert!(
         moving_weight > 0.5,
         "weight on the moving hypothesis {moving_weight}"
@@ -385,8 +382,9 @@ fn a_rolling_ball_is_tracked_within_the_measurement_noise_at_low_speed() {
     // the stationary nor the carried model predicts the motion, so at a
     // walking pace (5 cm/s, 3 mm over the run) both stay within about the
     // measurement noise (2 mm), and the error grows with the speed.
-    // (Measured over 8 seeds, mode error: 5 cm/s 0.4-2.4 mm stationary,
-    // 0.8-3.0 mm carried; 10 cm/s up to 4.8 and 6.0 mm.)
+    // (Measured over 40 seeds, error of the heaviest mode, median and
+    // worst: 5 cm/s 1.6 and 2.2 mm stationary, 1.9 and 2.9 mm carried;
+    // 10 cm/s 3.4 and 4.4 mm, 3.6 and 4.4 mm.)
     let (sets, poses, truth) = rolling_series(61, 0.05, 30.0);
     let last = *truth.last().unwrap();
     assert!((last - truth[0]).norm() > 2.5e-3);
@@ -399,7 +397,7 @@ fn a_rolling_ball_is_tracked_within_the_measurement_noise_at_low_speed() {
             .collect();
         errs.sort_by(f64::total_cmp);
         assert!(errs[4] < 2.5e-3, "{model:?}: median {errs:?}");
-        assert!(errs[7] < 4e-3, "{model:?}: worst {errs:?}");
+        assert!(errs[7] < 3.5e-3, "{model:?}: worst {errs:?}");
     }
     // Without the turning the candidate circles only translate, and every
     // point of the lower half-circle stays as consistent as the contact.

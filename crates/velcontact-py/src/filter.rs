@@ -191,8 +191,10 @@ impl ParticleFilter {
     }
 
     /// Separate modes (several contacts, or points the motion cannot tell
-    /// apart): ``[(point (3,), weight), ...]``, heaviest first; ``radius``
-    /// defaults to three measurement standard deviations.
+    /// apart): the peaks of the weight density under a flat kernel of
+    /// ``radius`` (found by mean shift), each with the particles within
+    /// ``radius`` of it: ``[(point (3,), weight), ...]``, heaviest first;
+    /// ``radius`` defaults to three measurement standard deviations.
     #[pyo3(signature = (*, radius = None, min_weight = 0.05))]
     fn modes<'py>(
         &self,
