@@ -158,8 +158,8 @@ fn a_sliding_contact_needs_the_moving_model() {
     // from the curve by the recovery draws, keeps up. Measured over 40
     // seeds (error of the heaviest mode at the end: first quartile,
     // median, third quartile, worst): stationary 40.0, 40.0, 40.1, 40.2 mm
-    // (4 of 40 within 1 cm); moving 0.12, 0.26, 0.56, 1.27 mm; mixture
-    // 0.48, 0.86, 1.25, 2.65 mm.
+    // (1 of 40 within 1 cm); moving 0.15, 0.43, 0.63, 1.21 mm; mixture
+    // 0.48, 0.76, 1.08, 1.92 mm.
     let errs = |model: MotionModel| -> (Vec<f64>, f64) {
         let mut moving_weight = 0.0;
         let mut e: Vec<f64> = (0..20)
@@ -383,8 +383,8 @@ fn a_rolling_ball_is_tracked_within_the_measurement_noise_at_low_speed() {
     // walking pace (5 cm/s, 3 mm over the run) both stay within about the
     // measurement noise (2 mm), and the error grows with the speed.
     // (Measured over 40 seeds, error of the heaviest mode, median and
-    // worst: 5 cm/s 1.6 and 2.2 mm stationary, 1.9 and 2.9 mm carried;
-    // 10 cm/s 3.4 and 4.4 mm, 3.6 and 4.4 mm.)
+    // worst: 5 cm/s 1.6 and 2.3 mm stationary, 1.7 and 2.4 mm carried;
+    // 10 cm/s 3.3 and 4.5 mm, 3.4 and 4.5 mm.)
     let (sets, poses, truth) = rolling_series(61, 0.05, 30.0);
     let last = *truth.last().unwrap();
     assert!((last - truth[0]).norm() > 2.5e-3);

@@ -17,14 +17,17 @@
 //!   `4 sigma_me` (a floor on the likelihood, so that one step whose curve is
 //!   off cannot wipe out the cloud). The nearest segment is found through a
 //!   uniform grid of `4 sigma_me` cells rebuilt each step in reused buffers:
-//!   the particles are grouped by cell, and each occupied cell's list of the
-//!   segments that can be nearest to any of its points is built once and
-//!   measured against all of its particles;
+//!   the particles are kept grouped by cell (a stable counting sort each
+//!   step; as they move little, it moves few of them), and each fixed chunk
+//!   of them builds, once per cell it holds, the list of the segments that
+//!   can be nearest to any point of the cell, and measures that cell's
+//!   particles against it;
 //! * systematic resampling when the effective sample size falls below a
 //!   fraction of the particle count.
 //!
 //! Every particle draws from its own stream, seeded by `(seed, step,
-//! particle)`, and reductions run in a fixed order, so results are the same
+//! place)`, every pass runs over fixed chunks of particles, and their
+//! partial results are combined in chunk order, so results are the same
 //! bits for any number of threads.
 
 mod grid;

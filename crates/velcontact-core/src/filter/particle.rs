@@ -1,7 +1,7 @@
 //! The particle filter.
 
 use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
-use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
+use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
 
 use rayon::prelude::*;
 
@@ -151,63 +151,73 @@ pub struct ParticleFilter {
     misses: u32,
     // Scratch, reused every step.
     grid: SegmentGrid,
-    chunk_sums: Vec<f64>,
+    /// Per chunk of [`CHUNK`] particles: the statistics of its weights.
+    chunk_stats: Vec<ChunkStats>,
+    /// Per chunk: the cumulative normalized weight before it, and the
+    /// factor from its weights to normalized ones.
+    chunk_scale: Vec<(f64, f64)>,
     scratch_len: Vec<f64>,
+    /// The next particles, hypotheses and log-weights (grouped by cell,
+    /// or resampled), swapped with the current ones.
     scratch_p: Vec<Vector3<f64>>,
     scratch_m: Vec<bool>,
+    scratch_lw: Vec<f64>,
     /// Per particle: its grid cell, then its cell's slot in its chunk's
     /// [`ChunkCells`] (`u32::MAX` outside the grid, both times).
     keys: Vec<u32>,
-    /// The particles grouped by cell, and each particle's place there.
-    sorted: Sorted,
-    rank: Vec<u32>,
+    /// Per place in the grouping by cell: the particle that goes there.
+    src: Places,
     /// Per fixed chunk of particles, its cells (see [`ChunkCells`]).
     chunk_cells: Vec<ChunkCells>,
-    /// Cumulative weights, for resampling.
+    /// Per particle, the running sum of its chunk's weights up to it (for
+    /// resampling, with [`ParticleFilter::chunk_scale`]).
     cum: Vec<f64>,
-    /// The capped squared distances of the particles in `sorted`.
-    sorted_d2: Vec<f64>,
-    /// Occupied cells: key and the range of their particles in `sorted`.
+    /// Occupied cells: key and the range of their particles after the
+    /// grouping.
     cells: Vec<(u32, u32, u32)>,
     /// Per grid cell: the step that last saw it occupied, and its slot.
     cell_epoch: Vec<u32>,
     cell_slot: Vec<u32>,
     epoch: u32,
-    /// Per-chunk partial sums of [`ParticleFilter::summarize`].
+    /// Per-chunk partial sums of [`chunk_moments`].
     partials: Vec<[f64; 12]>,
 }
 
-/// The particles' coordinates and log-weights in cell order (bits of
-/// `f64`: x, y, z, log-weight), written in parallel at scattered places
+/// One chunk's weights `w_i = exp(lw_i - max)` after a measurement: their
+/// largest log-weight `max`, sum and sum of squares, and whether any of its
+/// particles was within the cap of the candidates.
+#[derive(Clone, Copy, Debug, Default)]
+struct ChunkStats {
+    max: f64,
+    sum: f64,
+    sq: f64,
+    any: bool,
+}
+
+/// Places of the grouping by cell, written in parallel at scattered places
 /// (hence atomic; relaxed stores and loads are plain moves).
 #[derive(Debug)]
-struct Sorted([Vec<AtomicU64>; 4]);
+struct Places(Vec<AtomicU32>);
 
-impl Sorted {
-    fn new(n: usize) -> Self {
-        Self(std::array::from_fn(|_| {
-            (0..n).map(|_| AtomicU64::new(0)).collect()
-        }))
-    }
-}
-
-impl Clone for Sorted {
+impl Clone for Places {
     fn clone(&self) -> Self {
-        Self(std::array::from_fn(|k| {
-            self.0[k]
+        Self(
+            self.0
                 .iter()
-                .map(|a| AtomicU64::new(a.load(Relaxed)))
-                .collect()
-        }))
+                .map(|a| AtomicU32::new(a.load(Relaxed)))
+                .collect(),
+        )
     }
 }
 
-/// Particles per chunk of [`ParticleFilter::group_by_cell`].
-const GROUP_CHUNK: usize = 512;
+/// Particles per chunk of every parallel pass. The chunks are fixed, and
+/// their partial results are combined in chunk order, so the bits do not
+/// depend on the thread count.
+const CHUNK: usize = 512;
 
 /// Slots of a [`ChunkCells`] table: a power of two, twice the most cells a
 /// chunk can meet.
-const TABLE: usize = 2 * GROUP_CHUNK;
+const TABLE: usize = 2 * CHUNK;
 
 /// One chunk's grid cells for [`ParticleFilter::group_by_cell`].
 #[derive(Clone, Debug)]
@@ -225,9 +235,9 @@ struct ChunkCells {
 impl Default for ChunkCells {
     fn default() -> Self {
         Self {
-            cells: Vec::with_capacity(GROUP_CHUNK),
+            cells: Vec::with_capacity(CHUNK),
             outside: 0,
-            cursor: Vec::with_capacity(GROUP_CHUNK),
+            cursor: Vec::with_capacity(CHUNK),
             out_cursor: 0,
         }
     }
@@ -304,19 +314,16 @@ fn stream(seed: u64, step: u64, i: u64) -> SplitMix64 {
     s
 }
 
-/// Chunk of [`ParticleFilter::summarize`]'s partial sums; the
-/// normalization's chunk too, so the two share a pass.
-const SUMMARY_CHUNK: usize = 1024;
-
 /// The partial sums of the summary over particles `a..a + ws.len()` with
-/// normalized weights `ws`, about `x0` (so the second moments do not
-/// cancel): `[sum w d (3), sum w d d^T (xx xy xz yy yz zz), sum moving w,
-/// best w, best index]` for `d = x - x_0`.
+/// normalized weights `scale * ws`, about `x0` (so the second moments do
+/// not cancel): `[sum w d (3), sum w d d^T (xx xy xz yy yz zz), sum moving
+/// w, best w, best index]` for `d = x - x_0`.
 #[inline(always)]
 fn chunk_moments(
     a: usize,
     xs: &[Vector3<f64>],
     ws: &[f64],
+    scale: f64,
     mv: &[bool],
     x0: Vector3<f64>,
 ) -> [f64; 12] {
@@ -324,6 +331,7 @@ fn chunk_moments(
     q[10] = f64::NEG_INFINITY;
     q[11] = a as f64;
     for (i, (x, &w)) in (a..).zip(xs[a..].iter().zip(ws)) {
+        let w = w * scale;
         let d = x - x0;
         q[0] += d.x * w;
         q[1] += d.y * w;
@@ -453,11 +461,11 @@ impl ParticleFilter {
                 })
             }
         };
-        if opts.num_particles == 0 {
+        if opts.num_particles == 0 || opts.num_particles > u32::MAX as usize {
             return Err(Error::InvalidArgument {
                 what: "num_particles".into(),
-                expected: "at least 1".into(),
-                got: "0".into(),
+                expected: format!("1 to {}", u32::MAX),
+                got: opts.num_particles.to_string(),
             });
         }
         pos("motion_std", opts.motion_std)?;
@@ -506,23 +514,23 @@ impl ParticleFilter {
             w_fast: 0.0,
             misses: 0,
             grid: SegmentGrid::default(),
-            chunk_sums: Vec::new(),
+            chunk_stats: Vec::with_capacity(n.div_ceil(CHUNK)),
+            chunk_scale: Vec::with_capacity(n.div_ceil(CHUNK)),
             scratch_len: Vec::new(),
             scratch_p: vec![Vector3::zeros(); n],
             scratch_m: vec![false; n],
+            scratch_lw: vec![0.0; n],
             keys: vec![0; n],
-            sorted: Sorted::new(n),
-            rank: vec![0; n],
-            chunk_cells: (0..n.div_ceil(GROUP_CHUNK))
+            src: Places((0..n).map(|_| AtomicU32::new(0)).collect()),
+            chunk_cells: (0..n.div_ceil(CHUNK))
                 .map(|_| ChunkCells::default())
                 .collect(),
             cum: vec![0.0; n],
-            sorted_d2: vec![0.0; n],
             cells: Vec::with_capacity(n + 1),
             cell_epoch: Vec::new(),
             cell_slot: Vec::new(),
             epoch: 0,
-            partials: Vec::with_capacity(n.div_ceil(1024)),
+            partials: Vec::with_capacity(n.div_ceil(CHUNK)),
         })
     }
 
@@ -531,17 +539,19 @@ impl ParticleFilter {
         &self.opts
     }
 
-    /// Particles (world, m).
+    /// Particles (world, m). Their order is not kept from step to step:
+    /// each step groups them by grid cell, and resampling copies them.
     pub fn particles(&self) -> &[Vector3<f64>] {
         &self.particles
     }
 
-    /// Normalized weights.
+    /// Normalized weights, in the order of [`ParticleFilter::particles`].
     pub fn weights(&self) -> &[f64] {
         &self.weights
     }
 
-    /// Whether each particle holds the moving hypothesis.
+    /// Whether each particle holds the moving hypothesis, in the order of
+    /// [`ParticleFilter::particles`].
     pub fn moving(&self) -> &[bool] {
         &self.moving
     }
@@ -643,50 +653,73 @@ impl ParticleFilter {
             s_mv,
         };
         self.particles
-            .par_chunks_mut(GROUP_CHUNK)
-            .zip(self.moving.par_chunks_mut(GROUP_CHUNK))
-            .zip(self.keys.par_chunks_mut(GROUP_CHUNK))
+            .par_chunks_mut(CHUNK)
+            .zip(self.moving.par_chunks_mut(CHUNK))
+            .zip(self.keys.par_chunks_mut(CHUNK))
             .zip(self.chunk_cells.par_iter_mut())
             .enumerate()
             .for_each(|(c, (((xs, ms), keys), cc))| {
-                move_dispatch(&mv, grid, c * GROUP_CHUNK, xs, ms, keys);
+                move_dispatch(&mv, grid, c * CHUNK, xs, ms, keys);
                 if have {
                     cc.count(keys);
                 }
             });
-        // The particles grouped by cell (in the order the cells are first
-        // met, so the same for any thread count), those outside the grid
-        // last; each cell's candidate list is built once and its particles'
-        // distances taken against it; then each particle's log-weight.
-        // The particles themselves stay in place, so their random streams
-        // do not depend on where they are.
-        let mut any_within = false;
-        // The largest updated log-weight, taken with the distances (from
-        // the log-weights in cell order); the update itself is made with
-        // the normalization below.
-        let mut mx = f64::NEG_INFINITY;
+        // The measurement. With candidates, the particles are grouped by
+        // cell (in the order the cells are first met, so the same for any
+        // thread count; those outside the grid last) and that order becomes
+        // theirs: the grouping then moves few of them from one step to the
+        // next, since they move little, and every later pass reads them in
+        // place. Each chunk of the grouped particles gathers its particles,
+        // builds the candidate list of each cell it holds and measures that
+        // cell's particles against it (eq. 14), and updates their
+        // log-weights. Then, either way, each chunk's weights
+        // `exp(lw - max)` about its own largest log-weight, their sums and
+        // running sums ([`ChunkStats`], `cum`).
+        self.chunk_stats.clear();
+        self.chunk_stats
+            .resize(self.particles.len().div_ceil(CHUNK), ChunkStats::default());
         if have {
             self.group_by_cell();
             let inside = self.cells.last().map_or(0, |c| c.2 as usize);
-            let (d_in, d_out) = self.sorted_d2.split_at_mut(inside);
-            d_out.iter_mut().for_each(|d| *d = cap2);
-            let [sx, sy, sz, slw] = &self.sorted.0;
-            let m_out = slw[inside..]
-                .par_iter()
-                .with_min_len(1024)
-                .map(|lw| f64::from_bits(lw.load(Relaxed)) - cap2 * inv2)
-                .reduce(|| f64::NEG_INFINITY, f64::max);
-            let (any, m_in) = measure_cells(
-                &self.grid,
-                &self.cells,
-                0,
-                [&sx[..inside], &sy[..inside], &sz[..inside], &slw[..inside]],
-                d_in,
-                cap2,
-                inv2,
-            );
-            (any_within, mx) = (any, m_in.max(m_out));
+            let grid = &self.grid;
+            let (xs, ms, lw0) = (&self.particles, &self.moving, &self.logw);
+            let (cells, src) = (&self.cells, &self.src.0);
+            self.scratch_p
+                .par_chunks_mut(CHUNK)
+                .zip(self.scratch_m.par_chunks_mut(CHUNK))
+                .zip(self.scratch_lw.par_chunks_mut(CHUNK))
+                .zip(self.weights.par_chunks_mut(CHUNK))
+                .zip(self.cum.par_chunks_mut(CHUNK))
+                .zip(self.chunk_stats.par_iter_mut())
+                .enumerate()
+                .for_each(|(c, (((((nx, nm), nlw), w), cum), st))| {
+                    let a = c * CHUNK;
+                    for (k, ((x, m), lw)) in
+                        (a..).zip(nx.iter_mut().zip(nm.iter_mut()).zip(nlw.iter_mut()))
+                    {
+                        let j = src[k].load(Relaxed) as usize;
+                        (*x, *m, *lw) = (xs[j], ms[j], lw0[j]);
+                    }
+                    let (any, max) = LIST.with_borrow_mut(|list| {
+                        measure_dispatch(grid, cells, a, inside, nx, nlw, cap2, inv2, list)
+                    });
+                    *st = chunk_weights(nlw, w, cum, max, any);
+                });
+            std::mem::swap(&mut self.particles, &mut self.scratch_p);
+            std::mem::swap(&mut self.moving, &mut self.scratch_m);
+            std::mem::swap(&mut self.logw, &mut self.scratch_lw);
+        } else {
+            self.logw
+                .par_chunks(CHUNK)
+                .zip(self.weights.par_chunks_mut(CHUNK))
+                .zip(self.cum.par_chunks_mut(CHUNK))
+                .zip(self.chunk_stats.par_iter_mut())
+                .for_each(|(((lw, w), cum), st)| {
+                    let max = lw.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                    *st = chunk_weights(lw, w, cum, max, false);
+                });
         }
+        let any_within = self.chunk_stats.iter().any(|s| s.any);
         // Recovery, total: for `RESTART_AFTER` steps in a row no particle
         // was within the gate (4 sigma) of the candidates, so the belief
         // cannot explain the measurements at all (the filter was started on
@@ -706,40 +739,31 @@ impl ParticleFilter {
             self.estimate = Some(e);
             return Ok(e);
         }
-        // Normalize: parallel over fixed chunks, partial sums added in chunk
-        // order, so the bits do not depend on the thread count.
-        const CHUNK: usize = SUMMARY_CHUNK;
-        if !have {
-            mx = self
-                .logw
-                .par_iter()
-                .copied()
-                .reduce(|| f64::NEG_INFINITY, f64::max);
+        // Normalize, from the chunks' statistics in chunk order: with `M`
+        // the largest log-weight, chunk `c`'s weights times
+        // `exp(max_c - M) / S` are the normalized ones, where
+        // `S = sum_c sum_c exp(max_c - M)`; the log-weights are normalized
+        // by `M + ln S`, and `ESS = 1 / sum w^2`.
+        let stats = &self.chunk_stats;
+        let mx = stats
+            .iter()
+            .map(|s| s.max)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let (mut sum, mut sq) = (0.0, 0.0);
+        for st in stats {
+            let f = (st.max - mx).exp();
+            sum += st.sum * f;
+            sq += st.sq * f * f;
         }
-        let sums = &mut self.chunk_sums;
-        sums.clear();
-        sums.resize(self.logw.len().div_ceil(CHUNK), 0.0);
-        let (d2, rank) = (&self.sorted_d2, &self.rank);
-        self.weights
-            .par_chunks_mut(CHUNK)
-            .zip(self.logw.par_chunks_mut(CHUNK))
-            .zip(rank.par_chunks(CHUNK))
-            .zip(sums.par_iter_mut())
-            .for_each(|(((w, lw), rank), s)| {
-                if have {
-                    for (lw, &k) in lw.iter_mut().zip(rank) {
-                        *lw -= d2[k as usize] * inv2;
-                    }
-                }
-                let mut acc = 0.0;
-                for (w, lw) in w.iter_mut().zip(lw.iter()) {
-                    *w = (lw - mx).exp();
-                    acc += *w;
-                }
-                *s = acc;
-            });
-        let sum: f64 = sums.iter().sum();
-        let (inv, shift) = (1.0 / sum, mx + sum.ln());
+        let shift = mx + sum.ln();
+        let ess = sum * sum / sq;
+        let mut off = 0.0;
+        self.chunk_scale.clear();
+        for st in stats {
+            let scale = (st.max - mx).exp() / sum;
+            self.chunk_scale.push((off, scale));
+            off += st.sum * scale;
+        }
         // The log-weights were normalized before the step, so `shift` is the
         // log of the predictive likelihood of this measurement.
         let likelihood = if have { shift.exp() } else { 1.0 };
@@ -755,51 +779,52 @@ impl ParticleFilter {
         }
         let n = self.opts.num_particles;
         let fresh = ((inject * n as f64).round() as usize).min(n);
-        // Normalized weights and log-weights, the sum of squared weights
-        // (for the ESS) and the summary's partial sums, in one pass.
-        let (xs, mv) = (&self.particles, &self.moving);
-        let x0 = xs[0];
-        let parts = &mut self.partials;
-        parts.clear();
-        parts.resize(xs.len().div_ceil(SUMMARY_CHUNK), [0.0; 12]);
-        self.weights
-            .par_chunks_mut(CHUNK)
-            .zip(self.logw.par_chunks_mut(CHUNK))
-            .zip(sums.par_iter_mut())
-            .zip(parts.par_iter_mut())
-            .enumerate()
-            .for_each(|(c, (((w, lw), s), p))| {
-                let mut acc = 0.0;
-                for (w, lw) in w.iter_mut().zip(lw.iter_mut()) {
-                    *w *= inv;
-                    *lw -= shift;
-                    acc += *w * *w;
-                }
-                *s = acc;
-                *p = chunk_moments(c * CHUNK, xs, w, mv, x0);
-            });
-        let ess_den: f64 = sums.iter().sum();
-        let ess = 1.0 / ess_den;
+        let x0 = self.particles[0];
+        let resample = fresh > 0 || ess < self.opts.resample_threshold * n as f64;
+        if resample {
+            self.resample(candidates, fresh, x0);
+        } else {
+            // Normalized weights and log-weights, and the summary's partial
+            // sums, in one pass.
+            let (xs, mv, scales) = (&self.particles, &self.moving, &self.chunk_scale);
+            let parts = &mut self.partials;
+            parts.clear();
+            parts.resize(xs.len().div_ceil(CHUNK), [0.0; 12]);
+            self.weights
+                .par_chunks_mut(CHUNK)
+                .zip(self.logw.par_chunks_mut(CHUNK))
+                .zip(parts.par_iter_mut())
+                .enumerate()
+                .for_each(|(c, ((w, lw), p))| {
+                    let scale = scales[c].1;
+                    for (w, lw) in w.iter_mut().zip(lw.iter_mut()) {
+                        *w *= scale;
+                        *lw -= shift;
+                    }
+                    *p = chunk_moments(c * CHUNK, xs, w, 1.0, mv, x0);
+                });
+        }
         let e = self.summary(x0, ess, likelihood, fresh as f64 / n as f64);
-        if fresh > 0 || ess < self.opts.resample_threshold * n as f64 {
-            self.resample(candidates, fresh);
+        if resample {
+            std::mem::swap(&mut self.particles, &mut self.scratch_p);
+            std::mem::swap(&mut self.moving, &mut self.scratch_m);
         }
         self.estimate = Some(e);
         Ok(e)
     }
 
-    /// Groups the particles by grid cell, from `keys`: `sorted` holds their
-    /// coordinates and log-weights cell by cell, `rank` each one's place
-    /// there, `cells` each occupied cell's key and range. A counting sort,
-    /// stable, with the cells in the order they are first met; those
-    /// outside the grid last. In parallel over fixed chunks of particles,
-    /// so the result does not depend on the thread count: each chunk has
-    /// found its cells and counts in the motion pass
-    /// ([`ChunkCells::count`]); here the chunks' cells are merged in chunk
-    /// order into the global cells, with each chunk's place in each of
-    /// them (serial, over cells, not particles), then each chunk writes its
-    /// particles' places (in parallel). No serial pass reads a per-particle
-    /// array that the other cores wrote.
+    /// Groups the particles by grid cell, from `keys`: `src` holds, for
+    /// each place of the grouping, the particle that goes there, and
+    /// `cells` each occupied cell's key and range. A counting sort, stable,
+    /// with the cells in the order they are first met; those outside the
+    /// grid last. In parallel over fixed chunks of particles, so the result
+    /// does not depend on the thread count: each chunk has found its cells
+    /// and counts in the motion pass ([`ChunkCells::count`]); here the
+    /// chunks' cells are merged in chunk order into the global cells, with
+    /// each chunk's place in each of them (serial, over cells, not
+    /// particles), then each chunk writes its particles' places (in
+    /// parallel). No serial pass reads a per-particle array that the other
+    /// cores wrote.
     fn group_by_cell(&mut self) {
         let nc = self.grid.num_cells();
         if self.cell_epoch.len() < nc {
@@ -843,71 +868,71 @@ impl ParticleFilter {
             cc.out_cursor = out;
             out += cc.outside;
         }
-        // Each particle's place, and its coordinates and log-weight there.
-        let [sx, sy, sz, slw] = &self.sorted.0;
+        // Each particle's place.
+        let src = &self.src.0;
         self.keys
-            .par_chunks(GROUP_CHUNK)
-            .zip(self.rank.par_chunks_mut(GROUP_CHUNK))
-            .zip(self.particles.par_chunks(GROUP_CHUNK))
-            .zip(self.logw.par_chunks(GROUP_CHUNK))
+            .par_chunks(CHUNK)
             .zip(self.chunk_cells.par_iter_mut())
-            .for_each(|((((keys, rank), xs), lws), cc)| {
-                for (((&slot, r), x), lw) in keys.iter().zip(rank.iter_mut()).zip(xs).zip(lws) {
+            .enumerate()
+            .for_each(|(c, (keys, cc))| {
+                for (i, &slot) in (c * CHUNK..).zip(keys) {
                     let cur = if slot == u32::MAX {
                         &mut cc.out_cursor
                     } else {
                         &mut cc.cursor[slot as usize]
                     };
-                    let at = *cur as usize;
+                    src[*cur as usize].store(i as u32, Relaxed);
                     *cur += 1;
-                    *r = at as u32;
-                    sx[at].store(x.x.to_bits(), Relaxed);
-                    sy[at].store(x.y.to_bits(), Relaxed);
-                    sz[at].store(x.z.to_bits(), Relaxed);
-                    slw[at].store(lw.to_bits(), Relaxed);
                 }
             });
     }
 
-    /// Systematic resampling: one uniform offset, evenly spaced pointers
-    /// into the cumulative weights (unbiased, low variance), for all but the
-    /// last `fresh` particles, which are drawn from `candidates` as at a
-    /// reset.
-    fn resample(&mut self, candidates: &CandidateSet, fresh: usize) {
+    /// Systematic resampling into `scratch_p` and `scratch_m` (the caller
+    /// swaps them in): one uniform offset, evenly spaced pointers into the
+    /// cumulative weights (unbiased, low variance), for all but the last
+    /// `fresh` particles, which are drawn from `candidates` as at a reset.
+    /// The weights are those of the measurement, per chunk
+    /// ([`ParticleFilter::chunk_scale`]); the summary's partial sums are
+    /// taken from them in the same pass.
+    fn resample(&mut self, candidates: &CandidateSet, fresh: usize, x0: Vector3<f64>) {
         let n = self.opts.num_particles;
         let mut r = stream(self.opts.seed, self.step, u64::MAX - 1);
         let u0 = r.uniform();
         let kept = n - fresh;
-        // The cumulative weights, added in order as the serial walk of
-        // `systematic_resample_n` adds them (cheap, serial). Then one
-        // parallel pass over fixed chunks of the new particles: a chunk of
-        // kept ones finds its first source by bisection and walks on from
-        // there, copying as it goes (the serial walk's sources, to the
-        // bit); the fresh ones are drawn from the candidates; and the
-        // weights become uniform.
-        let cum = &mut self.cum;
-        let mut acc = 0.0;
-        for (c, &w) in cum.iter_mut().zip(&self.weights) {
-            acc += w;
-            *c = acc;
-        }
-        let cum = &self.cum[..];
+        // One parallel pass over fixed chunks of the new particles: a chunk
+        // of kept ones finds its first source by bisection and walks on
+        // from there, copying as it goes (the serial walk's sources); the
+        // fresh ones are drawn from the candidates; and the weights become
+        // uniform, once the chunk's own old weights are summarized.
+        let (cum, scales) = (&self.cum[..], &self.chunk_scale[..]);
+        // The cumulative normalized weight to particle `j`, nondecreasing
+        // in `j` (within a chunk, a constant plus a constant times a
+        // running sum; across, each chunk starts from the last one's end).
+        let cum_at = |j: usize| {
+            let (off, scale) = scales[j / CHUNK];
+            off + scale * cum[j]
+        };
         let (seed, step) = (self.opts.seed, self.step);
         let mixture = matches!(self.opts.motion_model, MotionModel::Mixture { .. });
         let moving_all = matches!(self.opts.motion_model, MotionModel::Moving);
         let placer = (fresh > 0).then(|| Placer::new(candidates, &mut self.scratch_len));
         let (particles, moving) = (&self.particles, &self.moving);
         let (lw, w) = (-(n as f64).ln(), 1.0 / n as f64);
+        let parts = &mut self.partials;
+        parts.clear();
+        parts.resize(n.div_ceil(CHUNK), [0.0; 12]);
         self.scratch_p
-            .par_chunks_mut(RESAMPLE_CHUNK)
-            .zip(self.scratch_m.par_chunks_mut(RESAMPLE_CHUNK))
-            .zip(self.logw.par_chunks_mut(RESAMPLE_CHUNK))
-            .zip(self.weights.par_chunks_mut(RESAMPLE_CHUNK))
+            .par_chunks_mut(CHUNK)
+            .zip(self.scratch_m.par_chunks_mut(CHUNK))
+            .zip(self.logw.par_chunks_mut(CHUNK))
+            .zip(self.weights.par_chunks_mut(CHUNK))
+            .zip(parts.par_iter_mut())
             .enumerate()
-            .for_each(|(c, (((xs, ms), lws), ws))| {
-                let k0 = c * RESAMPLE_CHUNK;
+            .for_each(|(c, ((((xs, ms), lws), ws), p))| {
+                let k0 = c * CHUNK;
+                *p = chunk_moments(k0, particles, ws, scales[c].1, moving, x0);
                 let copies = kept.saturating_sub(k0).min(xs.len());
-                systematic_walk(cum, kept, u0, k0..k0 + copies, |k, j| {
+                systematic_walk(&cum_at, n, kept, u0, k0..k0 + copies, |k, j| {
                     xs[k - k0] = particles[j];
                     ms[k - k0] = moving[j];
                 });
@@ -924,8 +949,6 @@ impl ParticleFilter {
                 lws.fill(lw);
                 ws.fill(w);
             });
-        std::mem::swap(&mut self.particles, &mut self.scratch_p);
-        std::mem::swap(&mut self.moving, &mut self.scratch_m);
     }
 
     /// Mean, covariance, mode and moving weight of the cloud, in parallel
@@ -936,12 +959,12 @@ impl ParticleFilter {
         let x0 = xs[0];
         let parts = &mut self.partials;
         parts.clear();
-        parts.resize(xs.len().div_ceil(SUMMARY_CHUNK), [0.0; 12]);
+        parts.resize(xs.len().div_ceil(CHUNK), [0.0; 12]);
         parts
             .par_iter_mut()
-            .zip(ws.par_chunks(SUMMARY_CHUNK))
+            .zip(ws.par_chunks(CHUNK))
             .enumerate()
-            .for_each(|(c, (p, w))| *p = chunk_moments(c * SUMMARY_CHUNK, xs, w, mv, x0));
+            .for_each(|(c, (p, w))| *p = chunk_moments(c * CHUNK, xs, w, 1.0, mv, x0));
         self.summary(x0, ess, likelihood, injected)
     }
 
@@ -1110,43 +1133,17 @@ impl ParticleFilter {
     }
 }
 
-/// The capped squared distances `d2` of the particles `xs` (one slice per
-/// coordinate, then their log-weights) of `cells` (ranges counted from
-/// `base`): each cell's candidate list is built once and its particles are
-/// measured against it. Splits the cells in halves in parallel. Returns
-/// whether any particle is within the cap, and the largest updated
-/// log-weight `lw - d^2 inv2`.
-fn measure_cells(
-    grid: &SegmentGrid,
-    cells: &[(u32, u32, u32)],
-    base: usize,
-    xs: [&[AtomicU64]; 4],
-    d2: &mut [f64],
-    cap2: f64,
-    inv2: f64,
-) -> (bool, f64) {
-    if cells.len() > 1 && d2.len() > 512 {
-        let mid = cells.len() / 2;
-        let at = cells[mid].1 as usize - base;
-        let [(x0, x1), (y0, y1), (z0, z1), (l0, l1)] = xs.map(|v| v.split_at(at));
-        let (dl, dr) = d2.split_at_mut(at);
-        let (a, b) = rayon::join(
-            || measure_cells(grid, &cells[..mid], base, [x0, y0, z0, l0], dl, cap2, inv2),
-            || {
-                measure_cells(
-                    grid,
-                    &cells[mid..],
-                    base + at,
-                    [x1, y1, z1, l1],
-                    dr,
-                    cap2,
-                    inv2,
-                )
-            },
-        );
-        return (a.0 || b.0, a.1.max(b.1));
+/// One chunk's weights `w = exp(lw - max)` from its log-weights `lw`, with
+/// their running sums in `cum`, and its [`ChunkStats`].
+fn chunk_weights(lw: &[f64], w: &mut [f64], cum: &mut [f64], max: f64, any: bool) -> ChunkStats {
+    let (mut sum, mut sq) = (0.0, 0.0);
+    for ((w, &lw), c) in w.iter_mut().zip(lw).zip(cum.iter_mut()) {
+        *w = (lw - max).exp();
+        sum += *w;
+        sq += *w * *w;
+        *c = sum;
     }
-    LIST.with_borrow_mut(|list| measure_run_dispatch(grid, cells, base, xs, d2, cap2, inv2, list))
+    ChunkStats { max, sum, sq, any }
 }
 
 thread_local! {
@@ -1158,68 +1155,84 @@ thread_local! {
 }
 
 avx2_dispatch! {
-    /// [`measure_run`], for AVX2 when the CPU has it.
+    /// [`measure_chunk`], for AVX2 when the CPU has it.
     #[allow(clippy::too_many_arguments)]
-    fn measure_run_dispatch(
+    fn measure_dispatch(
         grid: &SegmentGrid,
         cells: &[(u32, u32, u32)],
-        base: usize,
-        xs: [&[AtomicU64]; 4],
-        d2: &mut [f64],
+        a: usize,
+        inside: usize,
+        xs: &[Vector3<f64>],
+        lw: &mut [f64],
         cap2: f64,
         inv2: f64,
         list: &mut CellList,
-    ) -> (bool, f64) = measure_run;
+    ) -> (bool, f64) = measure_chunk;
 }
 
-/// The distances of [`measure_cells`] for a run of cells, one thread: per
-/// cell, its particles are measured four at a time against its list
-/// ([`CellList::capped_d2_lanes`], whose arithmetic over the four lanes
-/// vectorizes). Cells of fewer than four particles are queried directly,
-/// which is cheaper than a list.
+/// The measurement (eq. 14) of the grouped particles `xs` at places
+/// `a..a + xs.len()`: each log-weight in `lw` less `d^2 / (2 sigma^2)`
+/// (`inv2 = 1 / (2 sigma^2)`) for the capped squared distance `d^2` to the
+/// candidates. `cells` are the occupied cells with their ranges of places,
+/// which end at `inside`; the places from there are outside the grid, at
+/// the cap. Per cell, its particles in the chunk are measured four at a
+/// time against its candidate list ([`CellList::capped_d2_lanes`], whose
+/// arithmetic over the four lanes vectorizes); fewer than four are queried
+/// directly, which is cheaper than a list. Returns whether any particle is
+/// within the cap, and the largest updated log-weight.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn measure_run(
+fn measure_chunk(
     grid: &SegmentGrid,
     cells: &[(u32, u32, u32)],
-    base: usize,
-    xs: [&[AtomicU64]; 4],
-    d2: &mut [f64],
+    a: usize,
+    inside: usize,
+    xs: &[Vector3<f64>],
+    lw: &mut [f64],
     cap2: f64,
     inv2: f64,
     list: &mut CellList,
 ) -> (bool, f64) {
     let (mut any, mut mx) = (false, f64::NEG_INFINITY);
-    for &(key, start, end) in cells {
-        let r = start as usize - base..end as usize - base;
-        let [px, py, pz, lw] = xs.map(|v| &v[r.clone()]);
-        let d = &mut d2[r];
-        if d.len() >= 4 && grid.cell_list(key, cap2, list) {
+    let b = a + xs.len();
+    let first = cells.partition_point(|c| c.2 as usize <= a);
+    for &(key, start, end) in &cells[first..] {
+        if start as usize >= b {
+            break;
+        }
+        let r = (start as usize).max(a) - a..(end as usize).min(b) - a;
+        let (px, lw) = (&xs[r.clone()], &mut lw[r]);
+        let mut update = |lw: &mut f64, d: f64| {
+            any |= d < cap2;
+            *lw -= d * inv2;
+            mx = mx.max(*lw);
+        };
+        if px.len() >= LANES && grid.cell_list(key, cap2, list) {
             // Four particles at a time; a short last group repeats its
             // last particle in the spare lanes.
-            for at in (0..d.len()).step_by(LANES) {
+            for (at, lw) in (0..px.len()).step_by(LANES).zip(lw.chunks_mut(LANES)) {
                 let mut p = [[0.0; LANES]; 3];
                 for l in 0..LANES {
-                    let i = (at + l).min(d.len() - 1);
-                    p[0][l] = f64::from_bits(px[i].load(Relaxed));
-                    p[1][l] = f64::from_bits(py[i].load(Relaxed));
-                    p[2][l] = f64::from_bits(pz[i].load(Relaxed));
+                    let x = &px[(at + l).min(px.len() - 1)];
+                    p[0][l] = x.x;
+                    p[1][l] = x.y;
+                    p[2][l] = x.z;
                 }
                 let best = list.capped_d2_lanes(&p, cap2);
-                for (d, b) in d[at..].iter_mut().zip(best) {
-                    *d = b;
+                for (lw, d) in lw.iter_mut().zip(best) {
+                    update(lw, d);
                 }
             }
         } else {
-            for (((d, x), y), z) in d.iter_mut().zip(px).zip(py).zip(pz) {
-                let [x, y, z] = [x, y, z].map(|v| f64::from_bits(v.load(Relaxed)));
-                *d = grid.capped_d2(&Vector3::new(x, y, z), cap2);
+            for (x, lw) in px.iter().zip(lw.iter_mut()) {
+                update(lw, grid.capped_d2(x, cap2));
             }
         }
-        for (&d, lw) in d.iter().zip(lw) {
-            any |= d < cap2;
-            mx = mx.max(f64::from_bits(lw.load(Relaxed)) - d * inv2);
-        }
+    }
+    // Outside the grid: at the cap.
+    for lw in &mut lw[inside.clamp(a, b) - a..] {
+        *lw -= cap2 * inv2;
+        mx = mx.max(*lw);
     }
     (any, mx)
 }
@@ -1251,32 +1264,39 @@ pub fn systematic_resample(weights: &[f64], u0: f64, take: impl FnMut(usize, usi
     systematic_resample_n(weights, weights.len(), u0, take)
 }
 
-/// Chunk of the resampling pass.
-const RESAMPLE_CHUNK: usize = 1024;
-
-/// The pointers `ks` (a range of `0..m`) of [`systematic_resample_n`]
-/// from the cumulative weights `cum` (`cum[j] = cum[j - 1] + w_j`, added
-/// in order): calls `take(k, j)` with the same `j` as the serial walk,
-/// starting from a bisection instead of from the first weight.
+/// The pointers `ks` (a range of `0..m`) of [`systematic_resample_n`] over
+/// `n` weights from their cumulative sums `cum(j)` (nondecreasing in `j`):
+/// calls `take(k, j)` with the same `j` as the serial walk over weights
+/// whose running sums are `cum(j)`, starting from a bisection instead of
+/// from the first weight.
 fn systematic_walk(
-    cum: &[f64],
+    cum: &impl Fn(usize) -> f64,
+    n: usize,
     m: usize,
     u0: f64,
     ks: std::ops::Range<usize>,
     mut take: impl FnMut(usize, usize),
 ) {
-    let n = cum.len();
     if n == 0 || ks.is_empty() {
         return;
     }
     let inv = 1.0 / m as f64;
-    // The serial walk stops at the first `j` with `u <= cum[j]`, or at the
+    // The serial walk stops at the first `j` with `u <= cum(j)`, or at the
     // last weight.
     let u = (u0 + ks.start as f64) * inv;
-    let mut j = cum.partition_point(|&c| c < u).min(n - 1);
+    let (mut lo, mut hi) = (0, n);
+    while lo < hi {
+        let mid = lo + (hi - lo) / 2;
+        if cum(mid) < u {
+            lo = mid + 1;
+        } else {
+            hi = mid;
+        }
+    }
+    let mut j = lo.min(n - 1);
     for k in ks {
         let u = (u0 + k as f64) * inv;
-        while u > cum[j] && j + 1 < n {
+        while u > cum(j) && j + 1 < n {
             j += 1;
         }
         take(k, j);
@@ -1415,7 +1435,7 @@ mod tests {
                 let mut chunked = vec![usize::MAX; m];
                 for k0 in (0..m).step_by(7) {
                     let ks = k0..(k0 + 7).min(m);
-                    systematic_walk(&cum, m, u0, ks, |k, j| chunked[k] = j);
+                    systematic_walk(&|j| cum[j], n, m, u0, ks, |k, j| chunked[k] = j);
                 }
                 assert_eq!(chunked, serial, "n {n} m {m} u0 {u0}");
             }
