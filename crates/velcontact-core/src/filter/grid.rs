@@ -49,12 +49,14 @@ const ID_CAP: usize = 512;
 pub(crate) const LIST_CAP: usize = 96;
 
 /// The segments that can be nearest to the points of one cell, each as
-/// `[a, d, 1 / |d|^2, d(c, s)]` (start, direction `b - a`, inverse squared
-/// length, 0 for a point, and distance from the cell's centre `c`), sorted
-/// by `d(c, s)`.
+/// `[a - c, d, 1 / |d|^2, d(c, s)]` (start relative to the cell's centre
+/// `c`, direction `b - a`, inverse squared length, 0 for a point, and
+/// distance from `c`) in single precision, sorted by `d(c, s)`. Relative
+/// to the centre, coordinates are within a few cells, so single precision
+/// leaves errors of nanometres, against measurement noise of millimetres.
 #[derive(Clone, Debug)]
 pub(crate) struct CellList {
-    seg: [[f64; 8]; LIST_CAP],
+    seg: [[f32; 8]; LIST_CAP],
     len: usize,
     centre: [f64; 3],
     /// Scratch of [`SegmentGrid::cell_list`]: the segments gathered, with
@@ -80,33 +82,55 @@ impl Default for CellList {
     }
 }
 
-/// Particles measured together by [`CellList::capped_d2_lanes`].
-pub(crate) const LANES: usize = 4;
+/// Particles measured together by [`CellList::capped_d2_lanes`]: eight
+/// single-precision lanes fill a 256-bit register.
+pub(crate) const LANES: usize = 8;
+
+/// The relative slack of [`CellList::capped_d2_lanes`]'s stopping test,
+/// far above the single-precision rounding of its few operations.
+const SLACK: f32 = 1e-5;
 
 impl CellList {
-    /// `min(d^2, cap2)` over the list's segments for a point `p` of the
-    /// list's cell (tests; the filter measures four at a time).
-    #[cfg(test)]
-    pub fn capped_d2(&self, p: &Vector3<f64>, cap2: f64) -> f64 {
-        self.capped_d2_lanes(&[[p.x; LANES], [p.y; LANES], [p.z; LANES]], cap2)[0]
+    /// The cell's centre (world, m): the lanes are relative to it.
+    #[inline(always)]
+    pub fn centre(&self) -> &[f64; 3] {
+        &self.centre
     }
 
-    /// `min(d^2, cap2)` over the list's segments for four points of the
-    /// list's cell (`p[axis][lane]`): exactly the minimum over every
-    /// segment, but the scan stops once no later segment can matter. A
-    /// point `p` of the cell has `d(p, s) >= d(c, s) - |p - c|`, and the
-    /// list is sorted by `d(c, s)`; so once `d(c, s) - |p - c|`, less a
-    /// relative slack of `1e-12` (far above rounding), is positive and its
-    /// square exceeds the lane's best, no later segment can be nearer to
-    /// that lane, nor within the cap. The scan ends when that holds for
-    /// all four lanes (tested every second segment).
+    /// `min(d^2, cap2)` over the list's segments for a point `p` of the
+    /// list's cell (tests; the filter measures eight at a time).
+    #[cfg(test)]
+    pub fn capped_d2(&self, p: &Vector3<f64>, cap2: f64) -> f64 {
+        let q = [0, 1, 2].map(|k| [(p[k] - self.centre[k]) as f32; LANES]);
+        let d2 = self.capped_d2_lanes(&q, cap2 as f32)[0];
+        if d2 >= cap2 as f32 { cap2 } else { d2 as f64 }
+    }
+
+    /// The squared distance of [`CellList::capped_d2_lanes`] from lane
+    /// point `q` to segment `g`, in the same arithmetic.
     #[inline(always)]
-    pub fn capped_d2_lanes(&self, p: &[[f64; LANES]; 3], cap2: f64) -> [f64; LANES] {
-        let c = &self.centre;
-        let mut delta = [0.0; LANES];
+    fn lane_d2(g: &[f32; 8], q: [f32; 3]) -> f32 {
+        let (wx, wy, wz) = (q[0] - g[0], q[1] - g[1], q[2] - g[2]);
+        let t = ((wx * g[3] + wy * g[4] + wz * g[5]) * g[6]).clamp(0.0, 1.0);
+        let (ex, ey, ez) = (wx - g[3] * t, wy - g[4] * t, wz - g[5] * t);
+        ex * ex + ey * ey + ez * ez
+    }
+
+    /// `min(d^2, cap2)` over the list's segments for eight points of the
+    /// list's cell, relative to its centre `c` (`q[axis][lane]`), in single
+    /// precision: the minimum over every segment, but the scan stops once
+    /// no later segment can matter. A point `p` of the cell has
+    /// `d(p, s) >= d(c, s) - |p - c|`, and the list is sorted by
+    /// `d(c, s)`; so once `d(c, s) - |p - c|`, less a relative slack of
+    /// [`SLACK`], is positive and its square exceeds the lane's best, no
+    /// later segment can be nearer to that lane, nor within the cap. The
+    /// scan ends when that holds for all eight lanes (tested every second
+    /// segment).
+    #[inline(always)]
+    pub fn capped_d2_lanes(&self, q: &[[f32; LANES]; 3], cap2: f32) -> [f32; LANES] {
+        let mut delta = [0.0f32; LANES];
         for l in 0..LANES {
-            let (qx, qy, qz) = (p[0][l] - c[0], p[1][l] - c[1], p[2][l] - c[2]);
-            delta[l] = (qx * qx + qy * qy + qz * qz).sqrt();
+            delta[l] = (q[0][l] * q[0][l] + q[1][l] * q[1][l] + q[2][l] * q[2][l]).sqrt();
         }
         let mut best = [cap2; LANES];
         for (j, g) in self.seg[..self.len].iter().enumerate() {
@@ -114,25 +138,30 @@ impl CellList {
                 let dc = g[7];
                 let mut done = true;
                 for l in 0..LANES {
-                    let lb = (dc - delta[l]) - 1e-12 * (dc + delta[l]);
+                    let lb = (dc - delta[l]) - SLACK * (dc + delta[l]);
                     done &= (lb > 0.0) & (lb * lb > best[l]);
                 }
                 if done {
                     break;
                 }
             }
-            let (ax, ay, az, dx, dy, dz, inv) = (g[0], g[1], g[2], g[3], g[4], g[5], g[6]);
             for l in 0..LANES {
-                let (wx, wy, wz) = (p[0][l] - ax, p[1][l] - ay, p[2][l] - az);
-                let t = ((wx * dx + wy * dy + wz * dz) * inv).clamp(0.0, 1.0);
-                let (ex, ey, ez) = (wx - dx * t, wy - dy * t, wz - dz * t);
-                // A select, not `f64::min`, whose NaN rule costs two more
+                let d2 = Self::lane_d2(g, [q[0][l], q[1][l], q[2][l]]);
+                // A select, not `f32::min`, whose NaN rule costs two more
                 // instructions: squared distances are never NaN (nor -0).
-                let d2 = ex * ex + ey * ey + ez * ez;
                 best[l] = if d2 < best[l] { d2 } else { best[l] };
             }
         }
         best
+    }
+
+    /// [`CellList::capped_d2_lanes`] without the early stop (tests).
+    #[cfg(test)]
+    fn capped_d2_all(&self, q: [f32; 3], cap2: f32) -> f32 {
+        self.seg[..self.len]
+            .iter()
+            .map(|g| Self::lane_d2(g, q))
+            .fold(cap2, |b, d| if d < b { d } else { b })
     }
 }
 
@@ -432,7 +461,19 @@ impl SegmentGrid {
         out.len = len;
         for (o, &(d, id)) in out.seg.iter_mut().zip(kept.iter()) {
             let g = &self.segs[id as usize];
-            *o = [g.a[0], g.a[1], g.a[2], g.d[0], g.d[1], g.d[2], g.inv_l2, d];
+            // The inverse squared length in single precision: 0 (a point)
+            // where it would overflow.
+            let inv = g.inv_l2 as f32;
+            *o = [
+                (g.a[0] - c[0]) as f32,
+                (g.a[1] - c[1]) as f32,
+                (g.a[2] - c[2]) as f32,
+                g.d[0] as f32,
+                g.d[1] as f32,
+                g.d[2] as f32,
+                if inv.is_finite() { inv } else { 0.0 },
+                d as f32,
+            ];
         }
         true
     }
@@ -586,27 +627,50 @@ mod tests {
                     listed += 1;
                     // Sorted by distance from the centre.
                     assert!(list.seg[..list.len].windows(2).all(|w| w[0][7] <= w[1][7]));
-                    // Four lanes: `p` and three other points of its cell.
+                    // Eight lanes: `p` and seven other points of its cell,
+                    // relative to its centre.
                     let lo = g.cell_of(&p).map(|i| i as f64);
-                    let mut lanes = [[p.x; LANES], [p.y; LANES], [p.z; LANES]];
+                    let c = *list.centre();
+                    let mut lanes = [0, 1, 2].map(|k| [(p[k] - c[k]) as f32; LANES]);
                     for l in 1..LANES {
-                        for k in 0..3 {
-                            lanes[k][l] = g.origin[k] + (lo[k] + u()) * g.cell;
-                        }
-                        let q = Vector3::new(lanes[0][l], lanes[1][l], lanes[2][l]);
+                        let q = Vector3::from_fn(|k, _| g.origin[k] + (lo[k] + u()) * g.cell);
                         assert_eq!(g.key(&q), key);
+                        for k in 0..3 {
+                            lanes[k][l] = (q[k] - c[k]) as f32;
+                        }
                     }
-                    let four = list.capped_d2_lanes(&lanes, cap * cap);
-                    for (l, got) in four.iter().enumerate().skip(1) {
-                        let q = Vector3::new(lanes[0][l], lanes[1][l], lanes[2][l]);
-                        assert_eq!(*got, g.brute_d2(&q).min(cap * cap), "lane {l} at {q:?}");
+                    let cap2 = (cap * cap) as f32;
+                    let eight = list.capped_d2_lanes(&lanes, cap2);
+                    for (l, &got) in eight.iter().enumerate() {
+                        let q = [lanes[0][l], lanes[1][l], lanes[2][l]];
+                        // Stopping early changes nothing, to the bit...
+                        assert_eq!(got, list.capped_d2_all(q, cap2), "lane {l} at {q:?}");
+                        // ... and single precision next to nothing.
+                        let w = Vector3::from_fn(|k, _| c[k] + q[k] as f64);
+                        let exact = g.brute_d2(&w).min(cap * cap);
+                        let got = if got >= cap2 { cap * cap } else { got as f64 };
+                        assert!(
+                            (got - exact).abs() <= 1e-5 * exact + 1e-14,
+                            "lane {l} at {w:?}: {got} vs {exact}"
+                        );
                     }
-                    assert_eq!(four[0], list.capped_d2(&p, cap * cap));
-                    four[0]
+                    let d0 = list.capped_d2(&p, cap * cap);
+                    assert_eq!(
+                        d0,
+                        if eight[0] >= cap2 {
+                            cap * cap
+                        } else {
+                            eight[0] as f64
+                        }
+                    );
+                    d0
                 } else {
                     g.capped_d2(&p, cap * cap)
                 };
-                assert_eq!(got, exact, "cap {cap} cell cap / {div} at {p:?}");
+                assert!(
+                    (got - exact).abs() <= 1e-5 * exact + 1e-14,
+                    "cap {cap} cell cap / {div} at {p:?}: {got} vs {exact}"
+                );
             }
             assert!(inside > 500 && listed > inside / 2, "{inside} {listed}");
         }

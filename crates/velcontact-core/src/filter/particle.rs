@@ -1136,11 +1136,13 @@ impl ParticleFilter {
 /// One chunk's weights `w = exp(lw - max)` from its log-weights `lw`, with
 /// their running sums in `cum`, and its [`ChunkStats`].
 fn chunk_weights(lw: &[f64], w: &mut [f64], cum: &mut [f64], max: f64, any: bool) -> ChunkStats {
-    let (mut sum, mut sq) = (0.0, 0.0);
-    for ((w, &lw), c) in w.iter_mut().zip(lw).zip(cum.iter_mut()) {
+    for (w, &lw) in w.iter_mut().zip(lw) {
         *w = (lw - max).exp();
-        sum += *w;
-        sq += *w * *w;
+    }
+    let (mut sum, mut sq) = (0.0, 0.0);
+    for (&w, c) in w.iter().zip(cum.iter_mut()) {
+        sum += w;
+        sq += w * w;
         *c = sum;
     }
     ChunkStats { max, sum, sq, any }
@@ -1175,10 +1177,11 @@ avx2_dispatch! {
 /// (`inv2 = 1 / (2 sigma^2)`) for the capped squared distance `d^2` to the
 /// candidates. `cells` are the occupied cells with their ranges of places,
 /// which end at `inside`; the places from there are outside the grid, at
-/// the cap. Per cell, its particles in the chunk are measured four at a
-/// time against its candidate list ([`CellList::capped_d2_lanes`], whose
-/// arithmetic over the four lanes vectorizes); fewer than four are queried
-/// directly, which is cheaper than a list. Returns whether any particle is
+/// the cap. Per cell, its particles in the chunk are measured eight at a
+/// time against its candidate list ([`CellList::capped_d2_lanes`], in
+/// single precision relative to the cell's centre, whose arithmetic over
+/// the eight lanes vectorizes); fewer than four are queried directly,
+/// which is cheaper than a list. Returns whether any particle is
 /// within the cap, and the largest updated log-weight.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
@@ -1207,20 +1210,23 @@ fn measure_chunk(
             *lw -= d * inv2;
             mx = mx.max(*lw);
         };
-        if px.len() >= LANES && grid.cell_list(key, cap2, list) {
-            // Four particles at a time; a short last group repeats its
-            // last particle in the spare lanes.
+        if px.len() >= 4 && grid.cell_list(key, cap2, list) {
+            // Eight particles at a time, relative to the cell's centre, in
+            // single precision; a short last group repeats its last
+            // particle in the spare lanes.
+            let c = *list.centre();
+            let cap2_32 = cap2 as f32;
             for (at, lw) in (0..px.len()).step_by(LANES).zip(lw.chunks_mut(LANES)) {
-                let mut p = [[0.0; LANES]; 3];
+                let mut q = [[0.0f32; LANES]; 3];
                 for l in 0..LANES {
                     let x = &px[(at + l).min(px.len() - 1)];
-                    p[0][l] = x.x;
-                    p[1][l] = x.y;
-                    p[2][l] = x.z;
+                    q[0][l] = (x.x - c[0]) as f32;
+                    q[1][l] = (x.y - c[1]) as f32;
+                    q[2][l] = (x.z - c[2]) as f32;
                 }
-                let best = list.capped_d2_lanes(&p, cap2);
+                let best = list.capped_d2_lanes(&q, cap2_32);
                 for (lw, d) in lw.iter_mut().zip(best) {
-                    update(lw, d);
+                    update(lw, if d >= cap2_32 { cap2 } else { d as f64 });
                 }
             }
         } else {
