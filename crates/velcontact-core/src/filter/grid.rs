@@ -60,10 +60,12 @@ pub(crate) struct CellList {
     len: usize,
     centre: [f64; 3],
     /// Scratch of [`SegmentGrid::cell_list`]: the segments gathered, with
-    /// their distances from the centre, and per segment the call that last
-    /// gathered it (`stamp` counts the calls).
+    /// their distances from the centre, the sort keys of those kept, and
+    /// per segment the call that last gathered it (`stamp` counts the
+    /// calls).
     ids: [u32; ID_CAP],
     dc: [(f64, u32); ID_CAP],
+    keys: [u64; LIST_CAP],
     seen: Vec<u32>,
     stamp: u32,
 }
@@ -76,6 +78,7 @@ impl Default for CellList {
             centre: [0.0; 3],
             ids: [0; ID_CAP],
             dc: [(0.0, 0); ID_CAP],
+            keys: [0; LIST_CAP],
             seen: Vec::new(),
             stamp: 0,
         }
@@ -453,13 +456,19 @@ impl SegmentGrid {
         if len > LIST_CAP {
             return false;
         }
-        let kept = &mut dc[..len];
-        // By distance from the centre, ties by index: the same list for the
-        // same cell whatever the order the segments were gathered in.
-        kept.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        // By distance from the centre in single precision (as stored),
+        // ties by index: the same list for the same cell whatever the order
+        // the segments were gathered in. The bits of a non-negative `f32`
+        // order as its values, so the key is one integer.
+        let keys = &mut out.keys[..len];
+        for (k, &(d, id)) in keys.iter_mut().zip(dc.iter()) {
+            *k = ((d as f32).to_bits() as u64) << 32 | id as u64;
+        }
+        keys.sort_unstable();
         out.centre = c;
         out.len = len;
-        for (o, &(d, id)) in out.seg.iter_mut().zip(kept.iter()) {
+        for (o, &k) in out.seg.iter_mut().zip(keys.iter()) {
+            let (d, id) = (f32::from_bits((k >> 32) as u32), k as u32);
             let g = &self.segs[id as usize];
             // The inverse squared length in single precision: 0 (a point)
             // where it would overflow.
@@ -472,7 +481,7 @@ impl SegmentGrid {
                 g.d[1] as f32,
                 g.d[2] as f32,
                 if inv.is_finite() { inv } else { 0.0 },
-                d as f32,
+                d,
             ];
         }
         true
