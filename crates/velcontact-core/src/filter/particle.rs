@@ -260,13 +260,20 @@ impl ChunkCells {
     fn count_with(&mut self, keys: &mut [u32], table: &mut [(u32, u32)]) {
         self.cells.clear();
         self.outside = 0;
-        let (mut last, mut slot) = (u32::MAX, 0u32);
+        // The particles come grouped by cell from the last step, so most
+        // keys repeat the last one: a run is counted in a register and
+        // added when it ends.
+        let (mut last, mut slot, mut run) = (u32::MAX, 0u32, 0u32);
         for key in keys.iter_mut() {
             if *key == u32::MAX {
                 self.outside += 1;
                 continue;
             }
             if *key != last {
+                if run > 0 {
+                    self.cells[slot as usize].1 += run;
+                }
+                run = 0;
                 last = *key;
                 let mut h = home(*key);
                 loop {
@@ -284,8 +291,11 @@ impl ChunkCells {
                     h = (h + 1) & (TABLE - 1);
                 }
             }
-            self.cells[slot as usize].1 += 1;
+            run += 1;
             *key = slot;
+        }
+        if run > 0 {
+            self.cells[slot as usize].1 += run;
         }
         // Empty the table for the next chunk.
         for &(key, _) in &self.cells {
@@ -595,8 +605,8 @@ impl ParticleFilter {
             .zip(self.moving.par_iter_mut())
             .enumerate()
             .for_each(|(i, (x, m))| {
-                let mut r = stream(seed, stream_step, i as u64);
-                *x = placer.place(i, n, &mut r);
+                let (mut r, mut seg) = (stream(seed, stream_step, i as u64), usize::MAX);
+                *x = placer.place_from(i, n, &mut r, &mut seg);
                 *m = moving_all || (mixture && i % 2 == 1);
             });
         let lw = -(n as f64).ln();
@@ -939,10 +949,11 @@ impl ParticleFilter {
                 // The fresh ones, drawn from the candidates.
                 if let Some(placer) = &placer {
                     let rest = xs[copies..].iter_mut().zip(&mut ms[copies..]);
+                    let mut seg = usize::MAX;
                     for (k, (x, m)) in (k0 + copies..).zip(rest) {
                         let i = k - kept;
                         let mut r = stream(seed, step, (n + i) as u64);
-                        *x = placer.place(i, fresh, &mut r);
+                        *x = placer.place_from(i, fresh, &mut r, &mut seg);
                         *m = moving_all || (mixture && i % 2 == 1);
                     }
                 }
@@ -1407,13 +1418,28 @@ impl<'a> Placer<'a> {
         Self { set, cum, total }
     }
 
-    fn place(&self, i: usize, m: usize, r: &mut SplitMix64) -> Vector3<f64> {
+    /// The `i`-th of `m` draws. Its segment is found by bisection when
+    /// `seg` is `usize::MAX`, else by walking on from `seg` (a segment at
+    /// or before it: draws in increasing `i` walk on from the last one's);
+    /// `seg` is left at it.
+    fn place_from(&self, i: usize, m: usize, r: &mut SplitMix64, seg: &mut usize) -> Vector3<f64> {
         let (pts, segs) = (&self.set.points, &self.set.segments);
         if segs.is_empty() || self.total <= 0.0 {
             return pts[i % pts.len()];
         }
         let u = (i as f64 + r.uniform()) / m as f64 * self.total;
-        let k = self.cum.partition_point(|&c| c < u).min(segs.len() - 1);
+        // The first segment whose cumulative length reaches `u`, as a
+        // bisection would find it.
+        let k = if *seg == usize::MAX {
+            self.cum.partition_point(|&c| c < u).min(segs.len() - 1)
+        } else {
+            let mut k = (*seg).min(segs.len() - 1);
+            while k + 1 < segs.len() && self.cum[k] < u {
+                k += 1;
+            }
+            k
+        };
+        *seg = k;
         let start = if k == 0 { 0.0 } else { self.cum[k - 1] };
         let len = self.cum[k] - start;
         let (a, b) = (pts[segs[k][0] as usize], pts[segs[k][1] as usize]);
