@@ -751,9 +751,10 @@ impl ParticleFilter {
         }
         // Normalize, from the chunks' statistics in chunk order: with `M`
         // the largest log-weight, chunk `c`'s weights times
-        // `exp(max_c - M) / S` are the normalized ones, where
-        // `S = sum_c sum_c exp(max_c - M)`; the log-weights are normalized
-        // by `M + ln S`, and `ESS = 1 / sum w^2`.
+        // `exp(max_c - M) / S` are the normalized ones, where `S` is the sum
+        // over the chunks of `sum_c exp(max_c - M)` (`sum_c` the chunk's
+        // sum); the log-weights are normalized by `M + ln S`, and
+        // `ESS = 1 / sum w^2 = S^2 / sum_c sq_c exp(2 (max_c - M))`.
         let stats = &self.chunk_stats;
         let mx = stats
             .iter()
