@@ -145,7 +145,9 @@ impl ParticleFilter {
         Ok(PyArray1::from_slice(py, e.mean.as_slice()))
     }
 
-    /// ``(n, 3)`` particles (world).
+    /// ``(n, 3)`` particles (world). Their order is not kept from step to
+    /// step: each step groups them by grid cell, and resampling copies
+    /// them; ``weights`` are in the same order.
     #[getter]
     fn particles<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
         let f = self.lock();
