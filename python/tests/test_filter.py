@@ -82,6 +82,9 @@ def test_particle_filter_api_and_determinism() -> None:
     assert a.covariance().shape == (3, 3) and a.estimate().shape == (3,)
     modes = a.modes()
     assert np.linalg.norm(modes[0][0] - x) < 1e-3
+    for bad in (0.0, -1e-3, float("nan")):
+        with pytest.raises(vc.InvalidInputError, match="radius"):
+            a.modes(radius=bad)
     with pytest.raises(vc.InvalidInputError, match="motion_model"):
         vc.ParticleFilter(10, motion_std=1e-3, measurement_std=1e-3, motion_model="teleport")
     with pytest.raises(vc.InvalidInputError, match="reset"):

@@ -203,13 +203,16 @@ impl ParticleFilter {
         py: Python<'py>,
         radius: Option<f64>,
         min_weight: f64,
-    ) -> Vec<(Bound<'py, PyArray1<f64>>, f64)> {
+    ) -> PyResult<Vec<(Bound<'py, PyArray1<f64>>, f64)>> {
         let f = self.lock();
         let r = radius.unwrap_or(3.0 * f.options().measurement_std);
-        f.modes(r, min_weight)
+        if !(r > 0.0 && r.is_finite()) {
+            return Err(invalid("radius", "a positive length in m", format!("{r}")));
+        }
+        Ok(f.modes(r, min_weight)
             .into_iter()
             .map(|(p, w)| (PyArray1::from_slice(py, p.as_slice()), w))
-            .collect()
+            .collect())
     }
 }
 

@@ -1048,7 +1048,12 @@ impl ParticleFilter {
     /// seed as the centre would split it. Each climbing step looks only at
     /// the particles within `radius` of `c` along the axis of the cloud's
     /// largest extent (sorted along it once).
+    ///
+    /// A `radius` that is not a positive length gives no modes.
     pub fn modes(&self, radius: f64, min_weight: f64) -> Vec<(Vector3<f64>, f64)> {
+        if !(radius > 0.0 && radius.is_finite()) {
+            return Vec::new();
+        }
         let (xs, ws) = (&self.particles, &self.weights);
         let r2 = radius * radius;
         // Sorts by an order-preserving integer key of an `f64`, then index.
@@ -1513,6 +1518,9 @@ mod tests {
             assert!((m[0].0 - a).norm() < 3e-4, "order {order}: {m:?}");
             assert!((m[1].0 - b).norm() < 3e-4, "order {order}: {m:?}");
             assert!((m[0].1 - 0.6).abs() < 0.01, "order {order}: {m:?}");
+        }
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            assert!(f.modes(bad, 0.0).is_empty(), "radius {bad}");
         }
     }
 
