@@ -303,6 +303,44 @@ fn distance_is_to_segments_not_only_points() {
 }
 
 #[test]
+fn a_step_without_candidates_moves_the_particles_and_keeps_their_weights() {
+    // Weights made unequal by a measurement, then a step with no
+    // candidates: motion only, the same weights on the same particles.
+    let set = CandidateSet {
+        points: vec![Vector3::new(-0.05, 0.0, 0.0), Vector3::new(0.05, 0.0, 0.0)],
+        segments: vec![[0, 1]],
+    };
+    let opts = FilterOptions {
+        num_particles: 1500,
+        motion_std: 1e-4,
+        measurement_std: 0.01,
+        resample_threshold: 0.0,
+        alpha_fast: 0.0,
+        ..Default::default()
+    };
+    let mut f = ParticleFilter::new(opts).unwrap();
+    f.reset(&CandidateSet {
+        points: vec![Vector3::zeros(), Vector3::new(0.0, 0.02, 0.0)],
+        segments: vec![],
+    })
+    .unwrap();
+    f.step(&set, None).unwrap();
+    let (before, w) = (f.particles().to_vec(), f.weights().to_vec());
+    let spread = w.iter().fold(0.0f64, |m, &x| m.max(x)) / w.iter().fold(1.0f64, |m, &x| m.min(x));
+    assert!(
+        spread > 2.0,
+        "the measurement made the weights unequal: {spread}"
+    );
+    let e = f.step(&CandidateSet::default(), None).unwrap();
+    assert_eq!(e.likelihood, 1.0);
+    for (k, (&a, &b)) in w.iter().zip(f.weights()).enumerate() {
+        assert_relative_eq!(a, b, max_relative = 1e-12);
+        let moved = (f.particles()[k] - before[k]).norm();
+        assert!(moved > 0.0 && moved < 1e-3, "particle {k} moved {moved}");
+    }
+}
+
+#[test]
 fn bad_options_and_input() {
     assert!(
         ParticleFilter::new(FilterOptions {
