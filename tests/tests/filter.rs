@@ -266,30 +266,39 @@ fn systematic_resampling_is_unbiased() {
     }
 }
 
-#[test]
-fn distance_is_to_segments_not_only_points() {
-    // Two far-apart points joined by one segment: a particle at the segment's
-    // middle is at distance zero.
+/// Particles of `n` placed in turn on the origin and on `(0, off, 0)`, then
+/// one step of `motion_std` against the segment from `(-half, 0, 0)` to
+/// `(half, 0, 0)`, measured at 1 cm: the particles on it keep their weight,
+/// those off it lose some. No resampling, and no recovery draws, so the
+/// particles are the ones placed.
+fn weighed_on_a_segment(n: usize, motion_std: f64, half: f64, off: f64) -> ParticleFilter {
     let set = CandidateSet {
-        points: vec![Vector3::new(-1.0, 0.0, 0.0), Vector3::new(1.0, 0.0, 0.0)],
+        points: vec![Vector3::new(-half, 0.0, 0.0), Vector3::new(half, 0.0, 0.0)],
         segments: vec![[0, 1]],
     };
     let opts = FilterOptions {
-        num_particles: 200,
-        motion_std: 1e-9,
+        num_particles: n,
+        motion_std,
         measurement_std: 0.01,
         resample_threshold: 0.0,
-        // No recovery draws: this test weighs the particles it placed.
         alpha_fast: 0.0,
         ..Default::default()
     };
     let mut f = ParticleFilter::new(opts).unwrap();
     f.reset(&CandidateSet {
-        points: vec![Vector3::zeros(), Vector3::new(0.0, 0.05, 0.0)],
+        points: vec![Vector3::zeros(), Vector3::new(0.0, off, 0.0)],
         segments: vec![],
     })
     .unwrap();
     f.step(&set, None).unwrap();
+    f
+}
+
+#[test]
+fn distance_is_to_segments_not_only_points() {
+    // Two far-apart points joined by one segment: a particle at the segment's
+    // middle is at distance zero.
+    let f = weighed_on_a_segment(200, 1e-9, 1.0, 0.05);
     // Particles on the segment keep their weight; those 5 cm off lose it.
     let w_on: f64 = f
         .particles()
@@ -306,25 +315,7 @@ fn distance_is_to_segments_not_only_points() {
 fn a_step_without_candidates_moves_the_particles_and_keeps_their_weights() {
     // Weights made unequal by a measurement, then a step with no
     // candidates: motion only, the same weights on the same particles.
-    let set = CandidateSet {
-        points: vec![Vector3::new(-0.05, 0.0, 0.0), Vector3::new(0.05, 0.0, 0.0)],
-        segments: vec![[0, 1]],
-    };
-    let opts = FilterOptions {
-        num_particles: 1500,
-        motion_std: 1e-4,
-        measurement_std: 0.01,
-        resample_threshold: 0.0,
-        alpha_fast: 0.0,
-        ..Default::default()
-    };
-    let mut f = ParticleFilter::new(opts).unwrap();
-    f.reset(&CandidateSet {
-        points: vec![Vector3::zeros(), Vector3::new(0.0, 0.02, 0.0)],
-        segments: vec![],
-    })
-    .unwrap();
-    f.step(&set, None).unwrap();
+    let mut f = weighed_on_a_segment(1500, 1e-4, 0.05, 0.02);
     let (before, w) = (f.particles().to_vec(), f.weights().to_vec());
     let spread = w.iter().fold(0.0f64, |m, &x| m.max(x)) / w.iter().fold(1.0f64, |m, &x| m.min(x));
     assert!(
