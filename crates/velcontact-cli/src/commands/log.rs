@@ -1304,9 +1304,6 @@ mod tests {
         twist: None,
     };
 
-    /// The test log written six ways: 2 kB chunks compressed with zstd, lz4
-    /// or not at all, zstd chunks without a summary, no chunks, and the
-    /// writer's defaults.
     /// Writer options with `compression` and small chunks (several per log).
     fn small_chunks(compression: Option<mcap::Compression>) -> mcap::WriteOptions {
         mcap::WriteOptions::new()
@@ -1314,6 +1311,9 @@ mod tests {
             .chunk_size(Some(2048))
     }
 
+    /// The test log written six ways: 2 kB chunks compressed with zstd, lz4
+    /// or not at all, zstd chunks without a summary, no chunks, and the
+    /// writer's defaults.
     fn log_variants() -> [Vec<u8>; 6] {
         use mcap::{Compression, WriteOptions};
         [

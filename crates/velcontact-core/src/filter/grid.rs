@@ -95,8 +95,8 @@ const SLACK: f32 = 1e-5;
 
 impl CellList {
     /// The cell's centre (world, m): the lanes are relative to it.
-    #[inline(always)]
-    pub fn centre(&self) -> &[f64; 3] {
+    #[cfg(test)]
+    fn centre(&self) -> &[f64; 3] {
         &self.centre
     }
 
@@ -104,9 +104,25 @@ impl CellList {
     /// list's cell (tests; the filter measures eight at a time).
     #[cfg(test)]
     pub fn capped_d2(&self, p: &Vector3<f64>, cap2: f64) -> f64 {
-        let q = [0, 1, 2].map(|k| [(p[k] - self.centre[k]) as f32; LANES]);
-        let d2 = self.capped_d2_lanes(&q, cap2 as f32)[0];
-        if d2 >= cap2 as f32 { cap2 } else { d2 as f64 }
+        self.capped_d2_points([p; LANES], cap2)[0]
+    }
+
+    /// `min(d^2, cap2)` over the list's segments for eight points `p` of
+    /// the list's cell (world, m): [`CellList::capped_d2_lanes`] on them
+    /// relative to the cell's centre, in single precision, with the cap
+    /// given back exactly (so `d^2 < cap2` says within the cap).
+    #[inline(always)]
+    pub fn capped_d2_points(&self, p: [&Vector3<f64>; LANES], cap2: f64) -> [f64; LANES] {
+        let c = &self.centre;
+        let mut q = [[0.0f32; LANES]; 3];
+        for (l, p) in p.iter().enumerate() {
+            for k in 0..3 {
+                q[k][l] = (p[k] - c[k]) as f32;
+            }
+        }
+        let cap2_32 = cap2 as f32;
+        self.capped_d2_lanes(&q, cap2_32)
+            .map(|d| if d >= cap2_32 { cap2 } else { d as f64 })
     }
 
     /// The squared distance of [`CellList::capped_d2_lanes`] from lane
@@ -130,7 +146,7 @@ impl CellList {
     /// scan ends when that holds for all eight lanes (tested every second
     /// segment).
     #[inline(always)]
-    pub fn capped_d2_lanes(&self, q: &[[f32; LANES]; 3], cap2: f32) -> [f32; LANES] {
+    fn capped_d2_lanes(&self, q: &[[f32; LANES]; 3], cap2: f32) -> [f32; LANES] {
         let mut delta = [0.0f32; LANES];
         for l in 0..LANES {
             delta[l] = (q[0][l] * q[0][l] + q[1][l] * q[1][l] + q[2][l] * q[2][l]).sqrt();
@@ -444,26 +460,23 @@ impl SegmentGrid {
             upper = upper.min(d + r);
             m += 1;
         }
-        // (With a little slack for rounding.)
+        // (With a little slack for rounding.) Those kept, sorted by
+        // distance from the centre in single precision (as stored), ties
+        // by index: the same list for the same cell whatever the order the
+        // segments were gathered in. The bits of a non-negative `f32`
+        // order as its values, so the sort key is one integer.
         let bound = (upper.min(cap2.sqrt()) + r) * (1.0 + 1e-9);
         let mut len = 0;
-        for j in 0..m {
-            if dc[j].0 <= bound {
-                dc[len] = dc[j];
+        for &(d, id) in &dc[..m] {
+            if d <= bound {
+                if len == LIST_CAP {
+                    return false;
+                }
+                out.keys[len] = ((d as f32).to_bits() as u64) << 32 | id as u64;
                 len += 1;
             }
         }
-        if len > LIST_CAP {
-            return false;
-        }
-        // By distance from the centre in single precision (as stored),
-        // ties by index: the same list for the same cell whatever the order
-        // the segments were gathered in. The bits of a non-negative `f32`
-        // order as its values, so the key is one integer.
         let keys = &mut out.keys[..len];
-        for (k, &(d, id)) in keys.iter_mut().zip(dc.iter()) {
-            *k = ((d as f32).to_bits() as u64) << 32 | id as u64;
-        }
         keys.sort_unstable();
         out.centre = c;
         out.len = len;

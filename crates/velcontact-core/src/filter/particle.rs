@@ -1249,7 +1249,7 @@ avx2_dispatch! {
 /// candidates. `cells` are the occupied cells with their ranges of places,
 /// which end at `inside`; the places from there are outside the grid, at
 /// the cap. Per cell, its particles in the chunk are measured eight at a
-/// time against its candidate list ([`CellList::capped_d2_lanes`], in
+/// time against its candidate list ([`CellList::capped_d2_points`], in
 /// single precision relative to the cell's centre, whose arithmetic over
 /// the eight lanes vectorizes); fewer than four are queried directly,
 /// which is cheaper than a list. Returns whether any particle is
@@ -1282,22 +1282,12 @@ fn measure_chunk(
             mx = mx.max(*lw);
         };
         if px.len() >= 4 && grid.cell_list(key, cap2, list) {
-            // Eight particles at a time, relative to the cell's centre, in
-            // single precision; a short last group repeats its last
-            // particle in the spare lanes.
-            let c = *list.centre();
-            let cap2_32 = cap2 as f32;
+            // Eight particles at a time; a short last group repeats its
+            // last particle in the spare lanes.
             for (at, lw) in (0..px.len()).step_by(LANES).zip(lw.chunks_mut(LANES)) {
-                let mut q = [[0.0f32; LANES]; 3];
-                for l in 0..LANES {
-                    let x = &px[(at + l).min(px.len() - 1)];
-                    q[0][l] = (x.x - c[0]) as f32;
-                    q[1][l] = (x.y - c[1]) as f32;
-                    q[2][l] = (x.z - c[2]) as f32;
-                }
-                let best = list.capped_d2_lanes(&q, cap2_32);
-                for (lw, d) in lw.iter_mut().zip(best) {
-                    update(lw, if d >= cap2_32 { cap2 } else { d as f64 });
+                let p = std::array::from_fn(|l| &px[(at + l).min(px.len() - 1)]);
+                for (lw, d) in lw.iter_mut().zip(list.capped_d2_points(p, cap2)) {
+                    update(lw, d);
                 }
             }
         } else {
