@@ -13,6 +13,7 @@ const MAX_CELLS: usize = 1 << 18;
 /// Segments (or points, as zero-length segments) bucketed by grid cell.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct SegmentGrid {
+    layout: GridLayout,
     origin: Vector3<f64>,
     cell: f64,
     /// Cells between a cell and the farthest that can hold a segment within
@@ -33,6 +34,43 @@ pub(crate) struct SegmentGrid {
     cell_segs: Vec<[f64; 8]>,
     /// Per segment, the cells of its two ends.
     ends: Vec<[[usize; 3]; 2]>,
+}
+
+/// Where a [`SegmentGrid`]'s cells are, without its segments: enough for
+/// [`GridLayout::key`], so particles can find their cells while the
+/// segments are bucketed.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct GridLayout {
+    origin: Vector3<f64>,
+    /// `1 / cell` (1/m).
+    inv: f64,
+    /// Cells per axis, all 0 for an empty grid.
+    dims: [usize; 3],
+}
+
+impl GridLayout {
+    /// Number of cells (keys are below it).
+    pub fn num_cells(&self) -> usize {
+        self.dims[0] * self.dims[1] * self.dims[2]
+    }
+
+    /// The cell of `p` as a key, or `u32::MAX` outside the grid (no segment
+    /// within a cell's size of it), and always for an empty grid.
+    #[inline]
+    pub fn key(&self, p: &Vector3<f64>) -> u32 {
+        let mut i = [0usize; 3];
+        for k in 0..3 {
+            let u = (p[k] - self.origin[k]) * self.inv;
+            // Also false for NaN.
+            if !(u >= 0.0 && u < self.dims[k] as f64) {
+                return u32::MAX;
+            }
+            // Through `u32`: `u` is below the grid's size, and a float to
+            // 64-bit unsigned conversion is a long sequence on x86-64.
+            i[k] = u as u32 as usize;
+        }
+        ((i[0] * self.dims[1] + i[1]) * self.dims[2] + i[2]) as u32
+    }
 }
 
 /// `x.floor()` as an integer, without the libm call that `f64::floor`
@@ -239,8 +277,19 @@ impl Seg {
 }
 
 impl SegmentGrid {
-    /// Rebuilds over `set` with cells of at least `cell` (m).
+    /// Rebuilds over `set` with cells of at least `cell` (m), for queries
+    /// within `cap` (m): [`SegmentGrid::layout`], then
+    /// [`SegmentGrid::bucket`].
+    #[cfg(test)]
     pub fn rebuild(&mut self, set: &CandidateSet, cell: f64, cap: f64) {
+        self.layout(set, cell, cap);
+        self.bucket();
+    }
+
+    /// The first part of a rebuild over `set`: the segments' ends and the
+    /// cells. Returns where the cells are; the grid answers no query
+    /// until [`SegmentGrid::bucket`] has bucketed the segments.
+    pub fn layout(&mut self, set: &CandidateSet, cell: f64, cap: f64) -> GridLayout {
         self.a.clear();
         self.b.clear();
         if set.segments.is_empty() {
@@ -267,7 +316,8 @@ impl SegmentGrid {
         }
         if self.a.is_empty() {
             self.dims = [0; 3];
-            return;
+            self.layout = GridLayout::default();
+            return self.layout;
         }
         let (mut lo, mut hi) = (
             Vector3::repeat(f64::INFINITY),
@@ -294,7 +344,21 @@ impl SegmentGrid {
         }
         self.cell = c;
         self.origin = lo - Vector3::repeat(c * self.reach as f64);
+        self.layout = GridLayout {
+            origin: self.origin,
+            inv: 1.0 / c,
+            dims: self.dims,
+        };
+        self.layout
+    }
+
+    /// The second part of a rebuild: each segment into the cells its box
+    /// meets, after [`SegmentGrid::layout`].
+    pub fn bucket(&mut self) {
         self.segs.clear();
+        if self.a.is_empty() {
+            return;
+        }
         self.segs.extend(self.a.iter().zip(&self.b).map(|(a, b)| {
             let d = b - a;
             let l2 = d.norm_squared();
@@ -366,35 +430,10 @@ impl SegmentGrid {
         (x * self.dims[1] + y) * self.dims[2] + z
     }
 
-    /// Number of cells (keys are below it).
-    pub fn num_cells(&self) -> usize {
-        if self.segs.is_empty() {
-            0
-        } else {
-            self.dims[0] * self.dims[1] * self.dims[2]
-        }
-    }
-
-    /// The cell of `p` as a key, or `u32::MAX` outside the grid (no segment
-    /// within a cell's size of it).
-    #[inline]
+    /// The cell of `p` as a key ([`GridLayout::key`]).
+    #[cfg(test)]
     pub fn key(&self, p: &Vector3<f64>) -> u32 {
-        if self.segs.is_empty() {
-            return u32::MAX;
-        }
-        let inv = 1.0 / self.cell;
-        let mut i = [0usize; 3];
-        for k in 0..3 {
-            let u = (p[k] - self.origin[k]) * inv;
-            // Also false for NaN.
-            if !(u >= 0.0 && u < self.dims[k] as f64) {
-                return u32::MAX;
-            }
-            // Through `u32`: `u` is below the grid's size, and a float to
-            // 64-bit unsigned conversion is a long sequence on x86-64.
-            i[k] = u as u32 as usize;
-        }
-        self.index(i[0], i[1], i[2]) as u32
+        self.layout.key(p)
     }
 
     /// The segments that can be nearest, within `cap2`, to some point of

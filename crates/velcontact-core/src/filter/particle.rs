@@ -5,7 +5,7 @@ use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
 
 use rayon::prelude::*;
 
-use super::grid::{CellList, LANES, SegmentGrid};
+use super::grid::{CellList, GridLayout, LANES, SegmentGrid};
 use crate::rng::{NORMAL_LANES, SplitMix64};
 use crate::{Error, Result};
 
@@ -212,7 +212,12 @@ impl Clone for Places {
 
 /// Particles per chunk of every parallel pass. The chunks are fixed, and
 /// their partial results are combined in chunk order, so the bits do not
-/// depend on the thread count.
+/// depend on the thread count. The passes of a step hand each chunk to
+/// rayon as a task of its own (`with_max_len(1)`), not the few runs of
+/// chunks its splitting would make: when a thread is held up (this
+/// machine's cores are shared), the others take the chunks it has not
+/// started, and the step's slow tail shrinks (2-4% of the mean step at
+/// 1e4 on two threads, measured in one process alternating both ways).
 const CHUNK: usize = 512;
 
 /// One chunk's grid cells for [`ParticleFilter::group_by_cell`].
@@ -353,7 +358,7 @@ simd_dispatch! {
     /// gathers in vector registers) when the CPU has it, else as is.
     fn move_dispatch(
         mv: &Motion,
-        grid: &SegmentGrid,
+        grid: &GridLayout,
         base: usize,
         xs: &mut [Vector3<f64>],
         ms: &mut [bool],
@@ -372,7 +377,7 @@ simd_dispatch! {
 #[inline(always)]
 fn move_run(
     mv: &Motion,
-    grid: &SegmentGrid,
+    grid: &GridLayout,
     base: usize,
     xs: &mut [Vector3<f64>],
     ms: &mut [bool],
@@ -417,7 +422,7 @@ fn move_run(
 #[inline(always)]
 fn move_by(
     mv: &Motion,
-    grid: &SegmentGrid,
+    grid: &GridLayout,
     x: &Vector3<f64>,
     moving: bool,
     n: &[f64; 3],
@@ -436,7 +441,7 @@ fn move_by(
 /// [`SplitMix64::normal3`]; returns its grid cell. A function, not a closure in
 /// [`move_run`]: a closure does not inherit its caller's target features.
 #[inline(always)]
-fn move_one(mv: &Motion, grid: &SegmentGrid, i: usize, x: &mut Vector3<f64>, m: &mut bool) -> u32 {
+fn move_one(mv: &Motion, grid: &GridLayout, i: usize, x: &mut Vector3<f64>, m: &mut bool) -> u32 {
     let mut r = stream(mv.seed, mv.step, i as u64);
     if mv.switch > 0.0 && r.uniform() < mv.switch {
         *m = !*m;
@@ -651,12 +656,14 @@ impl ParticleFilter {
             _ => 0.0,
         };
         let motion = link_motion.copied().unwrap_or_else(Isometry3::identity);
-        // Index the candidates' segments in a grid of cap-sized cells.
+        // The grid of cap-sized cells over the candidates' segments: where
+        // its cells are first, then the segments into them while the
+        // particles move and find their cells (the bucketing is serial, and
+        // would otherwise leave the other threads waiting).
         let me = self.opts.measurement_std;
         let cap2 = 16.0 * me * me;
-        self.grid.rebuild(candidates, GRID_CELL * me, 4.0 * me);
-        let grid = &self.grid;
-        let nc = grid.num_cells();
+        let layout = self.grid.layout(candidates, GRID_CELL * me, 4.0 * me);
+        let nc = layout.num_cells();
         let inv2 = 0.5 / (me * me);
         let have = !candidates.points.is_empty();
         let n_f = self.opts.num_particles as f64;
@@ -669,18 +676,30 @@ impl ParticleFilter {
             s_mo,
             s_mv,
         };
-        self.particles
-            .par_chunks_mut(CHUNK)
-            .zip(self.moving.par_chunks_mut(CHUNK))
-            .zip(self.keys.par_chunks_mut(CHUNK))
-            .zip(self.chunk_cells.par_iter_mut())
-            .enumerate()
-            .for_each(|(c, (((xs, ms), keys), cc))| {
-                move_dispatch(&mv, grid, c * CHUNK, xs, ms, keys);
-                if have {
-                    cc.count(keys, nc);
-                }
-            });
+        let grid = &mut self.grid;
+        let (xs, ms, keys, chunk_cells) = (
+            &mut self.particles,
+            &mut self.moving,
+            &mut self.keys,
+            &mut self.chunk_cells,
+        );
+        rayon::join(
+            || {
+                xs.par_chunks_mut(CHUNK)
+                    .zip(ms.par_chunks_mut(CHUNK))
+                    .zip(keys.par_chunks_mut(CHUNK))
+                    .zip(chunk_cells.par_iter_mut())
+                    .enumerate()
+                    .with_max_len(1)
+                    .for_each(|(c, (((xs, ms), keys), cc))| {
+                        move_dispatch(&mv, &layout, c * CHUNK, xs, ms, keys);
+                        if have {
+                            cc.count(keys, nc);
+                        }
+                    })
+            },
+            || grid.bucket(),
+        );
         // The measurement. With candidates, the particles are grouped by
         // cell (in the order the cells are first met, so the same for any
         // thread count; those outside the grid last) and that order becomes
@@ -696,7 +715,7 @@ impl ParticleFilter {
         self.chunk_stats
             .resize(self.particles.len().div_ceil(CHUNK), ChunkStats::default());
         if have {
-            self.group_by_cell();
+            self.group_by_cell(nc);
             let inside = self.cells.last().map_or(0, |c| c.2 as usize);
             let grid = &self.grid;
             let (xs, ms, lw0) = (&self.particles, &self.moving, &self.logw);
@@ -709,6 +728,7 @@ impl ParticleFilter {
                 .zip(self.cum.par_chunks_mut(CHUNK))
                 .zip(self.chunk_stats.par_iter_mut())
                 .enumerate()
+                .with_max_len(1)
                 .for_each(|(c, (((((nx, nm), nlw), w), cum), st))| {
                     let a = c * CHUNK;
                     for (k, ((x, m), lw)) in
@@ -813,6 +833,7 @@ impl ParticleFilter {
                 .zip(self.logw.par_chunks_mut(CHUNK))
                 .zip(parts.par_iter_mut())
                 .enumerate()
+                .with_max_len(1)
                 .for_each(|(c, ((w, lw), p))| {
                     let scale = scales[c].1;
                     for (w, lw) in w.iter_mut().zip(lw.iter_mut()) {
@@ -843,8 +864,7 @@ impl ParticleFilter {
     /// particles), then each chunk writes its particles' places (in
     /// parallel). No serial pass reads a per-particle array that the other
     /// cores wrote.
-    fn group_by_cell(&mut self) {
-        let nc = self.grid.num_cells();
+    fn group_by_cell(&mut self, nc: usize) {
         if self.cell_epoch.len() < nc {
             self.cell_epoch.resize(nc, 0);
             self.cell_slot.resize(nc, 0);
@@ -892,6 +912,7 @@ impl ParticleFilter {
             .par_chunks(CHUNK)
             .zip(self.chunk_cells.par_iter_mut())
             .enumerate()
+            .with_max_len(1)
             .for_each(|(c, (keys, cc))| {
                 for (i, &slot) in (c * CHUNK..).zip(keys) {
                     let cur = if slot == u32::MAX {
@@ -946,6 +967,7 @@ impl ParticleFilter {
             .zip(self.weights.par_chunks_mut(CHUNK))
             .zip(parts.par_iter_mut())
             .enumerate()
+            .with_max_len(1)
             .for_each(|(c, ((((xs, ms), lws), ws), p))| {
                 let k0 = c * CHUNK;
                 *p = chunk_moments(k0, particles, ws, scales[c].1, moving, x0);
