@@ -227,19 +227,26 @@ struct ChunkCells {
     cells: Vec<(u32, u32)>,
     /// Particles outside the grid.
     outside: u32,
-    /// Each cell's next place in the global order, and the next place of
-    /// the particles outside the grid.
-    cursor: Vec<u32>,
-    out_cursor: u32,
+    /// Per slot (the cells', then one for the particles outside the grid),
+    /// per quarter of the chunk ([`QUARTERS`]): the count of the quarters
+    /// before it, then, from the merge, the place in the global order of
+    /// its first particle there.
+    quarter: Vec<[u32; QUARTERS]>,
+    /// Per particle of the chunk: its rank among its quarter's particles
+    /// of the same slot.
+    rank: Vec<u32>,
 }
+
+/// Quarters of a chunk counted side by side by [`ChunkCells::count_with`].
+const QUARTERS: usize = 4;
 
 impl Default for ChunkCells {
     fn default() -> Self {
         Self {
             cells: Vec::with_capacity(CHUNK),
             outside: 0,
-            cursor: Vec::with_capacity(CHUNK),
-            out_cursor: 0,
+            quarter: Vec::with_capacity(CHUNK + 1),
+            rank: vec![0; CHUNK],
         }
     }
 }
@@ -263,13 +270,19 @@ impl ChunkCells {
     /// depends on whether a key repeats the last (about one particle in
     /// seven steps into a neighbouring cell each step, in no predictable
     /// order). A new cell is the only branch, taken a few times a chunk.
+    ///
+    /// Then the counts, and each particle's rank in its slot: particles of
+    /// the same cell mostly follow each other (the grouping keeps them
+    /// together), so one counter per slot would be a chain of increments of
+    /// the same memory, one store-to-load forwarding each. The chunk's four
+    /// quarters are counted side by side instead, each with its own
+    /// counters, and a particle's place in its cell is its quarter's
+    /// offset there plus its rank: the same stable order.
     fn count_with(&mut self, keys: &mut [u32], slot: &mut [u32]) {
         self.cells.clear();
-        self.outside = 0;
         for key in keys.iter_mut() {
             let k = *key;
             if k == u32::MAX {
-                self.outside += 1;
                 continue;
             }
             let mut s = slot[k as usize];
@@ -278,12 +291,41 @@ impl ChunkCells {
                 slot[k as usize] = s;
                 self.cells.push((k, 0));
             }
-            self.cells[s as usize].1 += 1;
             *key = s;
         }
         // Empty the table for the next chunk.
         for &(k, _) in &self.cells {
             slot[k as usize] = u32::MAX;
+        }
+        let out = self.cells.len();
+        self.quarter.clear();
+        self.quarter.resize(out + 1, [0; QUARTERS]);
+        let n = keys.len();
+        let ql = n.div_ceil(QUARTERS);
+        let (quarter, rank) = (&mut self.quarter, &mut self.rank[..n]);
+        for i in 0..ql {
+            for q in 0..QUARTERS {
+                let at = q * ql + i;
+                if at < n {
+                    let k = keys[at];
+                    let s = if k == u32::MAX { out } else { k as usize };
+                    let h = &mut quarter[s][q];
+                    rank[at] = *h;
+                    *h += 1;
+                }
+            }
+        }
+        // Counts, and the quarters' offsets in their slots.
+        for (s, qc) in self.quarter.iter_mut().enumerate() {
+            let mut acc = 0;
+            for c in qc.iter_mut() {
+                (*c, acc) = (acc, acc + *c);
+            }
+            if s < out {
+                self.cells[s].1 = acc;
+            } else {
+                self.outside = acc;
+            }
         }
     }
 }
@@ -876,7 +918,7 @@ impl ParticleFilter {
         }
         let e = self.epoch;
         // The global cells in the order first met, their ranges, and each
-        // chunk's cursor in each of its cells.
+        // chunk's place in each of its cells, per quarter.
         self.cells.clear();
         for cc in &self.chunk_cells {
             for &(key, count) in &cc.cells {
@@ -897,31 +939,32 @@ impl ParticleFilter {
         }
         let mut out = acc;
         for cc in self.chunk_cells.iter_mut() {
-            cc.cursor.clear();
-            for &(key, count) in &cc.cells {
+            for (&(key, count), q) in cc.cells.iter().zip(cc.quarter.iter_mut()) {
                 let c = &mut self.cells[self.cell_slot[key as usize] as usize];
-                cc.cursor.push(c.2);
+                q.iter_mut().for_each(|o| *o += c.2);
                 c.2 += count;
             }
-            cc.out_cursor = out;
+            if let Some(q) = cc.quarter.last_mut() {
+                q.iter_mut().for_each(|o| *o += out);
+            }
             out += cc.outside;
         }
-        // Each particle's place.
+        // Each particle's place: its slot's place in its quarter, plus its
+        // rank there.
         let src = &self.src.0;
         self.keys
             .par_chunks(CHUNK)
-            .zip(self.chunk_cells.par_iter_mut())
+            .zip(self.chunk_cells.par_iter())
             .enumerate()
             .with_max_len(1)
             .for_each(|(c, (keys, cc))| {
-                for (i, &slot) in (c * CHUNK..).zip(keys) {
-                    let cur = if slot == u32::MAX {
-                        &mut cc.out_cursor
-                    } else {
-                        &mut cc.cursor[slot as usize]
-                    };
-                    src[*cur as usize].store(i as u32, Relaxed);
-                    *cur += 1;
+                let (out, ql) = (cc.cells.len(), keys.len().div_ceil(QUARTERS));
+                for (q, (keys, rank)) in keys.chunks(ql).zip(cc.rank.chunks(ql)).enumerate() {
+                    let i0 = c * CHUNK + q * ql;
+                    for (i, (&slot, &r)) in (i0..).zip(keys.iter().zip(rank)) {
+                        let s = if slot == u32::MAX { out } else { slot as usize };
+                        src[(cc.quarter[s][q] + r) as usize].store(i as u32, Relaxed);
+                    }
                 }
             });
     }
