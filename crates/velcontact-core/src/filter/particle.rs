@@ -1405,9 +1405,24 @@ pub fn systematic_resample(weights: &[f64], u0: f64, take: impl FnMut(usize, usi
 
 /// The pointers `ks` (a range of `0..m`) of [`systematic_resample_n`] over
 /// `n` weights from their cumulative sums `cum(j)` (nondecreasing in `j`):
-/// calls `take(k, j)` with the same `j` as the serial walk over weights
-/// whose running sums are `cum(j)`, starting from a bisection instead of
-/// from the first weight.
+/// calls `take(k, j)`, in order of `k`, with the same `j` as the serial
+/// walk over weights whose running sums are `cum(j)`, starting from a
+/// bisection instead of from the first weight.
+///
+/// The serial walk gives pointer `k`, at `u(k) = (u0 + k) / m`, the first
+/// `j` with `u(k) <= cum(j)` (the last weight if none). `u(k)` does not
+/// decrease with `k` (each operation rounds monotonically), so the
+/// pointers that source `j` and those before it take are a prefix
+/// `0..e(j)` of `0..m`: `e(j)` is the first `k` with `u(k) > cum(j)` (`m`
+/// for the last source), estimated as `floor(cum(j) m - u0) + 1` and then
+/// moved to the exact answer by the same comparison the walk makes.
+/// Source `j + 1` starts at `e(j)`. Walking the sources rather than the
+/// pointers, each source's start is stored at its place in a buffer, later
+/// sources of no pointer overwriting earlier ones at the same place, and a
+/// running maximum over the buffer gives each pointer its source. Neither
+/// loop has a branch that depends on how many copies a source gets (the
+/// pointers' walk had one per pointer, mispredicted about as often as the
+/// weights vary).
 fn systematic_walk(
     cum: &impl Fn(usize) -> f64,
     n: usize,
@@ -1420,26 +1435,83 @@ fn systematic_walk(
         return;
     }
     let inv = 1.0 / m as f64;
-    // The serial walk stops at the first `j` with `u <= cum(j)`, or at the
-    // last weight.
-    let u = (u0 + ks.start as f64) * inv;
-    let (mut lo, mut hi) = (0, n);
-    while lo < hi {
-        let mid = lo + (hi - lo) / 2;
-        if cum(mid) < u {
-            lo = mid + 1;
+    // Through `u32` (`ParticleFilter::new` keeps the particle count below
+    // `u32::MAX`):
+    // the conversion to `f64` from it is one instruction, from `usize` a
+    // sequence; the value is the same.
+    debug_assert!(m <= u32::MAX as usize);
+    let u = |k: usize| (u0 + k as u32 as f64) * inv;
+    let mf = m as f64;
+    // The first pointer not taken by sources up to `j`.
+    let end = |j: usize| -> usize {
+        if j + 1 >= n {
+            return m;
+        }
+        let c = cum(j);
+        let t = c * mf - u0;
+        // `floor(t) + 1`, clamped to `0..=m` (`t` is finite: the weights
+        // are normalized).
+        let mut e = if t < 0.0 {
+            0
         } else {
-            hi = mid;
+            ((t as u32 as usize) + 1).min(m)
+        };
+        // The estimate is off by at most a rounding, so each way is one
+        // test, taken out of line when it fails (as a loop inline, the
+        // compiler vectorized it, at a cost far above the walk's).
+        if (e > 0 && u(e - 1) > c) || (e < m && u(e) <= c) {
+            e = settle(e, m, c, &u);
         }
-    }
-    let mut j = lo.min(n - 1);
-    for k in ks {
-        let u = (u0 + k as f64) * inv;
-        while u > cum(j) && j + 1 < n {
+        e
+    };
+    const PIECE: usize = 512;
+    let mut buf = [0usize; PIECE];
+    let mut k0 = ks.start;
+    while k0 < ks.end {
+        let k1 = (k0 + PIECE).min(ks.end);
+        // The source of pointer `k0`: the first `j` with `u(k0) <= cum(j)`.
+        let uk = u(k0);
+        let (mut lo, mut hi) = (0, n);
+        while lo < hi {
+            let mid = lo + (hi - lo) / 2;
+            if cum(mid) < uk {
+                lo = mid + 1;
+            } else {
+                hi = mid;
+            }
+        }
+        let mut j = lo.min(n - 1);
+        let len = k1 - k0;
+        buf[..len].fill(0);
+        buf[0] = j;
+        loop {
+            let e = end(j);
+            if e >= k1 {
+                break;
+            }
             j += 1;
+            buf[e - k0] = j;
         }
-        take(k, j);
+        let mut cur = 0;
+        for (k, &b) in (k0..k1).zip(&buf[..len]) {
+            cur = cur.max(b);
+            take(k, cur);
+        }
+        k0 = k1;
     }
+}
+
+/// The first `k` in `0..m` with `u(k) > c`, from a guess `e` ([`systematic_walk`]).
+#[cold]
+#[inline(never)]
+fn settle(mut e: usize, m: usize, c: f64, u: &impl Fn(usize) -> f64) -> usize {
+    while e > 0 && u(e - 1) > c {
+        e -= 1;
+    }
+    while e < m && u(e) <= c {
+        e += 1;
+    }
+    e
 }
 
 /// [`systematic_resample`] drawing `m` particles (`k = 0..m`, pointers
@@ -1589,7 +1661,15 @@ mod tests {
     #[test]
     fn chunked_walks_take_the_serial_walks_sources() {
         let mut r = SplitMix64::new(11);
-        for (n, m) in [(1, 1), (5, 3), (1000, 1000), (3000, 2500), (4096, 4096)] {
+        for (n, m) in [
+            (1, 1),
+            (5, 3),
+            (1000, 1000),
+            (3000, 2500),
+            (4096, 4096),
+            (5, 3000),
+            (3000, 50),
+        ] {
             // Skewed weights, some zero, as after a sharp measurement.
             let mut w: Vec<f64> = (0..n)
                 .map(|_| {
@@ -1611,12 +1691,15 @@ mod tests {
             for u0 in [0.0, r.uniform(), 0.999_999] {
                 let mut serial = vec![usize::MAX; m];
                 systematic_resample_n(&w, m, u0, |k, j| serial[k] = j);
-                let mut chunked = vec![usize::MAX; m];
-                for k0 in (0..m).step_by(7) {
-                    let ks = k0..(k0 + 7).min(m);
-                    systematic_walk(&|j| cum[j], n, m, u0, ks, |k, j| chunked[k] = j);
+                // Ranges shorter and longer than the walk's buffer.
+                for len in [7, 512, 1500] {
+                    let mut chunked = vec![usize::MAX; m];
+                    for k0 in (0..m).step_by(len) {
+                        let ks = k0..(k0 + len).min(m);
+                        systematic_walk(&|j| cum[j], n, m, u0, ks, |k, j| chunked[k] = j);
+                    }
+                    assert_eq!(chunked, serial, "n {n} m {m} u0 {u0} len {len}");
                 }
-                assert_eq!(chunked, serial, "n {n} m {m} u0 {u0}");
             }
         }
     }
