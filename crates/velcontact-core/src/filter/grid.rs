@@ -98,7 +98,7 @@ pub(crate) struct CellList {
     len: usize,
     centre: [f64; 3],
     /// Scratch of [`SegmentGrid::cell_list`]: the segments gathered, with
-    /// their distances from the centre, the sort keys of those kept, and
+    /// their squared distances from the centre, the sort keys of those kept, and
     /// per segment the call that last gathered it (`stamp` counts the
     /// calls).
     ids: [u32; ID_CAP],
@@ -489,24 +489,34 @@ impl SegmentGrid {
             self.origin[2] + (z as f64 + 0.5) * self.cell,
         ];
         let r = h * 3f64.sqrt();
-        // Distances from the centre, unique segments only.
+        // Squared distances from the centre, unique segments only; the
+        // distances only for those that may be kept (a square root is the
+        // dearest operation here). `sqrt` is monotonic, so the nearest
+        // segment's distance plus `r` is the least of all `d + r`.
         let dc = &mut out.dc;
         let mut m = 0;
-        let mut upper = f64::INFINITY;
+        let mut near2 = f64::INFINITY;
         for &id in ids {
-            let d = self.segs[id as usize].d2(&c).sqrt();
-            dc[m] = (d, id);
-            upper = upper.min(d + r);
+            let d2 = self.segs[id as usize].d2(&c);
+            dc[m] = (d2, id);
+            near2 = near2.min(d2);
             m += 1;
         }
+        let upper = near2.sqrt() + r;
         // (With a little slack for rounding.) Those kept, sorted by
         // distance from the centre in single precision (as stored), ties
         // by index: the same list for the same cell whatever the order the
         // segments were gathered in. The bits of a non-negative `f32`
         // order as its values, so the sort key is one integer.
         let bound = (upper.min(cap2.sqrt()) + r) * (1.0 + 1e-9);
+        // Beyond this, `sqrt(d2) > bound` whatever the roundings.
+        let bound2 = bound * bound * (1.0 + 1e-12);
         let mut len = 0;
-        for &(d, id) in &dc[..m] {
+        for &(d2, id) in &dc[..m] {
+            if d2 > bound2 {
+                continue;
+            }
+            let d = d2.sqrt();
             if d <= bound {
                 if len == LIST_CAP {
                     return false;
