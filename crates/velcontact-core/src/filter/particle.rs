@@ -760,8 +760,11 @@ impl ParticleFilter {
             self.group_by_cell(nc);
             let inside = self.cells.last().map_or(0, |c| c.2 as usize);
             let grid = &self.grid;
-            let (xs, ms, lw0) = (&self.particles, &self.moving, &self.logw);
-            let (cells, src) = (&self.cells, &self.src.0);
+            // All of one length, so that one bounds check covers the
+            // three gathers of a particle.
+            let xs = &self.particles[..];
+            let (ms, lw0) = (&self.moving[..xs.len()], &self.logw[..xs.len()]);
+            let (cells, src) = (&self.cells, &self.src.0[..xs.len()]);
             self.scratch_p
                 .par_chunks_mut(CHUNK)
                 .zip(self.scratch_m.par_chunks_mut(CHUNK))
@@ -773,10 +776,11 @@ impl ParticleFilter {
                 .with_max_len(1)
                 .for_each(|(c, (((((nx, nm), nlw), w), cum), st))| {
                     let a = c * CHUNK;
-                    for (k, ((x, m), lw)) in
-                        (a..).zip(nx.iter_mut().zip(nm.iter_mut()).zip(nlw.iter_mut()))
+                    let places = src[a..a + nx.len()].iter();
+                    for (s, ((x, m), lw)) in
+                        places.zip(nx.iter_mut().zip(nm.iter_mut()).zip(nlw.iter_mut()))
                     {
-                        let j = src[k].load(Relaxed) as usize;
+                        let j = s.load(Relaxed) as usize;
                         (*x, *m, *lw) = (xs[j], ms[j], lw0[j]);
                     }
                     let (any, max) = LIST.with_borrow_mut(|list| {
