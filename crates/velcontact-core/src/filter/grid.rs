@@ -13,13 +13,12 @@ const MAX_CELLS: usize = 1 << 18;
 /// Segments (or points, as zero-length segments) bucketed by grid cell.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct SegmentGrid {
+    /// Where the cells are (origin, cells per axis).
     layout: GridLayout,
-    origin: Vector3<f64>,
     cell: f64,
     /// Cells between a cell and the farthest that can hold a segment within
     /// the cap of it.
     reach: usize,
-    dims: [usize; 3],
     start: Vec<u32>,
     items: Vec<u32>,
     fill: Vec<u32>,
@@ -69,7 +68,13 @@ impl GridLayout {
             // 64-bit unsigned conversion is a long sequence on x86-64.
             i[k] = u as u32 as usize;
         }
-        ((i[0] * self.dims[1] + i[1]) * self.dims[2] + i[2]) as u32
+        self.index(i[0], i[1], i[2]) as u32
+    }
+
+    /// The index of cell `(x, y, z)`, `z` fastest.
+    #[inline]
+    fn index(&self, x: usize, y: usize, z: usize) -> usize {
+        (x * self.dims[1] + y) * self.dims[2] + z
     }
 }
 
@@ -98,9 +103,9 @@ pub(crate) struct CellList {
     len: usize,
     centre: [f64; 3],
     /// Scratch of [`SegmentGrid::cell_list`]: the segments gathered, with
-    /// their squared distances from the centre, the sort keys of those kept, and
-    /// per segment the call that last gathered it (`stamp` counts the
-    /// calls).
+    /// their squared distances from the centre, the sort keys of those
+    /// kept, and per segment the call that last gathered it (`stamp`
+    /// counts the calls).
     ids: [u32; ID_CAP],
     dc: [(f64, u32); ID_CAP],
     keys: [u64; LIST_CAP],
@@ -315,7 +320,6 @@ impl SegmentGrid {
             }
         }
         if self.a.is_empty() {
-            self.dims = [0; 3];
             self.layout = GridLayout::default();
             return self.layout;
         }
@@ -332,22 +336,22 @@ impl SegmentGrid {
         // within the cap of a cell are in the `reach` cells around it.
         let mut c = cell.max(1e-9);
         let ext = hi - lo;
+        let dims;
         loop {
             let reach = ((cap / c) * (1.0 - 1e-12)).ceil().max(1.0) as usize;
             let d = ext.map(|e| (e / c).floor() as usize + 1 + 2 * reach);
             if d.x * d.y * d.z <= MAX_CELLS {
-                self.dims = [d.x, d.y, d.z];
+                dims = [d.x, d.y, d.z];
                 self.reach = reach;
                 break;
             }
             c *= 2.0;
         }
         self.cell = c;
-        self.origin = lo - Vector3::repeat(c * self.reach as f64);
         self.layout = GridLayout {
-            origin: self.origin,
+            origin: lo - Vector3::repeat(c * self.reach as f64),
             inv: 1.0 / c,
-            dims: self.dims,
+            dims,
         };
         self.layout
     }
@@ -368,7 +372,7 @@ impl SegmentGrid {
                 inv_l2: if l2 > 0.0 { 1.0 / l2 } else { 0.0 },
             }
         }));
-        let ncell = self.dims[0] * self.dims[1] * self.dims[2];
+        let ncell = self.layout.num_cells();
         self.ends.clear();
         for (a, b) in self.a.iter().zip(&self.b) {
             let e = [self.cell_of(a), self.cell_of(b)];
@@ -395,7 +399,7 @@ impl SegmentGrid {
                 for x in ca[0].min(cb[0])..=ca[0].max(cb[0]) {
                     for y in ca[1].min(cb[1])..=ca[1].max(cb[1]) {
                         for z in ca[2].min(cb[2])..=ca[2].max(cb[2]) {
-                            let i = self.index(x, y, z);
+                            let i = self.layout.index(x, y, z);
                             if pass == 0 {
                                 self.start[i] += 1;
                             } else {
@@ -420,14 +424,10 @@ impl SegmentGrid {
     fn cell_of(&self, p: &Vector3<f64>) -> [usize; 3] {
         // The integer floor: `f64::floor` is a libm call on baseline x86-64.
         let f = |k: usize| {
-            (floor((p[k] - self.origin[k]) / self.cell).max(0) as usize).min(self.dims[k] - 1)
+            (floor((p[k] - self.layout.origin[k]) / self.cell).max(0) as usize)
+                .min(self.layout.dims[k] - 1)
         };
         [f(0), f(1), f(2)]
-    }
-
-    #[inline]
-    fn index(&self, x: usize, y: usize, z: usize) -> usize {
-        (x * self.dims[1] + y) * self.dims[2] + z
     }
 
     /// The cell of `p` as a key ([`GridLayout::key`]).
@@ -445,8 +445,8 @@ impl SegmentGrid {
     /// within the cap. Returns `false` when the list would overflow.
     pub fn cell_list(&self, key: u32, cap2: f64, out: &mut CellList) -> bool {
         out.len = 0;
-        let nz = self.dims[2];
-        let ny = self.dims[1];
+        let nz = self.layout.dims[2];
+        let ny = self.layout.dims[1];
         let k = key as usize;
         let (x, y, z) = (k / (ny * nz), (k / nz) % ny, k % nz);
         // Each segment once: `seen` holds, per segment, the call that last
@@ -462,7 +462,7 @@ impl SegmentGrid {
         let (ids, seen, stamp) = (&mut out.ids, &mut out.seen, out.stamp);
         let mut n = 0;
         let e = self.reach;
-        for xi in x.saturating_sub(e)..=(x + e).min(self.dims[0] - 1) {
+        for xi in x.saturating_sub(e)..=(x + e).min(self.layout.dims[0] - 1) {
             for yi in y.saturating_sub(e)..=(y + e).min(ny - 1) {
                 let row = (xi * ny + yi) * nz;
                 for zi in z.saturating_sub(e)..=(z + e).min(nz - 1) {
@@ -484,9 +484,9 @@ impl SegmentGrid {
         let ids = &ids[..n];
         let h = 0.5 * self.cell;
         let c = [
-            self.origin[0] + (x as f64 + 0.5) * self.cell,
-            self.origin[1] + (y as f64 + 0.5) * self.cell,
-            self.origin[2] + (z as f64 + 0.5) * self.cell,
+            self.layout.origin[0] + (x as f64 + 0.5) * self.cell,
+            self.layout.origin[1] + (y as f64 + 0.5) * self.cell,
+            self.layout.origin[2] + (z as f64 + 0.5) * self.cell,
         ];
         let r = h * 3f64.sqrt();
         // Squared distances from the centre, unique segments only; the
@@ -562,20 +562,22 @@ impl SegmentGrid {
         let inv = 1.0 / self.cell;
         let mut u = [0.0f64; 3];
         for k in 0..3 {
-            u[k] = (pa[k] - self.origin[k]) * inv;
+            u[k] = (pa[k] - self.layout.origin[k]) * inv;
         }
         let cap = cap2.sqrt() * inv;
         // Entirely outside the grid's box grown by the cap: nothing within it.
         for k in 0..3 {
-            if !(u[k] > -cap && u[k] < self.dims[k] as f64 + cap) {
+            if !(u[k] > -cap && u[k] < self.layout.dims[k] as f64 + cap) {
                 return cap2;
             }
         }
         let own = [floor(u[0]), floor(u[1]), floor(u[2])];
-        let inside = (0..3).all(|k| own[k] >= 0 && (own[k] as usize) < self.dims[k]);
+        let inside = (0..3).all(|k| own[k] >= 0 && (own[k] as usize) < self.layout.dims[k]);
         let mut best = cap2;
         let own_i = if inside {
-            let i = self.index(own[0] as usize, own[1] as usize, own[2] as usize);
+            let i = self
+                .layout
+                .index(own[0] as usize, own[1] as usize, own[2] as usize);
             best = self.scan(i, &pa, best);
             i
         } else {
@@ -584,7 +586,7 @@ impl SegmentGrid {
         let reach = best.sqrt() * inv;
         let range = |k: usize| -> (usize, usize) {
             let lo = floor(u[k] - reach).max(0) as usize;
-            let hi = (floor(u[k] + reach).max(0) as usize).min(self.dims[k] - 1);
+            let hi = (floor(u[k] + reach).max(0) as usize).min(self.layout.dims[k] - 1);
             (lo, hi)
         };
         // The squared gap (in cells) from the point to a cell's slab along
@@ -602,7 +604,7 @@ impl SegmentGrid {
                 if gxy * cell2 >= best {
                     continue;
                 }
-                let row = (x * self.dims[1] + y) * self.dims[2];
+                let row = (x * self.layout.dims[1] + y) * self.layout.dims[2];
                 for z in rz.0..=rz.1 {
                     let i = row + z;
                     if i != own_i
@@ -704,7 +706,8 @@ mod tests {
                     let c = *list.centre();
                     let mut lanes = [0, 1, 2].map(|k| [(p[k] - c[k]) as f32; LANES]);
                     for l in 1..LANES {
-                        let q = Vector3::from_fn(|k, _| g.origin[k] + (lo[k] + u()) * g.cell);
+                        let q =
+                            Vector3::from_fn(|k, _| g.layout.origin[k] + (lo[k] + u()) * g.cell);
                         assert_eq!(g.key(&q), key);
                         for k in 0..3 {
                             lanes[k][l] = (q[k] - c[k]) as f32;

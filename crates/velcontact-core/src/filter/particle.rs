@@ -1440,9 +1440,8 @@ fn systematic_walk(
     }
     let inv = 1.0 / m as f64;
     // Through `u32` (`ParticleFilter::new` keeps the particle count below
-    // `u32::MAX`):
-    // the conversion to `f64` from it is one instruction, from `usize` a
-    // sequence; the value is the same.
+    // `u32::MAX`): the conversion to `f64` from it is one instruction, from
+    // `usize` a sequence; the value is the same.
     debug_assert!(m <= u32::MAX as usize);
     let u = |k: usize| (u0 + k as u32 as f64) * inv;
     let mf = m as f64;
