@@ -453,33 +453,40 @@ fn sample_mesh(
             );
         }
     } else {
+        // Even: systematic sampling by area. Triangle `t` is owed
+        // `area_t / spacing^2` samples (a fraction for a small one); the
+        // running sum of what is owed, rounded, gives each triangle its
+        // share, so the total is `area / spacing^2` however the mesh is
+        // triangulated (long thin CAD triangles get few, not one each or
+        // `(longest / spacing)^2`). Within a triangle the samples follow the
+        // R2 low-discrepancy sequence folded onto it, offset by the running
+        // sum so that neighbouring small triangles do not all take their
+        // sample at the same place.
+        let spacing2 = spacing * spacing;
+        let (mut owed, mut taken) = (0.0f64, 0usize);
+        const A1: f64 = 0.754_877_666_246_692_8; // 1 / plastic number
+        const A2: f64 = 0.569_840_290_998_053_2; // its square
         for ti in 0..good.len() {
-            let t = good[ti];
-            let [a, bb, c] = t.map(|k| mesh.vertices[k as usize]);
-            let longest = (bb - a).norm().max((c - bb).norm()).max((a - c).norm());
-            let m = ((longest / spacing).ceil() as usize).max(1);
-            let area = tri_area(mesh, &t) / (m * m) as f64;
-            let mf = m as f64;
-            for i in 0..m {
-                for j in 0..m - i {
-                    let up = [(i as f64 + 1.0 / 3.0) / mf, (j as f64 + 1.0 / 3.0) / mf];
-                    b.face(
-                        p(point_at(ti, [1.0 - up[0] - up[1], up[0], up[1]])),
-                        r(normal_at(ti, [1.0 - up[0] - up[1], up[0], up[1]])),
-                        area,
-                        element,
-                    );
-                    if i + j + 2 <= m {
-                        let dn = [(i as f64 + 2.0 / 3.0) / mf, (j as f64 + 2.0 / 3.0) / mf];
-                        b.face(
-                            p(point_at(ti, [1.0 - dn[0] - dn[1], dn[0], dn[1]])),
-                            r(normal_at(ti, [1.0 - dn[0] - dn[1], dn[0], dn[1]])),
-                            area,
-                            element,
-                        );
-                    }
-                }
+            let area = tri_area(mesh, &good[ti]);
+            owed += area / spacing2;
+            let upto = owed.round() as usize;
+            let k = upto.saturating_sub(taken);
+            if k == 0 {
+                continue;
             }
+            let offset = owed.fract();
+            let w_each = area / k as f64;
+            for q in 0..k {
+                let x = q as f64 + 0.5 + offset;
+                let (mut s, mut t) = ((x * A1).fract(), (x * A2).fract());
+                if s + t > 1.0 {
+                    s = 1.0 - s;
+                    t = 1.0 - t;
+                }
+                let w = [1.0 - s - t, s, t];
+                b.face(p(point_at(ti, w)), r(normal_at(ti, w)), w_each, element);
+            }
+            taken = upto;
         }
     }
     for (t, n) in good.iter().zip(&face_n) {
@@ -503,6 +510,7 @@ fn sample_mesh(
         .filter(|(_, f)| f.len() == 2)
         .collect();
     edges.sort_unstable_by_key(|(e, _)| *e);
+    let (mut edge_owed, mut edge_taken) = (0.0f64, 0usize);
     for ((u, v), f) in edges {
         let (n1, n2) = (face_n[f[0]], face_n[f[1]]);
         if n1.dot(&n2) >= cos_sharp {
@@ -518,8 +526,13 @@ fn sample_mesh(
         if (mesh.vertices[far as usize] - pu).dot(&n1) >= -1e-12 * scale {
             continue;
         }
+        // Systematic by length, as the faces are by area: short sharp
+        // edges share samples instead of taking one each.
         let len = (pv - pu).norm();
-        let m = ((len / spacing).ceil() as usize).max(1);
+        edge_owed += len / spacing;
+        let upto = edge_owed.round() as usize;
+        let m = upto.saturating_sub(edge_taken);
+        edge_taken = upto;
         for q in 0..m {
             let s = (q as f64 + 0.5) / m as f64;
             b.cone(
