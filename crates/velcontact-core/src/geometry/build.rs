@@ -72,7 +72,7 @@ impl Surface {
                 twists.extend(j.column_iter().map(|c| c.into_owned()));
             }
         }
-        s.mark_unobservable(&twists, 1e-9);
+        s.mark_unobservable(&twists, super::surface::OBSERVABLE_TOL);
         Ok(s)
     }
 

@@ -45,7 +45,7 @@ pub use mesh::{TriMesh, load_mesh};
 pub use pieces::Piece;
 pub use project::{MAX_PROJECTION_PIECES, SurfaceProjector};
 pub use sampling::{SamplingMode, SamplingOptions};
-pub use surface::{Restriction, SampleKind, Surface, SurfaceStats};
+pub use surface::{OBSERVABLE_TOL, Restriction, SampleKind, Surface, SurfaceStats};
 
 /// Internals shared with `localize`.
 pub(crate) mod surface_internals {

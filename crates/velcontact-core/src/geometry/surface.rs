@@ -79,6 +79,13 @@ pub(crate) struct Block {
     pub hi: [f64; 6],
 }
 
+/// The relative tolerance below which a normal velocity counts as
+/// unobservable (see [`Surface::mark_unobservable`]): 1% of what the motion
+/// gives other samples, the tracker's default noise on `c_n`, so a face
+/// that a URDF's rounded or perturbed origins (up to 1e-3 rad) tilt into
+/// the motion still counts as unobservable.
+pub const OBSERVABLE_TOL: f64 = 1e-2;
+
 /// Face samples per block of the skipping hierarchy.
 pub(crate) const BLOCK: usize = 64;
 /// Blocks per superblock (the hierarchy's upper level).
@@ -117,8 +124,11 @@ pub struct Surface {
     pub(crate) cone_more: Vec<u32>,
     pub(crate) cone_normals: Vec<Vector3<f64>>,
     pub(crate) observable: Vec<bool>,
-    /// Orthonormal basis of the twists the link can have (empty: all).
+    /// Orthonormal basis of the twists the link can have, in the scaled
+    /// coordinates `[v; R w]` (empty: all).
     pub(crate) motion_basis: Vec<Vector6<f64>>,
+    /// The `R` of those coordinates (m).
+    pub(crate) motion_scale: f64,
     pub(crate) pieces: Vec<Piece>,
     /// Rows `a = [n; c x n]` at the corners of the flat pieces (a
     /// triangle's three corners with its normal, an edge's two ends with
@@ -164,6 +174,7 @@ impl Clone for Surface {
             cone_normals: self.cone_normals.clone(),
             observable: self.observable.clone(),
             motion_basis: self.motion_basis.clone(),
+            motion_scale: self.motion_scale,
             pieces: self.pieces.clone(),
             piece_cols: self.piece_cols.clone(),
             piece_start: self.piece_start.clone(),
@@ -307,6 +318,7 @@ impl SurfaceBuilder {
             cone_normals: Vec::new(),
             observable: vec![true; n],
             motion_basis: Vec::new(),
+            motion_scale: 1.0,
             pieces: self.pieces,
             piece_cols: Default::default(),
             piece_start: Vec::new(),
@@ -496,7 +508,9 @@ impl Surface {
                 } => {
                     rows.extend(vertices.iter().map(|c| normal_velocity_row(c, normal)));
                     let k = rows.len();
-                    rows[k - 3..].iter().any(|a| self.row_observable(a, 1e-9))
+                    rows[k - 3..]
+                        .iter()
+                        .any(|a| self.row_observable(a, OBSERVABLE_TOL))
                 }
                 Piece::Edge { ends, normals, .. } => {
                     for n in normals {
@@ -704,9 +718,17 @@ impl Surface {
         &self.clip
     }
 
-    /// Marks as unobservable the samples whose rows are orthogonal to every
-    /// twist the link can have: `|P a| <= tol |a|` with `P` the projector
-    /// onto the span of `twists` (e.g. the Jacobian's columns). A planar
+    /// Marks as unobservable the samples whose normal velocity is
+    /// negligible for every twist the link can have: with the twists
+    /// (e.g. the Jacobian's columns) measured in point speed over the
+    /// surface (`[v; R w]`, `R` the surface's radius), the directions of
+    /// their span whose singular value is below `tol` of the largest are
+    /// dropped (a joint axis that a URDF's rounded `rpy` tilts by 5e-5 rad
+    /// adds such a direction, which no real motion uses), and a sample is
+    /// unobservable when its row reaches less than `tol` of its own size
+    /// over what is left: `|P a_s| <= tol |a_s|`, `a_s = [n; (c x n) / R]`.
+    /// The test is relative, so it survives URDF rounding ([`OBSERVABLE_TOL`]
+    /// is the default of every builder). A planar
     /// mechanism's faces parallel to the plane have `c_n = 0` for every
     /// motion; they carry no information and are kept out of estimates. At
     /// edges and corners the unobservable normals are dropped from the cone
@@ -714,24 +736,29 @@ impl Surface {
     /// face). The basis is kept for the exact zero sets. Returns how many
     /// samples were marked.
     pub fn mark_unobservable(&mut self, twists: &[Vector6<f64>], tol: f64) -> usize {
-        let mut basis: Vec<Vector6<f64>> = Vec::new();
-        let scale = twists.iter().map(|t| t.norm()).fold(0.0, f64::max);
+        let r = self.radius.max(self.spacing).max(1e-12);
+        // The span of the scaled twists: eigenvectors of sum t t^T.
+        let mut gram = nalgebra::Matrix6::<f64>::zeros();
         for t in twists {
-            let mut u = *t;
-            for _ in 0..2 {
-                for b in &basis {
-                    u -= b * b.dot(&u);
+            let ts = Vector6::new(t[0], t[1], t[2], r * t[3], r * t[4], r * t[5]);
+            gram += ts * ts.transpose();
+        }
+        let eig = gram.symmetric_eigen();
+        let lmax = eig.eigenvalues.iter().copied().fold(0.0, f64::max);
+        let mut basis: Vec<Vector6<f64>> = Vec::new();
+        if lmax > 0.0 {
+            for k in 0..6 {
+                // Singular values are the eigenvalues' square roots.
+                if eig.eigenvalues[k] > tol * tol * lmax {
+                    basis.push(eig.eigenvectors.column(k).into_owned());
                 }
-            }
-            let nu = u.norm();
-            if nu > 1e-9 * scale.max(1e-300) {
-                basis.push(u / nu);
             }
         }
         if basis.len() == 6 {
             basis.clear();
         }
         self.motion_basis = basis;
+        self.motion_scale = r;
         let mut count = 0;
         for i in 0..self.num_faces {
             let seen = self.row_observable(&self.row(i), tol);
@@ -767,18 +794,59 @@ impl Surface {
         count
     }
 
-    /// Whether the row `a` can have a non-zero `a . V` under the motion basis.
+    /// The unit normal of the plane the link moves in, when every twist it
+    /// can have (the span [`Surface::mark_unobservable`] kept) is planar:
+    /// its angular parts all lie along one axis `n` and its linear parts
+    /// are perpendicular to it (both to [`OBSERVABLE_TOL`] of the largest,
+    /// in point speed over the surface). `None` for spatial motion, a
+    /// floating base, or a surface whose motion was never given. The
+    /// planar tracker localizes a planar link; a spatial one leaves curves
+    /// that the particle filter collapses (Sec. VI-B).
+    pub fn motion_plane(&self) -> Option<Vector3<f64>> {
+        if self.motion_basis.is_empty() {
+            return None;
+        }
+        // The angular parts (scaled: `R w`) should span one axis.
+        let mut ww = nalgebra::Matrix3::<f64>::zeros();
+        let mut total = 0.0;
+        for b in &self.motion_basis {
+            let w = Vector3::new(b[3], b[4], b[5]);
+            ww += w * w.transpose();
+            total += b.norm_squared();
+        }
+        let eig = ww.symmetric_eigen();
+        let mut order = [0usize, 1, 2];
+        order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+        let (l0, l1) = (eig.eigenvalues[order[0]], eig.eigenvalues[order[1]]);
+        let tol2 = OBSERVABLE_TOL * OBSERVABLE_TOL;
+        if l0 <= tol2 * total || l0.is_nan() || l1 > tol2 * l0 {
+            return None;
+        }
+        let n = eig.eigenvectors.column(order[0]).into_owned().normalize();
+        let off: f64 = self
+            .motion_basis
+            .iter()
+            .map(|b| Vector3::new(b[0], b[1], b[2]).dot(&n).powi(2))
+            .sum();
+        (off <= tol2 * total).then_some(n)
+    }
+
+    /// Whether the row `a` can have a non-negligible `a . V` under the
+    /// motion basis: `|P a_s| > tol |a_s|` in the scaled coordinates of
+    /// [`Surface::mark_unobservable`].
     pub(crate) fn row_observable(&self, a: &Vector6<f64>, tol: f64) -> bool {
         if self.motion_basis.is_empty() {
             return true;
         }
+        let r = self.motion_scale;
+        let a_s = Vector6::new(a[0], a[1], a[2], a[3] / r, a[4] / r, a[5] / r);
         let proj: f64 = self
             .motion_basis
             .iter()
-            .map(|b| b.dot(a).powi(2))
+            .map(|b| b.dot(&a_s).powi(2))
             .sum::<f64>()
             .sqrt();
-        proj > tol * a.norm().max(1e-300)
+        proj > tol * a_s.norm().max(1e-300)
     }
 
     /// The part of the surface that `r` keeps (the paper's set `B`).
@@ -852,6 +920,7 @@ impl Surface {
         }
         s.exact_available = self.exact_available && !matches!(r, Restriction::Mask(_));
         s.motion_basis = self.motion_basis.clone();
+        s.motion_scale = self.motion_scale;
         // Carry observability over (samples were re-sorted: match by position).
         let lookup: std::collections::HashMap<[u64; 3], bool> = kept_observable
             .iter()
