@@ -27,11 +27,16 @@ pub struct ZeroSet {
     pub normals: Vec<Vector3<f64>>,
     /// Collision element of each point.
     pub elements: Vec<u32>,
+    /// The index of the surface piece ([`Surface::pieces`]) each point lies
+    /// on: whether it is on a face or on an edge, with the edge's normals.
+    pub pieces: Vec<u32>,
     /// Index pairs of points joined by the zero set.
     pub segments: Vec<[u32; 2]>,
     /// Pieces skipped because `c_n` vanishes on the whole piece (pure
     /// translation along a face, or an unobservable face).
     pub degenerate_pieces: usize,
+    /// The piece that points pushed now lie on (set while extracting).
+    current_piece: u32,
 }
 
 impl ZeroSet {
@@ -40,6 +45,7 @@ impl ZeroSet {
         self.points.clear();
         self.normals.clear();
         self.elements.clear();
+        self.pieces.clear();
         self.segments.clear();
         self.degenerate_pieces = 0;
     }
@@ -48,6 +54,7 @@ impl ZeroSet {
         self.points.push(c);
         self.normals.push(n);
         self.elements.push(e);
+        self.pieces.push(self.current_piece);
         (self.points.len() - 1) as u32
     }
 
@@ -74,12 +81,14 @@ impl ZeroSet {
                 self.points[k] = self.points[i];
                 self.normals[k] = self.normals[i];
                 self.elements[k] = self.elements[i];
+                self.pieces[k] = self.pieces[i];
                 k += 1;
             }
         }
         self.points.truncate(k);
         self.normals.truncate(k);
         self.elements.truncate(k);
+        self.pieces.truncate(k);
         self.segments.retain_mut(|s| {
             let (a, b) = (remap[s[0] as usize], remap[s[1] as usize]);
             *s = [a, b];
@@ -114,6 +123,7 @@ impl ZeroSet {
             let n = (na * (1.0 - u) + nb * u)
                 .try_normalize(1e-300)
                 .unwrap_or(na);
+            self.current_piece = self.pieces[a as usize];
             let m = self.push(pa + (pb - pa) * u, n, self.elements[a as usize]);
             self.segments[k] = if va > 0.0 { [a, m] } else { [m, b] };
         }
@@ -173,6 +183,7 @@ pub(crate) fn extract_with(
     dot_cols(&surface.piece_cols, &va, 0, nrows, vals);
     let margin = tiny + 1e-9 * (twist.linear.norm() + twist.angular.norm() * surface.radius());
     for (p, piece) in surface.pieces().iter().enumerate() {
+        out.current_piece = p as u32;
         let (r0, r1) = (
             surface.piece_start[p] as usize,
             surface.piece_start[p + 1] as usize,
@@ -634,8 +645,12 @@ fn observable_normals<'a>(
 }
 
 fn observable(surface: &Surface, pts: &[Vector3<f64>], n: &Vector3<f64>) -> bool {
-    pts.iter()
-        .any(|c| surface.row_observable(&crate::spatial::normal_velocity_row(c, n), 1e-9))
+    pts.iter().any(|c| {
+        surface.row_observable(
+            &crate::spatial::normal_velocity_row(c, n),
+            crate::geometry::OBSERVABLE_TOL,
+        )
+    })
 }
 
 /// Drops points outside the surface's restrictions, and their segments.
