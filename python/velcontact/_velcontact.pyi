@@ -166,6 +166,10 @@ class Surface:
     @property
     def observable(self) -> npt.NDArray[np.bool_]: ...
     @property
+    def motion_plane(self) -> _F64 | None:
+        """Unit normal of the plane a planar link moves in, else ``None``."""
+        ...
+    @property
     def spacing(self) -> float: ...
     @property
     def stats(self) -> dict[str, int]: ...
@@ -235,11 +239,18 @@ class VelocityLocalizer:
     def localize_series(
         self,
         twists: _ArrayLike,
-        in_contact: Sequence[bool] | npt.NDArray[np.bool_],
+        in_contact: _ArrayLike,
         *,
         t: _ArrayLike | None = None,
         return_flags: bool = False,
-    ) -> tuple[Any, ...]: ...
+        return_alternatives: bool = False,
+    ) -> tuple[Any, ...]:
+        """Track a contact over ``(T, 6)`` twists; ``in_contact`` is any array that
+        casts to bool. Returns ``(estimates, counts)``, then the flags with
+        ``return_flags``, then a dict ``probability`` ``(T,)``, ``alternatives``
+        ``(T, 3, 3)``, ``alternative_probability`` ``(T, 3)`` with
+        ``return_alternatives``."""
+        ...
     def count_within(self, twists: _ArrayLike, *, eps: float | None = None) -> npt.NDArray[np.int64]: ...
 
 @final

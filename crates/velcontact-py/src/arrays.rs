@@ -47,6 +47,14 @@ pub fn vector<'a>(what: &str, a: &'a AnyArray<'_>, n: usize) -> PyResult<Cow<'a,
     Ok(d)
 }
 
+/// `n` contact flags from any 1-D array that casts to bool (bools, ints,
+/// floats: non-zero is true); NaN is an error naming `what`.
+pub fn flags(what: &str, a: &AnyArray<'_>, n: usize) -> PyResult<Vec<bool>> {
+    let d = vector(what, a, n)?;
+    velcontact_core::error::check_finite(what, &d).map_err(to_py)?;
+    Ok(d.iter().map(|&x| x != 0.0).collect())
+}
+
 /// A 2-D array with `n` columns; returns `(rows, data)`.
 pub fn rows<'a>(what: &str, a: &'a AnyArray<'_>, n: usize) -> PyResult<(usize, Cow<'a, [f64]>)> {
     let (s, d) = data(a);

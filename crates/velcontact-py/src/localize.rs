@@ -85,6 +85,47 @@ fn series_arrays<'py>(
     ))
 }
 
+/// The hypotheses of a tracked series as a dict of arrays: ``probability``
+/// ``(T,)`` of the estimate (NaN without one), ``alternatives`` ``(T, K, 3)``
+/// link-frame points of the next hypotheses (NaN past the last), and
+/// ``alternative_probability`` ``(T, K)``, with ``K`` =
+/// ``MAX_ALTERNATIVES``.
+fn alternatives_dict<'py>(
+    py: Python<'py>,
+    steps: &[velcontact_core::localize::TrackStep],
+) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+    use velcontact_core::localize::MAX_ALTERNATIVES as K;
+    let n = steps.len();
+    let prob: Vec<f64> = steps.iter().map(|s| s.probability).collect();
+    let mut pts = Vec::with_capacity(n * K * 3);
+    let mut ps = Vec::with_capacity(n * K);
+    for s in steps {
+        for a in &s.alternatives {
+            match a {
+                Some(a) => {
+                    pts.extend_from_slice(&[a.point.x, a.point.y, a.point.z]);
+                    ps.push(a.probability);
+                }
+                None => {
+                    pts.extend_from_slice(&[f64::NAN; 3]);
+                    ps.push(f64::NAN);
+                }
+            }
+        }
+    }
+    let d = pyo3::types::PyDict::new(py);
+    d.set_item("probability", PyArray1::from_vec(py, prob))?;
+    d.set_item(
+        "alternatives",
+        PyArray1::from_vec(py, pts).reshape([n, K, 3])?,
+    )?;
+    d.set_item(
+        "alternative_probability",
+        PyArray1::from_vec(py, ps).reshape([n, K])?,
+    )?;
+    Ok(d)
+}
+
 #[pymethods]
 impl Candidates {
     /// ``(n, 3)`` candidate sample points (link frame).
@@ -278,28 +319,27 @@ impl VelocityLocalizer {
     }
 
     /// Tracks the contact over a series: ``twists`` ``(T, 6)`` body twists,
-    /// ``in_contact`` ``(T,)`` bools, ``t`` ``(T,)`` times (s). Returns
-    /// ``(estimates (T, 3), counts (T,))``: link-frame estimates (NaN where
-    /// there is none) and candidate counts; with ``return_flags`` also a
-    /// list of per-step flags (``"acquired"``, ``"tracked"``, ``"paused"``,
-    /// ``"held"``, ``"ambiguous"``, ``"no_contact"``).
-    #[pyo3(signature = (twists, in_contact, *, t = None, return_flags = false))]
+    /// ``in_contact`` ``(T,)`` flags (any array that casts to bool), ``t``
+    /// ``(T,)`` times (s). Returns ``(estimates (T, 3), counts (T,))``:
+    /// link-frame estimates (NaN where there is none) and candidate counts;
+    /// with ``return_flags`` also a list of per-step flags (``"acquired"``,
+    /// ``"tracked"``, ``"paused"``, ``"held"``, ``"ambiguous"``,
+    /// ``"no_contact"``); with ``return_alternatives`` last a dict of the
+    /// hypotheses: ``probability`` ``(T,)`` of the estimate,
+    /// ``alternatives`` ``(T, 3, 3)`` (the next hypotheses, NaN past the
+    /// last) and ``alternative_probability`` ``(T, 3)``.
+    #[pyo3(signature = (twists, in_contact, *, t = None, return_flags = false, return_alternatives = false))]
     fn localize_series<'py>(
         &self,
         py: Python<'py>,
         twists: AnyArray<'py>,
-        in_contact: Vec<bool>,
+        in_contact: AnyArray<'py>,
         t: Option<AnyArray<'py>>,
         return_flags: bool,
+        return_alternatives: bool,
     ) -> PyResult<Bound<'py, pyo3::types::PyTuple>> {
         let (n, d) = rows("twists", &twists, 6)?;
-        if in_contact.len() != n {
-            return Err(shape(
-                "in_contact",
-                &format!("shape ({n},)"),
-                format!("shape ({},)", in_contact.len()),
-            ));
-        }
+        let in_contact = crate::arrays::flags("in_contact", &in_contact, n)?;
         let times = t
             .map(|a| crate::arrays::vector("t", &a, n).map(|c| c.into_owned()))
             .transpose()?;
@@ -309,19 +349,15 @@ impl VelocityLocalizer {
             .detach(|| tracker.track_series(&tw, &in_contact, times.as_deref()))
             .py()?;
         let (e, c) = series_arrays(py, &steps)?;
+        let mut items = vec![e.into_any(), c.into_any()];
         if return_flags {
             let flags: Vec<&str> = steps.iter().map(|s| s.flag.name()).collect();
-            pyo3::types::PyTuple::new(
-                py,
-                [
-                    e.into_any(),
-                    c.into_any(),
-                    flags.into_pyobject(py)?.into_any(),
-                ],
-            )
-        } else {
-            pyo3::types::PyTuple::new(py, [e.into_any(), c.into_any()])
+            items.push(flags.into_pyobject(py)?.into_any());
         }
+        if return_alternatives {
+            items.push(alternatives_dict(py, &steps)?.into_any());
+        }
+        pyo3::types::PyTuple::new(py, items)
     }
 
     /// Counts ``|a . V| < eps`` for each of ``twists`` ``(T, 6)`` in

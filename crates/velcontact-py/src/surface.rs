@@ -190,6 +190,18 @@ impl Surface {
         ))
     }
 
+    /// ``(3,)`` unit normal (link frame) of the plane the link moves in
+    /// when every twist it can have is planar, else ``None`` (spatial
+    /// motion, a floating base, or a surface not built from a link): the
+    /// planar tracker (``VelocityLocalizer.localize_series``) isolates a
+    /// point on a planar link; a spatial one needs ``SpatialLocalizer``.
+    #[getter]
+    fn motion_plane<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
+        self.inner
+            .motion_plane()
+            .map(|n| PyArray1::from_vec(py, vec![n.x, n.y, n.z]))
+    }
+
     /// ``(k, 3)`` sample points, link frame (m).
     #[getter]
     fn points<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
