@@ -115,7 +115,7 @@ fn localize_writes_a_csv_row_per_step_and_an_mcap() {
     let mut lines = text.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "t,link,in_contact,x,y,z,wx,wy,wz,n_candidates,flag"
+        "t,link,in_contact,x,y,z,wx,wy,wz,n_candidates,flag,p,alt_x,alt_y,alt_z,alt_p"
     );
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), 500, "one row per joint state");

@@ -88,9 +88,10 @@ pub struct Args {
     /// H1) / dt`) [default: velocity].
     #[arg(long, value_parser = ["velocity", "position"])]
     pub method: Option<String>,
-    /// `none` (a contact tracker: eq. 9 at first contact, then the cluster
-    /// continuous with the last estimate) or `particle` (the particle
-    /// filter of Sec. VI-B, for spatial links) [default: none].
+    /// `none` (the contact tracker: every zero-set hypothesis scored over
+    /// the contact, eq. 9 at impact) or `particle` (the particle filter of
+    /// Sec. VI-B) [default: per link, `particle` when its motion is spatial,
+    /// `none` when it is planar; the summary says which ran and why].
     #[arg(long, value_parser = ["none", "particle"])]
     pub filter: Option<String>,
     /// Surface sample spacing (m) [default: 0.002].
@@ -183,8 +184,11 @@ pub struct Settings {
     pub windows: Vec<(f64, f64)>,
     /// Position-based rather than velocity-based twists.
     pub position: bool,
-    /// The particle filter rather than the tracker.
+    /// The particle filter rather than the tracker, for every link.
     pub particle: bool,
+    /// No `--filter` given: each link gets the method its motion calls for
+    /// (see [`Prepared::particle`]).
+    pub filter_auto: bool,
     /// Thresholded samples rather than the exact zero set.
     pub sampled: bool,
 }
@@ -251,7 +255,9 @@ impl Settings {
             .clone()
             .or(cfg.method)
             .unwrap_or("velocity".into());
-        let filter = args.filter.clone().or(cfg.filter).unwrap_or("none".into());
+        let filter_given = args.filter.clone().or(cfg.filter);
+        let filter_auto = filter_given.is_none();
+        let filter = filter_given.unwrap_or("none".into());
         if !["velocity", "position"].contains(&method.as_str()) {
             bail!("method: expected velocity or position, got '{method}'");
         }
@@ -274,6 +280,7 @@ impl Settings {
             windows,
             position: method == "position",
             particle: filter == "particle",
+            filter_auto,
             sampled: args.sampled || cfg.sampled.unwrap_or(false),
         };
         if s.floating_base && s.base_odom_topic.is_none() && s.base_pose_topic.is_none() {
@@ -309,6 +316,11 @@ pub struct Row {
     pub n_candidates: usize,
     /// Tracker flag.
     pub flag: TrackFlag,
+    /// The estimate's posterior probability among the tracker's hypotheses
+    /// (NaN without one, or from the particle filter).
+    pub probability: f64,
+    /// The runner-up hypothesis (link frame) with its probability.
+    pub alternative: Option<(Vector3<f64>, f64)>,
 }
 
 /// The model and the links' localizers, built once and shared by files.
@@ -317,6 +329,11 @@ pub struct Prepared {
     pub model: Model,
     /// Per link: its id and localizer.
     pub links: Vec<(LinkId, VelocityLocalizer)>,
+    /// Per link: whether the particle filter runs on it rather than the
+    /// tracker.
+    pub particle: Vec<bool>,
+    /// Per link: which method runs, and why, for the summary.
+    pub choice: Vec<String>,
 }
 
 /// Loads the URDF and builds each link's surface.
@@ -330,6 +347,7 @@ pub fn prepare(s: &Settings) -> Result<Prepared> {
     )
     .with_context(|| format!("loading {}", s.urdf.display()))?;
     let mut links = Vec::new();
+    let (mut particles, mut choice) = (Vec::new(), Vec::new());
     for (name, spacing, eps) in &s.links {
         let id = model
             .link_id(name)
@@ -348,9 +366,49 @@ pub fn prepare(s: &Settings) -> Result<Prepared> {
             exact: !s.sampled,
             ..Default::default()
         };
+        let plane = surface.motion_plane();
+        let (particle, why) = if !s.filter_auto {
+            (
+                s.particle,
+                if s.particle {
+                    "--filter particle"
+                } else {
+                    "--filter none"
+                }
+                .to_string(),
+            )
+        } else {
+            match plane {
+                Some(n) => (
+                    false,
+                    format!(
+                        "its motion is planar (normal {:.3} {:.3} {:.3} in the link frame)",
+                        n.x, n.y, n.z
+                    ),
+                ),
+                None => (
+                    true,
+                    "its motion is spatial, so the velocity constraint leaves curves \
+                     that the filter collapses over time"
+                        .to_string(),
+                ),
+            }
+        };
+        let method = if particle {
+            "particle filter"
+        } else {
+            "contact tracker"
+        };
+        choice.push(format!("link '{name}': {method}: {why}"));
+        particles.push(particle);
         links.push((id, VelocityLocalizer::new(surface, opts)?));
     }
-    Ok(Prepared { model, links })
+    Ok(Prepared {
+        model,
+        links,
+        particle: particles,
+        choice,
+    })
 }
 
 /// A file's decoded series.
@@ -602,6 +660,9 @@ pub fn localize(
     velcontact_core::on_pool(|| localize_on_pool(s, p, series, name, progress, sink))
 }
 
+/// One link's particle-filter estimates (world frame), one per step.
+type FilterSeries = Vec<Option<Vector3<f64>>>;
+
 /// [`localize`] on a thread of the pool that runs it.
 fn localize_on_pool(
     s: &Settings,
@@ -661,7 +722,7 @@ fn localize_on_pool(
     #[allow(clippy::type_complexity)]
     let bt = |k: usize| base.as_ref().and_then(|b| b[k].as_ref().ok().map(|x| x.1));
     // The particle filter runs over the whole series first (it is batch).
-    let filtered: Option<Vec<Vec<Option<Vector3<f64>>>>> = if s.particle {
+    let filtered: Option<Vec<Option<FilterSeries>>> = if p.particle.iter().any(|&x| x) {
         let idx: Vec<usize> = (0..steps).filter(|&k| usable[k]).collect();
         let qs: Vec<f64> = idx
             .iter()
@@ -679,7 +740,11 @@ fn localize_on_pool(
             .as_ref()
             .map(|_| idx.iter().map(|&k| bt(k).expect("usable")).collect());
         let mut per_link = Vec::new();
-        for (id, loc) in &p.links {
+        for ((id, loc), &on) in p.links.iter().zip(&p.particle) {
+            if !on {
+                per_link.push(None);
+                continue;
+            }
             let fo: FilterOptions = SpatialLocalizer::default_filter_options(loc.surface());
             let sl = SpatialLocalizer::new(loc.surface().clone(), *id, Some(fo))?;
             let est = sl.localize_series(m, &qs, &qds, &flags, bps.as_deref(), bts.as_deref())?;
@@ -687,7 +752,7 @@ fn localize_on_pool(
             for (j, &k) in idx.iter().enumerate() {
                 full[k] = est[j];
             }
-            per_link.push(full);
+            per_link.push(Some(full));
         }
         Some(per_link)
     } else {
@@ -820,9 +885,10 @@ fn localize_on_pool(
                     Some(&mut slot.cands),
                 )?;
                 let pose = slot.pose;
-                let (local, world) = match &filtered {
+                let by_filter = filtered.as_ref().and_then(|f| f[li].as_ref());
+                let (local, world) = match by_filter {
                     Some(f) => {
-                        let w = f[li][k];
+                        let w = f[k];
                         (
                             w.map(|w| pose.inverse_transform_point(&Point3::from(w)).coords),
                             w,
@@ -844,6 +910,16 @@ fn localize_on_pool(
                         world,
                         n_candidates: st.num_candidates,
                         flag: st.flag,
+                        probability: if by_filter.is_some() {
+                            f64::NAN
+                        } else {
+                            st.probability
+                        },
+                        alternative: if by_filter.is_some() {
+                            None
+                        } else {
+                            st.alternatives[0].map(|a| (a.point, a.probability))
+                        },
                     },
                     &pose,
                     &StepCandidates {
@@ -947,7 +1023,8 @@ fn step_kinematics(
 }
 
 /// The CSV header.
-pub const CSV_HEADER: &str = "t,link,in_contact,x,y,z,wx,wy,wz,n_candidates,flag";
+pub const CSV_HEADER: &str =
+    "t,link,in_contact,x,y,z,wx,wy,wz,n_candidates,flag,p,alt_x,alt_y,alt_z,alt_p";
 
 /// Writes one CSV row (no allocation: numbers are formatted into a stack
 /// buffer, with the same text as `{:.9}`, and written at once).
@@ -980,8 +1057,27 @@ pub fn write_csv_row(w: &mut impl Write, link: &str, r: &Row) -> std::io::Result
     l.push_u64(r.n_candidates as u64);
     l.push(b",");
     l.push(r.flag.name().as_bytes());
-    l.push(b"\n");
-    w.write_all(l.as_bytes())
+    let mut l2 = Line::default();
+    let num = |l: &mut Line, x: f64| {
+        l.push(b",");
+        if x.is_finite() {
+            l.push_f64_9(x);
+        } else {
+            l.push(b"nan");
+        }
+    };
+    num(&mut l2, r.probability);
+    match r.alternative {
+        Some((a, p)) => {
+            for x in [a.x, a.y, a.z, p] {
+                num(&mut l2, x);
+            }
+        }
+        None => l2.push(b",nan,nan,nan,nan"),
+    }
+    l2.push(b"\n");
+    w.write_all(l.as_bytes())?;
+    w.write_all(l2.as_bytes())
 }
 
 /// `<path>.tmp` beside `path`.
@@ -1181,6 +1277,11 @@ pub fn run(args: &Args) -> Result<bool> {
             }
         }
     }
+    if first_error.is_none() || many {
+        for c in &prepared.choice {
+            eprintln!("velcontact: {c}");
+        }
+    }
     match first_error {
         Some(e) if !many => Err(e),
         Some(_) => bail!("{failed} of {} inputs failed (see above)", jobs.len()),
@@ -1215,6 +1316,8 @@ mod tests {
                 world: local.map(|v| v * 2.0),
                 n_candidates: 224,
                 flag,
+                probability: if local.is_some() { 0.75 } else { f64::NAN },
+                alternative: local.map(|v| (v * 3.0, 0.25)),
             };
             let mut got = Vec::new();
             write_csv_row(&mut got, "foot_link", &r).unwrap();
@@ -1230,7 +1333,16 @@ mod tests {
                     None => want += ",nan,nan,nan",
                 }
             }
-            want += &format!(",224,{}\n", flag.name());
+            want += &format!(",224,{}", flag.name());
+            match r.alternative {
+                Some((a, p)) => {
+                    want += &format!(
+                        ",{:.9},{:.9},{:.9},{:.9},{:.9}\n",
+                        r.probability, a.x, a.y, a.z, p
+                    )
+                }
+                None => want += ",nan,nan,nan,nan,nan\n",
+            }
             assert_eq!(String::from_utf8(got).unwrap(), want);
         }
     }
