@@ -191,3 +191,51 @@ def test_json_encoded_messages(binary: Path, tmp_path: Path) -> None:
     # JSON and CDR give the same rows (the JSON log has no extra joint).
     assert len(out["json"]) == len(out["cdr"]) > 100
     assert out["json"] == out["cdr"]
+
+
+def test_cli_and_python_defaults_give_one_answer(binary: Path, tmp_path: Path) -> None:
+    """`velcontact localize` with its defaults and the Python defaults
+    (`VelocityLocalizer(Surface.from_link(...)).localize_series`) give the
+    same estimates, posteriors and flags on the bundled log."""
+    import velcontact as vc
+
+    log = ROOT / "examples" / "arm" / "arm.mcap"
+    urdf = ROOT / "examples" / "arm" / "arm.urdf"
+    out_csv = tmp_path / "est.csv"
+    r = subprocess.run(
+        [binary, "localize", log, "--urdf", urdf, "--link", "fore", "--contact-topic", "/contact", "--csv", out_csv],
+        capture_output=True, text=True,
+    )
+    assert r.returncode == 0, r.stderr
+    assert "contact tracker" in r.stderr and "planar" in r.stderr, r.stderr
+    with open(out_csv) as f:
+        rows = list(csv.DictReader(f))
+    # The same joint states and flags, read with the Python readers: header
+    # stamps, velocities from the log, the contact flag in force at each.
+    model = vc.RobotModel.from_urdf(str(urdf))
+    msgs = [m.ros_msg for m in read_ros2_messages(log, topics=["/joint_states"])]
+    stamps = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in msgs])
+    idx = [list(msgs[0].name).index(j) for j in model.joint_names]
+    q = np.array([[m.position[i] for i in idx] for m in msgs])
+    qd = np.array([[m.velocity[i] for i in idx] for m in msgs])
+    contact = sorted(
+        (m.ros_msg.header.stamp.sec * 10**9 + m.ros_msg.header.stamp.nanosec if hasattr(m.ros_msg, "header") else m.log_time_ns, m.ros_msg.data)
+        for m in read_ros2_messages(log, topics=["/contact"])
+    )
+    cs = np.array([c[0] for c in contact])
+    cv = np.array([c[1] for c in contact])
+    k = np.searchsorted(cs, stamps, side="right")
+    in_contact = np.where(k > 0, cv[np.maximum(k - 1, 0)], False)
+    t = (stamps - stamps[0]) * 1e-9
+    loc = vc.VelocityLocalizer(vc.Surface.from_link(model, "fore", spacing=0.002))
+    est, _, flags, alt = loc.localize_series(
+        model.link_twists("fore", q, qd), in_contact, t=t, return_flags=True, return_alternatives=True
+    )
+    assert len(rows) == len(est)
+    got = np.array([[float(r["x"]), float(r["y"]), float(r["z"])] for r in rows])
+    assert [r["in_contact"] == "1" for r in rows] == list(in_contact)
+    assert in_contact.sum() > 100
+    np.testing.assert_allclose(got, est, atol=1e-8, equal_nan=True)
+    assert [r["flag"] for r in rows] == list(flags)
+    p = np.array([float(r["p"]) for r in rows])
+    np.testing.assert_allclose(p, alt["probability"], atol=1e-8, equal_nan=True)
