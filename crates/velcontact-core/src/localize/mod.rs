@@ -27,6 +27,7 @@
 //! over the contact.
 
 mod cluster;
+pub mod impact;
 pub mod planar;
 mod position;
 mod spatial;

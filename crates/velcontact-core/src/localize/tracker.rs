@@ -608,51 +608,36 @@ impl ContactTracker {
         Ok(self.emit(twist))
     }
 
-    /// The rate (m/s^2) of the point-speed jump into history step `k`,
-    /// weighed by how fast the link was moving before it relative to after
-    /// (`min(1, |V_before| / |V_after|)` in point speed): an impact stops a
-    /// moving link, while a commanded motion that starts from rest (as
-    /// abrupt, and as likely in the window before a flag) does not.
+    /// The weighed jump rate into history step `k` ([`super::impact`]).
     fn jump_rate(&self, k: usize) -> f64 {
         if k == 0 {
             return 0.0;
         }
-        let (t0, a) = self.history[k - 1];
-        let (t1, b) = self.history[k];
-        let d = Twist::new(b.linear - a.linear, b.angular - a.angular);
-        let (sa, sb) = (self.speed(&a), self.speed(&b));
-        let moving = if sb > 0.0 { (sa / sb).min(1.0) } else { 1.0 };
-        moving * self.speed(&d) / (t1 - t0).max(1e-9)
+        let (t0, a) = &self.history[k - 1];
+        let (t1, b) = &self.history[k];
+        super::impact::jump_rate(self.localizer.surface().radius(), (*t0, a), (*t1, b))
     }
 
-    /// The impact among the history (the flag's step last): the latest step
-    /// whose jump is at least half the largest, if that largest clearly
-    /// stands out (three times the median); else the flag's step. The
-    /// latest, because the window may also hold the start of a commanded
-    /// motion, as abrupt as an impact; bounces after an impact are smaller
-    /// than it.
+    /// The impact among the history (the flag's step last), by
+    /// [`super::impact::find_impact`] over the last
+    /// [`TrackerOptions::lookback`]; the flag's step when none stands out.
     fn find_impact(&mut self) -> (usize, f64) {
         let n = self.history.len();
         let t_flag = self.history[n - 1].0;
         let first = self
             .history
-            .partition_point(|h| h.0 < t_flag - self.options.lookback)
-            .max(1);
-        if first >= n {
-            return (n - 1, 0.0);
-        }
+            .partition_point(|h| h.0 < t_flag - self.options.lookback);
         let mut jumps = std::mem::take(&mut self.jumps);
-        jumps.clear();
-        jumps.extend((first..n).map(|k| self.jump_rate(k)));
-        let max = jumps.iter().copied().fold(0.0, f64::max);
-        let k = jumps.iter().rposition(|&j| j >= 0.5 * max).unwrap_or(0);
-        jumps.sort_by(f64::total_cmp);
-        let median = jumps[jumps.len() / 2];
+        let h = &self.history;
+        let (k, max) = super::impact::find_impact(
+            self.localizer.surface().radius(),
+            first,
+            n,
+            |k| (h[k].0, &h[k].1),
+            &mut jumps,
+        );
         self.jumps = jumps;
-        if !(max > 3.0 * median && max > 0.0) {
-            return (n - 1, max);
-        }
-        (first + k, max)
+        (k.unwrap_or(n - 1), max)
     }
 
     /// Starts the hypotheses at history step `k` (the impact) and replays

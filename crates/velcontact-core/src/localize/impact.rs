@@ -1,0 +1,125 @@
+//! Finding the impact in the twists themselves, rather than trusting the
+//! contact flag's timing (detectors lag, simulators with a collision margin
+//! lead, and aligning a flag to joint-state stamps can shift it by a
+//! sample).
+//!
+//! An impact stops the struck point's normal velocity: the link's twist
+//! jumps. The jump into step `k` is measured in point speed over the
+//! surface, `|dv| + |dw| R`, per second, and weighed by how fast the link
+//! was moving before it relative to after (`min(1, |V_{k-1}| / |V_k|)`, in
+//! the same point speed): an impact stops a moving link, while a commanded
+//! motion that starts from rest is as abrupt and stops nothing.
+
+use crate::spatial::Twist;
+
+/// The largest point speed of twist `tw` over a surface of radius `r`:
+/// `|v| + |w| r` (m/s).
+#[inline]
+pub fn point_speed(tw: &Twist, r: f64) -> f64 {
+    tw.linear.norm() + tw.angular.norm() * r
+}
+
+/// The weighed jump rate (m/s^2) from `(t0, a)` to `(t1, b)` (see the
+/// module docs).
+pub fn jump_rate(r: f64, (t0, a): (f64, &Twist), (t1, b): (f64, &Twist)) -> f64 {
+    let d = Twist::new(b.linear - a.linear, b.angular - a.angular);
+    let (sa, sb) = (point_speed(a, r), point_speed(b, r));
+    let moving = if sb > 0.0 { (sa / sb).min(1.0) } else { 1.0 };
+    moving * point_speed(&d, r) / (t1 - t0).max(1e-9)
+}
+
+/// The impact among steps `first..end` of a series (`at(k)` gives step
+/// `k`'s time and twist; `first >= 1`): the first step of the latest run of
+/// steps whose jumps are at least half the largest, when that largest
+/// clearly stands out (three times the median jump); `None` otherwise. The latest, because the window
+/// before a flag may also hold the start of a commanded motion; bounces
+/// after an impact are smaller than it. Returns the largest jump too.
+/// `scratch` keeps its capacity between calls.
+pub fn find_impact<'a>(
+    r: f64,
+    first: usize,
+    end: usize,
+    at: impl Fn(usize) -> (f64, &'a Twist),
+    scratch: &mut Vec<f64>,
+) -> (Option<usize>, f64) {
+    find_impact_by(r, first, end, at, scratch, true)
+}
+
+/// [`find_impact`] choosing the first step whose jump is at least half the
+/// largest (`latest` false), for a window after a flag that leads: there
+/// the impact comes before its bounces.
+pub fn find_impact_by<'a>(
+    r: f64,
+    first: usize,
+    end: usize,
+    at: impl Fn(usize) -> (f64, &'a Twist),
+    scratch: &mut Vec<f64>,
+    latest: bool,
+) -> (Option<usize>, f64) {
+    scratch.clear();
+    let first = first.max(1);
+    if first >= end {
+        return (None, 0.0);
+    }
+    scratch.extend((first..end).map(|k| jump_rate(r, at(k - 1), at(k))));
+    let max = scratch.iter().copied().fold(0.0, f64::max);
+    let big = |j: f64| j >= 0.5 * max;
+    let mut k = if latest {
+        scratch.iter().rposition(|&j| big(j))
+    } else {
+        scratch.iter().position(|&j| big(j))
+    }
+    .unwrap_or(0);
+    // An impact may spread over a few samples: its first.
+    while latest && k > 0 && big(scratch[k - 1]) {
+        k -= 1;
+    }
+    scratch.sort_by(f64::total_cmp);
+    let median = scratch[scratch.len() / 2];
+    if max > 3.0 * median && max > 0.0 {
+        (Some(first + k), max)
+    } else {
+        (None, max)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+
+    /// A link moving steadily that is stopped at step 30 is found there; the
+    /// same series that starts from rest at step 5 (as abrupt) is not
+    /// misled by the start.
+    #[test]
+    fn finds_the_stop_not_the_start() {
+        let tw: Vec<Twist> = (0..60)
+            .map(|k| {
+                let w = if k < 5 {
+                    0.0
+                } else if k < 30 {
+                    2.0
+                } else {
+                    0.2
+                };
+                Twist::new(Vector3::new(0.0, 0.1 * w, 0.0), Vector3::new(0.0, 0.0, w))
+            })
+            .collect();
+        let t: Vec<f64> = (0..60).map(|k| k as f64 * 1e-3).collect();
+        let mut s = Vec::new();
+        let (k, max) = find_impact(0.2, 1, 60, |k| (t[k], &tw[k]), &mut s);
+        assert_eq!(k, Some(30));
+        assert!(max > 0.0);
+        // Smooth motion: no impact stands out.
+        let smooth: Vec<Twist> = (0..60)
+            .map(|k| {
+                Twist::new(
+                    Vector3::zeros(),
+                    Vector3::new(0.0, 0.0, 1.0 + 0.01 * k as f64),
+                )
+            })
+            .collect();
+        let (k, _) = find_impact(0.2, 1, 60, |k| (t[k], &smooth[k]), &mut s);
+        assert_eq!(k, None);
+    }
+}
