@@ -284,8 +284,10 @@ impl SpatialLocalizer {
     /// ``(T, 3)`` world-frame estimates (NaN outside contact) for ``q``,
     /// ``qd`` ``(T, nq)`` and ``in_contact`` ``(T,)``; ``base_poses``
     /// ``(T, 4, 4)`` or ``(T, 7)`` and ``base_twists`` ``(T, 6)`` (body
-    /// twists ``[v; w]`` of the base) for a floating body. ``t`` is checked
-    /// for length and order. Releases the GIL.
+    /// twists ``[v; w]`` of the base) for a floating body. With ``t``
+    /// (s, increasing) each contact's impact is found in the twists, up to
+    /// 60 ms before the flag rises and 40 ms after, so a flag that lags or
+    /// leads gives the same answer. Releases the GIL.
     #[pyo3(signature = (q, qd, in_contact, *, base_poses = None, base_twists = None, t = None))]
     #[allow(clippy::too_many_arguments)]
     fn localize_series<'py>(
@@ -324,14 +326,23 @@ impl SpatialLocalizer {
         let bt = base_twists
             .map(|b| twists("base_twists", &b, n))
             .transpose()?;
-        if let Some(t) = t {
-            let tv = crate::arrays::vector("t", &t, n)?;
-            velcontact_core::error::check_times("t", &tv).py()?;
+        let tv = t
+            .map(|t| crate::arrays::vector("t", &t, n).map(|c| c.into_owned()))
+            .transpose()?;
+        if let Some(tv) = &tv {
+            velcontact_core::error::check_times("t", tv).py()?;
         }
         let est = py
             .detach(|| {
-                self.inner
-                    .localize_series(m, &qs, &qds, &in_contact, bp.as_deref(), bt.as_deref())
+                self.inner.localize_series_timed(
+                    m,
+                    &qs,
+                    &qds,
+                    &in_contact,
+                    tv.as_deref(),
+                    bp.as_deref(),
+                    bt.as_deref(),
+                )
             })
             .py()?;
         let flat: Vec<f64> = est

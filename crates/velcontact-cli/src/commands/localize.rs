@@ -747,7 +747,16 @@ fn localize_on_pool(
             }
             let fo: FilterOptions = SpatialLocalizer::default_filter_options(loc.surface());
             let sl = SpatialLocalizer::new(loc.surface().clone(), *id, Some(fo))?;
-            let est = sl.localize_series(m, &qs, &qds, &flags, bps.as_deref(), bts.as_deref())?;
+            let ts: Vec<f64> = idx.iter().map(|&k| t[k]).collect();
+            let est = sl.localize_series_timed(
+                m,
+                &qs,
+                &qds,
+                &flags,
+                Some(&ts),
+                bps.as_deref(),
+                bts.as_deref(),
+            )?;
             let mut full = vec![None; steps];
             for (j, &k) in idx.iter().enumerate() {
                 full[k] = est[j];
