@@ -90,3 +90,39 @@ def test_projection_onto_the_surface(cylinder) -> None:
     assert max(errs) < 5e-3, np.round(np.array(errs) * 1e3, 1)
     with pytest.raises(TypeError):
         vc.SpatialLocalizer(m, "cylinder", surface, project_to_surface="yes")
+
+
+@pytest.mark.parametrize("variant", sorted(VARIANTS))
+def test_flag_timing_does_not_change_the_spatial_answer(variant: str, cylinder) -> None:
+    """A contact flag 1 to 20 ms late or 5 ms early (the scenes start 10 ms
+    before the impact) gives the same estimate at 50 ms after the impact as
+    the flag on time: the impact is found in the twists, so eq. 9 tests the
+    twist from before it (a late flag's twist before the flag is already in
+    contact)."""
+    m, surface = cylinder
+    fall = simulate(**VARIANTS[variant])
+    T = len(fall.t)
+    k0 = int(np.argmax(fall.in_contact))
+    k50 = int(np.searchsorted(fall.t, fall.t[k0] + 0.05 - 1e-9))
+    dt = fall.t[1] - fall.t[0]
+
+    def at50(flags: np.ndarray, seed: int) -> np.ndarray:
+        loc = vc.SpatialLocalizer(m, "cylinder", surface, seed=seed)
+        est = loc.localize_series(
+            np.zeros((T, 0)), np.zeros((T, 0)), flags,
+            base_poses=fall.base_pose, base_twists=fall.base_twist, t=fall.t,
+        )
+        return est[k50]
+
+    for seed in range(3):
+        ref = at50(fall.in_contact, seed)
+        assert np.linalg.norm(ref - fall.contact_world[k50]) < 2e-2
+        for shift_ms in [-5, 1, 5, 20]:
+            k = int(round(shift_ms * 1e-3 / dt))
+            flags = np.roll(fall.in_contact, k)
+            if k > 0:
+                flags[:k] = False
+            else:
+                flags[k:] = fall.in_contact[k:]
+            got = at50(flags, seed)
+            assert np.linalg.norm(got - ref) < 1e-3, (variant, seed, shift_ms, got, ref)

@@ -35,7 +35,12 @@ def test_rectangle_pivoting_on_a_stationary_point() -> None:
     poses = np.array(poses)
     est, counts = pos.localize_series(poses, contact, t, window=5)
     assert est.shape == (T, 3) and counts.shape == (T,)
-    np.testing.assert_allclose(est[20:, :2], np.tile(c[:2], (T - 20, 1)), atol=1e-9)
+    # Exact once the impact has settled: the tracker scores no hypothesis in
+    # the 25 ms after the impact (its settle_time), where the approach along
+    # +y leaves the +y face's zero and the left end's tied, and the filtered
+    # position then converges onto the exact zero set within a few steps.
+    np.testing.assert_allclose(est[32:, :2], np.tile(c[:2], (T - 32, 1)), atol=1e-9)
+    assert not np.isnan(est[20:]).any()
     # The outlines at the window's ends meet at the contact.
     verts = np.array([[0, -d / 2], [l, -d / 2], [l, d / 2], [0, d / 2]])
     pts = vc.PositionLocalizer.outline_intersections(verts, poses[30], poses[40])
