@@ -38,10 +38,11 @@ mod zero_set;
 
 pub use cluster::Cluster;
 pub use position::{PositionLocalizer, finite_motion_twist};
-pub use spatial::SpatialLocalizer;
+pub use spatial::{IMPACT_LEAD, IMPACT_LOOKBACK, SpatialLocalizer};
 pub use torque::{ForceModel, TorqueEstimate, TorqueLocalizer, TorqueStatus};
 pub use tracker::{
-    Alternative, ContactTracker, MAX_ALTERNATIVES, TrackFlag, TrackStep, TrackerOptions,
+    Alternative, ContactTracker, MAX_ALTERNATIVES, NOISE_WINDOW, TrackFlag, TrackStep,
+    TrackerOptions,
 };
 pub use velocity::{Candidates, LocalizerOptions, MotionStatus, VelocityLocalizer};
 pub use zero_set::{ZeroSet, extract as extract_zero_set, to_world as zero_set_to_world};
