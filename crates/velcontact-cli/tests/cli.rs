@@ -299,3 +299,26 @@ fn a_urdf_whose_collision_mesh_is_missing_is_a_clear_error() {
     assert!(out.stdout.is_empty(), "no half output on standard output");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A contact topic of another type is an error that names the topic, the
+/// type expected and the type found (it used to be decoded from each
+/// payload's first byte, and the run ended with no contacts and exit 0).
+#[test]
+fn localize_checks_the_type_of_every_topic_it_decodes() {
+    let out = bin()
+        .arg("localize")
+        .arg(example("arm.mcap"))
+        .arg("--urdf")
+        .arg(example("arm.urdf"))
+        .args(["--link", "fore", "--contact-topic", "/joint_states"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("'/joint_states'")
+            && err.contains("expected std_msgs/msg/Bool")
+            && err.contains("found sensor_msgs/msg/JointState"),
+        "{err}"
+    );
+}

@@ -544,7 +544,42 @@ fn decode_on_pool(bytes: &[u8], name: &str, s: &Settings, model: &Model) -> Resu
             bail!("{name}: no topic '{t}' in the log");
         }
     }
+    // Every topic decoded must carry the type it is decoded as: a contact
+    // flag is read from a payload's first byte, so a topic of another type
+    // would give flags from noise, silently.
+    for (topic, want) in [
+        (Some(&s.joint_topic), "sensor_msgs/msg/JointState"),
+        (s.contact_topic.as_ref(), "std_msgs/msg/Bool"),
+        (s.base_odom_topic.as_ref(), "nav_msgs/msg/Odometry"),
+        (s.base_pose_topic.as_ref(), "geometry_msgs/msg/PoseStamped"),
+        (
+            s.base_twist_topic.as_ref(),
+            "geometry_msgs/msg/TwistStamped",
+        ),
+    ] {
+        let Some(topic) = topic else { continue };
+        let Some(st) = out.scan.topics.get(topic) else {
+            continue;
+        };
+        if !schema_matches(&st.schema, want) {
+            bail!(
+                "{name}: topic '{topic}': expected {want}, found {}",
+                if st.schema.is_empty() {
+                    "no schema"
+                } else {
+                    st.schema.as_str()
+                }
+            );
+        }
+    }
     Ok(out)
+}
+
+/// Whether a schema name is the ROS 2 type `want` (`pkg/msg/Type`),
+/// also written `pkg/Type`; a log with no schema names (schemaless JSON)
+/// cannot be checked and passes.
+fn schema_matches(schema: &str, want: &str) -> bool {
+    schema.is_empty() || schema == want || schema == want.replace("/msg/", "/")
 }
 
 /// The base state at `t` from samples sorted by time: poses interpolated
