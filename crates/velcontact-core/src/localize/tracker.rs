@@ -41,6 +41,7 @@
 
 use nalgebra::Vector3;
 
+use super::cluster::UnionFind;
 use super::velocity::{Candidates, MotionStatus, VelocityLocalizer};
 use crate::geometry::{Piece, SampleKind};
 use crate::spatial::{Twist, normal_velocity_row};
@@ -276,9 +277,6 @@ struct Track {
     var: f64,
     cov_pv: f64,
     var_v: f64,
-    /// The exact zero-set point it last matched: the estimate it reports
-    /// (the filtered `point` serves prediction and association only).
-    zero: Vector3<f64>,
 }
 
 impl Track {
@@ -312,7 +310,7 @@ impl Hypo {
 #[derive(Clone, Debug, Default)]
 struct GroupScratch {
     kind: Vec<(bool, u32, Vector3<f64>, Vector3<f64>)>,
-    parent: Vec<u32>,
+    uf: UnionFind,
     order: Vec<u32>,
     slot: Vec<u32>,
     sums: Vec<(Vector3<f64>, usize, f64, u32)>,
@@ -364,7 +362,6 @@ fn absorb(t: &mut Track, h: &Hypo, pred: Vector3<f64>, mv: f64, vcap: f64) {
     t.is_cone = h.is_cone;
     t.seen = true;
     t.unseen = 0.0;
-    t.zero = h.point;
 }
 
 /// The standard normal CDF, to about 1e-7 (Numerical Recipes' `erfc`).
@@ -424,6 +421,9 @@ pub struct ContactTracker {
     jumps: Vec<f64>,
     /// Grouping of the zero set (scratch).
     group: GroupScratch,
+    /// Per surface piece: for an edge, which of its two normals the link's
+    /// motion can observe (fixed by the surface; others unused).
+    edge_seen: Vec<[bool; 2]>,
     /// Exponential average (m^2/s^2) of the squared `c_n` of the best face
     /// hypothesis at its predicted place, over [`NOISE_WINDOW`].
     resid: f64,
@@ -432,7 +432,24 @@ pub struct ContactTracker {
 impl ContactTracker {
     /// A tracker over a localizer.
     pub fn new(localizer: VelocityLocalizer, options: TrackerOptions) -> Self {
+        let s = localizer.surface();
+        let edge_seen = s
+            .pieces()
+            .iter()
+            .map(|p| match p {
+                Piece::Edge { ends, normals, .. } => normals.map(|m| {
+                    ends.iter().any(|e| {
+                        s.row_observable(
+                            &normal_velocity_row(e, &m),
+                            crate::geometry::OBSERVABLE_TOL,
+                        )
+                    })
+                }),
+                _ => [false; 2],
+            })
+            .collect();
         Self {
+            edge_seen,
             localizer,
             options,
             candidates: Candidates::default(),
@@ -510,8 +527,7 @@ impl ContactTracker {
 
     /// The point-speed scale of a twist: `|v| + |w| R`.
     fn speed(&self, tw: &Twist) -> f64 {
-        let r = self.localizer.surface().radius();
-        tw.linear.norm() + tw.angular.norm() * r
+        super::impact::point_speed(tw, self.localizer.surface().radius())
     }
 
     /// The standard deviation (m/s) of `c_n` for a motion of largest point
@@ -690,8 +706,7 @@ impl ContactTracker {
     /// cone. Each part's hypothesis is its point nearest the part's mean.
     /// Without a zero set (sampled candidates): the clusters, with the kind
     /// of their nearest candidate sample.
-    fn gather(&mut self, tw: &Twist) {
-        let _ = tw;
+    fn gather(&mut self) {
         self.hypos.clear();
         let s = self.localizer.surface();
         let c = &self.candidates;
@@ -708,16 +723,8 @@ impl ContactTracker {
                 let mut second = normal;
                 let mut class = u32::MAX; // flat: grouped by normal
                 match piece {
-                    Some(Piece::Edge { ends, normals, .. }) => {
-                        let seen = normals.map(|m| {
-                            ends.iter().any(|e| {
-                                s.row_observable(
-                                    &normal_velocity_row(e, &m),
-                                    crate::geometry::OBSERVABLE_TOL,
-                                )
-                            })
-                        });
-                        match seen {
+                    Some(Piece::Edge { normals, .. }) => {
+                        match self.edge_seen[zs.pieces[i] as usize] {
                             [true, true] => {
                                 cone = true;
                                 normal = normals[0];
@@ -737,15 +744,7 @@ impl ContactTracker {
                 }
                 sc.kind.push((cone, class, normal, second));
             }
-            sc.parent.clear();
-            sc.parent.extend(0..n as u32);
-            fn find(p: &mut [u32], mut x: u32) -> u32 {
-                while p[x as usize] != x {
-                    p[x as usize] = p[p[x as usize] as usize];
-                    x = p[x as usize];
-                }
-                x
-            }
+            sc.uf.reset(n);
             let same = |a: &(bool, u32, Vector3<f64>, Vector3<f64>),
                         b: &(bool, u32, Vector3<f64>, Vector3<f64>)| {
                 a.0 == b.0 && a.1 == b.1 && (a.1 != u32::MAX || a.2.dot(&b.2) > 1.0 - 1e-9)
@@ -753,8 +752,7 @@ impl ContactTracker {
             for seg in &zs.segments {
                 let (x, y) = (seg[0], seg[1]);
                 if same(&sc.kind[x as usize], &sc.kind[y as usize]) {
-                    let (rx, ry) = (find(&mut sc.parent, x), find(&mut sc.parent, y));
-                    sc.parent[rx.max(ry) as usize] = rx.min(ry);
+                    sc.uf.union(x, y);
                 }
             }
             // Points at the same place (shared by neighbouring pieces).
@@ -773,11 +771,7 @@ impl ContactTracker {
                     if (zs.points[a] - zs.points[b]).norm_squared() <= tol2
                         && same(&sc.kind[a], &sc.kind[b])
                     {
-                        let (ra, rb) = (
-                            find(&mut sc.parent, a as u32),
-                            find(&mut sc.parent, b as u32),
-                        );
-                        sc.parent[ra.max(rb) as usize] = ra.min(rb);
+                        sc.uf.union(a as u32, b as u32);
                     }
                 }
             }
@@ -786,7 +780,7 @@ impl ContactTracker {
             sc.slot.clear();
             sc.slot.resize(n, u32::MAX);
             for i in 0..n {
-                let r = find(&mut sc.parent, i as u32) as usize;
+                let r = sc.uf.find(i as u32) as usize;
                 if sc.slot[r] == u32::MAX {
                     sc.slot[r] = sc.sums.len() as u32;
                     sc.sums
@@ -797,7 +791,7 @@ impl ContactTracker {
                 e.1 += 1;
             }
             for i in 0..n {
-                let r = find(&mut sc.parent, i as u32) as usize;
+                let r = sc.uf.find(i as u32) as usize;
                 let e = &mut sc.sums[sc.slot[r] as usize];
                 let d = (zs.points[i] - e.0 / e.1 as f64).norm_squared();
                 if d < e.2 {
@@ -868,8 +862,15 @@ impl ContactTracker {
     /// standard deviations. A piece whose `c_n` stays within the noise
     /// whatever the motion (a face the link never moves along its normal)
     /// then scores about zero: it is no evidence.
-    fn llr(&self, tr: &Track, p: &Vector3<f64>, tw: &Twist, vmax: f64, slide: f64, dt: f64) -> f64 {
-        let sigma = self.sigma(vmax);
+    fn llr(
+        &self,
+        tr: &Track,
+        p: &Vector3<f64>,
+        tw: &Twist,
+        sigma: f64,
+        slide: f64,
+        dt: f64,
+    ) -> f64 {
         let r = self.localizer.surface().radius();
         let u = tw.point_velocity(p);
         let (ln_model, rho) = if tr.is_cone {
@@ -911,7 +912,7 @@ impl ContactTracker {
     /// conservative model that weighs hypotheses against each other: the
     /// position follows the measured scatter, so exact data give the exact
     /// zero set and noisy data a filtered one.
-    fn meas_var(&self, h: &Hypo, tw: &Twist, _model_sigma: f64, r: f64) -> f64 {
+    fn meas_var(&self, h: &Hypo, tw: &Twist, r: f64) -> f64 {
         let vmax = self.speed(tw).max(1e-300);
         let sigma = self.resid.sqrt().max(1e-12 * vmax);
         let sd = if h.is_cone {
@@ -960,7 +961,7 @@ impl ContactTracker {
         if self.candidates.status != MotionStatus::Ok {
             return;
         }
-        self.gather(tw);
+        self.gather();
         let s = self.localizer.surface();
         let r = s.radius().max(1e-9);
         let w = tw.angular.norm();
@@ -989,7 +990,7 @@ impl ContactTracker {
         for i in 0..if at_impact { 0 } else { self.tracks.len() } {
             let tr = self.tracks[i];
             let pred = tr.point + tr.velocity * dt;
-            let l = self.llr(&tr, &pred, tw, vmax, slide, dt);
+            let l = self.llr(&tr, &pred, tw, sigma, slide, dt);
             self.tracks[i].score += l;
         }
         // The data's noise: the best face hypothesis' `c_n` where it was
@@ -1038,7 +1039,7 @@ impl ContactTracker {
             if best.1 != usize::MAX {
                 used[best.1] = true;
                 let h = self.hypos[best.1];
-                let mv = self.meas_var(&h, tw, sigma, r);
+                let mv = self.meas_var(&h, tw, r);
                 let t = &mut self.tracks[i];
                 absorb(t, &h, pred, mv, vcap);
             } else {
@@ -1071,7 +1072,7 @@ impl ContactTracker {
             if best.1 != usize::MAX {
                 used[best.1] = true;
                 let h = self.hypos[best.1];
-                let mv = self.meas_var(&h, tw, sigma, r);
+                let mv = self.meas_var(&h, tw, r);
                 let t = &mut self.tracks[i];
                 t.velocity = Vector3::zeros();
                 let at = t.point;
@@ -1179,10 +1180,9 @@ impl ContactTracker {
                 eq9,
                 seen: true,
                 unseen: 0.0,
-                var: self.meas_var(&h, tw, sigma, r),
+                var: self.meas_var(&h, tw, r),
                 cov_pv: 0.0,
                 var_v: vmax * vmax,
-                zero: h.point,
             });
         }
         // Merge tracks that met (keep the more probable; their odds add),
