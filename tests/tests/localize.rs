@@ -667,9 +667,21 @@ fn random_sampling_is_seeded_and_area_weighted() {
 
 #[test]
 fn tracker_follows_a_sliding_contact_through_a_pause() {
+    // With a zero noise floor exact twists give the exact zero set; with
+    // the default floor (1e-4 m/s) the track is filtered, within 0.5 mm.
+    for (floor, tol) in [(0.0, 1e-9), (TrackerOptions::default().noise_floor, 5e-4)] {
+        sliding_contact_through_a_pause(floor, tol);
+    }
+}
+
+fn sliding_contact_through_a_pause(noise_floor: f64, tol: f64) {
     let (len, d) = (0.15, 0.01);
     let loc = localizer(Surface::rectangle(len, d, Some(0.001)).unwrap());
-    let mut tr = ContactTracker::new(loc, TrackerOptions::default());
+    let options = TrackerOptions {
+        noise_floor,
+        ..TrackerOptions::default()
+    };
+    let mut tr = ContactTracker::new(loc, options);
     let mut twists = Vec::new();
     let mut flags = Vec::new();
     let mut truth = Vec::new();
@@ -703,12 +715,12 @@ fn tracker_follows_a_sliding_contact_through_a_pause() {
                 if s.flag == TrackFlag::Paused {
                     held += 1;
                     assert!(
-                        (e - p).norm() < 1e-9,
+                        (e - p).norm() < tol,
                         "held estimate at the contact at step {k}"
                     );
                 } else {
                     assert!(
-                        (e - p).norm() < 1e-9,
+                        (e - p).norm() < tol,
                         "step {k}: {e:?} vs {p:?} ({:?})",
                         s.flag
                     );

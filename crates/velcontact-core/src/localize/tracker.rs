@@ -76,7 +76,10 @@ pub struct TrackerOptions {
     /// point speed (velocity noise, soft-contact compression, model error).
     /// Default 0.01.
     pub noise: f64,
-    /// A floor (m/s) on that standard deviation. Default 1e-4.
+    /// A floor (m/s) on that standard deviation, and on the noise the
+    /// tracks assume when they follow the zero set (so a track is filtered
+    /// even on data that look exact). Default 1e-4; 0 on noiseless
+    /// (simulated) data to follow the exact zero set.
     pub noise_floor: f64,
     /// How long (s) before the contact flag the impact may have happened
     /// (a flag that lags). Default 0.06.
@@ -908,13 +911,21 @@ impl ContactTracker {
     /// motion over the link, `R sigma / v_max`.
     ///
     /// `sigma` here is the noise the data show (the RMS of the best face
-    /// hypothesis' `c_n` in excess of its prediction's), not the
-    /// conservative model that weighs hypotheses against each other: the
-    /// position follows the measured scatter, so exact data give the exact
-    /// zero set and noisy data a filtered one.
+    /// hypothesis' `c_n` in excess of its prediction's), at least
+    /// [`TrackerOptions::noise_floor`], not the conservative model that
+    /// weighs hypotheses against each other: the position follows the
+    /// measured scatter, so noisy data give a filtered zero set, and exact
+    /// data with a zero floor the exact one. The floor keeps a track from
+    /// following the zero set where it runs off while the link barely
+    /// turns: a soft contact's compression rate, or an encoder's
+    /// quantization, over a small `g` moves it by centimetres.
     fn meas_var(&self, h: &Hypo, tw: &Twist, r: f64) -> f64 {
         let vmax = self.speed(tw).max(1e-300);
-        let sigma = self.resid.sqrt().max(1e-12 * vmax);
+        let sigma = self
+            .resid
+            .sqrt()
+            .max(self.options.noise_floor)
+            .max(1e-12 * vmax);
         let sd = if h.is_cone {
             r * sigma / vmax
         } else {
@@ -1027,11 +1038,20 @@ impl ContactTracker {
             // track passing near an edge does not become the edge; the
             // contact moving onto the edge hands its odds over instead
             // (below).
-            let mut best = (gate + 0.5 * vmax * tr.unseen, usize::MAX);
+            // The gate is the larger of the physical one and three standard
+            // deviations of the innovation (the track's predicted spread
+            // and the hypothesis' own): a track that coasted through steps
+            // that told little (the link barely turning) is uncertain, and
+            // finds its contact again on its piece where the physical gate
+            // alone would leave it stranded.
+            let phys = gate + 0.5 * vmax * tr.unseen;
+            let pv = tr.var + 2.0 * dt * tr.cov_pv + dt * dt * tr.var_v;
+            let mut best = (f64::INFINITY, usize::MAX);
             for (j, h) in self.hypos.iter().enumerate().take(256) {
                 let d = (h.point - pred).norm();
                 let same = h.is_cone == tr.is_cone && h.normal_key().dot(&tr.normal_key()) > 0.98;
-                if !used[j] && same && d <= best.0 {
+                let g = phys.max(3.0 * (pv + self.meas_var(h, tw, r)).sqrt());
+                if !used[j] && same && d <= g && d < best.0 {
                     best = (d, j);
                 }
             }
