@@ -81,12 +81,22 @@ def test_localize_series_tracks_a_sliding_contact() -> None:
     tw[20:, 5] = wz
     tw[20:, 1] = -ls[20:] * wz
     contact = np.arange(T) >= 20
-    est, counts, flags = loc.localize_series(tw, contact, t=np.arange(T) * 1e-3, return_flags=True)
+    # Noiseless twists and a zero noise floor: the exact zero set.
+    est, counts, flags = loc.localize_series(
+        tw, contact, t=np.arange(T) * 1e-3, return_flags=True, noise_floor=0.0
+    )
     assert est.shape == (T, 3) and counts.shape == (T,)
     assert np.isnan(est[:20]).all()
     np.testing.assert_allclose(est[20:, 0], ls[20:], atol=1e-9)
     np.testing.assert_allclose(est[20:, 1], 0.005, atol=1e-12)
     assert flags[20] in ("acquired", "ambiguous") and flags[-1] == "tracked"
+    # The default floor (1e-4 m/s) filters the track: within 0.5 mm.
+    est, _ = loc.localize_series(tw, contact, t=np.arange(T) * 1e-3)
+    np.testing.assert_allclose(est[20:, 0], ls[20:], atol=5e-4)
+    with pytest.raises(vc.InvalidInputError, match="tracker_options"):
+        loc.localize_series(tw, contact, noise_flor=0.0)
+    with pytest.raises(vc.InvalidInputError, match="outlier"):
+        loc.localize_series(tw, contact, outlier=2.0)
 
 
 def test_restrict_and_bad_input() -> None:

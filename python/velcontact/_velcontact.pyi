@@ -244,12 +244,17 @@ class VelocityLocalizer:
         t: _ArrayLike | None = None,
         return_flags: bool = False,
         return_alternatives: bool = False,
+        **tracker_options: float,
     ) -> tuple[Any, ...]:
         """Track a contact over ``(T, 6)`` twists; ``in_contact`` is any array that
         casts to bool. Returns ``(estimates, counts)``, then the flags with
         ``return_flags``, then a dict ``probability`` ``(T,)``, ``alternatives``
         ``(T, 3, 3)``, ``alternative_probability`` ``(T, 3)`` with
-        ``return_alternatives``."""
+        ``return_alternatives``. ``tracker_options``: ``noise``,
+        ``noise_floor`` (m/s; 0 follows the exact zero set on noiseless data),
+        ``ambiguity_ratio``, ``switch_penalty``, ``edge_radius``,
+        ``settle_time``, ``lookback``, ``lead``, ``max_jump``,
+        ``pause_fraction``, ``outlier``."""
         ...
     def count_within(self, twists: _ArrayLike, *, eps: float | None = None) -> npt.NDArray[np.int64]: ...
 

@@ -328,7 +328,14 @@ impl VelocityLocalizer {
     /// hypotheses: ``probability`` ``(T,)`` of the estimate,
     /// ``alternatives`` ``(T, 3, 3)`` (the next hypotheses, NaN past the
     /// last) and ``alternative_probability`` ``(T, 3)``.
-    #[pyo3(signature = (twists, in_contact, *, t = None, return_flags = false, return_alternatives = false))]
+    ///
+    /// ``tracker_options``: any of ``noise``, ``noise_floor`` (m/s; 0 on
+    /// noiseless simulated data follows the exact zero set),
+    /// ``ambiguity_ratio``, ``switch_penalty``, ``edge_radius`` (m),
+    /// ``settle_time``, ``lookback``, ``lead`` (s), ``max_jump`` (m),
+    /// ``pause_fraction`` and ``outlier``; the rest keep their defaults.
+    #[pyo3(signature = (twists, in_contact, *, t = None, return_flags = false, return_alternatives = false, **tracker_options))]
+    #[allow(clippy::too_many_arguments)]
     fn localize_series<'py>(
         &self,
         py: Python<'py>,
@@ -337,14 +344,16 @@ impl VelocityLocalizer {
         t: Option<AnyArray<'py>>,
         return_flags: bool,
         return_alternatives: bool,
+        tracker_options: Option<&Bound<'py, pyo3::types::PyDict>>,
     ) -> PyResult<Bound<'py, pyo3::types::PyTuple>> {
+        let options = tracker_options_from(tracker_options)?;
         let (n, d) = rows("twists", &twists, 6)?;
         let in_contact = crate::arrays::flags("in_contact", &in_contact, n)?;
         let times = t
             .map(|a| crate::arrays::vector("t", &a, n).map(|c| c.into_owned()))
             .transpose()?;
         let tw: Vec<Twist> = d.chunks(6).map(Twist::from_slice).collect();
-        let mut tracker = ContactTracker::new(self.inner.clone(), TrackerOptions::default());
+        let mut tracker = ContactTracker::new(self.inner.clone(), options);
         let steps = py
             .detach(|| tracker.track_series(&tw, &in_contact, times.as_deref()))
             .py()?;
@@ -386,6 +395,39 @@ impl VelocityLocalizer {
         });
         Ok(PyArray1::from_vec(py, out))
     }
+}
+
+/// The tracker's options from keyword arguments, each checked by name and
+/// then all together ([`TrackerOptions::validate`]).
+fn tracker_options_from(d: Option<&Bound<'_, pyo3::types::PyDict>>) -> PyResult<TrackerOptions> {
+    let mut o = TrackerOptions::default();
+    if let Some(d) = d {
+        for (k, v) in d.iter() {
+            let key: String = k.extract()?;
+            match key.as_str() {
+                "noise" => o.noise = v.extract()?,
+                "noise_floor" => o.noise_floor = v.extract()?,
+                "ambiguity_ratio" => o.ambiguity_ratio = v.extract()?,
+                "switch_penalty" => o.switch_penalty = v.extract()?,
+                "edge_radius" => o.edge_radius = v.extract()?,
+                "settle_time" => o.settle_time = v.extract()?,
+                "lookback" => o.lookback = v.extract()?,
+                "lead" => o.lead = v.extract()?,
+                "max_jump" => o.max_jump = v.extract()?,
+                "pause_fraction" => o.pause_fraction = v.extract()?,
+                "outlier" => o.outlier = v.extract()?,
+                other => {
+                    return Err(crate::errors::invalid(
+                        "tracker_options",
+                        "noise, noise_floor, ambiguity_ratio, switch_penalty, edge_radius, settle_time, lookback, lead, max_jump, pause_fraction or outlier",
+                        format!("'{other}'"),
+                    ));
+                }
+            }
+        }
+    }
+    o.validate().py()?;
+    Ok(o)
 }
 
 /// Estimates `(T, 3)` and candidate counts `(T,)`.
