@@ -23,53 +23,62 @@ def leg() -> vc.RobotModel:
     return vc.RobotModel.from_urdf_string(ps.urdf())
 
 
-@pytest.fixture(scope="module", params=["cylinder", "wall_edge"])
-def scene(request, tmp_path_factory) -> tuple[str, ps.Run]:
-    return request.param, ps.simulate(request.param, tmp=tmp_path_factory.mktemp("pb"))
+@pytest.fixture(scope="module", params=ps.KINDS)
+def scene(request, tmp_path_factory) -> ps.Scene:
+    return ps.scene(request.param, tmp=tmp_path_factory.mktemp("pb"))
 
 
-def errors(est: np.ndarray, run: ps.Run, mask: np.ndarray) -> np.ndarray:
-    """In-plane error (the scene is planar about z), 1 m where there is no estimate."""
-    e = np.linalg.norm(est[mask, :2] - run.contact_link[mask, :2], axis=1)
-    return np.where(np.isnan(e), 1.0, e)
+# The goals on the median error over sustained contact: a hard contact, and
+# the minitaur's soft one (its zero set trails the contact by the
+# compression rate over the link's turning rate).
+MEDIAN_GOAL = {"cylinder": 0.5e-3, "wall_edge": 0.5e-3, "minitaur": 3e-3}
 
 
-def test_the_scene_slides_along_the_shin(scene) -> None:
-    kind, run = scene
+def test_the_scene_slides_along_the_link(scene) -> None:
+    run = scene.run
     sus = ps.sustained(run)
     assert sus.sum() > 1000
-    xs = run.contact_link[sus, 0]
-    assert xs.min() < 0.115 and xs.max() > 0.29, "the contact slides from x = 0.11 m to the tip"
+    along = run.contact_link[sus, 0 if scene.kind != "minitaur" else 2]
+    lo, hi = {"minitaur": (0.05, 0.16)}.get(scene.kind, (0.115, 0.29))
+    assert along.min() < lo and along.max() > hi, "the contact slides along the link"
 
 
-def test_same_answer_at_every_spacing(scene, leg) -> None:
+def test_same_answer_at_every_spacing(scene) -> None:
     """The spacing sets resolution only: the estimates agree to within the
-    spacing at every step of sustained contact but a few, and the median
-    error is that of a hard contact."""
-    kind, run = scene
-    tw = leg.link_twists("shin", run.q, run.qd)
+    spacing at every step of sustained contact but a few; the median error
+    meets its goal and the 95th percentile is within twice the oracle's
+    (the best any choice among the exact zero set could do)."""
+    run = scene.run
+    tw = scene.twists()
     sus = ps.sustained(run)
     ests = {}
+    orc = None
     for s in SPACINGS:
-        loc = vc.VelocityLocalizer(vc.Surface.from_link(leg, "shin", spacing=s))
+        loc = vc.VelocityLocalizer(vc.Surface.from_link(scene.model, scene.link, spacing=s))
+        if orc is None:
+            orc = np.percentile(scene.errors(ps.oracle(scene, loc), sus), 95)
         est, _ = loc.localize_series(tw, run.in_contact, t=run.t)
         ests[s] = est
-        assert np.median(errors(est, run, sus)) <= 0.5e-3, (kind, s)
+        e = scene.errors(est, sus)
+        assert np.median(e) <= MEDIAN_GOAL[scene.kind], (scene.kind, s, np.median(e))
+        assert np.percentile(e, 95) <= 2.0 * orc, (scene.kind, s, np.percentile(e, 95), orc)
     ref = ests[0.001]
+    ax = list(scene.plane)
     for s, est in ests.items():
-        d = np.linalg.norm(est[sus, :2] - ref[sus, :2], axis=1)
+        d = np.linalg.norm(est[sus][:, ax] - ref[sus][:, ax], axis=1)
         off = np.mean(~(d <= max(s, 0.001)))
-        assert off <= 0.01, (kind, s, off)
+        assert off <= 0.01, (scene.kind, s, off)
 
 
-def _flag_shift_agreement(scene, leg, shifts) -> None:
-    kind, run = scene
-    tw = leg.link_twists("shin", run.q, run.qd)
-    loc = vc.VelocityLocalizer(vc.Surface.from_link(leg, "shin", spacing=0.002))
+def _flag_shift_agreement(scene: ps.Scene, shifts) -> None:
+    run = scene.run
+    tw = scene.twists()
+    loc = vc.VelocityLocalizer(vc.Surface.from_link(scene.model, scene.link, spacing=0.002))
     t_impact = run.t[np.argmax(run.in_contact)]
     t_end = run.t[len(run.t) - 1 - np.argmax(run.in_contact[::-1])]
     later = (run.t > t_impact + 0.1) & (run.t < t_end - 0.05) & run.in_contact
     ref, _ = loc.localize_series(tw, run.in_contact, t=run.t)
+    ax = list(scene.plane)
     for shift_ms in shifts:
         k = shift_ms  # 1 kHz: one step a millisecond
         flags = np.roll(run.in_contact, k)
@@ -78,21 +87,21 @@ def _flag_shift_agreement(scene, leg, shifts) -> None:
         else:
             flags[k:] = False
         est, _ = loc.localize_series(tw, flags, t=run.t)
-        d = np.linalg.norm(est[later, :2] - ref[later, :2], axis=1)
-        # Measured: at least 98% of the steps on either scene (docs/ACCURACY.md).
-        assert np.mean(d <= 1e-3) >= 0.97, (kind, shift_ms)
+        d = np.linalg.norm(est[later][:, ax] - ref[later][:, ax], axis=1)
+        # Measured: at least 98% of the steps on every scene (docs/ACCURACY.md).
+        assert np.mean(d <= 1e-3) >= 0.97, (scene.kind, shift_ms)
 
 
-def test_flag_timing_does_not_change_the_answer(scene, leg) -> None:
+def test_flag_timing_does_not_change_the_answer(scene) -> None:
     """A contact flag up to 50 ms late or 20 ms early gives the same
     estimates from 100 ms after the impact on."""
-    _flag_shift_agreement(scene, leg, [-20, -5, -1, 1, 5, 20, 50])
+    _flag_shift_agreement(scene, [-20, -5, -1, 1, 5, 20, 50])
 
 
-def test_ambiguity_comes_with_alternatives(scene, leg) -> None:
-    kind, run = scene
-    tw = leg.link_twists("shin", run.q, run.qd)
-    loc = vc.VelocityLocalizer(vc.Surface.from_link(leg, "shin", spacing=0.002))
+def test_ambiguity_comes_with_alternatives(scene) -> None:
+    run = scene.run
+    tw = scene.twists()
+    loc = vc.VelocityLocalizer(vc.Surface.from_link(scene.model, scene.link, spacing=0.002))
     est, _, flags, alt = loc.localize_series(
         tw, run.in_contact.astype(int), t=run.t, return_flags=True, return_alternatives=True
     )
@@ -112,38 +121,67 @@ def test_ambiguity_comes_with_alternatives(scene, leg) -> None:
     assert (p[sure] > 0.5).all()
 
 
-def test_minitaur_as_shipped_keeps_its_planar_faces_unobservable() -> None:
-    """pybullet_data's minitaur rounds pi/2 in its motor origins
-    (rpy="1.57075 0 0"), which tilts the motor axes by 5e-5 rad from the
-    knee's: the shank's faces normal to the leg plane must still count as
-    unobservable, and perturbing the origins by 1e-3 rad must not change
-    which faces count."""
-    path = Path(pybullet_data.getDataPath()) / "quadruped" / "minitaur.urdf"
-    model = vc.RobotModel.from_urdf(str(path), package_dirs=[str(path.parent)])
-    link = "lower_leg_front_leftR_link"
-    s = vc.Surface.from_link(model, link, spacing=0.002)
-    obs = s.observable
-    assert 0 < (~obs).sum() < len(s)
-    text = path.read_text()
-    rng = np.random.default_rng(0)
+def _jittered_minitaur(tmp_path: Path, seed: int = 0) -> vc.RobotModel:
+    """pybullet_data's minitaur with every origin's rpy moved by up to
+    1e-3 rad (its collision shapes are primitives: no mesh to resolve)."""
+    import re
+
+    path = ps.minitaur_urdf()
+    rng = np.random.default_rng(seed)
 
     def jitter(m) -> str:
         r, p, y = (float(v) for v in m.group(1).split())
         d = rng.uniform(-1e-3, 1e-3, 3)
         return f'rpy="{r + d[0]} {p + d[1]} {y + d[2]}"'
 
-    import re
+    out = tmp_path / "minitaur_jitter.urdf"
+    out.write_text(re.sub(r'rpy="([^"]+)"', jitter, path.read_text()))
+    return vc.RobotModel.from_urdf(str(out), package_dirs=[str(path.parent)])
 
-    perturbed = re.sub(r'rpy="([^"]+)"', jitter, text)
-    tmp = path.parent / "_velcontact_minitaur_jitter.urdf"
-    try:
-        tmp.write_text(perturbed)
-        m2 = vc.RobotModel.from_urdf(str(tmp), package_dirs=[str(path.parent)])
-    finally:
-        tmp.unlink(missing_ok=True)
-    s2 = vc.Surface.from_link(m2, link, spacing=0.002)
+
+def test_minitaur_as_shipped_keeps_its_planar_faces_unobservable(tmp_path) -> None:
+    """pybullet_data's minitaur rounds pi/2 in its motor origins
+    (rpy="1.57075 0 0"), which tilts the motor axes by 5e-5 rad from the
+    knee's: the shank's faces normal to the leg plane must still count as
+    unobservable, and perturbing the origins by 1e-3 rad must not change
+    which faces count."""
+    path = ps.minitaur_urdf()
+    model = vc.RobotModel.from_urdf(str(path), package_dirs=[str(path.parent)])
+    link = ps.MINITAUR_SHANK
+    s = vc.Surface.from_link(model, link, spacing=0.002)
+    obs = s.observable
+    assert 0 < (~obs).sum() < len(s)
+    s2 = vc.Surface.from_link(_jittered_minitaur(tmp_path), link, spacing=0.002)
     assert len(s2) == len(s)
     assert (s2.observable == obs).all()
+
+
+def test_minitaur_answer_survives_urdf_rounding(tmp_path) -> None:
+    """The stair scene, simulated with the URDF as shipped, localized with
+    models whose every origin is off by up to 1e-3 rad (three draws). Such
+    a model is wrong by that much, and its zero set moves by the error in
+    `c_n` over the turning rate: where the shank turns faster than
+    0.1 rad/s the estimates agree with the shipped model's within 2 mm
+    (measured: within 1.7 mm, the median 0.2-0.5 mm); everywhere they meet
+    the same goals against the truth (measured medians 0.2-0.7 mm, 95th
+    percentiles 1.9-5.4 mm, against 0.5 and 4.2 mm as shipped)."""
+    sc = ps.scene("minitaur")
+    run = sc.run
+    sus = ps.sustained(run)
+    loc = vc.VelocityLocalizer(vc.Surface.from_link(sc.model, sc.link, spacing=0.002))
+    ref, _ = loc.localize_series(sc.twists(), run.in_contact, t=run.t)
+    orc = np.percentile(sc.errors(ps.oracle(sc, loc), sus), 95)
+    turning = sus & (np.linalg.norm(sc.twists()[:, 3:], axis=1) > 0.1)
+    assert turning.sum() > 0.7 * sus.sum()
+    ax = list(sc.plane)
+    for seed in range(3):
+        m2 = _jittered_minitaur(tmp_path, seed)
+        loc2 = vc.VelocityLocalizer(vc.Surface.from_link(m2, sc.link, spacing=0.002))
+        est, _ = loc2.localize_series(m2.link_twists(sc.link, run.q, run.qd), run.in_contact, t=run.t)
+        d = np.linalg.norm(est[turning][:, ax] - ref[turning][:, ax], axis=1)
+        assert np.mean(d <= 2e-3) >= 0.97, (seed, np.percentile(d, [50, 95, 100]))
+        e = sc.errors(est, sus)
+        assert np.median(e) <= MEDIAN_GOAL["minitaur"] and np.percentile(e, 95) <= 2.0 * orc, seed
 
 
 @pytest.mark.parametrize("robot", ["panda", "solo12"])
