@@ -2,6 +2,8 @@
 //! batched over T = 1000 twists, beside a plain sum reduction over the same
 //! buffer (the memory limit) and a naive array-of-structs loop, in the same
 //! run. Surfaces are capsules (a shank) sampled evenly; twists are seeded.
+//! Then the planar tracker over a 1,000-step contact that slides along a
+//! box shin (the whole step: candidates, hypotheses, the estimate).
 
 use std::hint::black_box;
 
@@ -9,7 +11,9 @@ use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_m
 use nalgebra::{Isometry3, Vector3};
 use rayon::prelude::*;
 use velcontact_core::geometry::{SamplingOptions, Surface};
-use velcontact_core::localize::{LocalizerOptions, VelocityLocalizer};
+use velcontact_core::localize::{
+    ContactTracker, LocalizerOptions, TrackerOptions, VelocityLocalizer,
+};
 use velcontact_core::model::CollisionShape;
 use velcontact_core::spatial::Twist;
 
@@ -148,5 +152,59 @@ fn bench(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench);
+/// A 0.30 x 0.04 x 0.04 m box shin turning about z through its end (the
+/// knee) while a contact on its -y face slides from 0.11 m to 0.29 m, at
+/// 1 kHz: 100 free steps approaching the obstacle, then 1,000 in contact.
+fn sliding_shin() -> (Surface, Vec<Twist>, Vec<bool>, Vec<f64>) {
+    let shape = CollisionShape::Box {
+        size: Vector3::new(0.30, 0.04, 0.04),
+    };
+    let surface = Surface::from_shape(
+        &shape,
+        &Isometry3::translation(0.15, 0.0, 0.0),
+        &SamplingOptions {
+            spacing: Some(0.002),
+            ..Default::default()
+        },
+    )
+    .expect("box samples");
+    let (mut tw, mut flags, mut t) = (Vec::new(), Vec::new(), Vec::new());
+    for k in 0..1100 {
+        let time = k as f64 * 1e-3;
+        if k < 100 {
+            // Approaching: the -y face moves towards -y.
+            tw.push(Twist::new(
+                Vector3::new(0.0, -0.05, 0.0),
+                Vector3::new(0.0, 0.0, -0.2),
+            ));
+            flags.push(false);
+        } else {
+            let s = 0.11 + 0.18 * (k - 100) as f64 / 1000.0;
+            let wz = 1.0 + 0.5 * (k as f64 * 0.01).sin();
+            // Zero normal velocity at (s, -0.02, 0): v_y + wz * s = 0.
+            tw.push(Twist::new(
+                Vector3::new(0.05, -wz * s, 0.0),
+                Vector3::new(0.0, 0.0, wz),
+            ));
+            flags.push(true);
+        }
+        t.push(time);
+    }
+    (surface, tw, flags, t)
+}
+
+fn bench_tracker(c: &mut Criterion) {
+    let (surface, tw, flags, t) = sliding_shin();
+    let loc = VelocityLocalizer::new(surface, LocalizerOptions::default()).expect("localizer");
+    let mut g = c.benchmark_group("tracker");
+    g.throughput(Throughput::Elements(tw.len() as u64));
+    g.sample_size(20);
+    g.bench_function("track_series_box_shin_1100_steps", |b| {
+        let mut tr = ContactTracker::new(loc.clone(), TrackerOptions::default());
+        b.iter(|| black_box(tr.track_series(&tw, &flags, Some(&t)).expect("tracks")))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench, bench_tracker);
 criterion_main!(benches);
