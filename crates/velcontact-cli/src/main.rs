@@ -1,9 +1,12 @@
 //! The `velcontact` command.
 //!
-//! Exit codes: `0` done; `1` error (the message names the file, topic,
-//! link or argument); `2` bad arguments (from the argument parser); `3`
-//! done, but some input was skipped (a corrupt or truncated file, an
-//! undecodable message, non-finite values), as listed on standard error.
+//! Exit codes: `0` done (also when a reader closes the pipe the output
+//! goes to, as `| head` does); `1` error (the message names the file,
+//! topic, link or argument); `2` bad arguments (from the argument parser,
+//! or an argument that cannot be used as given: a missing `--link`, an
+//! output that is a directory or the same file as an input); `3` done, but
+//! some input was skipped (a corrupt or truncated file, an undecodable
+//! message, non-finite values), as listed on standard error.
 
 use velcontact_cli::commands;
 
@@ -48,9 +51,10 @@ fn main() -> ExitCode {
     match result {
         Ok(false) => ExitCode::SUCCESS,
         Ok(true) => ExitCode::from(3),
+        Err(e) if commands::is_broken_pipe(&e) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("velcontact: error: {}", commands::report(&e));
-            ExitCode::from(1)
+            ExitCode::from(if commands::is_usage(&e) { 2 } else { 1 })
         }
     }
 }

@@ -322,3 +322,46 @@ fn localize_checks_the_type_of_every_topic_it_decodes() {
         "{err}"
     );
 }
+
+#[test]
+fn usage_mistakes_exit_2_before_any_output() {
+    let log = example("arm.mcap");
+    let urdf = example("arm.urdf");
+    let cases: [&[&str]; 4] = [
+        &["--urdf", urdf.to_str().unwrap()],
+        &["--link", "fore"],
+        &[
+            "--urdf",
+            urdf.to_str().unwrap(),
+            "--link",
+            "fore",
+            "--link",
+            "fore",
+        ],
+        &[
+            "--urdf",
+            urdf.to_str().unwrap(),
+            "--link",
+            "fore",
+            "--floating-base",
+        ],
+    ];
+    for extra in cases {
+        let out = bin()
+            .arg("localize")
+            .arg(&log)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{extra:?}");
+        assert!(
+            out.stdout.is_empty(),
+            "{extra:?}: nothing printed before the error"
+        );
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains("--urdf") || err.contains("--link") || err.contains("--floating-base"),
+            "{err}"
+        );
+    }
+}

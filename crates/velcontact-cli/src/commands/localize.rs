@@ -24,9 +24,11 @@ use velcontact_core::model::{LinkId, LoadOptions, Model};
 use velcontact_core::signal::finite_difference;
 use velcontact_core::spatial::Twist;
 
+use super::UsageError;
 use super::fixed::Line;
 use super::log::{self, BaseSample, Msg, Topics};
-use super::output::McapOut;
+use super::outfile::{Target, check_distinct};
+use super::output::{McapOut, McapSink};
 
 /// Arguments of `velcontact localize`. Options left out fall back to the
 /// `--config` file, then to the defaults shown.
@@ -196,6 +198,8 @@ pub struct Settings {
 impl Settings {
     /// Resolves `args` against their config file.
     pub fn resolve(args: &Args) -> Result<Self> {
+        // Every mistake below is in the arguments or the config: exit 2.
+        let usage = |m: String| anyhow::Error::new(UsageError(m));
         let cfg: Config = match &args.config {
             Some(p) => {
                 let text = std::fs::read_to_string(p)
@@ -216,7 +220,7 @@ impl Settings {
             .urdf
             .clone()
             .or(cfg.urdf)
-            .context("--urdf: needed (or `urdf` in the config)")?;
+            .ok_or_else(|| UsageError("--urdf: needed (or `urdf` in the config)".into()))?;
         let spacing = args.spacing.or(cfg.spacing).unwrap_or(0.002);
         let eps = args.eps.or(cfg.eps);
         let mut links: Vec<(String, f64, Option<f64>)> = args
@@ -232,15 +236,28 @@ impl Settings {
                 .collect();
         }
         if links.is_empty() {
-            bail!("--link: at least one link (or `[[link]]` tables in the config)");
+            return Err(usage(format!(
+                "--link: at least one link (or `[[link]]` tables in the config)"
+            )));
+        }
+        for (i, (name, ..)) in links.iter().enumerate() {
+            if links[..i].iter().any(|l| &l.0 == name) {
+                return Err(usage(format!(
+                    "--link {name}: given twice; each link is localized once"
+                )));
+            }
         }
         for (name, s, e) in &links {
             if !(*s > 0.0 && s.is_finite()) {
-                bail!("spacing of link '{name}': expected a positive length in m, got {s}");
+                return Err(usage(format!(
+                    "spacing of link '{name}': expected a positive length in m, got {s}"
+                )));
             }
             if let Some(e) = e {
                 if !(*e > 0.0 && e.is_finite()) {
-                    bail!("eps of link '{name}': expected a positive speed in m/s, got {e}");
+                    return Err(usage(format!(
+                        "eps of link '{name}': expected a positive speed in m/s, got {e}"
+                    )));
                 }
             }
         }
@@ -259,10 +276,14 @@ impl Settings {
         let filter_auto = filter_given.is_none();
         let filter = filter_given.unwrap_or("none".into());
         if !["velocity", "position"].contains(&method.as_str()) {
-            bail!("method: expected velocity or position, got '{method}'");
+            return Err(usage(format!(
+                "method: expected velocity or position, got '{method}'"
+            )));
         }
         if !["none", "particle"].contains(&filter.as_str()) {
-            bail!("filter: expected none or particle, got '{filter}'");
+            return Err(usage(format!(
+                "filter: expected none or particle, got '{filter}'"
+            )));
         }
         let s = Self {
             urdf,
@@ -284,16 +305,18 @@ impl Settings {
             sampled: args.sampled || cfg.sampled.unwrap_or(false),
         };
         if s.floating_base && s.base_odom_topic.is_none() && s.base_pose_topic.is_none() {
-            bail!("--floating-base: needs --base-odom-topic or --base-pose-topic");
+            return Err(usage(format!(
+                "--floating-base: needs --base-odom-topic or --base-pose-topic"
+            )));
         }
         if !s.floating_base
             && (s.base_odom_topic.is_some()
                 || s.base_pose_topic.is_some()
                 || s.base_twist_topic.is_some())
         {
-            bail!(
+            return Err(usage(format!(
                 "--base-odom-topic, --base-pose-topic and --base-twist-topic need --floating-base"
-            );
+            )));
         }
         Ok(s)
     }
@@ -603,8 +626,8 @@ type BaseState = std::result::Result<(Isometry3<f64>, Twist), &'static str>;
 /// One input with its outputs and progress bar.
 type Job = (
     PathBuf,
-    Option<PathBuf>,
-    Option<PathBuf>,
+    Target,
+    Option<Target>,
     Option<indicatif::ProgressBar>,
 );
 
@@ -1124,13 +1147,6 @@ pub fn write_csv_row(w: &mut impl Write, link: &str, r: &Row) -> std::io::Result
     w.write_all(l2.as_bytes())
 }
 
-/// `<path>.tmp` beside `path`.
-pub fn tmp_path(path: &Path) -> PathBuf {
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
-    PathBuf::from(tmp)
-}
-
 fn name_for(template: &Path, input: &Path, many: bool) -> PathBuf {
     let stem = input
         .file_stem()
@@ -1154,14 +1170,14 @@ fn name_for(template: &Path, input: &Path, many: bool) -> PathBuf {
     }
 }
 
-/// Processes one input to its outputs (through temporary files renamed at
-/// the end). Returns the outcome.
+/// Processes one input to its outputs (regular files through temporary
+/// files renamed at the end, see [`super::outfile`]). Returns the outcome.
 fn run_file(
     s: &Settings,
     p: &Prepared,
     path: &Path,
-    csv: Option<&Path>,
-    mcap: Option<&Path>,
+    csv: &Target,
+    mcap: Option<&Target>,
     progress: Option<&indicatif::ProgressBar>,
 ) -> Result<Outcome> {
     let name = path.display().to_string();
@@ -1172,62 +1188,49 @@ fn run_file(
         pb.set_length(series.stamps.len() as u64);
     }
     let link_names: Vec<&str> = s.links.iter().map(|l| l.0.as_str()).collect();
-    // Outputs go to temporary files, renamed only when all went well.
-    // `Send`: the sink runs on the pool's threads (see `localize`).
-    let mut csv_out: Box<dyn Write + Send> = match csv {
-        Some(c) => Box::new(std::io::BufWriter::with_capacity(
-            1 << 20,
-            std::fs::File::create(tmp_path(c))
-                .with_context(|| format!("creating {}", tmp_path(c).display()))?,
-        )),
-        None => Box::new(std::io::BufWriter::new(std::io::stdout())),
+    // The pending temporary files are removed if anything below fails
+    // (dropped uncommitted), and renamed only when all went well.
+    let (mut csv_out, csv_pending) = csv.open()?;
+    let csv_name = csv.shown();
+    let (mut mcap_out, mcap_pending) = match mcap {
+        Some(t) => {
+            let (w, pending) = t.open()?;
+            let sink = McapSink::new(w, matches!(t, Target::Replace(_)));
+            (Some(McapOut::create(sink, p, &link_names)?), Some(pending))
+        }
+        None => (None, None),
     };
-    let mut mcap_out = match mcap {
-        Some(o) => Some(McapOut::create(&tmp_path(o), p, &link_names)?),
-        None => None,
-    };
-    let result = (|| -> Result<Outcome> {
-        writeln!(csv_out, "{CSV_HEADER}")?;
-        let out = localize(s, p, &series, &name, progress, |row, pose, cands| {
-            write_csv_row(&mut csv_out, link_names[row.link], row)?;
-            if let Some(m) = &mut mcap_out {
-                m.step(row, pose, cands)?;
-            }
-            Ok(())
-        })?;
-        csv_out.flush()?;
-        if let Some(m) = mcap_out.take() {
-            m.finish()?;
+    let mcap_name = mcap.map(Target::shown).unwrap_or_default();
+    writeln!(csv_out, "{CSV_HEADER}").with_context(|| format!("writing {csv_name}"))?;
+    let out = localize(s, p, &series, &name, progress, |row, pose, cands| {
+        write_csv_row(&mut csv_out, link_names[row.link], row)
+            .with_context(|| format!("writing {csv_name}"))?;
+        if let Some(m) = &mut mcap_out {
+            m.step(row, pose, cands)
+                .with_context(|| format!("writing {mcap_name}"))?;
         }
-        Ok(out)
-    })();
-    drop(csv_out);
-    match result {
-        Ok(out) => {
-            for (final_path, _) in [(csv, ()), (mcap, ())] {
-                if let Some(f) = final_path {
-                    std::fs::rename(tmp_path(f), f)
-                        .with_context(|| format!("writing {}", f.display()))?;
-                }
-            }
-            Ok(out)
-        }
-        Err(e) => {
-            for f in [csv, mcap].into_iter().flatten() {
-                let _ = std::fs::remove_file(tmp_path(f));
-            }
-            Err(e)
-        }
+        Ok(())
+    })?;
+    csv_out.finish()?;
+    if let Some(m) = mcap_out.take() {
+        m.finish().with_context(|| format!("writing {mcap_name}"))?;
     }
+    csv_pending.commit()?;
+    if let Some(pending) = mcap_pending {
+        pending.commit()?;
+    }
+    Ok(out)
 }
 
 /// Runs the command; returns whether input was skipped (exit code 3).
 pub fn run(args: &Args) -> Result<bool> {
     let s = Settings::resolve(args)?;
-    let prepared = prepare(&s)?;
     let many = args.inputs.len() > 1;
-    if many && args.csv.is_none() {
-        bail!("--csv: needed with several inputs (standard output holds one table)");
+    if many && args.csv.as_deref().is_none_or(|c| c.as_os_str() == "-") {
+        return Err(UsageError(
+            "--csv: a file is needed with several inputs (standard output holds one table)".into(),
+        )
+        .into());
     }
     let terminal = std::io::stderr().is_terminal();
     let bars = indicatif::MultiProgress::new();
@@ -1250,27 +1253,44 @@ pub fn run(args: &Args) -> Result<bool> {
                 );
                 pb
             });
-            (
-                path.clone(),
-                args.csv.as_deref().map(|c| name_for(c, path, many)),
-                args.output.as_deref().map(|o| name_for(o, path, many)),
-                pb,
-            )
+            let csv = match args.csv.as_deref() {
+                Some(c) => Target::resolve(&name_for(c, path, many), "--csv")?,
+                None => Target::Stdout,
+            };
+            let mcap = args
+                .output
+                .as_deref()
+                .map(|o| Target::resolve(&name_for(o, path, many), "-o"))
+                .transpose()?;
+            Ok((path.clone(), csv, mcap, pb))
+        })
+        .collect::<Result<_>>()?;
+    // No output may be an input (a log, the URDF, the config) or another
+    // output: checked before anything is written.
+    let mut inputs: Vec<&Path> = args.inputs.iter().map(PathBuf::as_path).collect();
+    inputs.push(&s.urdf);
+    if let Some(c) = &args.config {
+        inputs.push(c);
+    }
+    let outputs: Vec<(&str, &Target)> = jobs
+        .iter()
+        .flat_map(|(_, csv, mcap, _)| {
+            let csv_flag = if args.csv.is_some() {
+                "--csv"
+            } else {
+                "the CSV (standard output without --csv)"
+            };
+            std::iter::once((csv_flag, csv)).chain(mcap.iter().map(|m| ("-o", m)))
         })
         .collect();
+    check_distinct(&inputs, &outputs)?;
+    let prepared = prepare(&s)?;
     // Files in parallel on the pool, each to its own outputs (each file's
     // batches run on the same pool).
     let results: Vec<Result<Outcome>> = jobs
         .par_iter()
         .map(|(path, csv, mcap, pb)| {
-            let r = run_file(
-                &s,
-                &prepared,
-                path,
-                csv.as_deref(),
-                mcap.as_deref(),
-                pb.as_ref(),
-            );
+            let r = run_file(&s, &prepared, path, csv, mcap.as_ref(), pb.as_ref());
             if let Some(pb) = pb {
                 pb.finish_and_clear();
             }

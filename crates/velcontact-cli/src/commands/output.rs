@@ -5,10 +5,9 @@
 //! schemas of the `foxglove` crate.
 
 use std::collections::BTreeMap;
-use std::io::BufWriter;
-use std::path::Path;
+use std::io::{Seek, Write};
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use foxglove::Encode;
 use foxglove::messages::{
     Color, CubePrimitive, CylinderPrimitive, FrameTransform, PackedElementField, PointCloud, Pose,
@@ -19,6 +18,7 @@ use nalgebra::{Isometry3, Vector3};
 use velcontact_core::model::CollisionShape;
 
 use super::localize::{Prepared, Row, StepCandidates};
+use super::outfile::OutWriter;
 
 /// `geometry_msgs/msg/PointStamped` in `ros2msg` form.
 pub const POINT_STAMPED: &str = "std_msgs/Header header
@@ -172,9 +172,65 @@ fn surface_entity(p: &Prepared, li: usize, t_ns: i64, name: &str) -> SceneEntity
     e
 }
 
+/// Where the output MCAP goes: a regular file, which the writer seeks in
+/// to patch each chunk's header, or a stream (standard output, a FIFO),
+/// for which it buffers each chunk instead.
+pub enum McapSink {
+    /// A regular file.
+    Seek(OutWriter),
+    /// A stream.
+    Stream(mcap::write::NoSeek<OutWriter>),
+}
+
+impl McapSink {
+    /// The sink for a writer: `seekable` for a regular file.
+    pub fn new(w: OutWriter, seekable: bool) -> Self {
+        if seekable {
+            McapSink::Seek(w)
+        } else {
+            McapSink::Stream(mcap::write::NoSeek::new(w))
+        }
+    }
+
+    fn into_inner(self) -> OutWriter {
+        match self {
+            McapSink::Seek(w) => w,
+            McapSink::Stream(n) => n.into_inner(),
+        }
+    }
+
+    fn seekable(&self) -> bool {
+        matches!(self, McapSink::Seek(_))
+    }
+}
+
+impl Write for McapSink {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        match self {
+            McapSink::Seek(w) => w.write(buf),
+            McapSink::Stream(w) => w.write(buf),
+        }
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        match self {
+            McapSink::Seek(w) => w.flush(),
+            McapSink::Stream(w) => w.flush(),
+        }
+    }
+}
+
+impl Seek for McapSink {
+    fn seek(&mut self, pos: std::io::SeekFrom) -> std::io::Result<u64> {
+        match self {
+            McapSink::Seek(w) => w.seek(pos),
+            McapSink::Stream(w) => w.seek(pos),
+        }
+    }
+}
+
 /// An MCAP being written.
 pub struct McapOut<'p> {
-    w: mcap::Writer<BufWriter<std::fs::File>>,
+    w: mcap::Writer<McapSink>,
     prepared: &'p Prepared,
     names: Vec<String>,
     root: String,
@@ -190,15 +246,15 @@ pub struct McapOut<'p> {
 }
 
 impl<'p> McapOut<'p> {
-    /// Creates `path` with the channels of `links`.
-    pub fn create(path: &Path, prepared: &'p Prepared, links: &[&str]) -> Result<Self> {
-        let file =
-            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    /// Starts an MCAP on `sink` with the channels of `links`.
+    pub fn create(sink: McapSink, prepared: &'p Prepared, links: &[&str]) -> Result<Self> {
+        let seekable = sink.seekable();
         let mut w = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .profile("ros2")
             .library(concat!("velcontact ", env!("CARGO_PKG_VERSION")))
-            .create(BufWriter::with_capacity(1 << 20, file))?;
+            .disable_seeking(!seekable)
+            .create(sink)?;
         let schema = |w: &mut mcap::Writer<_>, s: Option<foxglove::Schema>| -> Result<u16> {
             let s = s.expect("foxglove messages have schemas");
             Ok(w.add_schema(&s.name, &s.encoding, &s.data)?)
@@ -343,17 +399,11 @@ impl<'p> McapOut<'p> {
         Ok(())
     }
 
-    /// Writes the summary and flushes, reporting a failed flush (a full
-    /// disk) instead of dropping it, so the caller never renames a half
-    /// file into place.
+    /// Writes the summary, flushes and syncs, reporting a failed flush (a
+    /// full disk) instead of dropping it, so the caller never renames a
+    /// half file into place.
     pub fn finish(mut self) -> Result<()> {
         self.w.finish()?;
-        let file = self
-            .w
-            .into_inner()
-            .into_inner()
-            .map_err(|e| anyhow::anyhow!("flushing the output MCAP: {}", e.error()))?;
-        file.sync_all().context("flushing the output MCAP")?;
-        Ok(())
+        self.w.into_inner().into_inner().finish()
     }
 }
