@@ -14,6 +14,7 @@ use velcontact_core::localize::SpatialLocalizer as CoreSpatial;
 use crate::arrays::{AnyArray, data, pose, poses, rows, twists};
 use crate::errors::{IntoPy, invalid, shape};
 use crate::robot::RobotModel;
+use crate::state;
 use crate::surface::{Surface, vec3s};
 
 fn motion_model(name: &str, switch_prob: f64) -> PyResult<MotionModel> {
@@ -64,8 +65,9 @@ pub struct ParticleFilter {
 }
 
 impl ParticleFilter {
-    fn lock(&self) -> std::sync::MutexGuard<'_, CoreFilter> {
-        self.inner.lock().unwrap_or_else(|e| e.into_inner())
+    /// The filter, for work that runs no Python code (see [`state`]).
+    fn with<R: Send>(&self, py: Python<'_>, f: impl FnOnce(&mut CoreFilter) -> R + Send) -> R {
+        state::with(py, &self.inner, f)
     }
 }
 
@@ -121,8 +123,8 @@ impl ParticleFilter {
         segments: Option<AnyArray<'py>>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let set = candidate_set(&points_world, segments.as_ref())?;
-        let e = self.lock().reset(&set).py()?;
-        Ok(PyArray1::from_slice(py, e.mean.as_slice()))
+        let e = state::with_released(py, &self.inner, |f| f.reset(&set).map(|e| e.mean)).py()?;
+        Ok(PyArray1::from_slice(py, e.as_slice()))
     }
 
     /// One step against ``candidates_world`` ``(k, 3)`` (and ``segments``);
@@ -139,10 +141,11 @@ impl ParticleFilter {
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let set = candidate_set(&candidates_world, segments.as_ref())?;
         let motion = link_motion.map(|m| pose("link_motion", &m)).transpose()?;
-        let mut guard = self.lock();
-        let f: &mut CoreFilter = &mut guard;
-        let e = py.detach(|| f.step(&set, motion.as_ref())).py()?;
-        Ok(PyArray1::from_slice(py, e.mean.as_slice()))
+        let e = state::with_released(py, &self.inner, |f| {
+            f.step(&set, motion.as_ref()).map(|e| e.mean)
+        })
+        .py()?;
+        Ok(PyArray1::from_slice(py, e.as_slice()))
     }
 
     /// ``(n, 3)`` particles (world). Their order is not kept from step to
@@ -150,46 +153,43 @@ impl ParticleFilter {
     /// them; ``weights`` are in the same order.
     #[getter]
     fn particles<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        let f = self.lock();
-        vec3s(py, f.particles().iter().copied())
+        let p = self.with(py, |f| f.particles().to_vec());
+        vec3s(py, p.into_iter())
     }
 
     /// ``(n,)`` normalized weights.
     #[getter]
     fn weights<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_slice(py, self.lock().weights())
+        PyArray1::from_vec(py, self.with(py, |f| f.weights().to_vec()))
     }
 
     /// ``(n,)`` whether each particle holds the moving hypothesis.
     #[getter]
     fn moving<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
-        PyArray1::from_slice(py, self.lock().moving())
+        PyArray1::from_vec(py, self.with(py, |f| f.moving().to_vec()))
     }
 
     /// ``(3,)`` weighted mean of the particles.
     fn estimate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let f = self.lock();
-        let e = f
-            .estimate()
+        let e = self
+            .with(py, |f| f.estimate().map(|e| e.mean))
             .ok_or_else(|| invalid("filter", "reset() first", "a filter never reset".into()))?;
-        Ok(PyArray1::from_slice(py, e.mean.as_slice()))
+        Ok(PyArray1::from_slice(py, e.as_slice()))
     }
 
     /// ``(3, 3)`` weighted covariance of the particles.
     fn covariance<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let f = self.lock();
-        let e = f
-            .estimate()
+        let c = self
+            .with(py, |f| f.estimate().map(|e| e.covariance))
             .ok_or_else(|| invalid("filter", "reset() first", "a filter never reset".into()))?;
-        let c = e.covariance;
         PyArray1::from_vec(py, c.transpose().as_slice().to_vec()).reshape([3, 3])
     }
 
     /// Whether the cloud's largest standard deviation is below the
     /// measurement standard deviation.
     #[getter]
-    fn converged(&self) -> bool {
-        self.lock().estimate().is_some_and(|e| e.converged)
+    fn converged(&self, py: Python<'_>) -> bool {
+        self.with(py, |f| f.estimate().is_some_and(|e| e.converged))
     }
 
     /// Separate modes (several contacts, or points the motion cannot tell
@@ -204,12 +204,13 @@ impl ParticleFilter {
         radius: Option<f64>,
         min_weight: f64,
     ) -> PyResult<Vec<(Bound<'py, PyArray1<f64>>, f64)>> {
-        let f = self.lock();
-        let r = radius.unwrap_or(3.0 * f.options().measurement_std);
+        let std = self.with(py, |f| f.options().measurement_std);
+        let r = radius.unwrap_or(3.0 * std);
         if !(r > 0.0 && r.is_finite()) {
             return Err(invalid("radius", "a positive length in m", format!("{r}")));
         }
-        Ok(f.modes(r, min_weight)
+        let modes = state::with_released(py, &self.inner, |f| f.modes(r, min_weight));
+        Ok(modes
             .into_iter()
             .map(|(p, w)| (PyArray1::from_slice(py, p.as_slice()), w))
             .collect())

@@ -10,6 +10,7 @@ mod filter;
 mod localize;
 pub(crate) mod robot;
 mod signal;
+mod state;
 mod surface;
 
 use pyo3::prelude::*;

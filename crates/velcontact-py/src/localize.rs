@@ -661,11 +661,12 @@ impl MomentumObserver {
             crate::arrays::vector("qd", &qd, m.nv())?,
             crate::arrays::vector("tau_m", &tau_m, m.nv())?,
         );
-        let mut o = self.inner.lock().unwrap_or_else(|e| e.into_inner());
-        Ok(PyArray1::from_slice(
-            py,
-            o.update(m, t, &q, &qd, &tau).py()?,
-        ))
+        let (q, qd, tau) = (q.into_owned(), qd.into_owned(), tau.into_owned());
+        let r = crate::state::with(py, &self.inner, |o| {
+            o.update(m, t, &q, &qd, &tau).map(<[f64]>::to_vec)
+        })
+        .py()?;
+        Ok(PyArray1::from_vec(py, r))
     }
 
     /// Estimates over a series: ``t`` ``(T,)``, ``q``/``qd``/``tau_m``
@@ -691,21 +692,28 @@ impl MomentumObserver {
                 format!("{} and {} values", qds.len(), taus.len()),
             ));
         }
-        let mut o = self.inner.lock().unwrap_or_else(|e| e.into_inner());
-        o.reset();
-        let mut out = Vec::with_capacity(nt * n);
-        for k in 0..nt {
-            let r = o
-                .update(
+        let (tv, qs, qds, taus) = (
+            tv.into_owned(),
+            qs.into_owned(),
+            qds.into_owned(),
+            taus.into_owned(),
+        );
+        let out = crate::state::with_released(py, &self.inner, |o| {
+            o.reset();
+            let mut out = Vec::with_capacity(nt * n);
+            for k in 0..nt {
+                let r = o.update(
                     m,
                     tv[k],
                     &qs[k * m.nq()..(k + 1) * m.nq()],
                     &qds[k * n..(k + 1) * n],
                     &taus[k * n..(k + 1) * n],
-                )
-                .py()?;
-            out.extend_from_slice(r);
-        }
+                )?;
+                out.extend_from_slice(r);
+            }
+            Ok::<_, velcontact_core::Error>(out)
+        })
+        .py()?;
         PyArray1::from_vec(py, out).reshape([nt, n])
     }
 }

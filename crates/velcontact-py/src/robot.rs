@@ -420,7 +420,11 @@ impl RobotModel {
             .clone()
             .with_loop_closure(link_a, pa, link_b, pb, &names)
             .py()?;
-        *self.data.lock().unwrap_or_else(|e| e.into_inner()) = Data::new(&new);
+        // A workspace in use by another thread is rebuilt by `with` when it
+        // next sees the new shape; never wait for it with the GIL held.
+        if let Ok(mut d) = self.data.try_lock() {
+            *d = Data::new(&new);
+        }
         *guard = Arc::new(new);
         Ok(())
     }

@@ -4,6 +4,8 @@ use std::sync::Mutex;
 
 use numpy::{PyArray1, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
+
+use crate::state;
 use velcontact_core::signal as sig;
 
 use crate::arrays::{AnyArray, data, rows, vector};
@@ -52,6 +54,7 @@ pub fn finite_difference<'py>(
 #[pyclass(module = "velcontact.signal", frozen)]
 pub struct LowPass {
     inner: Mutex<sig::LowPass>,
+    channels: usize,
 }
 
 #[pymethods]
@@ -61,6 +64,7 @@ impl LowPass {
     fn new(order: u32, cutoff_hz: f64, sample_rate_hz: f64, channels: usize) -> PyResult<Self> {
         Ok(Self {
             inner: Mutex::new(sig::LowPass::new(order, cutoff_hz, sample_rate_hz, channels).py()?),
+            channels,
         })
     }
 
@@ -70,35 +74,29 @@ impl LowPass {
         &self,
         py: Python<'py>,
     ) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
-        let (b, a) = self
-            .inner
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .coefficients();
+        let (b, a) = state::with(py, &self.inner, |f| f.coefficients());
         (PyArray1::from_slice(py, &b), PyArray1::from_slice(py, &a))
     }
 
     /// Filters one sample ``(channels,)``.
     fn step<'py>(&self, py: Python<'py>, x: AnyArray<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let mut f = self.inner.lock().unwrap_or_else(|e| e.into_inner());
-        let mut v = vector("x", &x, f.channels())?.into_owned();
-        f.step(&mut v).py()?;
+        let mut v = vector("x", &x, self.channels)?.into_owned();
+        state::with(py, &self.inner, |f| f.step(&mut v)).py()?;
         Ok(PyArray1::from_vec(py, v))
     }
 
     /// Filters ``(T, channels)`` samples, continuing from the current state.
     fn filter<'py>(&self, py: Python<'py>, x: AnyArray<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let mut f = self.inner.lock().unwrap_or_else(|e| e.into_inner());
-        let n = f.channels();
+        let n = self.channels;
         let (t, d) = rows("x", &x, n)?;
         let mut v = d.into_owned();
-        f.filter_batch(&mut v).py()?;
+        state::with_released(py, &self.inner, |f| f.filter_batch(&mut v)).py()?;
         reshape_like(py, v, &[t, n])
     }
 
     /// Forgets the state.
-    fn reset(&self) {
-        self.inner.lock().unwrap_or_else(|e| e.into_inner()).reset();
+    fn reset(&self, py: Python<'_>) {
+        state::with(py, &self.inner, |f| f.reset());
     }
 }
 
@@ -129,18 +127,14 @@ impl FiniteDifference {
         t: f64,
         x: AnyArray<'py>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let x = vector("x", &x, self.n)?;
+        let x = vector("x", &x, self.n)?.into_owned();
         let mut out = vec![0.0; self.n];
-        self.inner
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .step(t, &x, &mut out)
-            .py()?;
+        state::with(py, &self.inner, |f| f.step(t, &x, &mut out)).py()?;
         Ok(PyArray1::from_vec(py, out))
     }
 
     /// Forgets the history.
-    fn reset(&self) {
-        self.inner.lock().unwrap_or_else(|e| e.into_inner()).reset();
+    fn reset(&self, py: Python<'_>) {
+        state::with(py, &self.inner, |f| f.reset());
     }
 }
