@@ -31,6 +31,7 @@ from .errors import (
     MeshNotFoundError,
     NonFiniteError,
     ShapeError,
+    TooLargeError,
     UnknownJointError,
     UnknownLinkError,
     UnknownNameError,
@@ -62,4 +63,5 @@ __all__ = [
     "NonFiniteError",
     "MeshNotFoundError",
     "ConvergenceError",
+    "TooLargeError",
 ]

@@ -3,7 +3,10 @@
 Every exception derives from :class:`VelcontactError`. Bad input raises a
 :class:`InvalidInputError`, which is also a :class:`ValueError`; a missing
 mesh raises :class:`MeshNotFoundError`, which is also a
-:class:`FileNotFoundError`. A missing URDF file raises the builtin
+:class:`FileNotFoundError`. An argument that asks for more samples or
+particles than the cap (2^26) or than the memory available raises
+:class:`TooLargeError`, also an :class:`InvalidInputError` and a
+:class:`MemoryError`. A missing URDF file raises the builtin
 :class:`FileNotFoundError`.
 """
 
@@ -20,6 +23,7 @@ __all__ = [
     "NonFiniteError",
     "MeshNotFoundError",
     "ConvergenceError",
+    "TooLargeError",
 ]
 
 
@@ -61,3 +65,7 @@ class MeshNotFoundError(VelcontactError, FileNotFoundError):
 
 class ConvergenceError(VelcontactError, RuntimeError):
     """An iterative solve (a loop closure) did not converge."""
+
+
+class TooLargeError(InvalidInputError, MemoryError):
+    """An argument asks for more items than the cap or more memory than is available; the message names it and the bytes."""

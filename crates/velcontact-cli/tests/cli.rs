@@ -365,3 +365,15 @@ fn usage_mistakes_exit_2_before_any_output() {
         );
     }
 }
+
+#[test]
+fn an_absurd_spacing_is_an_error_not_an_abort() {
+    let out = localize(&example("arm.mcap"), &["--spacing", "1e-6"]);
+    assert_eq!(out.status.code(), Some(1), "no abort (134)");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("spacing 0.000001") && err.contains("samples would need"),
+        "{err}"
+    );
+    assert!(out.stdout.is_empty());
+}

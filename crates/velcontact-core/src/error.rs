@@ -118,6 +118,25 @@ pub enum Error {
         /// The tolerance asked for.
         tolerance: f64,
     },
+
+    /// An argument asks for more items than the cap, or for more memory than
+    /// the machine has available ([`crate::limits`]).
+    #[error(
+        "{what}: {count} {items} would need {} of memory; {limit}",
+        crate::limits::human_bytes(*bytes)
+    )]
+    TooLarge {
+        /// The argument (and its value).
+        what: String,
+        /// How many items it asks for.
+        count: u128,
+        /// What the items are (samples, particles).
+        items: String,
+        /// Bytes they would need.
+        bytes: u128,
+        /// The limit crossed and what to do about it.
+        limit: String,
+    },
 }
 
 fn suggest(suggestions: &[String]) -> String {

@@ -85,6 +85,7 @@ pub mod error;
 pub mod filter;
 pub mod geometry;
 pub mod kinematics;
+pub mod limits;
 pub mod localize;
 pub mod model;
 pub mod rng;

@@ -31,6 +31,7 @@ pub fn to_py(err: Error) -> PyErr {
             Error::InvalidArgument { .. } => "InvalidInputError",
             Error::MeshNotFound { .. } => "MeshNotFoundError",
             Error::NoConvergence { .. } => "ConvergenceError",
+            Error::TooLarge { .. } => "TooLargeError",
             _ => "VelcontactError",
         };
         match class(py, name) {

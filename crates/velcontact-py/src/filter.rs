@@ -18,6 +18,15 @@ use crate::state;
 use crate::surface::{Surface, vec3s};
 
 fn motion_model(name: &str, switch_prob: f64) -> PyResult<MotionModel> {
+    // Checked whatever the model, so a mistyped probability is never
+    // silently ignored.
+    if !(0.0..=1.0).contains(&switch_prob) {
+        return Err(invalid(
+            "switch_prob",
+            "a probability in [0, 1]",
+            format!("{switch_prob}"),
+        ));
+    }
     match name {
         "stationary" => Ok(MotionModel::Stationary),
         "moving" => Ok(MotionModel::Moving),

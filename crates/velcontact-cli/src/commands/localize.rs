@@ -236,9 +236,9 @@ impl Settings {
                 .collect();
         }
         if links.is_empty() {
-            return Err(usage(format!(
-                "--link: at least one link (or `[[link]]` tables in the config)"
-            )));
+            return Err(usage(
+                "--link: at least one link (or `[[link]]` tables in the config)".to_string(),
+            ));
         }
         for (i, (name, ..)) in links.iter().enumerate() {
             if links[..i].iter().any(|l| &l.0 == name) {
@@ -305,18 +305,19 @@ impl Settings {
             sampled: args.sampled || cfg.sampled.unwrap_or(false),
         };
         if s.floating_base && s.base_odom_topic.is_none() && s.base_pose_topic.is_none() {
-            return Err(usage(format!(
-                "--floating-base: needs --base-odom-topic or --base-pose-topic"
-            )));
+            return Err(usage(
+                "--floating-base: needs --base-odom-topic or --base-pose-topic".to_string(),
+            ));
         }
         if !s.floating_base
             && (s.base_odom_topic.is_some()
                 || s.base_pose_topic.is_some()
                 || s.base_twist_topic.is_some())
         {
-            return Err(usage(format!(
+            return Err(usage(
                 "--base-odom-topic, --base-pose-topic and --base-twist-topic need --floating-base"
-            )));
+                    .to_string(),
+            ));
         }
         Ok(s)
     }

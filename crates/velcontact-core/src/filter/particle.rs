@@ -507,13 +507,17 @@ impl ParticleFilter {
                 })
             }
         };
-        if opts.num_particles == 0 || opts.num_particles > u32::MAX as usize {
+        if opts.num_particles == 0 {
             return Err(Error::InvalidArgument {
                 what: "num_particles".into(),
-                expected: format!("1 to {}", u32::MAX),
+                expected: format!("1 to {}", crate::limits::MAX_PARTICLES),
                 got: opts.num_particles.to_string(),
             });
         }
+        crate::limits::check(
+            crate::limits::particles(&format!("num_particles {}", opts.num_particles)),
+            opts.num_particles as f64,
+        )?;
         pos("motion_std", opts.motion_std)?;
         pos("measurement_std", opts.measurement_std)?;
         if let Some(m) = opts.moving_std {

@@ -132,6 +132,10 @@ impl Surface {
                 got: format!("{h}"),
             });
         }
+        crate::limits::check(
+            crate::limits::samples(&format!("spacing {h}")),
+            total / h + 2.0 * v.len() as f64,
+        )?;
         let mut b = SurfaceBuilder {
             spacing: h,
             ..Default::default()
@@ -272,6 +276,23 @@ fn sample_elements(
             got: format!("{spacing}"),
         });
     }
+    // The samples this asks for, before any is allocated: faces at one per
+    // spacing^2, edges and rims at one per spacing (at most a dozen times
+    // the element's size over the spacing), and a few per element however
+    // small.
+    let estimate: f64 = elements
+        .iter()
+        .map(|(e, _)| {
+            let a = e.area();
+            a / (spacing * spacing) + 12.0 * a.sqrt() / spacing + 64.0
+        })
+        .sum();
+    let what = match (opts.spacing, opts.count) {
+        (Some(s), _) => format!("spacing {s}"),
+        (None, Some(n)) => format!("count {n}"),
+        (None, None) => "spacing".to_string(),
+    };
+    crate::limits::check(crate::limits::samples(&what), estimate)?;
     let mut b = SurfaceBuilder {
         spacing,
         ..Default::default()
@@ -484,6 +505,32 @@ impl Surface {
         let l = with_collisions(model, link)?;
         let mut loops: Vec<(Vec<Vector2<f64>>, u32)> = Vec::new();
         let h_guess = spacing.unwrap_or(1e-3);
+        if !(h_guess > 0.0 && h_guess.is_finite()) {
+            return Err(Error::InvalidArgument {
+                what: "spacing".into(),
+                expected: "a positive length".into(),
+                got: format!("{h_guess}"),
+            });
+        }
+        // The outline's samples, before the circles are cut at half the
+        // spacing: a few per spacing along each primitive's extent.
+        let extent: f64 = l
+            .collisions
+            .iter()
+            .map(|c| match &c.shape {
+                CollisionShape::Box { size } => 2.0 * (size.x + size.y + size.z),
+                CollisionShape::Sphere { radius } => 2.0 * std::f64::consts::PI * radius,
+                CollisionShape::Cylinder { radius, length }
+                | CollisionShape::Capsule { radius, length } => {
+                    2.0 * (std::f64::consts::PI * radius + length)
+                }
+                CollisionShape::Mesh { .. } => 0.0,
+            })
+            .sum();
+        crate::limits::check(
+            crate::limits::samples(&format!("spacing {h_guess}")),
+            4.0 * extent / h_guess,
+        )?;
         for (i, c) in l.collisions.iter().enumerate() {
             let what = format!("link '{}' collision {i}", l.name);
             let e = i as u32;
