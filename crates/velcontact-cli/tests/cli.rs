@@ -377,3 +377,132 @@ fn an_absurd_spacing_is_an_error_not_an_abort() {
     );
     assert!(out.stdout.is_empty());
 }
+
+mod common;
+
+/// The CSV of `input` written to standard output.
+fn csv_of(input: &std::path::Path) -> (i32, String, String) {
+    let out = localize(input, &[]);
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn messages_out_of_order_are_sorted_by_stamp_not_dropped() {
+    let dir = std::env::temp_dir().join(format!("velcontact-order-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (channels, messages) = common::read(&example("arm.mcap"));
+    let (code, reference, _) = csv_of(&example("arm.mcap"));
+    assert_eq!(code, 0);
+    // Shuffled (a fixed permutation) and reversed file order, as several
+    // publishers or a bag recorded on another clock give.
+    let mut shuffled = messages.clone();
+    let n = shuffled.len();
+    for i in (1..n).rev() {
+        shuffled.swap(i, (i * 7919 + 13) % (i + 1));
+    }
+    let mut reversed = messages.clone();
+    reversed.reverse();
+    for (label, msgs) in [("shuffled", &shuffled), ("reversed", &reversed)] {
+        let path = dir.join(format!("{label}.mcap"));
+        common::write(&path, &channels, msgs);
+        let (code, csv, err) = csv_of(&path);
+        assert_eq!(code, 0, "{label}: {err}");
+        assert_eq!(csv, reference, "{label}: the same rows as the log in order");
+    }
+    // A true duplicate (the same joint state twice) is the only loss.
+    let mut dup = messages.clone();
+    let k = dup.iter().position(|m| m.topic == "/joint_states").unwrap();
+    dup.insert(k + 1, dup[k].clone());
+    let path = dir.join("dup.mcap");
+    common::write(&path, &channels, &dup);
+    let (code, csv, err) = csv_of(&path);
+    assert_eq!(code, 3, "{err}");
+    assert_eq!(csv, reference);
+    assert!(
+        err.contains("1 skipped") && err.contains("duplicate stamp"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn when_nothing_survives_the_error_says_why() {
+    let dir = std::env::temp_dir().join(format!("velcontact-why-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (channels, messages) = common::read(&example("arm.mcap"));
+    // Every joint state with a velocity array one short of its names.
+    let bad: Vec<common::Message> = messages
+        .iter()
+        .map(|m| {
+            let mut m = m.clone();
+            if m.topic == "/joint_states" {
+                m.data = drop_last_velocity(&m.data);
+            }
+            m
+        })
+        .collect();
+    let path = dir.join("short.mcap");
+    common::write(&path, &channels, &bad);
+    let (code, _, err) = csv_of(&path);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("no usable messages")
+            && err.contains("500 x array lengths differ from the names")
+            && err.contains("topic /joint_states, message "),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A JointState CDR payload with its velocity array one element shorter
+/// than its names: decoded with the crate's own decoder, re-encoded here.
+fn drop_last_velocity(data: &[u8]) -> Vec<u8> {
+    let mut js = velcontact_cli::commands::log::JointState::default();
+    velcontact_cli::commands::log::decode_joint_state_cdr(data, &mut js).unwrap();
+    let v = &js.velocity[..js.velocity.len() - 1];
+    encode_joint_state(js.stamp_ns, &js.name, &js.position, v)
+}
+
+/// ROS 2 CDR (little endian) of a `sensor_msgs/msg/JointState` with an
+/// empty frame id and no efforts; alignment counts from after the 4-byte
+/// encapsulation header.
+fn encode_joint_state(stamp_ns: i64, names: &[String], pos: &[f64], vel: &[f64]) -> Vec<u8> {
+    let mut b = vec![0u8, 1, 0, 0];
+    let align = |b: &mut Vec<u8>, n: usize| {
+        while (b.len() - 4) % n != 0 {
+            b.push(0);
+        }
+    };
+    let string = |b: &mut Vec<u8>, s: &str| {
+        align(b, 4);
+        b.extend_from_slice(&(s.len() as u32 + 1).to_le_bytes());
+        b.extend_from_slice(s.as_bytes());
+        b.push(0);
+    };
+    let floats = |b: &mut Vec<u8>, xs: &[f64]| {
+        align(b, 4);
+        b.extend_from_slice(&(xs.len() as u32).to_le_bytes());
+        if !xs.is_empty() {
+            align(b, 8);
+        }
+        for x in xs {
+            b.extend_from_slice(&x.to_le_bytes());
+        }
+    };
+    b.extend_from_slice(&(stamp_ns.div_euclid(1_000_000_000) as i32).to_le_bytes());
+    b.extend_from_slice(&(stamp_ns.rem_euclid(1_000_000_000) as u32).to_le_bytes());
+    string(&mut b, "");
+    align(&mut b, 4);
+    b.extend_from_slice(&(names.len() as u32).to_le_bytes());
+    for n in names {
+        string(&mut b, n);
+    }
+    floats(&mut b, pos);
+    floats(&mut b, vel);
+    floats(&mut b, &[]);
+    b
+}

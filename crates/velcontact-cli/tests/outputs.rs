@@ -8,14 +8,12 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
+mod common;
+
+use common::example;
+
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_velcontact"))
-}
-
-fn example(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../examples/arm")
-        .join(name)
 }
 
 fn localize_cmd(input: &Path, extra: &[&str]) -> Command {
@@ -219,49 +217,19 @@ fn a_closed_pipe_ends_quietly() {
 /// The bundled log repeated `n` times back to back (each copy one second
 /// later, header stamps shifted too): a run long enough to be killed.
 fn long_log(path: &Path, n: u32) {
-    let bytes = std::fs::read(example("arm.mcap")).unwrap();
-    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
-    let mut w = mcap::Writer::new(std::io::BufWriter::new(
-        std::fs::File::create(path).unwrap(),
-    ))
-    .unwrap();
-    let mut ids = std::collections::HashMap::new();
-    for (id, ch) in &summary.channels {
-        let schema = ch.schema.as_ref().unwrap();
-        let sid = w
-            .add_schema(&schema.name, &schema.encoding, &schema.data)
-            .unwrap();
-        let cid = w
-            .add_channel(sid, &ch.topic, &ch.message_encoding, &ch.metadata)
-            .unwrap();
-        ids.insert(*id, (cid, ch.topic.clone()));
-    }
-    let messages: Vec<_> = mcap::MessageStream::new(&bytes)
-        .unwrap()
-        .map(Result::unwrap)
-        .collect();
+    let (channels, messages) = common::read(&example("arm.mcap"));
+    let mut all = Vec::with_capacity(messages.len() * n as usize);
     for r in 0..n {
-        for (seq, m) in messages.iter().enumerate() {
-            let (cid, topic) = &ids[&m.channel.id];
-            let mut data = m.data.to_vec();
-            if topic == "/joint_states" {
-                let sec = i32::from_le_bytes(data[4..8].try_into().unwrap()) + r as i32;
-                data[4..8].copy_from_slice(&sec.to_le_bytes());
+        for m in &messages {
+            let mut m = m.clone();
+            if m.topic == "/joint_states" {
+                common::shift_joint_state_seconds(&mut m.data, r as i32);
             }
-            let t = m.log_time + u64::from(r) * 1_000_000_000;
-            w.write_to_known_channel(
-                &mcap::records::MessageHeader {
-                    channel_id: *cid,
-                    sequence: seq as u32,
-                    log_time: t,
-                    publish_time: t,
-                },
-                &data,
-            )
-            .unwrap();
+            m.log_time += u64::from(r) * 1_000_000_000;
+            all.push(m);
         }
     }
-    w.finish().unwrap();
+    common::write(path, &channels, &all);
 }
 
 #[test]

@@ -456,6 +456,76 @@ pub struct Series {
     pub extra_names: Vec<String>,
 }
 
+/// Puts the joint states of `out` (message indices `indices`) in stamp
+/// order, as logs from several publishers or recorded on another clock
+/// need: a stable sort, so equal stamps keep their log order, then every
+/// repeat of a stamp is dropped as a duplicate. Returns the skip reasons
+/// of the duplicates.
+fn sort_by_stamp(
+    out: &mut Series,
+    indices: &[u64],
+    nq: usize,
+    name: &str,
+    topic: &str,
+) -> Vec<String> {
+    let n = out.stamps.len();
+    let sorted = out.stamps.windows(2).all(|w| w[0] < w[1]);
+    if sorted {
+        return Vec::new();
+    }
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by_key(|&k| out.stamps[k]);
+    let mut skipped = Vec::new();
+    let (mut stamps, mut q, mut qd) = (
+        Vec::with_capacity(n),
+        Vec::with_capacity(n * nq),
+        Vec::with_capacity(n * nq),
+    );
+    for &k in &order {
+        let t = out.stamps[k];
+        if stamps.last() == Some(&t) {
+            skipped.push(format!(
+                "{name}: topic {topic}, message {}: duplicate stamp {t} ns",
+                indices[k]
+            ));
+            continue;
+        }
+        stamps.push(t);
+        q.extend_from_slice(&out.q[k * nq..(k + 1) * nq]);
+        qd.extend_from_slice(&out.qd[k * nq..(k + 1) * nq]);
+    }
+    (out.stamps, out.q, out.qd) = (stamps, q, qd);
+    skipped
+}
+
+/// The distinct reasons among `skipped` ("file: topic, message N: reason"),
+/// the most frequent first, at most `max`, each with its count and first
+/// place: what an error says when nothing else survived.
+pub fn reasons(skipped: &[String], max: usize) -> String {
+    let mut groups: Vec<(String, usize, &str)> = Vec::new();
+    for s in skipped {
+        let reason = s.rsplit(": ").next().unwrap_or(s).to_string();
+        match groups.iter_mut().find(|g| g.0 == reason) {
+            Some(g) => g.1 += 1,
+            None => groups.push((reason, 1, s.as_str())),
+        }
+    }
+    groups.sort_by_key(|g| std::cmp::Reverse(g.1));
+    let mut parts: Vec<String> = groups
+        .iter()
+        .take(max)
+        .map(|(r, c, first)| {
+            let at = first.strip_suffix(r.as_str()).unwrap_or(first);
+            let at = at.trim_end_matches(": ");
+            format!("{c} x {r} (first: {at})")
+        })
+        .collect();
+    if groups.len() > max {
+        parts.push(format!("and {} other reasons", groups.len() - max));
+    }
+    parts.join("; ")
+}
+
 /// Decodes `bytes` (named `name`) into a series for `model`, on the
 /// current rayon pool ([`velcontact_core::on_pool`]: from a thread outside
 /// any, moved onto the global pool at once, as the command runs each file).
@@ -479,6 +549,8 @@ fn decode_on_pool(bytes: &[u8], name: &str, s: &Settings, model: &Model) -> Resu
     };
     let mut idx: Vec<usize> = Vec::new();
     let mut skipped = Vec::new();
+    // Each kept joint state's message index, for the reorder below.
+    let mut indices: Vec<u64> = Vec::new();
     let mut k = 0usize;
     let scan = log::scan_bytes(bytes, name, &topics, |m, index| {
         match m {
@@ -513,21 +585,19 @@ fn decode_on_pool(bytes: &[u8], name: &str, s: &Settings, model: &Model) -> Resu
                         js.position[i].is_finite()
                             && js.velocity.get(i).is_none_or(|v| v.is_finite())
                     });
-                let ordered = out.stamps.last().is_none_or(|&l| js.stamp_ns > l);
-                if !(ok && finite && ordered) {
+                if !(ok && finite) {
                     skipped.push(format!(
                         "{name}: topic {}, message {index}: {}",
                         s.joint_topic,
                         if !ok {
                             "array lengths differ from the names"
-                        } else if !finite {
-                            "non-finite values"
                         } else {
-                            "stamp not after the previous one"
+                            "non-finite values"
                         }
                     ));
                     return Ok(());
                 }
+                indices.push(index);
                 out.have_velocity &= !js.velocity.is_empty();
                 out.stamps.push(js.stamp_ns);
                 out.q.extend(idx.iter().map(|&i| js.position[i]));
@@ -542,6 +612,9 @@ fn decode_on_pool(bytes: &[u8], name: &str, s: &Settings, model: &Model) -> Resu
         Ok(())
     })?;
     out.scan = scan;
+    skipped.extend(sort_by_stamp(&mut out, &indices, nq, name, &s.joint_topic));
+    out.contact.sort_by_key(|c| c.0);
+    out.base.sort_by_key(|b| b.t_ns);
     out.scan.skipped.extend(skipped);
     if out.stamps.is_empty() {
         let topics: Vec<String> = out
@@ -550,8 +623,13 @@ fn decode_on_pool(bytes: &[u8], name: &str, s: &Settings, model: &Model) -> Resu
             .iter()
             .map(|(t, s)| format!("{t} ({})", s.schema))
             .collect();
+        let why = if out.scan.skipped.is_empty() {
+            String::new()
+        } else {
+            format!("; skipped: {}", reasons(&out.scan.skipped, 3))
+        };
         bail!(
-            "{name}: no usable messages on the joint topic '{}'; the log has {topics:?}",
+            "{name}: no usable messages on the joint topic '{}'{why}; the log has {topics:?}",
             s.joint_topic
         );
     }
