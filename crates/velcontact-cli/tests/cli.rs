@@ -506,3 +506,108 @@ fn encode_joint_state(stamp_ns: i64, names: &[String], pos: &[f64], vel: &[f64])
     floats(&mut b, &[]);
     b
 }
+
+/// An ASCII STL of an axis-aligned box from `lo` to `hi`.
+fn box_stl(lo: [f64; 3], hi: [f64; 3]) -> String {
+    let c = |i: usize| [lo[0], hi[0]][i & 1];
+    let d = |i: usize| [lo[1], hi[1]][(i >> 1) & 1];
+    let e = |i: usize| [lo[2], hi[2]][(i >> 2) & 1];
+    let v = |i: usize| format!("vertex {} {} {}", c(i), d(i), e(i));
+    // Twelve triangles, outward (counter-clockwise seen from outside).
+    let faces = [
+        [0, 2, 1],
+        [1, 2, 3],
+        [4, 5, 6],
+        [5, 7, 6],
+        [0, 1, 4],
+        [1, 5, 4],
+        [2, 6, 3],
+        [3, 6, 7],
+        [0, 4, 2],
+        [2, 4, 6],
+        [1, 3, 5],
+        [3, 7, 5],
+    ];
+    let mut s = String::from("solid box\n");
+    for f in faces {
+        s += &format!(
+            "facet normal 0 0 0\nouter loop\n{}\n{}\n{}\nendloop\nendfacet\n",
+            v(f[0]),
+            v(f[1]),
+            v(f[2])
+        );
+    }
+    s + "endsolid box\n"
+}
+
+#[test]
+fn package_paths_come_from_package_dir_and_the_config() {
+    let dir = std::env::temp_dir().join(format!("velcontact-pkg-{}", std::process::id()));
+    let meshes = dir.join("share").join("armpkg").join("meshes");
+    std::fs::create_dir_all(&meshes).unwrap();
+    std::fs::write(
+        meshes.join("fore.stl"),
+        box_stl([0.0, -0.01, -0.01], [0.2, 0.01, 0.01]),
+    )
+    .unwrap();
+    let urdf = std::fs::read_to_string(example("arm.urdf"))
+        .unwrap()
+        .replacen(
+            "<geometry><box size=\"0.2 0.02 0.02\"/></geometry>",
+            "<geometry><mesh filename=\"package://armpkg/meshes/fore.stl\"/></geometry>",
+            1,
+        );
+    std::fs::write(dir.join("arm.urdf"), &urdf).unwrap();
+    let run = |extra: &[&str]| {
+        bin()
+            .arg("localize")
+            .arg(example("arm.mcap"))
+            .args(["--link", "fore", "--contact-topic", "/contact"])
+            .args(extra)
+            .env_remove("ROS_PACKAGE_PATH")
+            .env_remove("VELCONTACT_PACKAGE_PATH")
+            .output()
+            .unwrap()
+    };
+    let urdf_arg = dir.join("arm.urdf");
+    let u = urdf_arg.to_str().unwrap();
+    let out = run(&["--urdf", u]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("armpkg") && err.contains("--package-dir"),
+        "{err}"
+    );
+    let share = dir.join("share");
+    let out = run(&["--urdf", u, "--package-dir", share.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // The same from the config, relative to it.
+    std::fs::write(
+        dir.join("run.toml"),
+        "urdf = \"arm.urdf\"\npackage_dirs = [\"share\"]\n",
+    )
+    .unwrap();
+    let cfg = dir.join("run.toml");
+    let out = run(&["--config", cfg.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_window_outside_the_log_is_reported() {
+    let out = localize(&example("arm.mcap"), &["--window", "50:60"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{err}");
+    assert!(
+        err.contains("--window 50:60 s holds no joint state"),
+        "{err}"
+    );
+}

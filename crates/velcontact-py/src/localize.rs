@@ -397,6 +397,27 @@ impl VelocityLocalizer {
     }
 }
 
+/// A `UserWarning` when joints of `m` move nothing with mass: the dynamics
+/// that `what` uses are singular there (see `Model::massless_joints`).
+fn warn_massless(py: Python<'_>, m: &velcontact_core::model::Model, what: &str) -> PyResult<()> {
+    let joints = m.massless_joints();
+    if joints.is_empty() {
+        return Ok(());
+    }
+    let msg = std::ffi::CString::new(format!(
+        "{what}: joints {joints:?} move no mass or inertia (the links beyond them have no \
+         <inertial>, or zero mass): the mass matrix is singular there and their torques carry \
+         no information about contacts"
+    ))
+    .unwrap_or_default();
+    PyErr::warn(
+        py,
+        &py.get_type::<pyo3::exceptions::PyUserWarning>(),
+        &msg,
+        1,
+    )
+}
+
 /// The tracker's options from keyword arguments, each checked by name and
 /// then all together ([`TrackerOptions::validate`]).
 fn tracker_options_from(d: Option<&Bound<'_, pyo3::types::PyDict>>) -> PyResult<TrackerOptions> {
@@ -569,6 +590,7 @@ impl TorqueLocalizer {
     #[new]
     #[pyo3(signature = (model, link, surface, *, friction = None))]
     fn new(
+        py: Python<'_>,
         model: &crate::robot::RobotModel,
         link: &str,
         surface: &Surface,
@@ -576,6 +598,7 @@ impl TorqueLocalizer {
     ) -> PyResult<Self> {
         let m = model.model();
         let id = m.link_id(link).py()?;
+        warn_massless(py, &m, "TorqueLocalizer")?;
         let force = match friction {
             None => loc::ForceModel::Frictionless,
             Some(mu) => loc::ForceModel::Friction { mu },
@@ -635,8 +658,9 @@ pub struct MomentumObserver {
 #[pymethods]
 impl MomentumObserver {
     #[new]
-    fn new(model: &crate::robot::RobotModel, gain: f64) -> PyResult<Self> {
+    fn new(py: Python<'_>, model: &crate::robot::RobotModel, gain: f64) -> PyResult<Self> {
         let m = model.model();
+        warn_massless(py, &m, "MomentumObserver")?;
         Ok(Self {
             inner: std::sync::Mutex::new(
                 velcontact_core::dynamics::MomentumObserver::new(&m, gain).py()?,

@@ -41,6 +41,11 @@ pub struct Args {
     /// The robot's URDF.
     #[arg(long)]
     pub urdf: Option<PathBuf>,
+    /// A directory that holds ROS packages, for `package://` mesh paths
+    /// (repeatable; searched before `VELCONTACT_PACKAGE_PATH` and
+    /// `ROS_PACKAGE_PATH`).
+    #[arg(long = "package-dir")]
+    pub package_dirs: Vec<PathBuf>,
     /// Link whose contact to localize (repeatable).
     #[arg(long = "link")]
     pub links: Vec<String>,
@@ -147,6 +152,8 @@ struct LinkConfig {
 struct Config {
     urdf: Option<PathBuf>,
     #[serde(default)]
+    package_dirs: Vec<PathBuf>,
+    #[serde(default)]
     link: Vec<LinkConfig>,
     joint_topic: Option<String>,
     floating_base: Option<bool>,
@@ -168,6 +175,8 @@ struct Config {
 pub struct Settings {
     /// The URDF.
     pub urdf: PathBuf,
+    /// Directories searched for `package://` paths.
+    pub package_dirs: Vec<PathBuf>,
     /// Links with their spacing and threshold.
     pub links: Vec<(String, f64, Option<f64>)>,
     /// Joint-state topic.
@@ -207,9 +216,16 @@ impl Settings {
                 let mut c: Config =
                     toml::from_str(&text).with_context(|| format!("--config {}", p.display()))?;
                 // Paths in the config are relative to it.
-                if let (Some(u), Some(dir)) = (&c.urdf, p.parent()) {
-                    if u.is_relative() {
-                        c.urdf = Some(dir.join(u));
+                if let Some(dir) = p.parent() {
+                    if let Some(u) = &c.urdf {
+                        if u.is_relative() {
+                            c.urdf = Some(dir.join(u));
+                        }
+                    }
+                    for d in &mut c.package_dirs {
+                        if d.is_relative() {
+                            *d = dir.join(&*d);
+                        }
                     }
                 }
                 c
@@ -285,8 +301,11 @@ impl Settings {
                 "filter: expected none or particle, got '{filter}'"
             )));
         }
+        let mut package_dirs = args.package_dirs.clone();
+        package_dirs.extend(cfg.package_dirs.iter().cloned());
         let s = Self {
             urdf,
+            package_dirs,
             links,
             joint_topic: args
                 .joint_topic
@@ -366,6 +385,7 @@ pub fn prepare(s: &Settings) -> Result<Prepared> {
         &s.urdf,
         &LoadOptions {
             floating_base: s.floating_base,
+            package_dirs: s.package_dirs.clone(),
             ..Default::default()
         },
     )
@@ -855,6 +875,17 @@ fn localize_on_pool(
                 }
         })
         .collect();
+    // A window that holds no joint state is a mistake (a time from another
+    // log, or in the wrong units): said, and counted as skipped (exit 3).
+    for &(a, b) in &s.windows {
+        if !t.iter().any(|&tk| tk >= a && tk <= b) {
+            skipped.push(format!(
+                "{name}: --window {a}:{b} s holds no joint state (they span {:.3} to {:.3} s from the log's start)",
+                t.first().copied().unwrap_or(0.0),
+                t.last().copied().unwrap_or(0.0)
+            ));
+        }
+    }
     let bp = |k: usize| base.as_ref().and_then(|b| b[k].as_ref().ok().map(|x| x.0));
     #[allow(clippy::type_complexity)]
     let bt = |k: usize| base.as_ref().and_then(|b| b[k].as_ref().ok().map(|x| x.1));

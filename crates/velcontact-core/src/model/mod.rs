@@ -278,6 +278,38 @@ impl Model {
         &self.body_inertia[b]
     }
 
+    /// Joints that move nothing with mass: every body beyond them has zero
+    /// mass and inertia (a URDF without `<inertial>` on its last links), so
+    /// their row and column of the mass matrix vanish and the dynamics
+    /// (the momentum observer, the torque method) are singular there. The
+    /// bindings warn with these names where the dynamics are used.
+    pub fn massless_joints(&self) -> Vec<&str> {
+        let nb = self.num_bodies();
+        let mut parent = vec![usize::MAX; nb];
+        for j in &self.joints {
+            if j.child_body < nb {
+                parent[j.child_body] = j.parent_body;
+            }
+        }
+        // Each body's inertia added to itself and every ancestor.
+        let mut subtree = vec![0.0f64; nb];
+        for b in 0..nb {
+            let w = self.body_inertia[b].abs().sum();
+            let mut c = b;
+            let mut guard = 0;
+            while c < nb && guard <= nb {
+                subtree[c] += w;
+                c = parent[c];
+                guard += 1;
+            }
+        }
+        self.joints
+            .iter()
+            .filter(|j| j.child_body < nb && subtree[j.child_body] == 0.0)
+            .map(|j| j.name.as_str())
+            .collect()
+    }
+
     /// A copy with every link's mass and inertia scaled by `mass_scale[b]`
     /// per body (for inertial-noise studies); errors on a wrong length.
     pub fn with_scaled_inertia(&self, mass_scale: &[f64]) -> Result<Model> {
