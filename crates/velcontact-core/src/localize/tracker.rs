@@ -998,6 +998,12 @@ impl ContactTracker {
         // face; the hypotheses alive at the end of the impact window start
         // level but for eq. 9.
         let mut used = [false; 256];
+        // Each hypothesis' position variance, once per step (the gates
+        // below read it for every track).
+        let mut mvar = [0.0f64; 256];
+        for (j, h) in self.hypos.iter().enumerate().take(256) {
+            mvar[j] = self.meas_var(h, tw, r);
+        }
         for i in 0..if at_impact { 0 } else { self.tracks.len() } {
             let tr = self.tracks[i];
             let pred = tr.point + tr.velocity * dt;
@@ -1048,11 +1054,17 @@ impl ContactTracker {
             let pv = tr.var + 2.0 * dt * tr.cov_pv + dt * dt * tr.var_v;
             let mut best = (f64::INFINITY, usize::MAX);
             for (j, h) in self.hypos.iter().enumerate().take(256) {
-                let d = (h.point - pred).norm();
+                if used[j] {
+                    continue;
+                }
+                let d2 = (h.point - pred).norm_squared();
+                if d2 >= best.0 * best.0 {
+                    continue;
+                }
                 let same = h.is_cone == tr.is_cone && h.normal_key().dot(&tr.normal_key()) > 0.98;
-                let g = phys.max(3.0 * (pv + self.meas_var(h, tw, r)).sqrt());
-                if !used[j] && same && d <= g && d < best.0 {
-                    best = (d, j);
+                let g2 = (phys * phys).max(9.0 * (pv + mvar[j]));
+                if same && d2 <= g2 {
+                    best = (d2.sqrt(), j);
                 }
             }
             predict(&mut self.tracks[i], dt, acc);
