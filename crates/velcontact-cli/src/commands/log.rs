@@ -840,6 +840,49 @@ fn decode_chunk(
     }
 }
 
+/// The role of a topic, which says how its payloads decode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Role {
+    /// `sensor_msgs/msg/JointState`.
+    Joint,
+    /// `std_msgs/msg/Bool`.
+    Contact,
+    /// `nav_msgs/msg/Odometry`.
+    Odom,
+    /// `geometry_msgs/msg/PoseStamped`.
+    Pose,
+    /// `geometry_msgs/msg/TwistStamped`.
+    Twist,
+}
+
+/// One payload, decoded.
+#[derive(Clone, Debug)]
+pub enum Decoded {
+    /// A joint state.
+    Joint(JointState),
+    /// A contact flag.
+    Contact(bool),
+    /// A base state.
+    Base(BaseSample),
+}
+
+/// Decodes one payload of a topic of `role` in `encoding` (`cdr` or
+/// `json`), as the scan does: any bytes give a value or an error, never a
+/// panic (the fuzz targets and property tests hold it to that).
+pub fn decode_payload(role: Role, encoding: &str, data: &[u8]) -> Result<Decoded> {
+    Ok(match role {
+        Role::Joint => {
+            let mut js = JointState::default();
+            decode_joint(encoding, data, &mut js)?;
+            Decoded::Joint(js)
+        }
+        Role::Contact => Decoded::Contact(decode_bool(encoding, data)?),
+        Role::Odom => Decoded::Base(decode_base(Kind::Odom, encoding, data)?),
+        Role::Pose => Decoded::Base(decode_base(Kind::Pose, encoding, data)?),
+        Role::Twist => Decoded::Base(decode_base(Kind::Twist, encoding, data)?),
+    })
+}
+
 /// A joint state in `encoding` into `js`.
 fn decode_joint(encoding: &str, data: &[u8], js: &mut JointState) -> Result<()> {
     match encoding {
