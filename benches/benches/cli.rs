@@ -107,6 +107,10 @@ fn bench(c: &mut Criterion) {
         urdf: Some(urdf_path),
         links: vec![format!("l{JOINTS}")],
         spacing: Some(0.0029),
+        // The tracker, as before the per-link default: the chain's last
+        // link moves spatially, so the default would run the particle
+        // filter, a different pipeline (timed by the filter benches).
+        filter: Some("none".into()),
         ..Default::default()
     };
     let s = Settings::resolve(&args).expect("settings");
