@@ -155,6 +155,19 @@ fn suggest(suggestions: &[String]) -> String {
 }
 
 impl Error {
+    /// An [`Error::InvalidArgument`] naming `what`.
+    pub(crate) fn invalid(
+        what: impl Into<String>,
+        expected: impl ToString,
+        got: impl ToString,
+    ) -> Self {
+        Error::InvalidArgument {
+            what: what.into(),
+            expected: expected.to_string(),
+            got: got.to_string(),
+        }
+    }
+
     pub(crate) fn dim(
         what: impl Into<String>,
         expected: impl ToString,

@@ -5,7 +5,7 @@
 
 use nalgebra::Vector3;
 
-use super::particle::CandidateSet;
+use super::candidates::CandidateSet;
 
 /// Most cells the grid may have; coarser cells beyond.
 const MAX_CELLS: usize = 1 << 18;

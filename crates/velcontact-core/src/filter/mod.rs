@@ -37,9 +37,21 @@
 //! partial results are combined in chunk order, so results are the same
 //! bits for any number of threads.
 
+mod candidates;
+mod chunking;
+#[allow(clippy::module_inception)]
+mod filter;
 mod grid;
-mod particle;
+mod group;
+mod measure;
+mod modes;
+mod motion;
+mod options;
+mod resample;
+mod summary;
+mod workspace;
 
-pub use particle::{
-    CandidateSet, FilterEstimate, FilterOptions, MotionModel, ParticleFilter, systematic_resample,
-};
+pub use candidates::CandidateSet;
+pub use filter::{FilterEstimate, ParticleFilter};
+pub use options::{FilterOptions, MotionModel};
+pub use resample::systematic_resample;
