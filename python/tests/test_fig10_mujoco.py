@@ -39,7 +39,11 @@ def test_fig10_within_5mm_within_50ms(variant: str, cylinder) -> None:
     T = len(fall.t)
     k0 = int(np.argmax(fall.in_contact))
     k50 = int(np.searchsorted(fall.t, fall.t[k0] + 0.05 - 1e-9))
-    assert fall.in_contact[k0:k50 + 1].all(), "the contact lasts 50 ms"
+    # The contact lasts 50 ms, though MuJoCo loses it for a sample now and
+    # then while the body rests on the edge: the flag flickers, and the
+    # localizer must bridge that (FLAG_DROPOUT, 20 ms between set samples).
+    on = np.flatnonzero(fall.in_contact[k0:k50 + 1]) + k0
+    assert fall.in_contact[k50] and np.diff(fall.t[on]).max() <= 0.02, "the contact lasts 50 ms"
     # Twenty seeds, since one run is one draw of the filter. Measured
     # (2026-12-13, particles kept grouped by cell, seeds 0-19): 16, 20 and
     # 20 of 20 within 5 mm, medians 1.3, 1.5 and 1.2 mm, worst 12.5, 1.9

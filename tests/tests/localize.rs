@@ -674,6 +674,64 @@ fn tracker_follows_a_sliding_contact_through_a_pause() {
     }
 }
 
+#[test]
+fn a_flickering_flag_does_not_end_the_contact() {
+    // The sliding contact of the pause test, at 1 kHz (no times: the
+    // tracker's 1 ms clock), its flag dropped for 1 and 3 samples (2 and
+    // 4 ms between set samples: flicker, bridged) and for 30 (31 ms: the
+    // contact ends, and is acquired again when the flag returns).
+    let (len, d) = (0.15, 0.01);
+    let loc = localizer(Surface::rectangle(len, d, Some(0.001)).unwrap());
+    let mut tr = ContactTracker::new(loc, TrackerOptions::default());
+    let (mut twists, mut flags, mut truth) = (Vec::new(), Vec::new(), Vec::new());
+    let dropped = |k: usize| k == 60 || (120..123).contains(&k) || (150..180).contains(&k);
+    for k in 0..220usize {
+        if k < 20 {
+            twists.push(Twist2::new(0.0, 0.2, 0.05).to_spatial());
+            flags.push(false);
+            truth.push(None);
+        } else {
+            let l = 0.05 + 0.06 * (k - 20) as f64 / 200.0;
+            let wz = 1.0 + 0.5 * (k as f64 * 0.1).sin();
+            twists.push(Twist2::new(0.02 * wz, -l * wz, wz).to_spatial());
+            flags.push(!dropped(k));
+            truth.push(Some(Vector3::new(l, d / 2.0, 0.0)));
+        }
+    }
+    let steps = tr.track_series(&twists, &flags, None).unwrap();
+    let acquired: Vec<usize> = (0..steps.len())
+        .filter(|&k| steps[k].flag == TrackFlag::Acquired)
+        .collect();
+    assert!(
+        acquired.iter().any(|&k| k < 60) && acquired.iter().all(|&k| k < 60 || k >= 180),
+        "a bridged drop started a new contact: acquired at {acquired:?}"
+    );
+    for k in 61..150 {
+        assert!(
+            !matches!(steps[k].flag, TrackFlag::Acquired | TrackFlag::Ambiguous),
+            "step {k}: {:?} after a bridged drop",
+            steps[k].flag
+        );
+    }
+    // After the long drop the contact is a new one, met mid-slide with no
+    // impact to rank its hypotheses: acquired, or honestly ambiguous.
+    assert!(
+        matches!(steps[180].flag, TrackFlag::Acquired | TrackFlag::Ambiguous),
+        "the contact after the long drop went on: {:?}",
+        steps[180].flag
+    );
+    for (k, (s, t)) in steps.iter().zip(&truth).enumerate() {
+        if !flags[k] {
+            assert!(s.estimate.is_none(), "step {k}: an estimate with the flag unset");
+            continue;
+        }
+        if k < 150 {
+            let (e, p) = (s.estimate.expect("an estimate in contact"), t.unwrap());
+            assert!((e - p).norm() < 5e-4, "step {k}: {e:?} vs {p:?} ({:?})", s.flag);
+        }
+    }
+}
+
 fn sliding_contact_through_a_pause(noise_floor: f64, tol: f64) {
     let (len, d) = (0.15, 0.01);
     let loc = localizer(Surface::rectangle(len, d, Some(0.001)).unwrap());

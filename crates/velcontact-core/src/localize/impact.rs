@@ -9,8 +9,45 @@
 //! was moving before it relative to after (`min(1, |V_{k-1}| / |V_k|)`, in
 //! the same point speed): an impact stops a moving link, while a commanded
 //! motion that starts from rest is as abrupt and stops nothing.
+//!
+//! Flags also flicker: a force threshold near the contact force, or a
+//! simulator's contact that is lost for a sample while the body rests on
+//! the edge, drops the flag for a few milliseconds inside one contact.
+//! Such a drop, from the last set sample before it to the first after it
+//! no longer than [`FLAG_DROPOUT`], is bridged ([`bridge_dropouts`]): the
+//! contact goes on, rather than ending and starting again (which would
+//! throw away what the estimate has gathered and test eq. 9 on a twist
+//! taken in contact).
 
 use crate::spatial::Twist;
+
+/// The longest drop of a contact flag (s), from the last set sample before
+/// it to the first set one after, that is taken for flicker and bridged.
+/// Long enough for a one-sample drop at 100 Hz; a real lift-off and
+/// re-contact within it is a bounce, whose contact is where it was.
+pub const FLAG_DROPOUT: f64 = 0.02;
+
+/// Whether each step is inside a contact once the flag's drops of at most
+/// `hold` seconds between two set samples are bridged (`t` the sample
+/// times, increasing, as long as `in_contact`). Drops before the first or
+/// after the last set sample are not drops.
+pub fn bridge_dropouts(in_contact: &[bool], t: &[f64], hold: f64) -> Vec<bool> {
+    let mut held = in_contact.to_vec();
+    let mut last_set: Option<usize> = None;
+    for k in 0..in_contact.len().min(t.len()) {
+        if !in_contact[k] {
+            continue;
+        }
+        if let Some(i) = last_set {
+            // A nanosecond's slack: stamps are rounded to it.
+            if k > i + 1 && t[k] - t[i] <= hold + 1e-9 {
+                held[i + 1..k].fill(true);
+            }
+        }
+        last_set = Some(k);
+    }
+    held
+}
 
 /// The largest point speed of twist `tw` over a surface of radius `r`:
 /// `|v| + |w| r` (m/s).
@@ -87,6 +124,34 @@ pub fn find_impact_by<'a>(
 mod tests {
     use super::*;
     use nalgebra::Vector3;
+
+    /// Drops up to the hold between two set samples are bridged, longer
+    /// ones and those at the ends are not; the rate does not matter, only
+    /// the seconds.
+    #[test]
+    fn bridges_short_drops_by_time() {
+        let f = |s: &str| s.bytes().map(|b| b == b'1').collect::<Vec<bool>>();
+        let ms = |n: usize, dt: f64| (0..n).map(|k| k as f64 * dt).collect::<Vec<f64>>();
+        // 1 kHz: a 2 ms and a 20 ms drop bridged, a 21 ms one not.
+        let mut flags = f("0011");
+        flags.extend(f("0").repeat(1));
+        flags.extend(f("11"));
+        flags.extend(vec![false; 19]);
+        flags.extend(f("11"));
+        flags.extend(vec![false; 20]);
+        flags.extend(f("110"));
+        let held = bridge_dropouts(&flags, &ms(flags.len(), 1e-3), FLAG_DROPOUT);
+        let mut want = f("0011111");
+        want.extend(vec![true; 19]);
+        want.extend(f("11"));
+        want.extend(vec![false; 20]);
+        want.extend(f("110"));
+        assert_eq!(held, want);
+        // 100 Hz: one sample (20 ms between set samples) bridged, two not.
+        let flags = f("1101100110");
+        let held = bridge_dropouts(&flags, &ms(flags.len(), 1e-2), FLAG_DROPOUT);
+        assert_eq!(held, f("1111100110"));
+    }
 
     /// A link moving steadily that is stopped at step 30 is found there; the
     /// same series that starts from rest at step 5 (as abrupt) is not

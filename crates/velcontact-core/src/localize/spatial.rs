@@ -9,6 +9,7 @@ use crate::geometry::{Surface, SurfaceProjector};
 use crate::kinematics::{Data, forward_kinematics, link_twist_in};
 use crate::model::{LinkId, Model};
 use crate::spatial::Twist;
+use super::impact::FLAG_DROPOUT;
 use crate::{Error, Result};
 
 /// How long (s) before a contact flag rises its impact is looked for in the
@@ -129,7 +130,9 @@ impl SpatialLocalizer {
     /// impact, not before the flag (a flag that lags would test the sign
     /// on a twist already in contact, and keep the wrong side of the
     /// curve), and the filter starts at the impact when the flag is late.
-    /// Estimates are still given only where the flag is set.
+    /// A drop of the flag of at most [`FLAG_DROPOUT`] inside a contact is
+    /// bridged: the filter steps on through it. Estimates are still given
+    /// only where the flag is set.
     #[allow(clippy::too_many_arguments)]
     pub fn localize_series_timed(
         &self,
@@ -196,15 +199,21 @@ impl SpatialLocalizer {
             let mut run = vec![false; n];
             let r = self.localizer.surface().radius();
             let mut scratch = Vec::new();
+            // Flicker bridged when times are known: a drop of the flag
+            // within one contact does not start a new one.
+            let held = match t {
+                Some(t) => super::impact::bridge_dropouts(in_contact, t, FLAG_DROPOUT),
+                None => in_contact.to_vec(),
+            };
             let mut k = 0;
             let mut prev_end = 0;
             while k < n {
-                if !in_contact[k] {
+                if !held[k] {
                     k += 1;
                     continue;
                 }
                 let mut e = k;
-                while e < n && in_contact[e] {
+                while e < n && held[e] {
                     e += 1;
                 }
                 let mut s0 = k;

@@ -42,6 +42,7 @@
 use nalgebra::Vector3;
 
 use super::cluster::UnionFind;
+use super::impact::FLAG_DROPOUT;
 use super::velocity::{Candidates, MotionStatus, VelocityLocalizer};
 use crate::geometry::{Piece, SampleKind};
 use crate::spatial::{Twist, normal_velocity_row};
@@ -415,6 +416,11 @@ pub struct ContactTracker {
     impact_jump: f64,
     max_speed: f64,
     last_t: Option<f64>,
+    /// Time of the last step with the flag set.
+    last_contact_t: f64,
+    /// Steps since the flag dropped inside a contact, held until the drop
+    /// outlasts [`FLAG_DROPOUT`] (flicker) or the flag is set again.
+    dropped: Vec<(f64, Twist)>,
     emitted: bool,
     /// Step counter when no times are given (s, at 1 ms a step).
     clock: f64,
@@ -466,6 +472,8 @@ impl ContactTracker {
             impact_jump: 0.0,
             max_speed: 0.0,
             last_t: None,
+            last_contact_t: f64::NEG_INFINITY,
+            dropped: Vec::new(),
             emitted: false,
             clock: 0.0,
             replay: Candidates::default(),
@@ -499,6 +507,8 @@ impl ContactTracker {
         self.impact_jump = 0.0;
         self.max_speed = 0.0;
         self.last_t = None;
+        self.last_contact_t = f64::NEG_INFINITY;
+        self.dropped.clear();
         self.emitted = false;
         self.resid = 0.0;
     }
@@ -573,10 +583,29 @@ impl ContactTracker {
         };
         let dt = self.last_t.map_or(1e-3, |l| (t - l).max(1e-9));
         self.last_t = Some(t);
+        // A drop of the flag inside a contact is held for up to
+        // FLAG_DROPOUT (flicker): the contact goes on if the flag is set
+        // again within it, and ends at the drop otherwise.
+        let within = self.in_contact && t - self.last_contact_t <= FLAG_DROPOUT + 1e-9;
+        if !in_contact && within {
+            self.dropped.push((t, *twist));
+            return Ok(TrackStep {
+                probability: f64::NAN,
+                ..Default::default()
+            });
+        }
+        if self.in_contact && !within && (!in_contact || !self.dropped.is_empty()) {
+            // The contact ended at the drop; its steps are the history
+            // before whatever comes next.
+            self.history.clear();
+            self.history.append(&mut self.dropped);
+            self.in_contact = false;
+        }
+        self.dropped.clear();
+        // The time since the last step in contact (one step's unless a
+        // drop was bridged).
+        let dt_contact = (t - self.last_contact_t).max(1e-9);
         if !in_contact {
-            if self.in_contact {
-                self.history.clear();
-            }
             self.in_contact = false;
             self.tracks.clear();
             self.before = None;
@@ -607,9 +636,11 @@ impl ContactTracker {
             self.in_contact = true;
             self.flag_time = t;
             self.history.push((t, *twist));
+            self.last_contact_t = t;
             let (k, jump) = self.find_impact();
             self.start_at(k, jump)?;
         } else {
+            self.last_contact_t = t;
             let searching = t <= self.flag_time + self.lead();
             if searching {
                 self.history.push((t, *twist));
@@ -622,7 +653,7 @@ impl ContactTracker {
                     return Ok(self.emit(twist));
                 }
             }
-            self.update(t, twist, dt);
+            self.update(t, twist, dt_contact);
         }
         Ok(self.emit(twist))
     }
