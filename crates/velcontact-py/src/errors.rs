@@ -2,16 +2,38 @@
 //!
 //! The exception classes live in `velcontact/errors.py` (so they can inherit
 //! from both `VelcontactError` and a builtin such as `ValueError` or
-//! `FileNotFoundError`); this module looks them up when raising.
+//! `FileNotFoundError`). Each class is imported once, on its first raise,
+//! and cached (a `PyOnceLock` per class, the same caching as
+//! `pyo3::import_exception!`, but a failed import falls back to
+//! `ValueError` instead of panicking).
 
 use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyValueError};
 use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
 use pyo3::types::PyType;
 use velcontact_core::Error;
 
-fn class<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyType>> {
-    let m = py.import("velcontact.errors")?;
-    Ok(m.getattr(name)?.cast_into::<PyType>()?)
+/// The classes of `velcontact.errors` raised from here, in the order of
+/// [`CLASSES`].
+const NAMES: [&str; 10] = [
+    "VelcontactError",
+    "UrdfError",
+    "UnknownLinkError",
+    "UnknownJointError",
+    "ShapeError",
+    "NonFiniteError",
+    "InvalidInputError",
+    "MeshNotFoundError",
+    "ConvergenceError",
+    "TooLargeError",
+];
+
+/// Each class of [`NAMES`], once imported.
+static CLASSES: [PyOnceLock<Py<PyType>>; NAMES.len()] = [const { PyOnceLock::new() }; NAMES.len()];
+
+fn class<'py>(py: Python<'py>, name: &str) -> PyResult<&'py Bound<'py, PyType>> {
+    let i = NAMES.iter().position(|n| *n == name).unwrap_or(0);
+    CLASSES[i].import(py, "velcontact.errors", NAMES[i])
 }
 
 /// Converts a core error into the matching `velcontact.errors` exception.
@@ -35,7 +57,7 @@ pub fn to_py(err: Error) -> PyErr {
             _ => "VelcontactError",
         };
         match class(py, name) {
-            Ok(ty) => PyErr::from_type(ty, msg),
+            Ok(ty) => PyErr::from_type(ty.clone(), msg),
             Err(_) => PyValueError::new_err(msg),
         }
     })
