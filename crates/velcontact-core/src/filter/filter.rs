@@ -270,12 +270,18 @@ mod tests {
             motion_model: MotionModel::Mixture { switch_prob: 0.1 },
             ..Default::default()
         };
-        let (mut a, mut b) = (ParticleFilter::new(opts).unwrap(), ParticleFilter::new(opts).unwrap());
+        let (mut a, mut b) = (
+            ParticleFilter::new(opts).unwrap(),
+            ParticleFilter::new(opts).unwrap(),
+        );
         a.reset(&set(0)).unwrap();
         b.reset(&set(0)).unwrap();
         for k in 1..40 {
             b.ws = FilterWorkspace::default();
-            let (ea, eb) = (a.step(&set(k), None).unwrap(), b.step(&set(k), None).unwrap());
+            let (ea, eb) = (
+                a.step(&set(k), None).unwrap(),
+                b.step(&set(k), None).unwrap(),
+            );
             assert_eq!(ea, eb, "step {k}");
         }
         assert_eq!(a.particles(), b.particles());

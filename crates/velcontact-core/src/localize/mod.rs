@@ -37,8 +37,8 @@ mod velocity;
 mod zero_set;
 
 pub use cluster::Cluster;
-pub use position::{PositionLocalizer, finite_motion_twist};
 pub use impact::FLAG_DROPOUT;
+pub use position::{PositionLocalizer, finite_motion_twist};
 pub use spatial::{IMPACT_LEAD, IMPACT_LOOKBACK, SpatialLocalizer};
 pub use torque::{ForceModel, TorqueEstimate, TorqueLocalizer, TorqueStatus};
 pub use tracker::{

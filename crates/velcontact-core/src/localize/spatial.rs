@@ -3,13 +3,13 @@
 
 use nalgebra::{Isometry3, Point3, Vector3};
 
+use super::impact::FLAG_DROPOUT;
 use super::velocity::{Candidates, LocalizerOptions, MotionStatus, VelocityLocalizer};
 use crate::filter::{CandidateSet, FilterOptions, ParticleFilter};
 use crate::geometry::{Surface, SurfaceProjector};
 use crate::kinematics::{Data, forward_kinematics, link_twist_in};
 use crate::model::{LinkId, Model};
 use crate::spatial::Twist;
-use super::impact::FLAG_DROPOUT;
 use crate::{Error, Result};
 
 /// How long (s) before a contact flag rises its impact is looked for in the
