@@ -703,7 +703,7 @@ fn a_flickering_flag_does_not_end_the_contact() {
         .filter(|&k| steps[k].flag == TrackFlag::Acquired)
         .collect();
     assert!(
-        acquired.iter().any(|&k| k < 60) && acquired.iter().all(|&k| k < 60 || k >= 180),
+        acquired.iter().any(|&k| k < 60) && acquired.iter().all(|&k| !(60..180).contains(&k)),
         "a bridged drop started a new contact: acquired at {acquired:?}"
     );
     for k in 61..150 {
@@ -722,12 +722,19 @@ fn a_flickering_flag_does_not_end_the_contact() {
     );
     for (k, (s, t)) in steps.iter().zip(&truth).enumerate() {
         if !flags[k] {
-            assert!(s.estimate.is_none(), "step {k}: an estimate with the flag unset");
+            assert!(
+                s.estimate.is_none(),
+                "step {k}: an estimate with the flag unset"
+            );
             continue;
         }
         if k < 150 {
             let (e, p) = (s.estimate.expect("an estimate in contact"), t.unwrap());
-            assert!((e - p).norm() < 5e-4, "step {k}: {e:?} vs {p:?} ({:?})", s.flag);
+            assert!(
+                (e - p).norm() < 5e-4,
+                "step {k}: {e:?} vs {p:?} ({:?})",
+                s.flag
+            );
         }
     }
 }
