@@ -3,7 +3,7 @@
 //!
 //! A [`Surface`] is what Algorithm 1 reads: for a link body twist
 //! `V = [v; w]` the normal velocity of sample `i` is `c_n = a_i . V`
-//! (eq. 7, rewritten; see `../shared/seed/READING-NOTES.md`). It also keeps
+//! (eq. 7, rewritten; see `docs/ERRATA.md`). It also keeps
 //! the exact geometry as [`Piece`]s (flat triangles, segments, edges,
 //! spheres, cylinders), from which the exact zero set of `c_n` is extracted
 //! independently of the sampling (see [`crate::localize`]).
@@ -21,7 +21,7 @@
 //! # Why not parry's shapes
 //! The shapes are built from the URDF collision elements directly (boxes,
 //! cylinders, spheres, capsules, and meshes read with `mesh-loader` and
-//! welded), not through parry's, which issue 3 suggested. What the method
+//! welded), not through parry's, though parry is the obvious candidate. What the method
 //! needs of a shape is its exact pieces: faces, edges with the normals of
 //! both faces that meet there, cylinder sides with their true normals, for
 //! the cone test and the exact zero sets. Parry's shapes do not give these
@@ -38,6 +38,8 @@ mod pieces;
 mod project;
 mod sampling;
 mod surface;
+
+pub(crate) mod kernels;
 
 #[cfg(test)]
 pub(crate) use mesh::octahedron;

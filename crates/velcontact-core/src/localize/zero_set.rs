@@ -12,8 +12,8 @@
 
 use nalgebra::{Isometry3, Point3, Vector3};
 
+use crate::geometry::kernels::dot_cols;
 use crate::geometry::{Piece, Surface};
-use crate::localize::velocity::dot_cols;
 use crate::spatial::{Twist, transform_twist_inverse};
 
 /// The exact zero set: points (link frame) with the normal at which
