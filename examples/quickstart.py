@@ -6,7 +6,6 @@ Run after ``scripts/setup.sh``: ``.venv/bin/python examples/quickstart.py``.
 from pathlib import Path
 
 import numpy as np
-
 import velcontact as vc
 
 urdf = Path(__file__).resolve().parent / "fivebar" / "fivebar.urdf"

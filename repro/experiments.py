@@ -27,7 +27,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-
 import velcontact as vc
 from velcontact.signal import finite_difference
 
@@ -115,7 +114,6 @@ def ddhand(path: Path, trials: int, seed: int = 0) -> dict[str, np.ndarray]:
     seg = slice(max(0, k0 - 400), len(run.t))
     idx = np.arange(k0 + 200, len(run.t))
     idx = idx[run.in_contact[idx]]
-    sc = study.Scene(run, seg, k0, idx)
     m = study.model_for((fivebar.L1, fivebar.L2, fivebar.L1, fivebar.L2))
     surface = vc.Surface.planar_from_link(m, study.LINK, spacing=5e-4)
     out: dict[str, list] = {"Position": [], "Velocity(q)": [], "Velocity(q,qdot)": []}
@@ -123,17 +121,26 @@ def ddhand(path: Path, trials: int, seed: int = 0) -> dict[str, np.ndarray]:
     t = run.t[seg]
     rel = idx - seg.start
     truth = run.contact[idx, :2]
-    trace = None
-    for k in range(trials):
+    trace: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+    for _ in range(trials):
         qm = run.q[seg][:, [0, 2]] + rng.normal(size=(len(t), 2)) * 2 * np.pi / 2**BITS
         q = study.loop_states(m, qm, run.q[seg.start])
         g = study.loop_jacobians(m, q)
         ests = {}
-        est, _ = vc.PositionLocalizer(surface).localize_series(m.link_poses(study.LINK, q), run.in_contact[seg], t, window=study.WINDOW)
+        est, _ = vc.PositionLocalizer(surface).localize_series(
+            m.link_poses(study.LINK, q), run.in_contact[seg], t, window=study.WINDOW
+        )
         ests["Position"] = est
-        for name, qdm in [("Velocity(q)", finite_difference(qm, t, window=study.WINDOW)),
-                          ("Velocity(q,qdot)", vc.signal.LowPass(2, 142.0, fivebar.RATE, channels=2).filter(finite_difference(qm, t, window=1)))]:
-            est, _ = vc.VelocityLocalizer(surface).localize_series(study.velocity_estimate(m, q, g, qdm, t), run.in_contact[seg], t=t)
+        for name, qdm in [
+            ("Velocity(q)", finite_difference(qm, t, window=study.WINDOW)),
+            (
+                "Velocity(q,qdot)",
+                vc.signal.LowPass(2, 142.0, fivebar.RATE, channels=2).filter(finite_difference(qm, t, window=1)),
+            ),
+        ]:
+            est, _ = vc.VelocityLocalizer(surface).localize_series(
+                study.velocity_estimate(m, q, g, qdm, t), run.in_contact[seg], t=t
+            )
             ests[name] = est
         for name, est in ests.items():
             w = study.estimate_world(m, q[rel], est[rel])[:, :2]
@@ -143,6 +150,7 @@ def ddhand(path: Path, trials: int, seed: int = 0) -> dict[str, np.ndarray]:
             h = m.link_poses(study.LINK, run.q[idx])
             x_true = np.einsum("kji,kj->ki", h[:, :3, :3], run.contact[idx] - h[:, :3, 3])[:, 0]
             trace = (run.t[idx] - run.t[k0], x_true, ests["Velocity(q,qdot)"][rel][:, 0], ests["Position"][rel][:, 0])
+    assert trace is not None, "no trial"
     import matplotlib
 
     matplotlib.use("Agg")
@@ -177,7 +185,8 @@ def fig10(path: Path) -> list[tuple[float, float]]:
     me = 1e-3 * np.linalg.norm(s.points, axis=1).max()
     pf = vc.ParticleFilter(2000, motion_std=0.2 * me, measurement_std=me, seed=0)
     snaps, errs = {}, []
-    prev, started = None, False
+    prev: np.ndarray = np.eye(4)
+    started = False
     before = fall.base_twist[k0 - 1]
     for k in range(k0, k0 + 60):
         hm = m.link_pose("cylinder", np.zeros(0), base_pose=fall.base_pose[k])
@@ -234,15 +243,22 @@ def write(rows, window_rows, fig10_errs, dd, trials: int, seconds: float) -> Non
 
     fig, ax = plt.subplots(figsize=(5, 3.5))
     for meth in ["Position", "Velocity(q)"]:
-        mean = [np.mean([r["error_m"] for r in window_rows if r["method"] == meth and r["window_ms"] == w]) * 1e3 for w in WINDOWS_MS]
+        mean = [
+            np.mean([r["error_m"] for r in window_rows if r["method"] == meth and r["window_ms"] == w]) * 1e3
+            for w in WINDOWS_MS
+        ]
         ax.plot(WINDOWS_MS, mean, marker="o", label=meth)
     ax.set_xlabel("window / dt (ms)")
     ax.set_ylabel("mean error (mm)")
     ax.legend()
     fig.tight_layout()
     fig.savefig(res / "fig8.png", dpi=120)
-    lines = [f"\n### Minitaur-like leg ({trials} estimates per position, 16-bit encoders; mean error ± standard deviation, mm)\n",
-             "| contact on the link (mm) | Position | Velocity(q) |", "|---|---|---|"]
+    lines = [
+        f"\n### Minitaur-like leg ({trials} estimates per position, 16-bit encoders;"
+        " mean error ± standard deviation, mm)\n",
+        "| contact on the link (mm) | Position | Velocity(q) |",
+        "|---|---|---|",
+    ]
     for sp in SPREADS_DEG:
         sel = [r for r in rows if r["spread_deg"] == sp]
         cell = {}
@@ -258,20 +274,34 @@ def write(rows, window_rows, fig10_errs, dd, trials: int, seconds: float) -> Non
     lines += [f"\n### Error against the window (Fig. 8; {trials} trials each, mean, mm)\n",
               "| window (ms) | " + " | ".join(str(w) for w in WINDOWS_MS) + " |", "|---|" + "---|" * len(WINDOWS_MS)]
     for meth in ["Position", "Velocity(q)"]:
-        vals = [np.mean([r["error_m"] for r in window_rows if r["method"] == meth and r["window_ms"] == w]) * 1e3 for w in WINDOWS_MS]
+        vals = [
+            np.mean([r["error_m"] for r in window_rows if r["method"] == meth and r["window_ms"] == w]) * 1e3
+            for w in WINDOWS_MS
+        ]
         lines.append(f"| {meth} | " + " | ".join(f"{v:.2f}" for v in vals) + " |")
-    lines += [f"\n### DD Hand-like finger (Fig. 9; {dd['Position'].shape[0]} trials, 16-bit encoders; the contact travels "
-              f"{dd['_range_mm'][0]:.0f}-{dd['_range_mm'][1]:.0f} mm along the link; error over the sustained contact, mm)\n",
-              "| method | median | RMS | 95th percentile |", "|---|---|---|---|"]
+    lines += [
+        f"\n### DD Hand-like finger (Fig. 9; {dd['Position'].shape[0]} trials, 16-bit encoders; the contact travels "
+        f"{dd['_range_mm'][0]:.0f}-{dd['_range_mm'][1]:.0f} mm along the link; error over the sustained contact, mm)\n",
+        "| method | median | RMS | 95th percentile |",
+        "|---|---|---|---|",
+    ]
     for meth in ["Position", "Velocity(q)", "Velocity(q,qdot)"]:
         e = dd[meth].ravel() * 1e3
         lines.append(f"| {meth} | {np.median(e):.2f} | {np.sqrt(np.mean(e**2)):.2f} | {np.percentile(e, 95):.2f} |")
-    lines += ["\n### Fig. 10 (particle filter; error of the heaviest mode, mm)\n", "| ms after impact | " + " | ".join(f"{ms:.0f}" for ms, _ in fig10_errs[::10]) + " |",
-              "|---|" + "---|" * len(fig10_errs[::10]), "| error | " + " | ".join(f"{e:.1f}" for _, e in fig10_errs[::10]) + " |"]
+    lines += [
+        "\n### Fig. 10 (particle filter; error of the heaviest mode, mm)\n",
+        "| ms after impact | " + " | ".join(f"{ms:.0f}" for ms, _ in fig10_errs[::10]) + " |",
+        "|---|" + "---|" * len(fig10_errs[::10]),
+        "| error | " + " | ".join(f"{e:.1f}" for _, e in fig10_errs[::10]) + " |",
+    ]
     doc = study.ROOT / "docs" / "REPRODUCTION.md"
     text = doc.read_text()
     begin, end = "<!-- experiments:begin -->", "<!-- experiments:end -->"
-    gen = f"{begin}\nGenerated by `python -m repro.experiments` ({trials} trials, {seconds:.0f} s).\n" + "\n".join(lines) + f"\n{end}"
+    gen = (
+        f"{begin}\nGenerated by `python -m repro.experiments` ({trials} trials, {seconds:.0f} s).\n"
+        + "\n".join(lines)
+        + f"\n{end}"
+    )
     text = text.split(begin)[0] + gen + text.split(end)[1] if begin in text else text + "\n" + gen + "\n"
     doc.write_text(text)
 

@@ -32,7 +32,8 @@ def mjcf(spread: float, contact: tuple[float, float] = CONTACT, radius: float = 
     """The scene. The distal links collide with the rod only (contype 0,
     conaffinity 1), not with each other where they meet at the foot."""
     box = "0.005 0.005"
-    chains = "".join(f"""    <body name="proximal_{side}">
+    chains = "".join(
+        f"""    <body name="proximal_{side}">
       <joint name="motor_{side}" type="hinge" axis="0 0 1"/>
       <geom type="box" size="{L1 / 2} {box}" pos="{L1 / 2} 0 0" mass="{MASS}"/>
       <body name="distal_{side}" pos="{L1} 0 0">
@@ -40,7 +41,9 @@ def mjcf(spread: float, contact: tuple[float, float] = CONTACT, radius: float = 
         <geom name="distal_{side}" type="box" size="{L2 / 2} {box}" pos="{L2 / 2} 0 0" mass="{MASS}" contype="0" conaffinity="1"/>
       </body>
     </body>
-""" for side in "ab")
+"""
+        for side in "ab"
+    )
     return f"""
 <mujoco model="fivebar">
   <option timestep="{1.0 / RATE}" gravity="0 -9.81 0" integrator="implicitfast"/>
@@ -145,5 +148,8 @@ def simulate(duration: float = 0.4, theta0: float = np.radians(110), spread: flo
 if __name__ == "__main__":
     r = simulate()
     k0 = int(np.argmax(r.in_contact))
-    print(f"contact on {r.link} at t = {r.t[k0]:.4f} s, point {r.contact[k0]}, in contact {r.in_contact.mean():.2f} of the run")
+    print(
+        f"contact on {r.link} at t = {r.t[k0]:.4f} s, point {r.contact[k0]},"
+        f" in contact {r.in_contact.mean():.2f} of the run"
+    )
     print("contact after 0.1 s:", r.contact[min(k0 + 400, len(r.t) - 1)])

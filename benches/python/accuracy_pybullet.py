@@ -21,7 +21,6 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "python" / "tests"))
 
 import pybullet_scenes as ps  # noqa: E402
-
 import velcontact as vc  # noqa: E402
 
 
@@ -62,7 +61,9 @@ def spatial() -> None:
     m = vc.RobotModel.from_urdf_string(ps.cylinder_urdf(), floating_base=True)
     surface = vc.Surface.from_link(m, "cylinder", spacing=0.002)
     print()
-    print("| Fig. 10 in PyBullet | within 5 mm at 50 ms | median at 50 ms (mm) | median over the pivot after 50 ms (mm) |")
+    print(
+        "| Fig. 10 in PyBullet | within 5 mm at 50 ms | median at 50 ms (mm) | median over the pivot after 50 ms (mm) |"
+    )
     print("|---|---|---|---|")
     for spin in (0.0, 3.0):
         fall = ps.simulate_fall(spin=spin)

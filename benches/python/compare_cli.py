@@ -1,14 +1,14 @@
 """Side by side: ``velcontact localize`` (the release binary, end to end:
 read, decode, kinematics, Algorithm 1 over a ~2,000-sample surface, the
-tracker, a CSV on disk) against the reference issue 7 names, the Python
+tracker, a CSV on disk) against the reference a user would otherwise use, the Python
 ``mcap`` + ``mcap-ros2-support`` readers decoding the same log, on a log of
 12-joint ``sensor_msgs/msg/JointState`` messages written by the real ROS 2
 MCAP writer (zstd chunks), the chain of ``benches/benches/cli.rs``.
 
 The rounds are interleaved and alternate which side goes first, because this
 machine's speed drifts by tens of percent within minutes: each round's ratio
-compares the two at one speed. Issue 7 measured the Python readers at about
-25,000-30,000 messages per second "here"; the last column scales
+compares the two at one speed. The Python readers were first measured at
+about 25,000-30,000 messages per second on the project's machine; the last column scales
 velcontact's rate by the Python readers' rate in the same round, to that
 reference speed (27,500 messages per second).
 
@@ -31,9 +31,8 @@ from mcap_ros2.writer import Writer
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "examples" / "arm"))
-from make_log import JOINT_STATE  # noqa: E402  (the msgdef the bundled log uses)
-
 from interleave import interleaved  # noqa: E402
+from make_log import JOINT_STATE  # noqa: E402  (the msgdef the bundled log uses)
 
 JOINTS = 12
 REFERENCE_RATE = 27_500.0
@@ -137,7 +136,7 @@ def main() -> None:
             f"({REFERENCE_RATE:,.0f} msg/s)"
         )
         print(
-            "(issue 7's goal, 250,000 msg/s on two cores, is for the pipeline that "
+            "(the goal, 250,000 msg/s on two cores, is for the pipeline that "
             "`cargo bench --bench cli` times in memory; this adds reading the file, "
             "writing the CSV to disk, and the process's start and exit)"
         )

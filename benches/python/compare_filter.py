@@ -5,8 +5,8 @@ reference a user would otherwise write, NumPy with a
 
 The two are timed in interleaved rounds that alternate which goes first,
 because this machine's speed drifts by tens of percent within minutes: each
-round's ratio compares them at one speed. Issue 4 measured the reference
-"here" at about 3.3 ms per step for 1e4 particles and 32 ms for 1e5; the
+round's ratio compares them at one speed. The reference was first measured on the
+project's two-core machine at about 3.3 ms per step for 1e4 particles and 32 ms for 1e5; the
 last column scales velcontact's time by the reference's in the same round,
 to that speed (the goal: 1e4 particles within 0.3 ms).
 
@@ -20,12 +20,11 @@ import statistics
 import timeit
 
 import numpy as np
+import velcontact as vc
 from interleave import interleaved
 from scipy.spatial import cKDTree
 
-import velcontact as vc
-
-# The reference's time per step (ms) as issue 4 measured it on this machine.
+# The reference's time per step (ms) as first measured on the project's machine.
 REFERENCE_MS = {10_000: 3.3, 100_000: 32.0}
 
 

@@ -12,7 +12,6 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-
 import velcontact as vc
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -39,8 +38,14 @@ def main() -> None:
         rows = [
             ("velcontact link_twist", lambda: m.link_twist(link, q, qd)),
             ("velcontact body_jacobian", lambda: m.body_jacobian(link, q)),
-            ("pinocchio forwardKinematics + computeFrameJacobian", lambda: (pin.forwardKinematics(pm, pd, pq), pin.computeFrameJacobian(pm, pd, pq, fid, pin.LOCAL))),
-            ("pinocchio forwardKinematics(q, v) + getFrameVelocity", lambda: (pin.forwardKinematics(pm, pd, pq, pv), pin.getFrameVelocity(pm, pd, fid, pin.LOCAL))),
+            (
+                "pinocchio forwardKinematics + computeFrameJacobian",
+                lambda: (pin.forwardKinematics(pm, pd, pq), pin.computeFrameJacobian(pm, pd, pq, fid, pin.LOCAL)),
+            ),
+            (
+                "pinocchio forwardKinematics(q, v) + getFrameVelocity",
+                lambda: (pin.forwardKinematics(pm, pd, pq, pv), pin.getFrameVelocity(pm, pd, fid, pin.LOCAL)),
+            ),
         ]
         for label, fn in rows:
             print(f"{name:8} {label:52} {best(fn):9.0f}")

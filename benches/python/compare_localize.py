@@ -10,7 +10,6 @@ from __future__ import annotations
 import timeit
 
 import numpy as np
-
 import velcontact as vc
 
 
@@ -43,7 +42,10 @@ def main() -> None:
         # Counting only (no index array), for reference.
         t_scan = best(lambda: scan.count_within(v[None, :], eps=eps), number)
         n = len(A)
-        print(f"{n:>9} {t_np / n * 1e9:>16.2f} {t_scan / n * 1e9:>16.2f} {t_tree / n * 1e9:>16.2f} {t_np / t_tree:>14.1f}x")
+        print(
+            f"{n:>9} {t_np / n * 1e9:>16.2f} {t_scan / n * 1e9:>16.2f}"
+            f" {t_tree / n * 1e9:>16.2f} {t_np / t_tree:>14.1f}x"
+        )
 
 
 if __name__ == "__main__":

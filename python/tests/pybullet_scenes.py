@@ -29,9 +29,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pybullet as pb
+
+if TYPE_CHECKING:
+    import velcontact as vc
 
 L1 = 0.25
 SHIN = (0.30, 0.04, 0.04)
@@ -252,7 +256,10 @@ def simulate_minitaur(duration: float = 2.0, stair_friction: float = 0.05, sweep
         pb.setTimeStep(1e-3, physicsClientId=client)
         orn = pb.getQuaternionFromEuler([-0.0872665, 0.0, 0.0])
         rob = pb.loadURDF(str(path), [0, 0, 0.5], orn, useFixedBase=True, physicsClientId=client)
-        index = {pb.getJointInfo(rob, j, physicsClientId=client)[1].decode(): j for j in range(pb.getNumJoints(rob, physicsClientId=client))}
+        index = {
+            pb.getJointInfo(rob, j, physicsClientId=client)[1].decode(): j
+            for j in range(pb.getNumJoints(rob, physicsClientId=client))
+        }
         motor, knee = (index[n] for n in MINITAUR_JOINTS)
         shank = knee  # PyBullet's link index is its parent joint's
         model = vc.RobotModel.from_urdf(str(path), package_dirs=[str(path.parent)])
@@ -313,7 +320,7 @@ class Scene:
 
     kind: str
     run: Run
-    model: object  # velcontact.RobotModel
+    model: vc.RobotModel
     link: str
     plane: tuple[int, int]  # the link-frame axes of its plane of motion
 

@@ -9,7 +9,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 import velcontact as vc
 from conftest import EXAMPLES, FIXTURES, REPO
 
@@ -121,7 +120,9 @@ def test_fivebar_loop_closure_from_motor_encoders() -> None:
         qd[ia], qd[ib] = 1.0, 0.5
         qd = m.solve_loop_velocities(q, qd)
         h = 1e-6
-        fd = (fivebar_closed_form(q[ia] + h, q[ib] + 0.5 * h) - fivebar_closed_form(q[ia] - h, q[ib] - 0.5 * h)) / (2 * h)
+        fd = (fivebar_closed_form(q[ia] + h, q[ib] + 0.5 * h) - fivebar_closed_form(q[ia] - h, q[ib] - 0.5 * h)) / (
+            2 * h
+        )
         tw = m.link_twist("foot", q, qd)
         r = m.link_pose("foot", q)[:3, :3]
         np.testing.assert_allclose((r @ tw[:3])[:2], fd, atol=1e-6)

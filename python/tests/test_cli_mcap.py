@@ -24,7 +24,9 @@ def binary() -> Path:
     return ROOT / "target" / "debug" / "velcontact"
 
 
-@pytest.mark.parametrize(("with_velocity", "compression"), [(True, "zstd"), (False, "zstd"), (True, "lz4"), (True, "none")])
+@pytest.mark.parametrize(
+    ("with_velocity", "compression"), [(True, "zstd"), (False, "zstd"), (True, "lz4"), (True, "none")]
+)
 def test_localize_a_ros2_log(binary: Path, tmp_path: Path, with_velocity: bool, compression: str) -> None:
     log = tmp_path / "arm.mcap"
     make_log.write(log, duration=0.8, with_velocity=with_velocity, compression=compression)
@@ -72,7 +74,7 @@ def test_foxglove_outputs_open_with_the_protobuf_reader(binary: Path, tmp_path: 
     with open(out, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory(), Ros2DecoderFactory()])
         for schema, channel, _, msg in reader.iter_decoded_messages():
-            seen.setdefault(channel.topic, []).append((schema.name, msg))
+            seen.setdefault(channel.topic, []).append((schema.name if schema else "", msg))
     assert {s for s, _ in seen["/velcontact/fore/candidates"]} == {"foxglove.PointCloud"}
     assert {s for s, _ in seen["/velcontact/fore/scene"]} == {"foxglove.SceneUpdate"}
     assert {s for s, _ in seen["/tf_velcontact"]} == {"foxglove.FrameTransform"}
@@ -86,7 +88,12 @@ def test_foxglove_outputs_open_with_the_protobuf_reader(binary: Path, tmp_path: 
     assert tf.parent_frame_id == "base" and tf.child_frame_id == "fore"
     # The estimate sphere follows the PointStamped estimate.
     est = [m for _, m in seen["/velcontact/fore/contact"]]
-    spheres = [e.spheres[0].pose.position for _, u in seen["/velcontact/fore/scene"] for e in u.entities if e.id == "fore/estimate"]
+    spheres = [
+        e.spheres[0].pose.position
+        for _, u in seen["/velcontact/fore/scene"]
+        for e in u.entities
+        if e.id == "fore/estimate"
+    ]
     assert len(spheres) == len(est)
     assert spheres[-1].x == pytest.approx(est[-1].point.x)
 
@@ -219,7 +226,12 @@ def test_cli_and_python_defaults_give_one_answer(binary: Path, tmp_path: Path) -
     q = np.array([[m.position[i] for i in idx] for m in msgs])
     qd = np.array([[m.velocity[i] for i in idx] for m in msgs])
     contact = sorted(
-        (m.ros_msg.header.stamp.sec * 10**9 + m.ros_msg.header.stamp.nanosec if hasattr(m.ros_msg, "header") else m.log_time_ns, m.ros_msg.data)
+        (
+            m.ros_msg.header.stamp.sec * 10**9 + m.ros_msg.header.stamp.nanosec
+            if hasattr(m.ros_msg, "header")
+            else m.log_time_ns,
+            m.ros_msg.data,
+        )
         for m in read_ros2_messages(log, topics=["/contact"])
     )
     cs = np.array([c[0] for c in contact])

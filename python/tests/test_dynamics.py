@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-
 from test_pinocchio import ROBOTS, Pair, mimic_of, random_base, random_state
 
 TOL = 1e-9

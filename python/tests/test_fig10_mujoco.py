@@ -9,17 +9,18 @@ tipping about a second axis. Where the cylinder meets the edge obliquely
 (see `mujoco_fig10.simulate(yaw_deg=40)`) the rotation axis through the
 contact leaves the body again at a rim point, which is then as still as the
 contact itself: no kinematic method can tell the two apart, and the filter
-keeps both as modes (docs/BENCHMARKS.md, "Fig. 10")."""
+keeps both as modes (docs/bench-log/2026-12.md, "Fig. 10 in MuJoCo")."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
-
 import velcontact as vc
 from mujoco_fig10 import URDF, simulate
 
-VARIANTS = {
+VARIANTS: dict[str, dict[str, Any]] = {
     "pivot": dict(yaw_deg=0.0),
     "pivot_and_roll": dict(yaw_deg=0.0, spin=3.0),
     "pivot_and_tip": dict(yaw_deg=0.0, tip=2.0),

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-
 import velcontact as vc
 
 URDF = """<robot name="c"><link name="cyl"><collision><geometry>
@@ -44,14 +43,18 @@ def test_spatial_localizer_finds_a_stationary_pivot() -> None:
     loc = vc.SpatialLocalizer(m, "cyl", s, num_particles=2000, seed=3)
     x, poses, twists, contact = pivot(33)
     T = len(contact)
-    est = loc.localize_series(np.zeros((T, 0)), np.zeros((T, 0)), contact, base_poses=poses, base_twists=twists, t=np.arange(T) * 1e-3)
+    est = loc.localize_series(
+        np.zeros((T, 0)), np.zeros((T, 0)), contact, base_poses=poses, base_twists=twists, t=np.arange(T) * 1e-3
+    )
     assert est.shape == (T, 3)
     assert np.isnan(est[~contact]).all()
     assert np.linalg.norm(est[-1] - x) < 1e-3
     with pytest.raises(vc.InvalidInputError, match="filter_options"):
         vc.SpatialLocalizer(m, "cyl", s, particles=10)
     with pytest.raises(vc.InvalidInputError, match="increasing"):
-        loc.localize_series(np.zeros((T, 0)), np.zeros((T, 0)), contact, base_poses=poses, base_twists=twists, t=np.zeros(T))
+        loc.localize_series(
+            np.zeros((T, 0)), np.zeros((T, 0)), contact, base_poses=poses, base_twists=twists, t=np.zeros(T)
+        )
 
 
 def test_particle_filter_api_and_determinism() -> None:

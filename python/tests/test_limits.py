@@ -5,7 +5,6 @@ instead of aborting the interpreter when the allocation fails."""
 from __future__ import annotations
 
 import pytest
-
 import velcontact as vc
 from conftest import EXAMPLES
 

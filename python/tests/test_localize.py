@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 import velcontact as vc
 from conftest import EXAMPLES, FIXTURES
 
@@ -17,7 +16,7 @@ def planar(vx: float, vy: float, wz: float) -> np.ndarray:
 def test_rectangle_eq_10_to_12() -> None:
     s = vc.Surface.rectangle(0.15, 0.01, spacing=0.002)
     loc = vc.VelocityLocalizer(s)
-    l, wz = 0.1, 1.7
+    l, wz = 0.1, 1.7  # noqa: E741 (the paper's symbol)
     c = loc.candidates(planar(0.3, -l * wz, wz), twist_before=planar(0.0, 0.2, 0.0))
     assert c.status == "ok"
     assert len(c.clusters) == 1
@@ -44,8 +43,47 @@ def test_algorithm_1_matches_numpy_reference() -> None:
 
 def icosphere() -> tuple[np.ndarray, np.ndarray]:
     t = (1 + 5**0.5) / 2
-    v = np.array([[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t], [0, -1, -t], [0, 1, -t], [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]], float)
-    f = np.array([[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]])
+    v = np.array(
+        [
+            [-1, t, 0],
+            [1, t, 0],
+            [-1, -t, 0],
+            [1, -t, 0],
+            [0, -1, t],
+            [0, 1, t],
+            [0, -1, -t],
+            [0, 1, -t],
+            [t, 0, -1],
+            [t, 0, 1],
+            [-t, 0, -1],
+            [-t, 0, 1],
+        ],
+        float,
+    )
+    f = np.array(
+        [
+            [0, 11, 5],
+            [0, 5, 1],
+            [0, 1, 7],
+            [0, 7, 10],
+            [0, 10, 11],
+            [1, 5, 9],
+            [5, 11, 4],
+            [11, 10, 2],
+            [10, 7, 6],
+            [7, 1, 8],
+            [3, 9, 4],
+            [3, 4, 2],
+            [3, 2, 6],
+            [3, 6, 8],
+            [3, 8, 9],
+            [4, 9, 5],
+            [2, 4, 11],
+            [6, 2, 10],
+            [8, 6, 7],
+            [9, 8, 1],
+        ]
+    )
     return v / np.linalg.norm(v[0]) * 0.05, f
 
 

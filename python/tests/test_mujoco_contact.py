@@ -5,12 +5,10 @@ estimates are compared with MuJoCo's contact points."""
 
 from __future__ import annotations
 
+import mujoco_scenes
 import numpy as np
 import pytest
-
-import mujoco_scenes
 import velcontact as vc
-
 
 
 @pytest.fixture(scope="module")

@@ -7,9 +7,8 @@ known torque); its estimate is compared with MuJoCo's constraint torques
 from __future__ import annotations
 
 import mujoco
-import numpy as np
-
 import mujoco_scenes
+import numpy as np
 import velcontact as vc
 
 
@@ -34,7 +33,7 @@ def test_observer_estimates_the_contact_torques() -> None:
     robot = vc.RobotModel.from_urdf_string(urdf_with_inertia(model))
     obs = vc.MomentumObserver(robot, 100.0)
     est, truth, contact = [], [], []
-    for k in range(3000):
+    for _ in range(3000):
         data.ctrl[:] = [0.12 * np.sin(2 * np.pi * 0.8 * data.time), 0.0]
         mujoco.mj_step(model, data)
         # Motor torques plus the known joint damping; gravity is off in the scene.

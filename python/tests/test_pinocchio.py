@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-
 import velcontact as vc
 
 ROBOTS = [
@@ -82,7 +81,7 @@ def mimic_of(urdf: str, joint: str) -> tuple[str, float, float]:
         if j.get("name") == joint:
             m = j.find("mimic")
             assert m is not None, joint
-            return m.get("joint"), float(m.get("multiplier", 1)), float(m.get("offset", 0))
+            return m.get("joint", ""), float(m.get("multiplier", 1)), float(m.get("offset", 0))
     raise KeyError(joint)
 
 
@@ -114,9 +113,15 @@ def test_fixed_base_matches_pinocchio(erd: Path, rel: str, links: list[str]) -> 
         for link in links:
             fid = pair.pin.getFrameId(link)
             np.testing.assert_allclose(pair.vc.link_pose(link, q), pair.data.oMf[fid].homogeneous, atol=TOL, rtol=0)
-            for frame, ref in [("local", pin.LOCAL), ("world", pin.WORLD), ("local_world_aligned", pin.LOCAL_WORLD_ALIGNED)]:
+            for frame, ref in [
+                ("local", pin.LOCAL),
+                ("world", pin.WORLD),
+                ("local_world_aligned", pin.LOCAL_WORLD_ALIGNED),
+            ]:
                 pj = pin.getFrameJacobian(pair.pin, pair.data, fid, ref)
-                np.testing.assert_allclose(pair.vc.body_jacobian(link, q, frame=frame), pair.pin_columns(pj), atol=TOL, rtol=0)
+                np.testing.assert_allclose(
+                    pair.vc.body_jacobian(link, q, frame=frame), pair.pin_columns(pj), atol=TOL, rtol=0
+                )
             v = pin.getFrameVelocity(pair.pin, pair.data, fid, pin.LOCAL)
             np.testing.assert_allclose(pair.vc.link_twist(link, q, qd), v.vector, atol=TOL, rtol=0)
 
@@ -142,8 +147,12 @@ def test_free_flyer_matches_pinocchio(erd: Path, rel: str, links: list[str]) -> 
             pj = pin.getFrameJacobian(pair.pin, pair.data, fid, pin.LOCAL)
             np.testing.assert_allclose(pair.vc.body_jacobian(link, q), pair.pin_columns(pj), atol=TOL, rtol=0)
             v = pin.getFrameVelocity(pair.pin, pair.data, fid, pin.LOCAL).vector
-            np.testing.assert_allclose(pair.vc.link_twist(link, q, qd, base_pose=base, base_twist=vb), v, atol=TOL, rtol=0)
-            np.testing.assert_allclose(pair.vc.link_twist(link, q, qd, base_pose=base_h, base_twist=vb), v, atol=TOL, rtol=0)
+            np.testing.assert_allclose(
+                pair.vc.link_twist(link, q, qd, base_pose=base, base_twist=vb), v, atol=TOL, rtol=0
+            )
+            np.testing.assert_allclose(
+                pair.vc.link_twist(link, q, qd, base_pose=base_h, base_twist=vb), v, atol=TOL, rtol=0
+            )
 
 
 @pytest.mark.parametrize("rel,links", ROBOTS)
@@ -168,7 +177,9 @@ def test_batch_forms_match_pinocchio(erd: Path, rel: str, links: list[str]) -> N
         pin.forwardKinematics(pair.pin, pair.data, pq, pv)
         pin.updateFramePlacements(pair.pin, pair.data)
         np.testing.assert_allclose(poses[t], pair.data.oMf[fid].homogeneous, atol=TOL, rtol=0)
-        np.testing.assert_allclose(twists[t], pin.getFrameVelocity(pair.pin, pair.data, fid, pin.LOCAL).vector, atol=TOL, rtol=0)
+        np.testing.assert_allclose(
+            twists[t], pin.getFrameVelocity(pair.pin, pair.data, fid, pin.LOCAL).vector, atol=TOL, rtol=0
+        )
         pj = pin.computeFrameJacobian(pair.pin, pair.data, pq, fid, pin.LOCAL)
         np.testing.assert_allclose(jacs[t], pair.pin_columns(pj), atol=TOL, rtol=0)
 

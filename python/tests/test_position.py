@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
-
 import velcontact as vc
 
 
@@ -17,7 +16,7 @@ def planar_pose(x: float, y: float, th: float) -> np.ndarray:
 
 
 def test_rectangle_pivoting_on_a_stationary_point() -> None:
-    l, d = 0.15, 0.01
+    l, d = 0.15, 0.01  # noqa: E741 (the paper's symbol)
     c = np.array([0.1, d / 2, 0.0])  # the stationary contact, on the +y face
     s = vc.Surface.rectangle(l, d, spacing=0.0005)
     pos = vc.PositionLocalizer(s)

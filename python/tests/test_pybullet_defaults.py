@@ -8,9 +8,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import pytest
-
 import pybullet_scenes as ps
+import pytest
 import velcontact as vc
 
 pybullet_data = pytest.importorskip("pybullet_data")

@@ -11,9 +11,8 @@ side (PyBullet reports it within its collision margin)."""
 from __future__ import annotations
 
 import numpy as np
-import pytest
-
 import pybullet_scenes as ps
+import pytest
 import velcontact as vc
 
 

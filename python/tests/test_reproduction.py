@@ -15,7 +15,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 from repro import study  # noqa: E402
 
 TRIALS = 8
-SWEEPS = {
+SWEEPS: dict[str, list[float]] = {
     "encoder_bits": [8, 20],
     "torque_noise_nm": [0.0, 0.03],
     "geometric_noise_pct": [0.0, 10.0],

@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy import signal as sp
-
 import velcontact as vc
+from scipy import signal as sp
 from velcontact import signal
 
 

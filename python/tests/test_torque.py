@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 import velcontact as vc
 from conftest import EXAMPLES, FIXTURES
 
@@ -35,8 +34,15 @@ def test_momentum_observer_tracks_a_step_of_external_torque() -> None:
     qd = np.zeros(n)
     ts, qs, qds, taus = [], [], [], []
     for k in range(2500):
-        tau_m = m.bias_forces(q, np.zeros(n)) - 2.0 * qd + 10.0 * (np.array([0.2, -0.3, 0.1, -1.5, 0.2, 1.2, 0.3, 0.01]) - q)
-        ts.append(k * dt), qs.append(q.copy()), qds.append(qd.copy()), taus.append(tau_m)
+        tau_m = (
+            m.bias_forces(q, np.zeros(n))
+            - 2.0 * qd
+            + 10.0 * (np.array([0.2, -0.3, 0.1, -1.5, 0.2, 1.2, 0.3, 0.01]) - q)
+        )
+        ts.append(k * dt)
+        qs.append(q.copy())
+        qds.append(qd.copy())
+        taus.append(tau_m)
         ext = tau_ext if k * dt >= 0.1 else np.zeros(n)
         qdd = np.linalg.solve(m.mass_matrix(q), tau_m + ext - m.bias_forces(q, qd))
         qd = qd + qdd * dt

@@ -1,12 +1,12 @@
 """Type stubs of the compiled core; checked against it by mypy.stubtest."""
 
+from collections.abc import Sequence
 from os import PathLike
-from typing import Any, Sequence
+from pathlib import Path
+from typing import Any, final
 
 import numpy as np
 import numpy.typing as npt
-from pathlib import Path
-from typing import final
 
 __all__ = [
     "Candidates",

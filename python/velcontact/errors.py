@@ -68,4 +68,7 @@ class ConvergenceError(VelcontactError, RuntimeError):
 
 
 class TooLargeError(InvalidInputError, MemoryError):
-    """An argument asks for more items than the cap or more memory than is available; the message names it and the bytes."""
+    """An argument asks for more items than the cap or more memory than is available.
+
+    The message names the argument and the bytes.
+    """
