@@ -1,6 +1,6 @@
 //! The particle filter measures each particle against the candidate
 //! polyline of the step: the distance to its nearest segment, capped at
-//! `4 sigma`. Issue 4 suggests a BVH or a k-d tree built each step (parry's
+//! `4 sigma`. The usual choice would be a BVH or a k-d tree built each step (parry's
 //! `Bvh` or kiddo). This times, on one thread, one step's worth of such
 //! queries for 1e4 particles against the benchmark's 200-point curve, the
 //! index rebuilt each time, against velcontact's whole filter step (motion,

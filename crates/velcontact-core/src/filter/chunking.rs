@@ -11,7 +11,7 @@ use crate::rng::SplitMix64;
 /// rayon as a task of its own (`with_max_len(1)`), not the few runs of
 /// chunks its splitting would make: when a thread is held up on a shared
 /// machine, the others take the chunks it has not started, and the step's
-/// slow tail shrinks (`docs/BENCHMARKS.md`).
+/// slow tail shrinks (`docs/bench-log/2026-12.md`).
 pub(super) const CHUNK: usize = 512;
 
 /// The random stream of particle place `i` at step `step`; `u64::MAX` and

@@ -10,7 +10,7 @@
 //!   contact; for a contact that moves over the link, particles are first
 //!   carried by the link's motion (`x <- H_W,L(t+1) H_W,L(t)^-1 x`) and
 //!   diffuse more; a mixture keeps both hypotheses per particle;
-//! * **measurement** (eq. 14 as corrected in READING-NOTES): a particle is
+//! * **measurement** (eq. 14 as corrected in `docs/ERRATA.md`): a particle is
 //!   scored by the candidate nearest to it,
 //!   `w = max_c exp(-|c - x|^2 / (2 sigma_me^2))`, the distance taken to the
 //!   candidate polyline's segments, not only its points, and capped at

@@ -12,7 +12,7 @@ use crate::spatial::Twist2;
 /// With `c = [|l|, sgn(l) d/2]` and `n = [0, sgn(l)]`, eq. 11 gives
 /// `c_n = sgn(l) (v_y + |l| w_z)`, zero at `|l| = -v_y / w_z` on both faces
 /// (the printed eq. 12, `l = +- v_y / w_z`, has the sign the wrong way
-/// round; see READING-NOTES). It is valid when `0 <= |l| <= length`.
+/// round; see `docs/ERRATA.md`). It is valid when `0 <= |l| <= length`.
 /// Returns the points on both faces, or with `twist_before` only the face
 /// where `c_n(t0-) > 0` (eq. 9). Empty when `w_z = 0` or `|l|` is outside
 /// the link.
