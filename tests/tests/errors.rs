@@ -36,6 +36,15 @@ fn malformed_urdf_names_the_problem() {
         <joint name='j1' type='fixed'><parent link='a'/><child link='c'/></joint>\
         <joint name='j2' type='fixed'><parent link='b'/><child link='c'/></joint></robot>";
     assert!(err_of(two_parents).contains("child of two joints"));
+    // A tab in a joint's name (found by the property tests of the readers):
+    // an error naming the joint, not a panic.
+    let tab = "<robot name='x'><link name='a'/><link name='b'/><joint name='j\tk' type='continuous'><parent link='a'/><child link='b'/></joint></robot>";
+    let e = Model::from_urdf_str(tab, &LoadOptions::default()).map(|m| m.nq());
+    match e {
+        // A reader that keeps the tab in both passes loads it.
+        Ok(nq) => assert_eq!(nq, 1),
+        Err(e) => assert!(e.to_string().contains("reads differently"), "{e}"),
+    }
 }
 
 #[test]

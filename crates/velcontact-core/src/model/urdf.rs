@@ -268,6 +268,23 @@ pub(super) fn build(xml: &str, origin: &str, options: &LoadOptions) -> Result<Mo
             q_names.push(j.name.clone());
         }
     }
+    // The document order and the limits come from a second XML reader; a
+    // name the two read differently (XML normalizes tabs and line breaks
+    // in attributes, and not every reader does) would lose its joint.
+    if let Some(j) = robot
+        .joints
+        .iter()
+        .find(|j| movable(j) && j.mimic.is_none() && !q_of.contains_key(j.name.as_str()))
+    {
+        return Err(urdf_err(
+            origin,
+            format!(
+                "joint {:?}: its name reads differently to the two XML readers (a tab or line break in it?); \
+                 expected a name of printable characters and spaces",
+                j.name
+            ),
+        ));
+    }
 
     // Resolves a mimic chain to (q index, multiplier, offset).
     let resolve_mimic = |start: &urdf_rs::Joint| -> Result<(usize, f64, f64, String)> {
