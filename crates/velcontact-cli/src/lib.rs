@@ -2,5 +2,14 @@
 //! the contacts in them and writing the results (CSV, and MCAP that
 //! Foxglove and ROS tools open). The binary is a thin layer over
 //! [`commands`]; benchmarks and tests call the same code.
+//!
+//! * [`commands`]: each subcommand's arguments and `run`;
+//! * [`pipeline`]: settings resolved once, the decoded series, the run
+//!   that localizes over it and hands every row to a [`pipeline::Sink`];
+//! * [`io`]: the MCAP scan and its decoders, the outputs (CSV, MCAP), and
+//!   output files that are never left half-written.
 
 pub mod commands;
+pub mod error;
+pub mod io;
+pub mod pipeline;

@@ -53,7 +53,7 @@ fn example_log(dir: &std::path::Path) -> Result<()> {
         rows.push(r.clone());
         Ok(())
     })?;
-    let truth = super::log::read_points(&bytes, "/ground_truth/contact")
+    let truth = crate::io::mcap_scan::read_points(&bytes, "/ground_truth/contact")
         .with_context(|| format!("{}: /ground_truth/contact", mcap.display()))?;
     let truth: std::collections::BTreeMap<i64, [f64; 3]> =
         truth.into_iter().map(|(t, _, p)| (t, p)).collect();

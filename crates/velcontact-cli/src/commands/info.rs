@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 
-use super::log;
+use crate::io::mcap_scan as log;
 
 /// Arguments of `velcontact info`.
 #[derive(clap::Args)]

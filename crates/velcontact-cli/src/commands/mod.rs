@@ -1,51 +1,29 @@
-//! Subcommands, and the log reading and writing they share.
+//! Subcommands: each file holds its clap `Args` and its `run`; the work is
+//! in [`crate::pipeline`] (settings, series, the run) and [`crate::io`]
+//! (reading logs, writing outputs).
 pub mod demo;
-pub mod fixed;
 pub mod info;
 pub mod inspect;
 pub mod localize;
-pub mod log;
-pub mod outfile;
-pub mod output;
 
-/// A mistake in the command line (an argument that cannot be used as
-/// given): exit code 2, like the argument parser's own errors.
-#[derive(Debug)]
-pub struct UsageError(pub String);
+pub use crate::error::{UsageError, is_broken_pipe, is_usage, report};
 
-impl std::fmt::Display for UsageError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
+/// The log readers, under their earlier path: see [`crate::io::mcap_scan`].
+pub mod log {
+    pub use crate::io::mcap_scan::*;
 }
 
-impl std::error::Error for UsageError {}
-
-/// Whether the error is a usage error anywhere in its chain.
-pub fn is_usage(e: &anyhow::Error) -> bool {
-    e.chain().any(|c| c.is::<UsageError>())
+/// The MCAP output, under its earlier path: see [`crate::io::mcap_out`].
+pub mod output {
+    pub use crate::io::mcap_out::*;
 }
 
-/// Whether the error is a closed pipe on an output (`| head`): the reader
-/// has all it wanted, so the command ends quietly, as coreutils do.
-pub fn is_broken_pipe(e: &anyhow::Error) -> bool {
-    e.chain().any(|c| {
-        c.downcast_ref::<std::io::Error>()
-            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
-    })
+/// Output files, under their earlier path: see [`crate::io::outfile`].
+pub mod outfile {
+    pub use crate::io::outfile::*;
 }
 
-/// An error and its causes on one line, each cause once: a cause whose text
-/// the message already holds (errors that print their source) is not
-/// repeated.
-pub fn report(e: &anyhow::Error) -> String {
-    let mut out = e.to_string();
-    for cause in e.chain().skip(1) {
-        let s = cause.to_string();
-        if !out.contains(&s) {
-            out.push_str(": ");
-            out.push_str(&s);
-        }
-    }
-    out
+/// CSV number formatting, under its earlier path: see [`crate::io::fixed`].
+pub mod fixed {
+    pub use crate::io::fixed::*;
 }

@@ -1,0 +1,156 @@
+//! The CSV output: one row per joint-state step and link.
+
+use std::io::Write;
+
+use anyhow::{Context, Result};
+use nalgebra::Isometry3;
+
+use super::fixed::Line;
+use crate::pipeline::{Row, Sink, StepCandidates};
+
+/// The CSV header.
+pub const CSV_HEADER: &str =
+    "t,link,in_contact,x,y,z,wx,wy,wz,n_candidates,flag,p,alt_x,alt_y,alt_z,alt_p";
+
+/// Writes one CSV row (no allocation: numbers are formatted into a stack
+/// buffer, with the same text as `{:.9}`, and written at once).
+pub fn write_csv_row(w: &mut impl Write, link: &str, r: &Row) -> std::io::Result<()> {
+    let mut l = Line::default();
+    let secs = r.t_ns.div_euclid(1_000_000_000);
+    if secs < 0 {
+        l.push(b"-");
+    }
+    l.push_u64(secs.unsigned_abs());
+    l.push(b".");
+    l.push_9(r.t_ns.rem_euclid(1_000_000_000) as u64);
+    l.push(b",");
+    w.write_all(l.as_bytes())?;
+    w.write_all(link.as_bytes())?;
+    let mut l = Line::default();
+    l.push(if r.in_contact { b",1" } else { b",0" });
+    for v in [r.local, r.world] {
+        match v {
+            Some(v) => {
+                for x in [v.x, v.y, v.z] {
+                    l.push(b",");
+                    l.push_f64_9(x);
+                }
+            }
+            None => l.push(b",nan,nan,nan"),
+        }
+    }
+    l.push(b",");
+    l.push_u64(r.n_candidates as u64);
+    l.push(b",");
+    l.push(r.flag.name().as_bytes());
+    let mut l2 = Line::default();
+    let num = |l: &mut Line, x: f64| {
+        l.push(b",");
+        if x.is_finite() {
+            l.push_f64_9(x);
+        } else {
+            l.push(b"nan");
+        }
+    };
+    num(&mut l2, r.probability);
+    match r.alternative {
+        Some((a, p)) => {
+            for x in [a.x, a.y, a.z, p] {
+                num(&mut l2, x);
+            }
+        }
+        None => l2.push(b",nan,nan,nan,nan"),
+    }
+    l2.push(b"\n");
+    w.write_all(l.as_bytes())?;
+    w.write_all(l2.as_bytes())
+}
+
+/// The CSV as a [`Sink`]: the header when made, then a row per call; `name`
+/// (the file as shown to the user) names it in errors.
+pub struct CsvSink<'a, W: Write> {
+    out: W,
+    links: &'a [&'a str],
+    name: String,
+}
+
+impl<'a, W: Write> CsvSink<'a, W> {
+    /// Writes the header to `out`; `links` are the settings' link names.
+    pub fn new(mut out: W, links: &'a [&'a str], name: String) -> Result<Self> {
+        writeln!(out, "{CSV_HEADER}").with_context(|| format!("writing {name}"))?;
+        Ok(Self { out, links, name })
+    }
+
+    /// The writer, to finish it.
+    pub fn into_inner(self) -> W {
+        self.out
+    }
+}
+
+impl<W: Write> Sink for CsvSink<'_, W> {
+    fn step(&mut self, row: &Row, _pose: &Isometry3<f64>, _cands: &StepCandidates) -> Result<()> {
+        write_csv_row(&mut self.out, self.links[row.link], row)
+            .with_context(|| format!("writing {}", self.name))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+    use velcontact_core::localize::TrackFlag;
+
+    #[test]
+    fn csv_rows_match_the_standard_formatting() {
+        for (t_ns, local, flag) in [
+            (
+                1_700_000_000_123_456_789i64,
+                Some(Vector3::new(0.012345678951, -0.5, 1e-12)),
+                TrackFlag::Tracked,
+            ),
+            (-1_500_000_000, None, TrackFlag::NoContact),
+            (
+                0,
+                Some(Vector3::new(-0.0, 3.0, -2.5e-10)),
+                TrackFlag::Ambiguous,
+            ),
+        ] {
+            let r = Row {
+                t_ns,
+                link: 0,
+                in_contact: local.is_some(),
+                local,
+                world: local.map(|v| v * 2.0),
+                n_candidates: 224,
+                flag,
+                probability: if local.is_some() { 0.75 } else { f64::NAN },
+                alternative: local.map(|v| (v * 3.0, 0.25)),
+            };
+            let mut got = Vec::new();
+            write_csv_row(&mut got, "foot_link", &r).unwrap();
+            let mut want = format!(
+                "{}.{:09},foot_link,{}",
+                t_ns.div_euclid(1_000_000_000),
+                t_ns.rem_euclid(1_000_000_000),
+                r.in_contact as u8
+            );
+            for v in [r.local, r.world] {
+                match v {
+                    Some(v) => want += &format!(",{:.9},{:.9},{:.9}", v.x, v.y, v.z),
+                    None => want += ",nan,nan,nan",
+                }
+            }
+            want += &format!(",224,{}", flag.name());
+            match r.alternative {
+                Some((a, p)) => {
+                    want += &format!(
+                        ",{:.9},{:.9},{:.9},{:.9},{:.9}\n",
+                        r.probability, a.x, a.y, a.z, p
+                    )
+                }
+                None => want += ",nan,nan,nan,nan,nan\n",
+            }
+            assert_eq!(String::from_utf8(got).unwrap(), want);
+        }
+    }
+}

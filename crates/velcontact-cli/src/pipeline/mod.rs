@@ -1,0 +1,14 @@
+//! The localization pipeline of `velcontact localize`, between its flags
+//! and its files: [`settings`] (the flags and the TOML config resolved
+//! once), [`series`] (a log decoded into joint-state steps, with the base
+//! interpolated onto them) and [`run`] (the model and surfaces prepared once,
+//! then per step kinematics, candidates, the tracker or the particle filter,
+//! and a [`Sink`] that takes every row).
+
+pub mod run;
+pub mod series;
+pub mod settings;
+
+pub use run::{Outcome, Prepared, Row, Sink, StepCandidates, localize, prepare};
+pub use series::{Series, decode, reasons};
+pub use settings::Settings;

@@ -1,0 +1,336 @@
+//! A log decoded into the series the run reads: joint-state steps in stamp
+//! order, contact flags, and the floating base's states interpolated onto
+//! the steps.
+
+use anyhow::{Result, bail};
+use nalgebra::Isometry3;
+use velcontact_core::localize::finite_motion_twist;
+use velcontact_core::model::Model;
+use velcontact_core::spatial::Twist;
+
+use super::settings::Settings;
+use crate::io::mcap_scan::{self as log, BaseSample, Msg, Topics};
+
+/// A file's decoded series.
+#[derive(Debug, Default)]
+pub struct Series {
+    /// Header stamps (ns) of the usable joint-state steps.
+    pub stamps: Vec<i64>,
+    /// Positions, row-major `(T, nq)`.
+    pub q: Vec<f64>,
+    /// Velocities, row-major (NaN rows where the log has none).
+    pub qd: Vec<f64>,
+    /// Whether every step carried velocities.
+    pub have_velocity: bool,
+    /// Contact flags `(ns, value)`.
+    pub contact: Vec<(i64, bool)>,
+    /// Base samples.
+    pub base: Vec<BaseSample>,
+    /// The scan's topics and skipped messages.
+    pub scan: log::Scan,
+    /// Names in the messages that the model does not have.
+    pub extra_names: Vec<String>,
+}
+
+/// Puts the joint states of `out` (message indices `indices`) in stamp
+/// order, as logs from several publishers or recorded on another clock
+/// need: a stable sort, so equal stamps keep their log order, then every
+/// repeat of a stamp is dropped as a duplicate. Returns the skip reasons
+/// of the duplicates.
+fn sort_by_stamp(
+    out: &mut Series,
+    indices: &[u64],
+    nq: usize,
+    name: &str,
+    topic: &str,
+) -> Vec<String> {
+    let n = out.stamps.len();
+    let sorted = out.stamps.windows(2).all(|w| w[0] < w[1]);
+    if sorted {
+        return Vec::new();
+    }
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by_key(|&k| out.stamps[k]);
+    let mut skipped = Vec::new();
+    let (mut stamps, mut q, mut qd) = (
+        Vec::with_capacity(n),
+        Vec::with_capacity(n * nq),
+        Vec::with_capacity(n * nq),
+    );
+    for &k in &order {
+        let t = out.stamps[k];
+        if stamps.last() == Some(&t) {
+            skipped.push(format!(
+                "{name}: topic {topic}, message {}: duplicate stamp {t} ns",
+                indices[k]
+            ));
+            continue;
+        }
+        stamps.push(t);
+        q.extend_from_slice(&out.q[k * nq..(k + 1) * nq]);
+        qd.extend_from_slice(&out.qd[k * nq..(k + 1) * nq]);
+    }
+    (out.stamps, out.q, out.qd) = (stamps, q, qd);
+    skipped
+}
+
+/// The distinct reasons among `skipped` ("file: topic, message N: reason"),
+/// the most frequent first, at most `max`, each with its count and first
+/// place: what an error says when nothing else survived.
+pub fn reasons(skipped: &[String], max: usize) -> String {
+    let mut groups: Vec<(String, usize, &str)> = Vec::new();
+    for s in skipped {
+        let reason = s.rsplit(": ").next().unwrap_or(s).to_string();
+        match groups.iter_mut().find(|g| g.0 == reason) {
+            Some(g) => g.1 += 1,
+            None => groups.push((reason, 1, s.as_str())),
+        }
+    }
+    groups.sort_by_key(|g| std::cmp::Reverse(g.1));
+    let mut parts: Vec<String> = groups
+        .iter()
+        .take(max)
+        .map(|(r, c, first)| {
+            let at = first.strip_suffix(r.as_str()).unwrap_or(first);
+            let at = at.trim_end_matches(": ");
+            format!("{c} x {r} (first: {at})")
+        })
+        .collect();
+    if groups.len() > max {
+        parts.push(format!("and {} other reasons", groups.len() - max));
+    }
+    parts.join("; ")
+}
+
+/// Decodes `bytes` (named `name`) into a series for `model`, on the
+/// current rayon pool ([`velcontact_core::on_pool`]: from a thread outside
+/// any, moved onto the global pool at once, as the command runs each file).
+pub fn decode(bytes: &[u8], name: &str, s: &Settings, model: &Model) -> Result<Series> {
+    velcontact_core::on_pool(|| decode_on_pool(bytes, name, s, model))
+}
+
+/// [`decode`] on a thread of the pool that runs it.
+fn decode_on_pool(bytes: &[u8], name: &str, s: &Settings, model: &Model) -> Result<Series> {
+    let topics = Topics {
+        joint: &s.joint_topic,
+        contact: s.contact_topic.as_deref(),
+        odom: s.base_odom_topic.as_deref(),
+        pose: s.base_pose_topic.as_deref(),
+        twist: s.base_twist_topic.as_deref(),
+    };
+    let nq = model.nq();
+    let mut out = Series {
+        have_velocity: true,
+        ..Default::default()
+    };
+    let mut idx: Vec<usize> = Vec::new();
+    let mut skipped = Vec::new();
+    // Each kept joint state's message index, for the reorder below.
+    let mut indices: Vec<u64> = Vec::new();
+    let mut k = 0usize;
+    let scan = log::scan_bytes(bytes, name, &topics, |m, index| {
+        match m {
+            Msg::Joint(js) => {
+                k += 1;
+                if js.names_changed || idx.is_empty() && nq > 0 {
+                    idx.clear();
+                    let mut missing = Vec::new();
+                    for n in model.joint_names() {
+                        match js.name.iter().position(|m| m == n) {
+                            Some(i) => idx.push(i),
+                            None => missing.push(n.clone()),
+                        }
+                    }
+                    if !missing.is_empty() {
+                        bail!(
+                            "{name}: topic {}, message {index}: the joint states lack the model's movable joints {missing:?} (they have {:?})",
+                            s.joint_topic,
+                            js.name
+                        );
+                    }
+                    for e in js.name.iter().filter(|n| !model.joint_names().contains(n)) {
+                        if !out.extra_names.contains(e) {
+                            out.extra_names.push(e.clone());
+                        }
+                    }
+                }
+                let ok = js.position.len() == js.name.len()
+                    && (js.velocity.is_empty() || js.velocity.len() == js.name.len());
+                let finite = ok
+                    && idx.iter().all(|&i| {
+                        js.position[i].is_finite()
+                            && js.velocity.get(i).is_none_or(|v| v.is_finite())
+                    });
+                if !(ok && finite) {
+                    skipped.push(format!(
+                        "{name}: topic {}, message {index}: {}",
+                        s.joint_topic,
+                        if !ok {
+                            "array lengths differ from the names"
+                        } else {
+                            "non-finite values"
+                        }
+                    ));
+                    return Ok(());
+                }
+                indices.push(index);
+                out.have_velocity &= !js.velocity.is_empty();
+                out.stamps.push(js.stamp_ns);
+                out.q.extend(idx.iter().map(|&i| js.position[i]));
+                out.qd.extend(
+                    idx.iter()
+                        .map(|&i| js.velocity.get(i).copied().unwrap_or(f64::NAN)),
+                );
+            }
+            Msg::Contact(t, b) => out.contact.push((t, b)),
+            Msg::Base(b) => out.base.push(b),
+        }
+        Ok(())
+    })?;
+    out.scan = scan;
+    skipped.extend(sort_by_stamp(&mut out, &indices, nq, name, &s.joint_topic));
+    out.contact.sort_by_key(|c| c.0);
+    out.base.sort_by_key(|b| b.t_ns);
+    out.scan.skipped.extend(skipped);
+    if out.stamps.is_empty() {
+        let topics: Vec<String> = out
+            .scan
+            .topics
+            .iter()
+            .map(|(t, s)| format!("{t} ({})", s.schema))
+            .collect();
+        let why = if out.scan.skipped.is_empty() {
+            String::new()
+        } else {
+            format!("; skipped: {}", reasons(&out.scan.skipped, 3))
+        };
+        bail!(
+            "{name}: no usable messages on the joint topic '{}'{why}; the log has {topics:?}",
+            s.joint_topic
+        );
+    }
+    for t in [
+        &s.contact_topic,
+        &s.base_odom_topic,
+        &s.base_pose_topic,
+        &s.base_twist_topic,
+    ]
+    .into_iter()
+    .flatten()
+    {
+        if !out.scan.topics.contains_key(t) {
+            bail!("{name}: no topic '{t}' in the log");
+        }
+    }
+    // Every topic decoded must carry the type it is decoded as: a contact
+    // flag is read from a payload's first byte, so a topic of another type
+    // would give flags from noise, silently.
+    for (topic, want) in [
+        (Some(&s.joint_topic), "sensor_msgs/msg/JointState"),
+        (s.contact_topic.as_ref(), "std_msgs/msg/Bool"),
+        (s.base_odom_topic.as_ref(), "nav_msgs/msg/Odometry"),
+        (s.base_pose_topic.as_ref(), "geometry_msgs/msg/PoseStamped"),
+        (
+            s.base_twist_topic.as_ref(),
+            "geometry_msgs/msg/TwistStamped",
+        ),
+    ] {
+        let Some(topic) = topic else { continue };
+        let Some(st) = out.scan.topics.get(topic) else {
+            continue;
+        };
+        if !schema_matches(&st.schema, want) {
+            bail!(
+                "{name}: topic '{topic}': expected {want}, found {}",
+                if st.schema.is_empty() {
+                    "no schema"
+                } else {
+                    st.schema.as_str()
+                }
+            );
+        }
+    }
+    Ok(out)
+}
+
+/// Whether a schema name is the ROS 2 type `want` (`pkg/msg/Type`),
+/// also written `pkg/Type`; a log with no schema names (schemaless JSON)
+/// cannot be checked and passes.
+fn schema_matches(schema: &str, want: &str) -> bool {
+    schema.is_empty() || schema == want || schema == want.replace("/msg/", "/")
+}
+
+/// The base state at `t` from samples sorted by time: poses interpolated
+/// (translation linearly, rotation by slerp), twists linearly. `None`
+/// outside the samples' time range.
+fn base_at<T: Copy>(samples: &[(i64, T)], t: i64, lerp: impl Fn(&T, &T, f64) -> T) -> Option<T> {
+    let i = samples.partition_point(|s| s.0 < t);
+    if i < samples.len() && samples[i].0 == t {
+        return Some(samples[i].1);
+    }
+    if i == 0 || i == samples.len() {
+        return None;
+    }
+    let (a, b) = (&samples[i - 1], &samples[i]);
+    Some(lerp(&a.1, &b.1, (t - a.0) as f64 / (b.0 - a.0) as f64))
+}
+
+/// A step's base pose and body twist, or why there is none.
+pub(crate) type BaseState = std::result::Result<(Isometry3<f64>, Twist), &'static str>;
+
+/// Per step: the base pose and body twist of a floating base (`None` for a
+/// fixed base), or why the step cannot be used.
+pub(crate) fn base_states(series: &Series, t: &[f64]) -> Result<Vec<BaseState>> {
+    let mut poses: Vec<(i64, Isometry3<f64>)> = series
+        .base
+        .iter()
+        .filter_map(|b| b.pose.map(|p| (b.t_ns, p)))
+        .collect();
+    let mut twists: Vec<(i64, Twist)> = series
+        .base
+        .iter()
+        .filter_map(|b| b.twist.map(|w| (b.t_ns, w)))
+        .collect();
+    poses.sort_by_key(|p| p.0);
+    poses.dedup_by_key(|p| p.0);
+    twists.sort_by_key(|p| p.0);
+    twists.dedup_by_key(|p| p.0);
+    if poses.is_empty() {
+        bail!("no base poses on the base topics");
+    }
+    let lerp_pose = |a: &Isometry3<f64>, b: &Isometry3<f64>, u: f64| a.lerp_slerp(b, u);
+    let lerp_tw = |a: &Twist, b: &Twist, u: f64| {
+        Twist::new(
+            a.linear * (1.0 - u) + b.linear * u,
+            a.angular * (1.0 - u) + b.angular * u,
+        )
+    };
+    let n = series.stamps.len();
+    let mut out = Vec::with_capacity(n);
+    let pose_k: Vec<Option<Isometry3<f64>>> = series
+        .stamps
+        .iter()
+        .map(|&s| base_at(&poses, s, lerp_pose))
+        .collect();
+    for k in 0..n {
+        let Some(p) = pose_k[k] else {
+            out.push(Err("outside the time range of the base poses"));
+            continue;
+        };
+        let tw = if twists.is_empty() {
+            // Differentiated from the poses (central where possible).
+            let (a, b) = (k.saturating_sub(1), (k + 1).min(n - 1));
+            match (pose_k[a], pose_k[b]) {
+                (Some(pa), Some(pb)) if b > a => Some(finite_motion_twist(&pa, &pb, t[b] - t[a])?),
+                _ => None,
+            }
+        } else {
+            base_at(&twists, series.stamps[k], lerp_tw)
+        };
+        out.push(
+            tw.map(|w| (p, w))
+                .ok_or("outside the time range of the base twists"),
+        );
+    }
+    Ok(out)
+}
