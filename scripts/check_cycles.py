@@ -2,8 +2,9 @@
 """Lists import cycles between the source files of each crate in crates/.
 
 A file imports another when one of its `use` paths (`crate::`, `super::`,
-`self::`, or a sibling module named from `mod.rs`/`lib.rs`) resolves to
-that file; `mod x;` declarations are not imports. Prints every strongly
+`self::`) resolves to that file, or when its code names a path through
+`crate::` inline (`crate::spatial::hat(..)`); `mod x;` declarations, doc
+comments and comments are not imports. Prints every strongly
 connected group of more than one file and exits 1 if there is any.
 
     python3 scripts/check_cycles.py            # all crates
@@ -18,6 +19,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 USE = re.compile(r"^\s*(?:pub(?:\([^)]*\))?\s+)?use\s+([^;]+);", re.M)
+INLINE = re.compile(r"\bcrate(?:::[a-z_][a-z0-9_]*)+")
 
 
 def module_of(src: Path, f: Path) -> list[str]:
@@ -63,25 +65,26 @@ def edges(src: Path) -> dict[Path, set[Path]]:
     out: dict[Path, set[Path]] = {}
     for f in sorted(src.rglob("*.rs")):
         mod = module_of(src, f)
-        # `super` of a file's module is its parent module.
         deps: set[Path] = set()
         text = re.sub(r"#\[cfg\(test\)\]\s*mod tests\s*\{.*", "", f.read_text(), flags=re.S)
-        for m in USE.finditer(text):
-            for path in expand(m.group(1)):
-                parts = path.split("::")
-                if parts[0] == "crate":
-                    base, rest = [], parts[1:]
-                elif parts[0] == "super":
-                    base, rest = mod[:-1], parts[1:]
-                    while rest and rest[0] == "super":
-                        base, rest = base[:-1], rest[1:]
-                elif parts[0] == "self":
-                    base, rest = mod, parts[1:]
-                else:
-                    continue
-                target = file_of(src, base + rest) if rest else None
-                if target is not None and target != f:
-                    deps.add(target)
+        code = "\n".join(line.split("//")[0] for line in text.splitlines())
+        paths = [p for m in USE.finditer(code) for p in expand(m.group(1))]
+        paths += INLINE.findall(USE.sub("", code))
+        for path in paths:
+            parts = path.split("::")
+            if parts[0] == "crate":
+                base, rest = [], parts[1:]
+            elif parts[0] == "super":
+                base, rest = mod[:-1], parts[1:]
+                while rest and rest[0] == "super":
+                    base, rest = base[:-1], rest[1:]
+            elif parts[0] == "self":
+                base, rest = mod, parts[1:]
+            else:
+                continue
+            target = file_of(src, base + rest) if rest else None
+            if target is not None and target != f:
+                deps.add(target)
         out[f] = deps
     return out
 

@@ -88,7 +88,7 @@ pub struct Model {
     /// [`Model::body_inertia`]).
     pub(crate) body_inertia: Vec<nalgebra::Matrix6<f64>>,
     /// The same, by parameters (what the dynamics algorithms use).
-    pub(crate) body_params: Vec<crate::dynamics::Inertia>,
+    pub(crate) body_params: Vec<crate::spatial::Inertia>,
 }
 
 /// Index of a link in a [`Model`], from [`Model::link_id`]. Looking a name
@@ -318,7 +318,7 @@ impl Model {
         let mut m = self.clone();
         for (i, s) in mass_scale.iter().enumerate() {
             m.body_inertia[i] *= *s;
-            m.body_params[i] = crate::dynamics::Inertia::from_matrix(&m.body_inertia[i]);
+            m.body_params[i] = crate::spatial::Inertia::from_matrix(&m.body_inertia[i]);
         }
         Ok(m)
     }

@@ -491,7 +491,7 @@ pub(super) fn build(xml: &str, origin: &str, options: &LoadOptions) -> Result<Mo
     }
     let body_params = body_inertia
         .iter()
-        .map(crate::dynamics::Inertia::from_matrix)
+        .map(crate::spatial::Inertia::from_matrix)
         .collect();
     Ok(Model {
         body_params,

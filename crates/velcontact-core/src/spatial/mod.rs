@@ -25,11 +25,13 @@
 //! normal `n` is `c_n = n . (v + w x c) = [n; c x n] . [v; w]` (eq. 7); see
 //! [`Twist::point_velocity`] and [`Twist::normal_velocity`].
 
+mod inertia;
 mod se2;
 mod se3;
 mod so3;
 mod twist;
 
+pub use inertia::Inertia;
 pub use se2::{Twist2, adjoint2, se2_exp, se2_log};
 pub use se3::{
     adjoint, adjoint_inverse, se3_exp, se3_log, transform_twist, transform_twist_inverse,
