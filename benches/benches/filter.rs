@@ -9,12 +9,12 @@ use std::hint::black_box;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use velcontact_benches::curve::helix;
-use velcontact_core::filter::{CandidateSet, FilterOptions, ParticleFilter};
+use velcontact_core::filter::{FilterOptions, ParticleFilter, WorldCandidates};
 
 /// One step per iteration of filters of 1e3, 1e4 and 1e5 particles, on
 /// `pool` (entered with `install`, which runs in place on the pool's own
 /// threads), as `filter_step/{label}/{n}`.
-fn steps_on(c: &mut Criterion, sets: &[CandidateSet], label: &str, pool: &rayon::ThreadPool) {
+fn steps_on(c: &mut Criterion, sets: &[WorldCandidates], label: &str, pool: &rayon::ThreadPool) {
     for n in [1_000usize, 10_000, 100_000] {
         let mut g = c.benchmark_group("filter_step");
         if n == 100_000 {
@@ -40,7 +40,7 @@ fn steps_on(c: &mut Criterion, sets: &[CandidateSet], label: &str, pool: &rayon:
 }
 
 fn bench(c: &mut Criterion) {
-    let sets: Vec<CandidateSet> = (0..16).map(|k| helix(k as f64 * 0.01)).collect();
+    let sets: Vec<WorldCandidates> = (0..16).map(|k| helix(k as f64 * 0.01)).collect();
     // Each step handed from the bench's thread to a pool of one or two
     // threads, as from Python or from a control loop outside the pool.
     for threads in [1usize, 2] {

@@ -3,7 +3,7 @@
 use approx::assert_relative_eq;
 use nalgebra::{Isometry3, Point3, Vector3};
 use velcontact_core::filter::{
-    CandidateSet, FilterOptions, MotionModel, ParticleFilter, systematic_resample,
+    FilterOptions, MotionModel, ParticleFilter, WorldCandidates, systematic_resample,
 };
 use velcontact_core::geometry::{SamplingOptions, Surface};
 use velcontact_core::localize::{LocalizerOptions, VelocityLocalizer};
@@ -18,7 +18,10 @@ use velcontact_tests::Rng;
 /// antipode, the rim above it); the first set is sign-tested (eq. 9) with
 /// the link approaching along the contact normal, which removes them, as at
 /// a real impact.
-fn pivot_series(steps: usize, seed: u64) -> (Vector3<f64>, Vec<CandidateSet>, Vec<Isometry3<f64>>) {
+fn pivot_series(
+    steps: usize,
+    seed: u64,
+) -> (Vector3<f64>, Vec<WorldCandidates>, Vec<Isometry3<f64>>) {
     let (x, sets, poses, _) = contact_series(steps, seed, 0.0);
     (x, sets, poses)
 }
@@ -35,7 +38,7 @@ fn contact_series(
     slide: f64,
 ) -> (
     Vector3<f64>,
-    Vec<CandidateSet>,
+    Vec<WorldCandidates>,
     Vec<Isometry3<f64>>,
     Vec<Vector3<f64>>,
 ) {
@@ -86,8 +89,8 @@ fn localizer(shape: &CollisionShape) -> VelocityLocalizer {
 }
 
 /// A step's exact candidate curve mapped to the world by the link pose.
-fn world_set(c: &velcontact_core::localize::Candidates, pose: &Isometry3<f64>) -> CandidateSet {
-    CandidateSet {
+fn world_set(c: &velcontact_core::localize::Candidates, pose: &Isometry3<f64>) -> WorldCandidates {
+    WorldCandidates {
         points: c
             .zero_set
             .points
@@ -112,7 +115,7 @@ fn scene_options(model: MotionModel, seed: u64) -> FilterOptions {
     }
 }
 
-fn run(sets: &[CandidateSet], poses: &[Isometry3<f64>], opts: FilterOptions) -> ParticleFilter {
+fn run(sets: &[WorldCandidates], poses: &[Isometry3<f64>], opts: FilterOptions) -> ParticleFilter {
     let mut f = ParticleFilter::new(opts).unwrap();
     f.reset(&sets[0]).unwrap();
     for k in 1..sets.len() {
@@ -277,7 +280,7 @@ fn systematic_resampling_is_unbiased() {
 /// those off it lose some. No resampling, and no recovery draws, so the
 /// particles are the ones placed.
 fn weighed_on_a_segment(n: usize, motion_std: f64, half: f64, off: f64) -> ParticleFilter {
-    let set = CandidateSet {
+    let set = WorldCandidates {
         points: vec![Vector3::new(-half, 0.0, 0.0), Vector3::new(half, 0.0, 0.0)],
         segments: vec![[0, 1]],
     };
@@ -290,7 +293,7 @@ fn weighed_on_a_segment(n: usize, motion_std: f64, half: f64, off: f64) -> Parti
         ..Default::default()
     };
     let mut f = ParticleFilter::new(opts).unwrap();
-    f.reset(&CandidateSet {
+    f.reset(&WorldCandidates {
         points: vec![Vector3::zeros(), Vector3::new(0.0, off, 0.0)],
         segments: vec![],
     })
@@ -327,7 +330,7 @@ fn a_step_without_candidates_moves_the_particles_and_keeps_their_weights() {
         spread > 2.0,
         "the measurement made the weights unequal: {spread}"
     );
-    let e = f.step(&CandidateSet::default(), None).unwrap();
+    let e = f.step(&WorldCandidates::default(), None).unwrap();
     assert_eq!(e.likelihood, 1.0);
     for (k, (&a, &b)) in w.iter().zip(f.weights()).enumerate() {
         assert_relative_eq!(a, b, max_relative = 1e-12);
@@ -354,11 +357,11 @@ fn bad_options_and_input() {
     );
     let mut f = ParticleFilter::new(FilterOptions::default()).unwrap();
     assert!(
-        f.step(&CandidateSet::default(), None).is_err(),
+        f.step(&WorldCandidates::default(), None).is_err(),
         "step before reset"
     );
-    assert!(f.reset(&CandidateSet::default()).is_err());
-    let bad = CandidateSet {
+    assert!(f.reset(&WorldCandidates::default()).is_err());
+    let bad = WorldCandidates {
         points: vec![Vector3::new(f64::NAN, 0.0, 0.0)],
         segments: vec![],
     };
@@ -374,7 +377,7 @@ fn rolling_series(
     steps: usize,
     speed: f64,
     turn: f64,
-) -> (Vec<CandidateSet>, Vec<Isometry3<f64>>, Vec<Vector3<f64>>) {
+) -> (Vec<WorldCandidates>, Vec<Isometry3<f64>>, Vec<Vector3<f64>>) {
     let r = 0.03;
     let loc = localizer(&CollisionShape::Sphere { radius: r });
     let mut pose = Isometry3::new(Vector3::new(0.2, 0.1, r), Vector3::new(0.4, -0.3, 0.2));
@@ -494,4 +497,16 @@ fn particles_projected_onto_the_surface_stay_on_it_and_converge() {
     assert!(moved > 1000, "{moved}");
     let modes = f.modes(0.005, 0.01);
     assert!((modes[0].0 - x).norm() < 1e-3, "{modes:?} vs {x:?}");
+}
+
+/// The set's earlier name still names it.
+#[test]
+#[allow(deprecated)]
+fn the_earlier_name_of_the_world_candidates_still_works() {
+    let set: velcontact_core::filter::CandidateSet = WorldCandidates {
+        points: vec![Vector3::zeros()],
+        segments: Vec::new(),
+    };
+    let mut f = ParticleFilter::new(FilterOptions::default()).unwrap();
+    assert!(f.reset(&set).is_ok());
 }

@@ -217,6 +217,20 @@ fn point_jacobian_gives_point_velocity() {
     let vw: Vector3<f64> = &jp * nalgebra::DVector::from_vec(qd);
     let r = data.link_pose(&model, id).rotation;
     assert_relative_eq!(vw, r * tw.point_velocity(&c), epsilon = 1e-12);
+    // The frame by name: the bool was the earlier form of the same choice.
+    let mut by_name = Matrix3xX::zeros(8);
+    for (frame, flag) in [
+        (velcontact_core::kinematics::ReferenceFrame::Local, false),
+        (
+            velcontact_core::kinematics::ReferenceFrame::LocalWorldAligned,
+            true,
+        ),
+        (velcontact_core::kinematics::ReferenceFrame::World, true),
+    ] {
+        link_point_jacobian(&model, &mut data, id, &c, frame, &mut by_name).unwrap();
+        link_point_jacobian(&model, &mut data, id, &c, flag, &mut jp).unwrap();
+        assert_eq!(by_name, jp, "{frame:?}");
+    }
 }
 
 #[test]

@@ -187,11 +187,11 @@ fn localization_allocates_nothing_in_steady_state() {
 
 #[test]
 fn filter_steps_allocate_nothing_once_grown() {
-    use velcontact_core::filter::{CandidateSet, FilterOptions, MotionModel, ParticleFilter};
+    use velcontact_core::filter::{FilterOptions, MotionModel, ParticleFilter, WorldCandidates};
     let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     // A helix-like curve, shifted a little each step.
-    let sets: Vec<CandidateSet> = (0..40)
-        .map(|k| CandidateSet {
+    let sets: Vec<WorldCandidates> = (0..40)
+        .map(|k| WorldCandidates {
             points: (0..200)
                 .map(|i| {
                     let s = i as f64 / 199.0 * 6.0 + k as f64 * 0.01;

@@ -24,7 +24,7 @@ use nalgebra::Vector3;
 use parry3d_f64::math::Vector;
 use parry3d_f64::query::PointQuery;
 use parry3d_f64::shape::Polyline;
-use velcontact_core::filter::{CandidateSet, FilterOptions, ParticleFilter};
+use velcontact_core::filter::{WorldCandidates, FilterOptions, ParticleFilter};
 use velcontact_core::rng::SplitMix64;
 
 const SIGMA: f64 = 2e-3;
@@ -45,7 +45,7 @@ fn best(rounds: usize, mut f: impl FnMut()) -> f64 {
 
 fn main() {
     let n = 10_000;
-    let sets: Vec<CandidateSet> = (0..16).map(|k| curve::helix(k as f64 * 0.01)).collect();
+    let sets: Vec<WorldCandidates> = (0..16).map(|k| curve::helix(k as f64 * 0.01)).collect();
     // Particles where a filter keeps them: on the curve, spread by sigma.
     let mut r = SplitMix64::new(7);
     let particles: Vec<Vector3<f64>> = (0..n)

@@ -14,7 +14,7 @@
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use velcontact_benches::curve::helix;
 use velcontact_core::filter::{
-    CandidateSet, FilterEstimate, FilterOptions, MotionModel, ParticleFilter,
+    FilterEstimate, FilterOptions, MotionModel, ParticleFilter, WorldCandidates,
 };
 
 /// FNV-1a, 64 bits: stable across Rust versions, unlike `DefaultHasher`.
@@ -63,7 +63,7 @@ fn trace(model: MotionModel, threads: usize, steps: usize) -> u64 {
         .num_threads(threads)
         .build()
         .expect("pool");
-    let sets: Vec<CandidateSet> = (0..32).map(|k| helix(k as f64 * 0.005)).collect();
+    let sets: Vec<WorldCandidates> = (0..32).map(|k| helix(k as f64 * 0.005)).collect();
     let opts = FilterOptions {
         num_particles: 3000,
         motion_std: 5e-4,

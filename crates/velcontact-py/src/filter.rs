@@ -7,7 +7,7 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use velcontact_core::filter::{
-    CandidateSet, FilterOptions, MotionModel, ParticleFilter as CoreFilter,
+    FilterOptions, MotionModel, ParticleFilter as CoreFilter, WorldCandidates,
 };
 use velcontact_core::localize::SpatialLocalizer as CoreSpatial;
 
@@ -39,9 +39,12 @@ fn motion_model(name: &str, switch_prob: f64) -> PyResult<MotionModel> {
     }
 }
 
-fn candidate_set(points: &AnyArray<'_>, segments: Option<&AnyArray<'_>>) -> PyResult<CandidateSet> {
+fn candidate_set(
+    points: &AnyArray<'_>,
+    segments: Option<&AnyArray<'_>>,
+) -> PyResult<WorldCandidates> {
     let (_, d) = rows("candidates_world", points, 3)?;
-    let mut set = CandidateSet {
+    let mut set = WorldCandidates {
         points: d
             .chunks(3)
             .map(|c| Vector3::new(c[0], c[1], c[2]))

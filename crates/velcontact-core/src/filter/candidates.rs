@@ -1,4 +1,4 @@
-//! One step's candidate set in the world frame ([`CandidateSet`]), its
+//! One step's candidate set in the world frame ([`WorldCandidates`]), its
 //! check, and the stratified draws on it that place particles at a reset
 //! and at recovery ([`Placer`]).
 
@@ -8,16 +8,25 @@ use crate::rng::SplitMix64;
 use crate::{Error, Result};
 
 /// One step's candidate set in the world frame: points, optionally joined
-/// by segments (index pairs) into polylines.
+/// by segments (index pairs) into polylines. The world-frame counterpart
+/// of [`crate::localize::Candidates`], which is in the link frame.
 #[derive(Clone, Debug, Default)]
-pub struct CandidateSet {
+pub struct WorldCandidates {
     /// Candidate points (world, m).
     pub points: Vec<Vector3<f64>>,
     /// Index pairs of points joined by the candidate curve.
     pub segments: Vec<[u32; 2]>,
 }
 
-impl CandidateSet {
+/// The earlier name of [`WorldCandidates`], which differed from the link
+/// frame's [`crate::localize::Candidates`] by one word.
+#[deprecated(
+    since = "0.1.0",
+    note = "renamed WorldCandidates: the name says its frame"
+)]
+pub type CandidateSet = WorldCandidates;
+
+impl WorldCandidates {
     /// Empties the set, keeping its buffers.
     pub fn clear(&mut self) {
         self.points.clear();
@@ -51,7 +60,7 @@ impl CandidateSet {
 /// (stratified: the `i`-th of `m` draws falls in the `i`-th of `m` equal
 /// stretches), or on its points in turn when it has no segments.
 pub(super) struct Placer<'a> {
-    set: &'a CandidateSet,
+    set: &'a WorldCandidates,
     cum: &'a [f64],
     total: f64,
 }
@@ -59,7 +68,7 @@ pub(super) struct Placer<'a> {
 impl<'a> Placer<'a> {
     /// A placer on `set`, with `cum` the buffer for its cumulative segment
     /// lengths.
-    pub(super) fn new(set: &'a CandidateSet, cum: &'a mut Vec<f64>) -> Self {
+    pub(super) fn new(set: &'a WorldCandidates, cum: &'a mut Vec<f64>) -> Self {
         cum.clear();
         let mut total = 0.0;
         for sg in &set.segments {

@@ -5,7 +5,7 @@
 use nalgebra::{Isometry3, Matrix3, Vector3};
 use rayon::prelude::*;
 
-use super::candidates::{CandidateSet, Placer};
+use super::candidates::{Placer, WorldCandidates};
 use super::chunking::stream;
 use super::options::{FilterOptions, MotionModel};
 use super::workspace::FilterWorkspace;
@@ -125,7 +125,7 @@ impl ParticleFilter {
     /// impact): spread evenly by arc length along the set's segments
     /// (stratified), or on its points in turn when it has none. Weights
     /// become uniform.
-    pub fn reset(&mut self, candidates: &CandidateSet) -> Result<FilterEstimate> {
+    pub fn reset(&mut self, candidates: &WorldCandidates) -> Result<FilterEstimate> {
         if candidates.points.is_empty() {
             return Err(Error::invalid(
                 "points_world",
@@ -144,7 +144,7 @@ impl ParticleFilter {
 
     /// Places every particle on `candidates` (stratified by arc length) with
     /// uniform weights; `stream_step` keys the random streams.
-    pub(super) fn place_all(&mut self, candidates: &CandidateSet, stream_step: u64) {
+    pub(super) fn place_all(&mut self, candidates: &WorldCandidates, stream_step: u64) {
         let n = self.opts.num_particles;
         let seed = self.opts.seed;
         let mixture = matches!(self.opts.motion_model, MotionModel::Mixture { .. });
@@ -183,7 +183,7 @@ impl ParticleFilter {
     /// in place, without the hand-over to the pool and back.
     pub fn step(
         &mut self,
-        candidates: &CandidateSet,
+        candidates: &WorldCandidates,
         link_motion: Option<&Isometry3<f64>>,
     ) -> Result<FilterEstimate> {
         crate::on_pool(|| self.step_in_pool(candidates, link_motion))
@@ -192,7 +192,7 @@ impl ParticleFilter {
     /// [`ParticleFilter::step`] on a thread of the pool that runs it.
     fn step_in_pool(
         &mut self,
-        candidates: &CandidateSet,
+        candidates: &WorldCandidates,
         link_motion: Option<&Isometry3<f64>>,
     ) -> Result<FilterEstimate> {
         if self.state.estimate.is_none() {
@@ -256,7 +256,7 @@ mod tests {
     /// workspace is dropped between steps gives the same bits.
     #[test]
     fn a_fresh_workspace_changes_nothing() {
-        let set = |k: usize| CandidateSet {
+        let set = |k: usize| WorldCandidates {
             points: (0..50)
                 .map(|i| {
                     let s = i as f64 / 49.0 + 0.01 * k as f64;

@@ -5,7 +5,7 @@
 
 use nalgebra::Vector3;
 
-use super::candidates::CandidateSet;
+use super::candidates::WorldCandidates;
 
 /// Most cells the grid may have; coarser cells beyond.
 const MAX_CELLS: usize = 1 << 18;
@@ -286,7 +286,7 @@ impl SegmentGrid {
     /// within `cap` (m): [`SegmentGrid::layout`], then
     /// [`SegmentGrid::bucket`].
     #[cfg(test)]
-    pub fn rebuild(&mut self, set: &CandidateSet, cell: f64, cap: f64) {
+    pub fn rebuild(&mut self, set: &WorldCandidates, cell: f64, cap: f64) {
         self.layout(set, cell, cap);
         self.bucket();
     }
@@ -294,7 +294,7 @@ impl SegmentGrid {
     /// The first part of a rebuild over `set`: the segments' ends and the
     /// cells. Returns where the cells are; the grid answers no query
     /// until [`SegmentGrid::bucket`] has bucketed the segments.
-    pub fn layout(&mut self, set: &CandidateSet, cell: f64, cap: f64) -> GridLayout {
+    pub fn layout(&mut self, set: &WorldCandidates, cell: f64, cap: f64) -> GridLayout {
         self.a.clear();
         self.b.clear();
         if set.segments.is_empty() {
@@ -675,7 +675,7 @@ mod tests {
             .collect();
         // A long segment, and isolated points (the last ten).
         segments.push([300, 305]);
-        let set = CandidateSet { points, segments };
+        let set = WorldCandidates { points, segments };
         for (cap, div) in [
             (0.002, 1.0),
             (0.008, 1.0),
@@ -767,7 +767,7 @@ mod tests {
             .filter(|k| k % 17 != 0)
             .map(|k| [k, k + 1])
             .collect();
-        let set = CandidateSet { points, segments };
+        let set = WorldCandidates { points, segments };
         let cap = 0.008;
         // Cells as large as the cap, and smaller than it.
         for cell in [cap, cap / 2.0, cap / 3.0] {

@@ -9,7 +9,7 @@ use std::sync::atomic::Ordering::Relaxed;
 use nalgebra::Vector3;
 use rayon::prelude::*;
 
-use super::candidates::CandidateSet;
+use super::candidates::WorldCandidates;
 use super::chunking::CHUNK;
 use super::filter::{FilterEstimate, ParticleFilter};
 use super::grid::{CellList, LANES, SegmentGrid};
@@ -100,7 +100,7 @@ impl ParticleFilter {
     /// weights unchanged by it.
     pub(super) fn restart_if_lost(
         &mut self,
-        candidates: &CandidateSet,
+        candidates: &WorldCandidates,
         have: bool,
     ) -> Option<FilterEstimate> {
         let any_within = self.ws.chunk_stats.iter().any(|s| s.any);

@@ -51,7 +51,9 @@ mod resample;
 mod summary;
 mod workspace;
 
+#[allow(deprecated)]
 pub use candidates::CandidateSet;
+pub use candidates::WorldCandidates;
 pub use filter::{FilterEstimate, ParticleFilter};
 pub use options::{FilterOptions, MotionModel};
 pub use resample::systematic_resample;

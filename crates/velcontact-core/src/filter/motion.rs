@@ -5,7 +5,7 @@
 use nalgebra::{Isometry3, Point3, Vector3};
 use rayon::prelude::*;
 
-use super::candidates::CandidateSet;
+use super::candidates::WorldCandidates;
 use super::chunking::{CHUNK, stream};
 use super::filter::{GRID_CELL, ParticleFilter};
 use super::grid::GridLayout;
@@ -23,7 +23,7 @@ impl ParticleFilter {
     /// waiting).
     pub(super) fn move_particles(
         &mut self,
-        candidates: &CandidateSet,
+        candidates: &WorldCandidates,
         link_motion: Option<&Isometry3<f64>>,
     ) -> usize {
         let s_mo = self.opts.motion_std;

@@ -6,7 +6,7 @@
 use nalgebra::Vector3;
 use rayon::prelude::*;
 
-use super::candidates::{CandidateSet, Placer};
+use super::candidates::{Placer, WorldCandidates};
 use super::chunking::{CHUNK, stream};
 use super::filter::ParticleFilter;
 use super::options::MotionModel;
@@ -20,7 +20,12 @@ impl ParticleFilter {
     /// The weights are those of the measurement, per chunk
     /// (the workspace's `chunk_scale`); the summary's partial sums are
     /// taken from them in the same pass.
-    pub(super) fn resample(&mut self, candidates: &CandidateSet, fresh: usize, x0: Vector3<f64>) {
+    pub(super) fn resample(
+        &mut self,
+        candidates: &WorldCandidates,
+        fresh: usize,
+        x0: Vector3<f64>,
+    ) {
         let n = self.opts.num_particles;
         let mut r = stream(self.opts.seed, self.state.step, u64::MAX - 1);
         let u0 = r.uniform();

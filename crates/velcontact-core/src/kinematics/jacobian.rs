@@ -98,18 +98,36 @@ pub(crate) fn fill_jacobian(model: &Model, data: &mut Data, link: LinkId, frame:
     });
 }
 
+/// The earlier form of the frame argument of [`link_point_jacobian`], a
+/// `world_aligned` flag: `true` is [`ReferenceFrame::LocalWorldAligned`],
+/// `false` [`ReferenceFrame::Local`].
+impl From<bool> for ReferenceFrame {
+    fn from(world_aligned: bool) -> Self {
+        if world_aligned {
+            ReferenceFrame::LocalWorldAligned
+        } else {
+            ReferenceFrame::Local
+        }
+    }
+}
+
 /// Writes into `out` (`3 x nv`) the Jacobian of the velocity of the point
 /// `point` fixed to `link` (link coordinates, m): `c_dot = J_p qd` with
-/// `J_p = J_v - hat(c) J_w` in the link frame (eq. 6), or `R_WL J_p` when
-/// `world_aligned`. Needs `forward_kinematics`; overwrites [`Data::jacobian`].
+/// `J_p = J_v - hat(c) J_w` in the link frame (eq. 6, `frame`
+/// [`ReferenceFrame::Local`]), or `R_WL J_p` in world coordinates
+/// ([`ReferenceFrame::LocalWorldAligned`], and [`ReferenceFrame::World`],
+/// which for a point's velocity is the same vector). `frame` also takes the
+/// earlier `world_aligned: bool`. Needs `forward_kinematics`; overwrites
+/// [`Data::jacobian`].
 pub fn link_point_jacobian(
     model: &Model,
     data: &mut Data,
     link: LinkId,
     point: &Vector3<f64>,
-    world_aligned: bool,
+    frame: impl Into<ReferenceFrame>,
     out: &mut Matrix3xX<f64>,
 ) -> Result<()> {
+    let world_aligned = frame.into() != ReferenceFrame::Local;
     data.check(model)?;
     data.require_fk()?;
     if out.ncols() != model.nv() {

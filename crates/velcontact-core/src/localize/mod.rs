@@ -30,7 +30,7 @@ mod cluster;
 pub mod impact;
 pub mod planar;
 mod position;
-mod spatial;
+mod spatial_pipeline;
 mod torque;
 mod tracker;
 mod velocity;
@@ -39,7 +39,7 @@ mod zero_set;
 pub use cluster::Cluster;
 pub use impact::FLAG_DROPOUT;
 pub use position::{PositionLocalizer, finite_motion_twist};
-pub use spatial::{IMPACT_LEAD, IMPACT_LOOKBACK, SpatialLocalizer};
+pub use spatial_pipeline::{IMPACT_LEAD, IMPACT_LOOKBACK, SpatialLocalizer};
 pub use torque::{ForceModel, TorqueEstimate, TorqueLocalizer, TorqueStatus};
 pub use tracker::{
     Alternative, ContactTracker, MAX_ALTERNATIVES, NOISE_WINDOW, TrackFlag, TrackStep,

@@ -5,7 +5,7 @@ use nalgebra::{Isometry3, Point3, Vector3};
 
 use super::impact::FLAG_DROPOUT;
 use super::velocity::{Candidates, LocalizerOptions, MotionStatus, VelocityLocalizer};
-use crate::filter::{CandidateSet, FilterOptions, ParticleFilter};
+use crate::filter::{FilterOptions, ParticleFilter, WorldCandidates};
 use crate::geometry::{Surface, SurfaceProjector};
 use crate::kinematics::{Data, forward_kinematics, link_twist_in};
 use crate::model::{LinkId, Model};
@@ -249,7 +249,7 @@ impl SpatialLocalizer {
             }
             let mut filter = ParticleFilter::new(self.filter_options)?;
             let mut cands = Candidates::default();
-            let mut set = CandidateSet::default();
+            let mut set = WorldCandidates::default();
             let mut before: Option<Twist> = None;
             let mut prev_pose: Option<Isometry3<f64>> = None;
             let mut active = false;
