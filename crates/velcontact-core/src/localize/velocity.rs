@@ -120,6 +120,19 @@ impl Candidates {
     }
 }
 
+/// What the passes of one [`VelocityLocalizer::candidates_into`] call
+/// share: the twist and the twist before the impact as arrays, eq. 9's
+/// margin, the statistical gate (covariance, sigmas) if any, and the
+/// threshold.
+struct Pass<'a> {
+    va: [f64; 6],
+    before: Option<Vector6<f64>>,
+    vb: Option<[f64; 6]>,
+    margin: f64,
+    gate: Option<(&'a Matrix6<f64>, f64)>,
+    eps: f64,
+}
+
 /// Velocity-based contact localization on one link surface (Sec. IV).
 #[derive(Clone, Debug)]
 pub struct VelocityLocalizer {
@@ -229,12 +242,33 @@ impl VelocityLocalizer {
             out.status = MotionStatus::TranslationOnly;
         }
         let v = twist.to_vector();
-        let va: [f64; 6] = [v[0], v[1], v[2], v[3], v[4], v[5]];
         let before = twist_before.map(|t| t.to_vector());
-        let margin = twist_before.map_or(0.0, |t| self.approach_threshold(t));
-        let gate = twist_cov.map(|c| (c, self.options.gate_sigma.unwrap_or(3.0)));
-        let eps = self.threshold_for(twist);
-        out.threshold = if gate.is_some() { f64::NAN } else { eps };
+        let pass = Pass {
+            va: [v[0], v[1], v[2], v[3], v[4], v[5]],
+            vb: before.map(|b| [b[0], b[1], b[2], b[3], b[4], b[5]]),
+            before,
+            margin: twist_before.map_or(0.0, |t| self.approach_threshold(t)),
+            gate: twist_cov.map(|c| (c, self.options.gate_sigma.unwrap_or(3.0))),
+            eps: self.threshold_for(twist),
+        };
+        out.threshold = if pass.gate.is_some() {
+            f64::NAN
+        } else {
+            pass.eps
+        };
+        self.face_pass(&pass, out);
+        self.cone_pass(&pass, out);
+        self.zero_set_pass(twist, twist_before, &pass, vmax, out);
+        Ok(())
+    }
+
+    /// Algorithm 1 over the face samples: the threshold's scan (through
+    /// the block hierarchy) or the statistical gate, then the unobservable
+    /// samples set aside and eq. 9 applied.
+    #[inline]
+    fn face_pass(&self, p: &Pass<'_>, out: &mut Candidates) {
+        let s = &self.surface;
+        let (va, before, margin, gate, eps) = (p.va, p.before, p.margin, p.gate, p.eps);
         let rows = &s.rows;
         let nf = s.num_faces;
         // Face sample `i`, whose `c_n` = `c` is within the threshold: a
@@ -296,6 +330,14 @@ impl VelocityLocalizer {
                 }
             }
         }
+    }
+
+    /// Algorithm 1 over the edge and corner samples, by their normal cones.
+    #[inline]
+    fn cone_pass(&self, p: &Pass<'_>, out: &mut Candidates) {
+        let s = &self.surface;
+        let (va, before, vb, margin, gate, eps) = (p.va, p.before, p.vb, p.margin, p.gate, p.eps);
+        let nf = s.num_faces;
         // Edges and corners: some normal of the cone has |c_n| within the
         // threshold. Chunk by chunk of 64 samples: those whose bounds meet
         // the threshold get their rows' `c_n` in one vectorized pass, then
@@ -311,7 +353,6 @@ impl VelocityLocalizer {
                 buf.resize(nrows, 0.0);
             }
         }
-        let vb = before.map(|b| [b[0], b[1], b[2], b[3], b[4], b[5]]);
         // The cones within the threshold as a bit mask per 64 samples (no
         // branch per sample: which edges qualify is not predictable), then
         // one iteration per hit.
@@ -403,6 +444,21 @@ impl VelocityLocalizer {
         }
         out.cone_c = cvals;
         out.cone_b = bvals;
+    }
+
+    /// The exact zero set of `c_n` with eq. 9 and its clusters, or, without
+    /// exact pieces, the clusters of the candidate samples.
+    #[inline]
+    fn zero_set_pass(
+        &self,
+        twist: &Twist,
+        twist_before: Option<&Twist>,
+        p: &Pass<'_>,
+        vmax: f64,
+        out: &mut Candidates,
+    ) {
+        let s = &self.surface;
+        let margin = p.margin;
         if self.options.exact && s.exact_available() && out.status == MotionStatus::Ok {
             let tiny = 1e-12 * vmax;
             extract_with(
@@ -440,7 +496,6 @@ impl VelocityLocalizer {
             );
             out.indices = idx;
         }
-        Ok(())
     }
 
     /// [`VelocityLocalizer::candidates_into`] into a new [`Candidates`].
