@@ -24,11 +24,9 @@
 //!   particles against it. A grid, not a BVH or a k-d tree: the index is
 //!   rebuilt every step for a few hundred segments and queried by thousands
 //!   of particles that crowd into a few cells, and the cap bounds every
-//!   query to the cells around it. On one thread, for 1e4 particles and the
-//!   benchmark's 200-point curve, the capped segment queries through
-//!   parry's polyline BVH take 3.1 ms and kiddo's k-d tree over the points
-//!   (nearest point, not segment) 1.0 ms, against 0.44 ms for this filter's
-//!   whole step (`benches/index-compare`);
+//!   query to the cells around it (the measurement against parry's BVH and
+//!   kiddo's k-d tree is in `docs/ARCHITECTURE.md`, `benches/index-compare`
+//!   runs it);
 //! * systematic resampling when the effective sample size falls below a
 //!   fraction of the particle count.
 //!
