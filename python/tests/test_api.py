@@ -162,3 +162,33 @@ def test_stubs_match_the_compiled_module() -> None:
         cwd=REPO,
     )
     assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_frames_by_name(solo: vc.RobotModel) -> None:
+    """``link_jacobian`` and ``point_jacobian(frame=...)`` name the frame;
+    ``body_jacobian`` and ``world_aligned`` are the same calls under their
+    earlier names."""
+    import typing
+
+    from velcontact.types import Frame
+
+    rng = np.random.default_rng(4)
+    q = rng.uniform(-1, 1, 12)
+    for frame in typing.get_args(Frame):
+        j = solo.link_jacobian("FL_FOOT", q, frame=frame)
+        np.testing.assert_array_equal(j, solo.body_jacobian("FL_FOOT", q, frame=frame))
+        batch = solo.link_jacobians("FL_FOOT", q[None], frame=frame)
+        np.testing.assert_array_equal(batch, solo.body_jacobians("FL_FOOT", q[None], frame=frame))
+        np.testing.assert_allclose(batch[0], j, atol=1e-12)
+    c = np.array([0.01, -0.02, 0.03])
+    local = solo.point_jacobian("FL_FOOT", c, q)
+    world = solo.point_jacobian("FL_FOOT", c, q, world_aligned=True)
+    np.testing.assert_array_equal(solo.point_jacobian("FL_FOOT", c, q, frame="local"), local)
+    for frame in ["world", "local_world_aligned"]:
+        np.testing.assert_array_equal(solo.point_jacobian("FL_FOOT", c, q, frame=frame), world)
+    # The local point Jacobian is the link Jacobian's point velocity map.
+    jl = solo.link_jacobian("FL_FOOT", q)
+    hat = np.array([[0, -c[2], c[1]], [c[2], 0, -c[0]], [-c[1], c[0], 0]])
+    np.testing.assert_allclose(local, jl[:3] - hat @ jl[3:], atol=1e-12)
+    with pytest.raises(vc.InvalidInputError, match="frame"):
+        solo.point_jacobian("FL_FOOT", c, q, frame="body")

@@ -11,7 +11,7 @@ world-from-frame matrices, and all arrays are ``float64``.
 
 from __future__ import annotations
 
-from . import errors, signal
+from . import errors, signal, types
 from ._velcontact import (
     Candidates,
     Cluster,

@@ -8,6 +8,8 @@ from typing import Any, final
 import numpy as np
 import numpy.typing as npt
 
+from .types import Collision, Frame, MotionModel, MotionStatus, SamplingMode, SurfaceStats, TorqueEstimate
+
 __all__ = [
     "Candidates",
     "Cluster",
@@ -29,6 +31,7 @@ __version__: str
 
 _ArrayLike = npt.ArrayLike
 _F64 = npt.NDArray[np.float64]
+
 
 @final
 class RobotModel:
@@ -66,10 +69,26 @@ class RobotModel:
     @property
     def passive_joints(self) -> list[str]: ...
     def link_pose(self, link: str, q: _ArrayLike, *, base_pose: _ArrayLike | None = None) -> _F64: ...
-    def body_jacobian(self, link: str, q: _ArrayLike, *, frame: str = "local") -> _F64: ...
+    def link_jacobian(self, link: str, q: _ArrayLike, *, frame: Frame = "local") -> _F64:
+        """``(6, nv)`` Jacobian of ``link`` relative to the base, rows
+        ``[linear; angular]``, in ``frame``."""
+        ...
+    def body_jacobian(self, link: str, q: _ArrayLike, *, frame: Frame = "local") -> _F64:
+        """``link_jacobian`` under its earlier name."""
+        ...
     def point_jacobian(
-        self, link: str, point: _ArrayLike, q: _ArrayLike, *, world_aligned: bool = False
-    ) -> _F64: ...
+        self,
+        link: str,
+        point: _ArrayLike,
+        q: _ArrayLike,
+        *,
+        world_aligned: bool = False,
+        frame: Frame | None = None,
+    ) -> _F64:
+        """``(3, nv)`` Jacobian of the velocity of ``point`` (link frame) fixed to
+        ``link``, in link axes (``"local"``) or world axes; without ``frame``,
+        ``world_aligned`` chooses."""
+        ...
     def link_twist(
         self,
         link: str,
@@ -80,7 +99,12 @@ class RobotModel:
         base_twist: _ArrayLike | None = None,
     ) -> _F64: ...
     def link_poses(self, link: str, q: _ArrayLike, *, base_poses: _ArrayLike | None = None) -> _F64: ...
-    def body_jacobians(self, link: str, q: _ArrayLike, *, frame: str = "local") -> _F64: ...
+    def link_jacobians(self, link: str, q: _ArrayLike, *, frame: Frame = "local") -> _F64:
+        """``(T, 6, nv)`` Jacobians for ``q`` ``(T, nq)``; releases the GIL."""
+        ...
+    def body_jacobians(self, link: str, q: _ArrayLike, *, frame: Frame = "local") -> _F64:
+        """``link_jacobians`` under its earlier name."""
+        ...
     def link_twists(
         self,
         link: str,
@@ -100,7 +124,7 @@ class RobotModel:
     ) -> None: ...
     def solve_loop(self, q: _ArrayLike, *, tol: float = 1e-10, max_iter: int = 50) -> _F64: ...
     def solve_loop_velocities(self, q: _ArrayLike, qd: _ArrayLike) -> _F64: ...
-    def collisions(self, link: str) -> list[dict[str, Any]]: ...
+    def collisions(self, link: str) -> list[Collision]: ...
     def with_scaled_inertia(self, scales: _ArrayLike) -> RobotModel: ...
     @property
     def num_bodies(self) -> int: ...
@@ -129,7 +153,7 @@ class Surface:
         spacing: float | None = None,
         count: int | None = None,
         seed: int = 0,
-        mode: str = "even",
+        mode: SamplingMode = "even",
         smooth_normals: bool = False,
     ) -> Surface: ...
     @staticmethod
@@ -142,7 +166,7 @@ class Surface:
         spacing: float | None = None,
         count: int | None = None,
         seed: int = 0,
-        mode: str = "even",
+        mode: SamplingMode = "even",
         smooth_normals: bool = False,
     ) -> Surface: ...
     @staticmethod
@@ -172,7 +196,7 @@ class Surface:
     @property
     def spacing(self) -> float: ...
     @property
-    def stats(self) -> dict[str, int]: ...
+    def stats(self) -> SurfaceStats: ...
     @property
     def exact_available(self) -> bool: ...
     def __len__(self) -> int: ...
@@ -220,7 +244,7 @@ class Candidates:
     @property
     def zero_set_segments(self) -> npt.NDArray[np.int64]: ...
     @property
-    def status(self) -> str: ...
+    def status(self) -> MotionStatus: ...
     @property
     def threshold(self) -> float: ...
     def __len__(self) -> int: ...
@@ -266,7 +290,7 @@ class ParticleFilter:
         *,
         motion_std: float,
         measurement_std: float,
-        motion_model: str = "stationary",
+        motion_model: MotionModel = "stationary",
         seed: int = 0,
         moving_std: float | None = None,
         switch_prob: float = 0.05,
@@ -337,7 +361,7 @@ class TorqueLocalizer:
     def __new__(
         cls, model: RobotModel, link: str, surface: Surface, *, friction: float | None = None
     ) -> TorqueLocalizer: ...
-    def localize(self, q: _ArrayLike, tau_ext: _ArrayLike, *, top_k: int = 5) -> dict[str, Any]: ...
+    def localize(self, q: _ArrayLike, tau_ext: _ArrayLike, *, top_k: int = 5) -> TorqueEstimate: ...
 
 @final
 class MomentumObserver:

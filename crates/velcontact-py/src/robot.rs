@@ -237,11 +237,13 @@ impl RobotModel {
     }
 
     /// ``(6, nv)`` Jacobian of ``link`` relative to the base, rows
-    /// ``[linear; angular]``. ``frame="local"`` (default) is the body
-    /// Jacobian of eq. 1, Pinocchio's LOCAL; also ``"world"`` and
-    /// ``"local_world_aligned"``.
+    /// ``[linear; angular]``, in ``frame``: ``"local"`` (default) is the
+    /// body Jacobian of eq. 1, Pinocchio's LOCAL; ``"world"`` the spatial
+    /// Jacobian (the velocity of the body point at the world origin, world
+    /// axes); ``"local_world_aligned"`` the link origin's velocity in world
+    /// axes.
     #[pyo3(signature = (link, q, *, frame = "local"))]
-    fn body_jacobian<'py>(
+    fn link_jacobian<'py>(
         &self,
         py: Python<'py>,
         link: &str,
@@ -260,9 +262,25 @@ impl RobotModel {
         PyArray1::from_vec(py, v).reshape([6, nv])
     }
 
+    /// The same as ``link_jacobian``, under its earlier name (whose
+    /// ``"body"`` is only the default frame).
+    #[pyo3(signature = (link, q, *, frame = "local"))]
+    fn body_jacobian<'py>(
+        &self,
+        py: Python<'py>,
+        link: &str,
+        q: AnyArray<'py>,
+        frame: &str,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        self.link_jacobian(py, link, q, frame)
+    }
+
     /// ``(3, nv)`` Jacobian of the velocity of ``point`` (link frame) fixed
-    /// to ``link``: ``v + w x c``, in the link frame or world-aligned.
-    #[pyo3(signature = (link, point, q, *, world_aligned = false))]
+    /// to ``link``: ``v + w x c``, in ``frame``: ``"local"`` (link axes) or
+    /// ``"local_world_aligned"`` / ``"world"`` (world axes; for a point's
+    /// velocity the two are the same vector). Without ``frame``,
+    /// ``world_aligned`` chooses, as before.
+    #[pyo3(signature = (link, point, q, *, world_aligned = false, frame = None))]
     fn point_jacobian<'py>(
         &self,
         py: Python<'py>,
@@ -270,14 +288,19 @@ impl RobotModel {
         point: AnyArray<'py>,
         q: AnyArray<'py>,
         world_aligned: bool,
+        frame: Option<&str>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let frame = match frame {
+            Some(f) => frame_of(f)?,
+            None => ReferenceFrame::from(world_aligned),
+        };
         let c = crate::arrays::point("point", &point)?;
         let (v, nv) = self.with(|m, d| {
             let id = Self::link(m, link)?;
             let q = vector("q", &q, m.nq())?;
             kin::forward_kinematics(m, d, &q, None).py()?;
             let mut out = Matrix3xX::zeros(m.nv());
-            kin::link_point_jacobian(m, d, id, &c, world_aligned, &mut out).py()?;
+            kin::link_point_jacobian(m, d, id, &c, frame, &mut out).py()?;
             Ok((out.transpose().as_slice().to_vec(), m.nv()))
         })?;
         PyArray1::from_vec(py, v).reshape([3, nv])
@@ -332,9 +355,9 @@ impl RobotModel {
     }
 
     /// ``(T, 6, nv)`` Jacobians for ``q`` of shape ``(T, nq)`` (see
-    /// ``body_jacobian``). Releases the GIL and runs on all cores.
+    /// ``link_jacobian``). Releases the GIL and runs on all cores.
     #[pyo3(signature = (link, q, *, frame = "local"))]
-    fn body_jacobians<'py>(
+    fn link_jacobians<'py>(
         &self,
         py: Python<'py>,
         link: &str,
@@ -353,6 +376,18 @@ impl RobotModel {
             })
             .py()?;
         Ok(PyArray1::from_vec(py, out).reshape([t, 6, nv])?.into_any())
+    }
+
+    /// The same as ``link_jacobians``, under its earlier name.
+    #[pyo3(signature = (link, q, *, frame = "local"))]
+    fn body_jacobians<'py>(
+        &self,
+        py: Python<'py>,
+        link: &str,
+        q: AnyArray<'py>,
+        frame: &str,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        self.link_jacobians(py, link, q, frame)
     }
 
     /// ``(T, 6)`` link body twists for ``q``, ``qd`` of shape ``(T, nq)``,
