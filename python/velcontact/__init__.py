@@ -53,6 +53,7 @@ __all__ = [
     "__version__",
     "errors",
     "signal",
+    "types",
     "VelcontactError",
     "InvalidInputError",
     "UrdfError",
