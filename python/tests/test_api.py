@@ -69,7 +69,7 @@ def test_errors_are_specific(solo: vc.RobotModel) -> None:
     with pytest.raises(vc.ShapeError, match=r"\(4, 4\) or \(7,\)"):
         solo.link_pose("FL_FOOT", np.zeros(12), base_pose=np.zeros(6))
     with pytest.raises(vc.InvalidInputError, match="frame"):
-        solo.body_jacobian("FL_FOOT", np.zeros(12), frame="body")
+        solo.body_jacobian("FL_FOOT", np.zeros(12), frame="body")  # type: ignore[arg-type]
     # All of them are ValueErrors for callers that catch broadly.
     assert issubclass(vc.ShapeError, ValueError) and issubclass(vc.UnknownLinkError, ValueError)
 
@@ -184,11 +184,11 @@ def test_frames_by_name(solo: vc.RobotModel) -> None:
     local = solo.point_jacobian("FL_FOOT", c, q)
     world = solo.point_jacobian("FL_FOOT", c, q, world_aligned=True)
     np.testing.assert_array_equal(solo.point_jacobian("FL_FOOT", c, q, frame="local"), local)
-    for frame in ["world", "local_world_aligned"]:
-        np.testing.assert_array_equal(solo.point_jacobian("FL_FOOT", c, q, frame=frame), world)
+    for world_frame in typing.get_args(Frame)[1:]:
+        np.testing.assert_array_equal(solo.point_jacobian("FL_FOOT", c, q, frame=world_frame), world)
     # The local point Jacobian is the link Jacobian's point velocity map.
     jl = solo.link_jacobian("FL_FOOT", q)
     hat = np.array([[0, -c[2], c[1]], [c[2], 0, -c[0]], [-c[1], c[0], 0]])
     np.testing.assert_allclose(local, jl[:3] - hat @ jl[3:], atol=1e-12)
     with pytest.raises(vc.InvalidInputError, match="frame"):
-        solo.point_jacobian("FL_FOOT", c, q, frame="body")
+        solo.point_jacobian("FL_FOOT", c, q, frame="body")  # type: ignore[arg-type]

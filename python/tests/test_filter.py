@@ -89,7 +89,7 @@ def test_particle_filter_api_and_determinism() -> None:
         with pytest.raises(vc.InvalidInputError, match="radius"):
             a.modes(radius=bad)
     with pytest.raises(vc.InvalidInputError, match="motion_model"):
-        vc.ParticleFilter(10, motion_std=1e-3, measurement_std=1e-3, motion_model="teleport")
+        vc.ParticleFilter(10, motion_std=1e-3, measurement_std=1e-3, motion_model="teleport")  # type: ignore[arg-type]
     with pytest.raises(vc.InvalidInputError, match="reset"):
         vc.ParticleFilter(10, motion_std=1e-3, measurement_std=1e-3).step(np.zeros((1, 3)))
     with pytest.raises(vc.ShapeError):

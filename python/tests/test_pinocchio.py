@@ -5,11 +5,13 @@ fixed base and free-flyer, at random configurations, to 1e-9."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 import pytest
 import velcontact as vc
+from velcontact.types import Frame
 
 ROBOTS = [
     ("solo_description/robots/solo12.urdf", ["FL_FOOT", "HR_FOOT", "FR_LOWER_LEG", "base_link"]),
@@ -113,11 +115,12 @@ def test_fixed_base_matches_pinocchio(erd: Path, rel: str, links: list[str]) -> 
         for link in links:
             fid = pair.pin.getFrameId(link)
             np.testing.assert_allclose(pair.vc.link_pose(link, q), pair.data.oMf[fid].homogeneous, atol=TOL, rtol=0)
-            for frame, ref in [
+            frames: list[tuple[Frame, Any]] = [
                 ("local", pin.LOCAL),
                 ("world", pin.WORLD),
                 ("local_world_aligned", pin.LOCAL_WORLD_ALIGNED),
-            ]:
+            ]
+            for frame, ref in frames:
                 pj = pin.getFrameJacobian(pair.pin, pair.data, fid, ref)
                 np.testing.assert_allclose(
                     pair.vc.body_jacobian(link, q, frame=frame), pair.pin_columns(pj), atol=TOL, rtol=0
