@@ -151,6 +151,28 @@ fn bench(c: &mut Criterion) {
             black_box(sum)
         })
     });
+    // The same decoding through the mcap crate's own reader (record
+    // framing, chunk decompression, CRCs; one thread), for the choice
+    // between it and the scan (`docs/BENCHMARKS.md`).
+    g.bench_function("decode_joint_states_mcap_crate", |b| {
+        b.iter(|| {
+            let mut sum = 0.0;
+            let mut js = log::JointState::default();
+            let stream = mcap::MessageStream::new_with_options(
+                &bytes,
+                mcap::read::Options::ValidateChunkCrcs.into(),
+            )
+            .expect("stream");
+            for m in stream {
+                let m = m.expect("message");
+                if m.channel.topic == "/joint_states" {
+                    log::decode_joint_state_cdr(&m.data, &mut js).expect("cdr");
+                    sum += js.position[0];
+                }
+            }
+            black_box(sum)
+        })
+    });
     let sampled = Settings::resolve(&Args {
         sampled: true,
         ..args.clone()
