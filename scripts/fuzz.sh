@@ -12,12 +12,11 @@
 # property tests of `cargo test` still run the same entry points on stable.
 #
 #   scripts/fuzz.sh        # 60 s a target: the documented local run
+#   scripts/fuzz.sh 20     # what CI runs (on two cores: installing
+#                          # cargo-fuzz under a minute, building the
+#                          # sanitized targets about 4.5 min, fuzzing 1.5)
 #   scripts/fuzz.sh 3600   # an hour a target, before a release
-#   scripts/fuzz.sh 20 --no-install   # what CI runs: fuzzes where
-#                          # cargo-fuzz is already installed, and says it
-#                          # skipped otherwise (installing it and building
-#                          # the sanitized targets takes some ten minutes
-#                          # on two cores, a third of CI's budget)
+#   scripts/fuzz.sh 20 --no-install   # only where cargo-fuzz is installed
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"

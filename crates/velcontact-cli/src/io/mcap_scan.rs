@@ -1,5 +1,12 @@
-//! Reading ROS 2 robot logs from MCAP files: joint states and contact flags,
-//! decoded from CDR (or JSON) by hand, without a ROS install.
+//! Reading ROS 2 robot logs from MCAP files: one scan for intact and for
+//! cut or corrupt files, chunks decompressed and decoded in parallel, the
+//! messages decoded by [`super::ros`].
+//!
+//! The `mcap` crate's own reader would do the framing, decompression and
+//! CRC checks of an intact file, but on one thread, at about half the
+//! scan's rate on two cores (`docs/BENCHMARKS.md`), and its streaming
+//! reader panics on some cut files; so the scan, which parses records with
+//! the crate's own types, is the one path.
 
 use std::borrow::Cow;
 use std::collections::{BTreeMap, HashMap};
@@ -107,8 +114,7 @@ pub fn scan(
 /// leaves a note in [`Scan::skipped`], and the scan goes on with the next
 /// chunk. A file cut short (or with a top-level record that does not
 /// parse) is read up to the fault, the whole records of a cut chunk
-/// included, and the note says where reading stopped. (The `mcap` crate's
-/// streaming reader, used before, panics on some cut files.)
+/// included, and the note says where reading stopped.
 pub fn scan_bytes(
     bytes: &[u8],
     name: &str,
