@@ -21,7 +21,7 @@ pub fn mass_matrix<'d>(
         data.h_pb[jt.child_body] = jt.placement * jt.motion(jt.position(q));
     }
     for b in 0..model.num_bodies() {
-        data.composite[b] = model.body_params[b];
+        data.composite[b] = model.inertias[b];
     }
     for jt in model.joints().iter().rev() {
         let (b, p) = (jt.child_body, jt.parent_body);

@@ -51,7 +51,7 @@ pub fn rnea<'d>(
             transform_twist_inverse(&h, &data.a[p]) + s * qdd[off + col] + data.v[b].cross(&vj);
     }
     for b in 0..model.num_bodies() {
-        let ib = &model.body_params[b];
+        let ib = &model.inertias[b];
         let mv = ib.apply(&data.v[b]);
         let fa = ib.apply(&data.a[b]);
         let c = cross_force(&data.v[b], &mv);

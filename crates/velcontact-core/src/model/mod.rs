@@ -84,11 +84,9 @@ pub struct Model {
     pub(crate) loops: Vec<LoopClosure>,
     /// Indices in `q` of the joints solved by the loop closures.
     pub(crate) passive: Vec<usize>,
-    /// Spatial inertia of each body in its frame, `[v; w]` ordering (see
-    /// [`Model::body_inertia`]).
-    pub(crate) body_inertia: Vec<nalgebra::Matrix6<f64>>,
-    /// The same, by parameters (what the dynamics algorithms use).
-    pub(crate) body_params: Vec<crate::spatial::Inertia>,
+    /// Spatial inertia of each body about its frame origin, in its frame,
+    /// by its parameters (see [`Model::body_inertia`]).
+    pub(crate) inertias: Vec<crate::spatial::Inertia>,
 }
 
 /// Index of a link in a [`Model`], from [`Model::link_id`]. Looking a name
@@ -273,9 +271,16 @@ impl Model {
     /// for twists ordered `[v; w]`: `M = [[m I, -m hat(c)], [m hat(c), I_o]]`
     /// with `c` the centre of mass and `I_o = R I_c R^T + m (|c|^2 I - c c^T)`
     /// the rotational inertia about the origin, summed over the body's links.
-    /// Kinetic energy is `V^T M V / 2`.
-    pub fn body_inertia(&self, b: usize) -> &nalgebra::Matrix6<f64> {
-        &self.body_inertia[b]
+    /// Kinetic energy is `V^T M V / 2`. As the 6x6 matrix; the model keeps
+    /// the ten parameters ([`Model::inertia`]).
+    pub fn body_inertia(&self, b: usize) -> nalgebra::Matrix6<f64> {
+        self.inertias[b].to_matrix()
+    }
+
+    /// The spatial inertia of body `b` by its parameters (mass, first
+    /// moment, rotational inertia about the body frame's origin).
+    pub fn inertia(&self, b: usize) -> &crate::spatial::Inertia {
+        &self.inertias[b]
     }
 
     /// Joints that move nothing with mass: every body beyond them has zero
@@ -294,7 +299,8 @@ impl Model {
         // Each body's inertia added to itself and every ancestor.
         let mut subtree = vec![0.0f64; nb];
         for b in 0..nb {
-            let w = self.body_inertia[b].abs().sum();
+            let i = &self.inertias[b];
+            let w = i.m.abs() + i.h.abs().sum() + i.io.abs().sum();
             let mut c = b;
             let mut guard = 0;
             while c < nb && guard <= nb {
@@ -317,8 +323,8 @@ impl Model {
         crate::error::check_finite("mass_scale", mass_scale)?;
         let mut m = self.clone();
         for (i, s) in mass_scale.iter().enumerate() {
-            m.body_inertia[i] *= *s;
-            m.body_params[i] = crate::spatial::Inertia::from_matrix(&m.body_inertia[i]);
+            let b = &mut m.inertias[i];
+            (b.m, b.h, b.io) = (b.m * *s, b.h * *s, b.io * *s);
         }
         Ok(m)
     }

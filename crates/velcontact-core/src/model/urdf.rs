@@ -489,13 +489,12 @@ pub(super) fn build(xml: &str, origin: &str, options: &LoadOptions) -> Result<Mo
             body_inertia[l.body] += spatial_inertia(&(l.placement * i.origin), i.mass, &i.inertia);
         }
     }
-    let body_params = body_inertia
+    let inertias = body_inertia
         .iter()
         .map(crate::spatial::Inertia::from_matrix)
         .collect();
     Ok(Model {
-        body_params,
-        body_inertia,
+        inertias,
         name: robot.name.clone(),
         floating_base: options.floating_base,
         joints,
