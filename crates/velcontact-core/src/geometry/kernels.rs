@@ -163,7 +163,7 @@ fn cone_chunk_impl(
     hi: &mut [f64; 64],
 ) -> u64 {
     let n = j1 - j0;
-    let p = |k: usize| &s.cone_pair[k][j0..j1];
+    let p = |k: usize| &s.cones.pair[k][j0..j1];
     let (x0, x1, x2, x3, x4, x5) = (p(0), p(1), p(2), p(3), p(4), p(5));
     let (y0, y1, y2, y3, y4, y5) = (p(6), p(7), p(8), p(9), p(10), p(11));
     let (l, h) = (&mut lo[..n], &mut hi[..n]);
@@ -176,14 +176,14 @@ fn cone_chunk_impl(
         h[j] = if x < y { y } else { x };
     }
     // The further rows of the chunk's corners (cones of three or more faces).
-    let cols = &s.cone_cols;
-    let m0 = s.cone_more.partition_point(|&j| (j as usize) < j0);
-    for &j in &s.cone_more[m0..] {
+    let cols = &s.cones.cols;
+    let m0 = s.cones.more.partition_point(|&j| (j as usize) < j0);
+    for &j in &s.cones.more[m0..] {
         let j = j as usize;
         if j >= j1 {
             break;
         }
-        let (a0, a1) = (s.cone_start[j] as usize, s.cone_start[j + 1] as usize);
+        let (a0, a1) = (s.cones.start[j] as usize, s.cones.start[j + 1] as usize);
         for a in a0 + 2..a1 {
             let c = dot6(std::array::from_fn(|k| cols[k][a]), va);
             let q = j - j0;
@@ -339,12 +339,12 @@ mod tests {
         let mut rng = crate::rng::SplitMix64::new(5);
         for s in [boxed, meshed] {
             let ne = s.len() - s.num_faces;
-            let mut rows = vec![0.0; s.cone_rows.len()];
+            let mut rows = vec![0.0; s.cones.rows.len()];
             let mut hits = 0u32;
             for _ in 0..50 {
                 let va: [f64; 6] = std::array::from_fn(|_| rng.normal());
                 let eps = 0.02 * rng.uniform();
-                dot_cols_impl(&s.cone_cols, &va, 0, rows.len(), &mut rows);
+                dot_cols_impl(&s.cones.cols, &va, 0, rows.len(), &mut rows);
                 for j0 in (0..ne).step_by(64) {
                     let j1 = (j0 + 64).min(ne);
                     let (mut lo, mut hi) = ([0.0; 64], [0.0; 64]);
@@ -354,7 +354,7 @@ mod tests {
                     assert_eq!(m, m2);
                     let mut want = 0u64;
                     for j in j0..j1 {
-                        let (a0, a1) = (s.cone_start[j] as usize, s.cone_start[j + 1] as usize);
+                        let (a0, a1) = (s.cones.start[j] as usize, s.cones.start[j + 1] as usize);
                         let c = &rows[a0..a1];
                         let l = c.iter().copied().fold(f64::INFINITY, f64::min);
                         let h = c.iter().copied().fold(f64::NEG_INFINITY, f64::max);

@@ -39,6 +39,8 @@ mod project;
 mod sampling;
 mod surface;
 
+mod bounds;
+mod cones;
 pub(crate) mod kernels;
 
 #[cfg(test)]
@@ -51,5 +53,5 @@ pub use surface::{OBSERVABLE_TOL, Restriction, SampleKind, Surface, SurfaceStats
 
 /// Internals shared with `localize`.
 pub(crate) mod surface_internals {
-    pub(crate) use super::surface::{BLOCK, block_bound, block_live};
+    pub(crate) use super::bounds::{BLOCK, block_bound, block_live};
 }

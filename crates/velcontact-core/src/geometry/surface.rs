@@ -4,6 +4,8 @@ use std::sync::OnceLock;
 
 use nalgebra::{Vector3, Vector6};
 
+use super::bounds::{BLOCK, Block, SUPER, block_live};
+use super::cones::ConeTable;
 use super::pieces::Piece;
 use crate::spatial::normal_velocity_row;
 use crate::{Error, Result};
@@ -70,26 +72,12 @@ impl Restriction {
     }
 }
 
-/// Interval bounds of the rows `a` over a block of consecutive face samples
-/// (or of the cone rows of consecutive edge and corner samples), for
-/// skipping blocks whose `a . V` is far from zero.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct Block {
-    pub lo: [f64; 6],
-    pub hi: [f64; 6],
-}
-
 /// The relative tolerance below which a normal velocity counts as
 /// unobservable (see [`Surface::mark_unobservable`]): 1% of what the motion
 /// gives other samples, the tracker's default noise on `c_n`, so a face
 /// that a URDF's rounded or perturbed origins (up to 1e-3 rad) tilt into
 /// the motion still counts as unobservable.
 pub const OBSERVABLE_TOL: f64 = 1e-2;
-
-/// Face samples per block of the skipping hierarchy.
-pub(crate) const BLOCK: usize = 64;
-/// Blocks per superblock (the hierarchy's upper level).
-pub(crate) const SUPER: usize = 16;
 
 /// Samples of a link's surface in the link frame, structure of arrays.
 ///
@@ -108,21 +96,9 @@ pub struct Surface {
     pub(crate) elements: Vec<u32>,
     pub(crate) kinds: Vec<SampleKind>,
     pub(crate) num_faces: usize,
-    /// For sample `num_faces + j`: its cone rows are `cone_rows[cone_start[j]..cone_start[j + 1]]`.
-    pub(crate) cone_start: Vec<u32>,
-    pub(crate) cone_rows: Vec<Vector6<f64>>,
-    /// `cone_rows` one array per component, for a vectorized scan.
-    pub(crate) cone_cols: [Vec<f64>; 6],
-    /// Bounds of the cone rows of each 64 edge and corner samples.
-    pub(crate) cone_blocks: Vec<Block>,
-    /// Per cone sample, its first two rows one array per component (first
-    /// row: columns 0-5; second: 6-11; a one-row cone repeats it): an edge's
-    /// whole cone, for the vectorized cone test.
-    pub(crate) cone_pair: [Vec<f64>; 12],
-    /// The cone samples with more than two rows (corners), ascending: their
-    /// further rows are tested one by one.
-    pub(crate) cone_more: Vec<u32>,
-    pub(crate) cone_normals: Vec<Vector3<f64>>,
+    /// The normal cones of the edge and corner samples (sample
+    /// `num_faces + j` is cone `j`).
+    pub(crate) cones: ConeTable,
     pub(crate) observable: Vec<bool>,
     /// Orthonormal basis of the twists the link can have, in the scaled
     /// coordinates `[v; R w]` (empty: all).
@@ -165,13 +141,7 @@ impl Clone for Surface {
             elements: self.elements.clone(),
             kinds: self.kinds.clone(),
             num_faces: self.num_faces,
-            cone_start: self.cone_start.clone(),
-            cone_rows: self.cone_rows.clone(),
-            cone_cols: self.cone_cols.clone(),
-            cone_blocks: self.cone_blocks.clone(),
-            cone_pair: self.cone_pair.clone(),
-            cone_more: self.cone_more.clone(),
-            cone_normals: self.cone_normals.clone(),
+            cones: self.cones.clone(),
             observable: self.observable.clone(),
             motion_basis: self.motion_basis.clone(),
             motion_scale: self.motion_scale,
@@ -309,13 +279,7 @@ impl SurfaceBuilder {
             elements: Vec::with_capacity(n),
             kinds: Vec::with_capacity(n),
             num_faces,
-            cone_start: vec![0],
-            cone_rows: Vec::new(),
-            cone_cols: Default::default(),
-            cone_blocks: Vec::new(),
-            cone_pair: Default::default(),
-            cone_more: Vec::new(),
-            cone_normals: Vec::new(),
+            cones: ConeTable::new(),
             observable: vec![true; n],
             motion_basis: Vec::new(),
             motion_scale: 1.0,
@@ -350,10 +314,10 @@ impl SurfaceBuilder {
             s.radius = s.radius.max(c.norm());
             if self.kinds[i] != SampleKind::Face {
                 for m in &self.cones[i] {
-                    s.cone_rows.push(normal_velocity_row(&c, m));
-                    s.cone_normals.push(*m);
+                    s.cones.rows.push(normal_velocity_row(&c, m));
+                    s.cones.normals.push(*m);
                 }
-                s.cone_start.push(s.cone_rows.len() as u32);
+                s.cones.start.push(s.cones.rows.len() as u32);
             }
         }
         if s.spacing <= 0.0 {
@@ -369,27 +333,6 @@ impl SurfaceBuilder {
         s.build_piece_rows();
         Ok(s)
     }
-}
-
-/// The interval bound `(lo, hi)` of `a . V` over a block, summed in the
-/// order of the kernels' dot products (`a_0 V_0 + a_1 V_1 + ...`): rounding
-/// is monotone, so it bounds their rounded values too.
-#[inline]
-pub(crate) fn block_bound(b: &Block, v: &[f64; 6]) -> (f64, f64) {
-    let (mut lo, mut hi) = (0.0, 0.0);
-    for k in 0..6 {
-        let (x, y) = (b.lo[k] * v[k], b.hi[k] * v[k]);
-        lo += x.min(y);
-        hi += x.max(y);
-    }
-    (lo, hi)
-}
-
-/// Whether the interval bound of `a . V` over a block meets `(-eps, eps)`.
-#[inline]
-pub(crate) fn block_live(b: &Block, v: &[f64; 6], eps: f64) -> bool {
-    let (lo, hi) = block_bound(b, v);
-    lo < eps && hi > -eps
 }
 
 // A superblock's live blocks are bits of a `u32`.
@@ -454,46 +397,11 @@ impl Iterator for LiveBlocks<'_> {
 }
 
 impl Surface {
-    /// Copies `cone_rows` into `cone_cols` and `cone_pair`, lists the cones
-    /// of more than two rows (`cone_more`), and bounds the rows of each 64
-    /// cone samples (`cone_blocks`).
+    /// Fills the cone table's columns, pairs, corner list and block bounds
+    /// from its rows ([`ConeTable::build_columns`]).
     pub(crate) fn build_cone_cols(&mut self) {
-        for (k, col) in self.cone_cols.iter_mut().enumerate() {
-            col.clear();
-            col.extend(self.cone_rows.iter().map(|a| a[k]));
-        }
         let ne = self.len() - self.num_faces;
-        for col in self.cone_pair.iter_mut() {
-            col.clear();
-        }
-        self.cone_more.clear();
-        for j in 0..ne {
-            let (a0, a1) = (self.cone_start[j] as usize, self.cone_start[j + 1] as usize);
-            let second = if a1 > a0 + 1 { a0 + 1 } else { a0 };
-            for k in 0..6 {
-                self.cone_pair[k].push(self.cone_rows[a0][k]);
-                self.cone_pair[6 + k].push(self.cone_rows[second][k]);
-            }
-            if a1 > a0 + 2 {
-                self.cone_more.push(j as u32);
-            }
-        }
-        self.cone_blocks.clear();
-        for j0 in (0..ne).step_by(64) {
-            let j1 = (j0 + 64).min(ne);
-            let mut b = Block {
-                lo: [f64::INFINITY; 6],
-                hi: [f64::NEG_INFINITY; 6],
-            };
-            let (a0, a1) = (self.cone_start[j0] as usize, self.cone_start[j1] as usize);
-            for a in &self.cone_rows[a0..a1] {
-                for k in 0..6 {
-                    b.lo[k] = b.lo[k].min(a[k]);
-                    b.hi[k] = b.hi[k].max(a[k]);
-                }
-            }
-            self.cone_blocks.push(b);
-        }
+        self.cones.build_columns(ne);
     }
 
     /// Fills `piece_cols`, `piece_start` and `piece_skip` from the pieces
@@ -676,7 +584,7 @@ impl Surface {
             std::slice::from_ref(&self.normals[i])
         } else {
             let j = i - self.num_faces;
-            &self.cone_normals[self.cone_start[j] as usize..self.cone_start[j + 1] as usize]
+            &self.cones.normals[self.cones.start[j] as usize..self.cones.start[j + 1] as usize]
         }
     }
 
@@ -768,26 +676,29 @@ impl Surface {
         // Prune unobservable normals from the cones.
         let (mut start, mut rows, mut normals) = (vec![0u32], Vec::new(), Vec::new());
         for j in 0..self.len() - self.num_faces {
-            let (a, b) = (self.cone_start[j] as usize, self.cone_start[j + 1] as usize);
+            let (a, b) = (
+                self.cones.start[j] as usize,
+                self.cones.start[j + 1] as usize,
+            );
             let keep: Vec<usize> = (a..b)
-                .filter(|&k| self.row_observable(&self.cone_rows[k], tol))
+                .filter(|&k| self.row_observable(&self.cones.rows[k], tol))
                 .collect();
             let i = self.num_faces + j;
             if keep.is_empty() {
                 self.observable[i] = false;
                 count += 1;
-                rows.extend_from_slice(&self.cone_rows[a..b]);
-                normals.extend_from_slice(&self.cone_normals[a..b]);
+                rows.extend_from_slice(&self.cones.rows[a..b]);
+                normals.extend_from_slice(&self.cones.normals[a..b]);
             } else {
                 self.observable[i] = true;
-                rows.extend(keep.iter().map(|&k| self.cone_rows[k]));
-                normals.extend(keep.iter().map(|&k| self.cone_normals[k]));
+                rows.extend(keep.iter().map(|&k| self.cones.rows[k]));
+                normals.extend(keep.iter().map(|&k| self.cones.normals[k]));
             }
             start.push(rows.len() as u32);
         }
-        self.cone_start = start;
-        self.cone_rows = rows;
-        self.cone_normals = normals;
+        self.cones.start = start;
+        self.cones.rows = rows;
+        self.cones.normals = normals;
         self.build_cone_cols();
         self.build_piece_rows();
         self.stats.unobservable = count;

@@ -344,7 +344,7 @@ impl VelocityLocalizer {
         // each cone's range.
         let mut cvals = std::mem::take(&mut out.cone_c);
         let mut bvals = std::mem::take(&mut out.cone_b);
-        let nrows = s.cone_rows.len();
+        let nrows = s.cones.rows.len();
         for buf in [&mut cvals, &mut bvals] {
             // Entries are written before they are read: resized only when
             // the size changes, so that a steady loop does not clear them.
@@ -363,7 +363,7 @@ impl VelocityLocalizer {
             let j1 = (j0 + 64).min(ne);
             // No cone row of the chunk within the threshold: no hit (the
             // test is inclusive, as the cone test is).
-            let (blo, bhi) = block_bound(&s.cone_blocks[j0 / 64], &va);
+            let (blo, bhi) = block_bound(&s.cones.blocks[j0 / 64], &va);
             if gate.is_none() && self.options.hierarchy && !(blo <= eps && bhi >= -eps) {
                 continue;
             }
@@ -389,14 +389,14 @@ impl VelocityLocalizer {
             }
             // `c_n` (and `c_n(t0-)`) of the chunk's cone rows, in one
             // vectorized pass over the columns.
-            let (r0, r1) = (s.cone_start[j0] as usize, s.cone_start[j1] as usize);
-            dot_cols(&s.cone_cols, &va, r0, r1, &mut cvals[r0..r1]);
+            let (r0, r1) = (s.cones.start[j0] as usize, s.cones.start[j1] as usize);
+            dot_cols(&s.cones.cols, &va, r0, r1, &mut cvals[r0..r1]);
             if let Some(vb) = &vb {
-                dot_cols(&s.cone_cols, vb, r0, r1, &mut bvals[r0..r1]);
+                dot_cols(&s.cones.cols, vb, r0, r1, &mut bvals[r0..r1]);
             }
             let mut mask = 0u64;
             for j in j0..j1 {
-                let (a0, a1) = (s.cone_start[j] as usize, s.cone_start[j + 1] as usize);
+                let (a0, a1) = (s.cones.start[j] as usize, s.cones.start[j + 1] as usize);
                 // Edges have two normals (a well-predicted branch); corners
                 // more.
                 let (lo, hi) = if a1 == a0 + 2 {
@@ -413,7 +413,7 @@ impl VelocityLocalizer {
                 let thr = match gate {
                     None => eps,
                     Some((cov, k)) => {
-                        let sig = s.cone_rows[a0..a1]
+                        let sig = s.cones.rows[a0..a1]
                             .iter()
                             .fold(0.0f64, |m, a| m.max(quad(a, cov).sqrt()));
                         k * sig
@@ -429,7 +429,7 @@ impl VelocityLocalizer {
                 let (j, lo, hi) = (j0 + q, los[q], his[q]);
                 let i = nf + j;
                 let any_before = before.is_none() || {
-                    let (a0, a1) = (s.cone_start[j] as usize, s.cone_start[j + 1] as usize);
+                    let (a0, a1) = (s.cones.start[j] as usize, s.cones.start[j + 1] as usize);
                     bvals[a0..a1].iter().any(|&x| x > margin)
                 };
                 if s.observable[i] {
@@ -595,9 +595,9 @@ impl VelocityLocalizer {
             }
         }
         for j in 0..s.len() - s.num_faces {
-            let (a0, a1) = (s.cone_start[j] as usize, s.cone_start[j + 1] as usize);
+            let (a0, a1) = (s.cones.start[j] as usize, s.cones.start[j + 1] as usize);
             let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-            for a in &s.cone_rows[a0..a1] {
+            for a in &s.cones.rows[a0..a1] {
                 let c = a.dot(&v);
                 lo = lo.min(c);
                 hi = hi.max(c);
