@@ -35,6 +35,12 @@ _F64 = npt.NDArray[np.float64]
 
 @final
 class RobotModel:
+    """A robot from a URDF: joints in ``q`` order (movable, non-mimic, document
+    order), links, collision geometry and inertials, fixed or floating base,
+    with loop closures. Twists are ``[v; w]``, linear first; poses are
+    ``(4, 4)`` world-from-link. Read-only once built and safe to share between
+    threads; the batch calls release the GIL."""
+
     @staticmethod
     def from_urdf(
         path: str | PathLike[str],
@@ -145,6 +151,10 @@ class RobotModel:
 
 @final
 class Surface:
+    """A link's surface sampled for Algorithm 1: face samples, then edge and
+    corner samples with their cones of normals, each with its row
+    ``a = [n; c x n]`` (``c_n = a . V``), in the link frame."""
+
     @staticmethod
     def from_link(
         model: RobotModel,
@@ -212,6 +222,9 @@ class Surface:
 
 @final
 class Cluster:
+    """A connected group of candidate points, with its mean point and normal
+    (link frame)."""
+
     @property
     def point(self) -> _F64: ...
     @property
@@ -225,6 +238,10 @@ class Cluster:
 
 @final
 class Candidates:
+    """One twist's candidate set: the samples with ``|c_n| < eps`` (or within
+    the statistical gate), the exact zero set of ``c_n`` on the surface's
+    pieces, and their clusters; link frame."""
+
     @property
     def points(self) -> _F64: ...
     @property
@@ -251,6 +268,9 @@ class Candidates:
 
 @final
 class VelocityLocalizer:
+    """Algorithm 1 on one surface, with the sign test of eq. 9 at first contact,
+    exact zero sets, and the contact tracker over a series."""
+
     def __new__(
         cls, surface: Surface, *, eps: float | None = None, gate_sigma: float | None = None, exact: bool = True
     ) -> VelocityLocalizer: ...
@@ -284,6 +304,9 @@ class VelocityLocalizer:
 
 @final
 class ParticleFilter:
+    """The particle filter of Sec. VI-B over candidate curves in the world
+    frame: the same bits for a seed on any number of threads."""
+
     def __new__(
         cls,
         num_particles: int,
@@ -316,6 +339,9 @@ class ParticleFilter:
 
 @final
 class SpatialLocalizer:
+    """Joint states to a world-frame contact estimate per step for a link that
+    moves in space: candidate curves, then the particle filter."""
+
     def __new__(cls, model: RobotModel, link: str, surface: Surface, **filter_options: Any) -> SpatialLocalizer: ...
     def localize_series(
         self,
@@ -328,10 +354,17 @@ class SpatialLocalizer:
         t: _ArrayLike | None = None,
     ) -> _F64: ...
 
-def quantize(x: _ArrayLike, bits: int) -> _F64: ...
-def finite_difference(x: _ArrayLike, t: _ArrayLike, *, window: int = 1) -> _F64: ...
+def quantize(x: _ArrayLike, bits: int) -> _F64:
+    """``x`` (rad) rounded to an encoder of ``bits`` bits per turn."""
+    ...
+def finite_difference(x: _ArrayLike, t: _ArrayLike, *, window: int = 1) -> _F64:
+    """Causal differences of ``x`` ``(T, n)`` at times ``t`` over ``window`` samples."""
+    ...
 @final
 class LowPass:
+    """A Butterworth low-pass filter (order 1 or 2, prewarped bilinear), per
+    channel."""
+
     def __new__(cls, order: int, cutoff_hz: float, sample_rate_hz: float, *, channels: int = 1) -> LowPass: ...
     @property
     def coefficients(self) -> tuple[_F64, _F64]: ...
@@ -341,6 +374,9 @@ class LowPass:
 
 @final
 class PositionLocalizer:
+    """The position-based method (Sec. III-A): the finite motion between poses
+    as a twist, then Algorithm 1."""
+
     def __new__(cls, surface: Surface, *, eps: float | None = None, exact: bool = True) -> PositionLocalizer: ...
     def candidates(
         self, pose_before: _ArrayLike, pose_now: _ArrayLike, dt: float, *, twist_before: _ArrayLike | None = None
@@ -358,6 +394,9 @@ class PositionLocalizer:
 
 @final
 class TorqueLocalizer:
+    """The torque-based method (Sec. III-B): the contact that explains an
+    external joint torque, frictionless or in a friction cone."""
+
     def __new__(
         cls, model: RobotModel, link: str, surface: Surface, *, friction: float | None = None
     ) -> TorqueLocalizer: ...
@@ -365,12 +404,18 @@ class TorqueLocalizer:
 
 @final
 class MomentumObserver:
+    """A first-order generalized-momentum observer of the external joint
+    torques, with gain ``gain`` (1/s)."""
+
     def __new__(cls, model: RobotModel, gain: float) -> MomentumObserver: ...
     def update(self, t: float, q: _ArrayLike, qd: _ArrayLike, tau_m: _ArrayLike) -> _F64: ...
     def run(self, t: _ArrayLike, q: _ArrayLike, qd: _ArrayLike, tau_m: _ArrayLike) -> _F64: ...
 
 @final
 class FiniteDifference:
+    """A streaming finite difference over a window of samples, equal to the
+    batch ``finite_difference``."""
+
     def __new__(cls, window: int, *, channels: int = 1) -> FiniteDifference: ...
     def step(self, t: float, x: _ArrayLike) -> _F64: ...
     def reset(self) -> None: ...
