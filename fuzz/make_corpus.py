@@ -20,7 +20,24 @@ ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "fuzz" / "corpus"
 
 
-def logs() -> None:
+
+def write_copy(path: Path, summary, msgs, **writer_options) -> None:
+    """Writes `msgs` with the schemas and channels of `summary` to `path`,
+    the `Writer` taking `writer_options` (compression, chunking)."""
+    with open(path, "wb") as f:
+        w = Writer(f, **writer_options)
+        w.start(profile="ros2", library="velcontact corpus")
+        ids = {}
+        for sid, s in summary.schemas.items():
+            ids[("s", sid)] = w.register_schema(s.name, s.encoding, s.data)
+        for cid, c in summary.channels.items():
+            ids[("c", cid)] = w.register_channel(c.topic, c.message_encoding, ids[("s", c.schema_id)])
+        for _, channel, m in msgs:
+            w.add_message(ids[("c", channel.id)], m.log_time, m.data, m.publish_time, m.sequence)
+        w.finish()
+
+
+def logs() -> tuple[list, list[str]]:
     d = OUT / "mcap_scan"
     d.mkdir(parents=True, exist_ok=True)
     shutil.copy(ROOT / "examples" / "arm" / "arm.mcap", d / "arm.mcap")
@@ -38,28 +55,8 @@ def logs() -> None:
         ("none", CompressionType.NONE, 1 << 20),
         ("small_chunks", CompressionType.ZSTD, 256),
     ]:
-        with open(d / f"arm40_{label}.mcap", "wb") as f:
-            w = Writer(f, compression=comp, chunk_size=chunk)
-            w.start(profile="ros2", library="velcontact corpus")
-            ids = {}
-            for sid, s in summary.schemas.items():
-                ids[("s", sid)] = w.register_schema(s.name, s.encoding, s.data)
-            for cid, c in summary.channels.items():
-                ids[("c", cid)] = w.register_channel(c.topic, c.message_encoding, ids[("s", c.schema_id)])
-            for _, channel, m in msgs:
-                w.add_message(ids[("c", channel.id)], m.log_time, m.data, m.publish_time, m.sequence)
-            w.finish()
-    with open(d / "arm40_unchunked.mcap", "wb") as f:
-        w = Writer(f, use_chunking=False)
-        w.start(profile="ros2", library="velcontact corpus")
-        ids = {}
-        for sid, s in summary.schemas.items():
-            ids[("s", sid)] = w.register_schema(s.name, s.encoding, s.data)
-        for cid, c in summary.channels.items():
-            ids[("c", cid)] = w.register_channel(c.topic, c.message_encoding, ids[("s", c.schema_id)])
-        for _, channel, m in msgs:
-            w.add_message(ids[("c", channel.id)], m.log_time, m.data, m.publish_time, m.sequence)
-        w.finish()
+        write_copy(d / f"arm40_{label}.mcap", summary, msgs, compression=comp, chunk_size=chunk)
+    write_copy(d / "arm40_unchunked.mcap", summary, msgs, use_chunking=False)
     return [m for _, _, m in msgs], [c.topic for _, c, _ in msgs]
 
 

@@ -21,6 +21,13 @@ use crate::math::exp_neg;
 /// candidates before the filter starts again on the last set.
 const RESTART_AFTER: u32 = 3;
 
+/// The squared cap of the measurement's distance, `(4 sigma)^2`: beyond
+/// it a particle's likelihood no longer falls (eq. 14's floor).
+#[inline]
+fn cap2(me: f64) -> f64 {
+    16.0 * me * me
+}
+
 impl ParticleFilter {
     /// The measurement of the moved particles. With candidates
     /// (`have`), the particles are grouped by cell (in the order the cells
@@ -36,7 +43,7 @@ impl ParticleFilter {
     /// count.
     pub(super) fn measure(&mut self, have: bool, nc: usize) {
         let me = self.opts.measurement_std;
-        let cap2 = 16.0 * me * me;
+        let cap2 = cap2(me);
         let inv2 = 0.5 / (me * me);
         let ws = &mut self.ws;
         let st = &mut self.state;
@@ -113,7 +120,7 @@ impl ParticleFilter {
             return None;
         }
         let me = self.opts.measurement_std;
-        let cap2 = 16.0 * me * me;
+        let cap2 = cap2(me);
         self.state.misses = 0;
         self.place_all(candidates, self.state.step);
         let n_f = self.opts.num_particles as f64;

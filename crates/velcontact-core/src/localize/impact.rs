@@ -27,6 +27,15 @@ use crate::spatial::Twist;
 /// re-contact within it is a bounce, whose contact is where it was.
 pub const FLAG_DROPOUT: f64 = 0.02;
 
+/// Whether a flag set at `last_set` and again (or still unset) at `t` is
+/// within a drop of at most `hold` seconds: the one rule of the batch
+/// bridging ([`bridge_dropouts`]) and the tracker's streaming hold. A
+/// nanosecond's slack, as stamps are rounded to it.
+#[inline]
+pub fn within_dropout(last_set: f64, t: f64, hold: f64) -> bool {
+    t - last_set <= hold + 1e-9
+}
+
 /// Whether each step is inside a contact once the flag's drops of at most
 /// `hold` seconds between two set samples are bridged (`t` the sample
 /// times, increasing, as long as `in_contact`). Drops before the first or
@@ -39,8 +48,7 @@ pub fn bridge_dropouts(in_contact: &[bool], t: &[f64], hold: f64) -> Vec<bool> {
             continue;
         }
         if let Some(i) = last_set {
-            // A nanosecond's slack: stamps are rounded to it.
-            if k > i + 1 && t[k] - t[i] <= hold + 1e-9 {
+            if k > i + 1 && within_dropout(t[i], t[k], hold) {
                 held[i + 1..k].fill(true);
             }
         }

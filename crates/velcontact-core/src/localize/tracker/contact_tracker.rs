@@ -5,7 +5,7 @@
 use super::options::{Alternative, TrackFlag, TrackStep, TrackerOptions};
 use super::track::{GroupScratch, Hypo, MAX_TRACKS, Track};
 use crate::geometry::Piece;
-use crate::localize::impact::FLAG_DROPOUT;
+use crate::localize::impact::{FLAG_DROPOUT, within_dropout};
 use crate::localize::velocity::{Candidates, MotionStatus, VelocityLocalizer};
 use crate::spatial::{Twist, normal_velocity_row};
 use crate::{Error, Result};
@@ -202,7 +202,7 @@ impl ContactTracker {
         // A drop of the flag inside a contact is held for up to
         // FLAG_DROPOUT (flicker): the contact goes on if the flag is set
         // again within it, and ends at the drop otherwise.
-        let within = self.in_contact && t - self.last_contact_t <= FLAG_DROPOUT + 1e-9;
+        let within = self.in_contact && within_dropout(self.last_contact_t, t, FLAG_DROPOUT);
         if !in_contact && within {
             self.dropped.push((t, *twist));
             return Ok(TrackStep {
