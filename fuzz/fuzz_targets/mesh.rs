@@ -4,7 +4,13 @@
 use libfuzzer_sys::fuzz_target;
 use velcontact_core::geometry::{SamplingOptions, Surface, load_mesh};
 
-fuzz_target!(|data: &[u8]| {
+fuzz_target!(
+    // `load_mesh` catches the mesh reader's own panics and returns an
+    // error; libFuzzer's hook would abort on those before they are caught.
+    // Any panic that escapes still fails the run (libfuzzer-sys aborts on
+    // an unwinding input).
+    init: std::panic::set_hook(Box::new(|_| {})),
+    |data: &[u8]| {
     let Some((&pick, body)) = data.split_first() else {
         return;
     };
@@ -24,4 +30,5 @@ fuzz_target!(|data: &[u8]| {
         };
         let _ = Surface::from_mesh(&mesh, &opts);
     }
-});
+    }
+);

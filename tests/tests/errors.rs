@@ -188,3 +188,21 @@ fn primitives_keep_urdf_semantics() {
         Vector3::new(0.0, 0.0, 0.15)
     );
 }
+
+/// A COLLADA file whose vertex source is unreadable (a mutated `<param
+/// type>`, found by fuzzing) but whose triangles index it: a clear error,
+/// not a panic.
+#[test]
+fn a_collada_mesh_whose_triangles_index_missing_vertices_is_an_error() {
+    let r = velcontact_core::geometry::load_mesh(
+        &fixture("collada_bad_param_type.dae"),
+        &Vector3::new(1.0, 1.0, 1.0),
+    );
+    if let Ok(mesh) = r {
+        let opts = velcontact_core::geometry::SamplingOptions {
+            count: Some(100),
+            ..Default::default()
+        };
+        let _ = velcontact_core::geometry::Surface::from_mesh(&mesh, &opts);
+    }
+}

@@ -109,12 +109,25 @@ impl TriMesh {
 /// axis, merges duplicate vertices (mesh-loader splits them per face) and
 /// orients a closed mesh outward.
 pub fn load_mesh(path: &Path, scale: &Vector3<f64>) -> Result<TriMesh> {
-    let scene = mesh_loader::Loader::default()
-        .load(path)
-        .map_err(|source| Error::Io {
+    // The reader panics on some malformed files (a COLLADA whose triangles
+    // index a vertex source it could not read): an error naming the file,
+    // not a crash of the caller.
+    let loaded = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        mesh_loader::Loader::default().load(path)
+    }));
+    let scene = match loaded {
+        Ok(r) => r.map_err(|source| Error::Io {
             path: path.to_path_buf(),
             source,
-        })?;
+        })?,
+        Err(_) => {
+            return Err(Error::invalid(
+                format!("mesh {}", path.display()),
+                "a mesh file the reader can parse",
+                "one it fails on (malformed)",
+            ));
+        }
+    };
     let mut vertices = Vec::new();
     let mut triangles = Vec::new();
     for m in &scene.meshes {
