@@ -34,14 +34,20 @@
 
 mod build;
 mod mesh;
+mod neighbors;
+mod observability;
 mod pieces;
 mod project;
+mod restrict;
 mod sampling;
 mod surface;
+mod surface_builder;
 
 mod bounds;
 mod cones;
+mod face_blocks;
 pub(crate) mod kernels;
+mod piece_rows;
 
 #[cfg(test)]
 pub(crate) use mesh::octahedron;

@@ -7,7 +7,7 @@ use nalgebra::{Isometry3, Point3, Vector3};
 
 use super::mesh::TriMesh;
 use super::pieces::Piece;
-use super::surface::SurfaceBuilder;
+use super::surface_builder::SurfaceBuilder;
 use crate::rng::SplitMix64;
 
 /// How samples are placed.

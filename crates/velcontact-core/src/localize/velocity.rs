@@ -617,23 +617,19 @@ impl VelocityLocalizer {
         let v = twist.to_vector();
         let va: [f64; 6] = [v[0], v[1], v[2], v[3], v[4], v[5]];
         let hierarchy = self.options.hierarchy;
-        s.blocks
+        let blocks = &s.face_blocks;
+        blocks
+            .blocks()
             .par_chunks(256)
             .enumerate()
             .map(|(ci, chunk)| {
                 let mut n = 0;
                 for (k, b) in chunk.iter().enumerate() {
-                    let bi = ci * 256 + k;
                     if hierarchy && !block_live(b, &va, eps) {
                         continue;
                     }
-                    n += count_range(
-                        &s.rows,
-                        &va,
-                        bi * BLOCK,
-                        ((bi + 1) * BLOCK).min(s.num_faces),
-                        eps,
-                    );
+                    let (start, end) = blocks.samples(ci * 256 + k);
+                    n += count_range(&s.rows, &va, start, end, eps);
                 }
                 n
             })

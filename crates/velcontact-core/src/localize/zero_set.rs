@@ -173,24 +173,22 @@ pub(crate) fn extract_with(
     // so that the zero set is the same, to the bit, as without the skip.
     let v = twist.to_vector();
     let va = [v[0], v[1], v[2], v[3], v[4], v[5]];
-    let nrows = surface.piece_cols[0].len();
+    let piece_rows = &surface.piece_rows;
+    let nrows = piece_rows.len();
     if vals.len() != nrows {
         // Every entry is written before it is read: resized only when the
         // size changes, so that a steady loop does not clear it.
         vals.clear();
         vals.resize(nrows, 0.0);
     }
-    dot_cols(&surface.piece_cols, &va, 0, nrows, vals);
+    dot_cols(piece_rows.cols(), &va, 0, nrows, vals);
     let margin = tiny + 1e-9 * (twist.linear.norm() + twist.angular.norm() * surface.radius());
     for (p, piece) in surface.pieces().iter().enumerate() {
         out.current_piece = p as u32;
-        let (r0, r1) = (
-            surface.piece_start[p] as usize,
-            surface.piece_start[p + 1] as usize,
-        );
-        if r1 > r0 && surface.piece_skip[p] {
+        let rows = piece_rows.rows_of(p);
+        if !rows.is_empty() && piece_rows.may_skip(p) {
             let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-            for &c in &vals[r0..r1] {
+            for &c in &vals[rows] {
                 lo = lo.min(c);
                 hi = hi.max(c);
             }
@@ -711,9 +709,9 @@ mod tests {
         let mut rng = crate::rng::SplitMix64::new(9);
         let (mut skipped, mut kept) = (0usize, 0usize);
         for s in [boxed, planar, meshed] {
-            assert!(s.piece_skip.iter().any(|&k| k));
+            assert!(s.piece_rows.any_skippable());
             let mut full = s.clone();
-            full.piece_skip.iter_mut().for_each(|k| *k = false);
+            full.piece_rows.disable_skips();
             let corner = s.pieces().iter().find_map(|p| match p {
                 Piece::Edge { ends, .. } => Some(ends[0]),
                 _ => None,
@@ -752,12 +750,12 @@ mod tests {
                 // How many pieces the test skips.
                 let v = tw.to_vector();
                 let va = [v[0], v[1], v[2], v[3], v[4], v[5]];
-                let n = s.piece_cols[0].len();
+                let n = s.piece_rows.len();
                 let mut vals = vec![0.0; n];
-                dot_cols(&s.piece_cols, &va, 0, n, &mut vals);
+                dot_cols(s.piece_rows.cols(), &va, 0, n, &mut vals);
                 for p in 0..s.pieces().len() {
-                    let r = s.piece_start[p] as usize..s.piece_start[p + 1] as usize;
-                    if s.piece_skip[p] && !r.is_empty() {
+                    let r = s.piece_rows.rows_of(p);
+                    if s.piece_rows.may_skip(p) && !r.is_empty() {
                         let pos = vals[r.clone()].iter().all(|&x| x > 0.0);
                         let neg = vals[r].iter().all(|&x| x < 0.0);
                         if pos || neg {
