@@ -1,0 +1,294 @@
+//! Reading ROS 2 robot logs from MCAP files: one scan for intact and for
+//! cut or corrupt files, chunks decompressed and decoded in parallel, the
+//! messages decoded by [`super::ros`].
+//!
+//! The `mcap` crate's own reader would do the framing, decompression and
+//! CRC checks of an intact file, but on one thread, at about half the
+//! scan's rate on two cores (`docs/BENCHMARKS.md`), and its streaming
+//! reader panics on some cut files; so the scan, which parses records with
+//! the crate's own types, is the one path.
+
+use std::borrow::Cow;
+use std::collections::{BTreeMap, HashMap};
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use mcap::read::{ChannelAccumulator, Options, RawMessageStream};
+use mcap::records;
+use rayon::prelude::*;
+
+pub use crate::io::ros::{
+    BaseSample, Decoded, JointState, Role, decode_joint_state_cdr, decode_odometry_cdr,
+    decode_payload, decode_point_stamped_cdr,
+};
+
+mod chunk;
+mod framing;
+mod state;
+#[cfg(test)]
+mod tests;
+
+use chunk::{Body, ChanKind, ChunkOut, Item, decode_chunk};
+use framing::{Top, top_level};
+use state::{Payload, ScanState};
+
+/// Per-topic counts of a log.
+#[derive(Clone, Debug, Default)]
+pub struct TopicStats {
+    /// Schema name.
+    pub schema: String,
+    /// Message encoding.
+    pub encoding: String,
+    /// Messages.
+    pub count: u64,
+    /// First and last log time (ns).
+    pub first: u64,
+    /// Last log time (ns).
+    pub last: u64,
+}
+
+/// Every `geometry_msgs/msg/PointStamped` on `topic` of the MCAP `bytes`.
+pub fn read_points(bytes: &[u8], topic: &str) -> Result<Vec<(i64, String, [f64; 3])>> {
+    let mut stream = RawMessageStream::new_with_options(bytes, Options::IgnoreEndMagic.into())?;
+    let mut out = Vec::new();
+    while let Some(m) = stream.next() {
+        let m = m?;
+        if stream
+            .get_channel(m.header.channel_id)
+            .is_some_and(|c| c.topic == topic)
+        {
+            out.push(decode_point_stamped_cdr(&m.data)?);
+        }
+    }
+    Ok(out)
+}
+
+/// Topic names to decode.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Topics<'a> {
+    /// `sensor_msgs/msg/JointState`.
+    pub joint: &'a str,
+    /// `std_msgs/msg/Bool` contact flags.
+    pub contact: Option<&'a str>,
+    /// `nav_msgs/msg/Odometry` of the floating base.
+    pub odom: Option<&'a str>,
+    /// `geometry_msgs/msg/PoseStamped` of the floating base.
+    pub pose: Option<&'a str>,
+    /// `geometry_msgs/msg/TwistStamped` of the floating base (body frame).
+    pub twist: Option<&'a str>,
+}
+
+/// One decoded message.
+pub enum Msg<'m> {
+    /// A joint state (reused between calls).
+    Joint(&'m JointState),
+    /// A contact flag at a time (ns).
+    Contact(i64, bool),
+    /// A base state.
+    Base(BaseSample),
+}
+
+/// What a scan found besides the decoded messages.
+#[derive(Debug, Default)]
+pub struct Scan {
+    /// Every topic.
+    pub topics: BTreeMap<String, TopicStats>,
+    /// First log time (ns), the origin of `--window`.
+    pub start_ns: Option<u64>,
+    /// Messages or records skipped, with the reason.
+    pub skipped: Vec<String>,
+}
+
+/// Reads the MCAP file at `path` from memory, calling `f` for every decoded
+/// message of the named topics, in log order. A corrupt or truncated file
+/// yields what could be read, the reason in [`Scan::skipped`]; an error from
+/// `f` stops the scan and is returned.
+pub fn scan(
+    path: &Path,
+    topics: &Topics<'_>,
+    f: impl FnMut(Msg<'_>, u64) -> Result<()>,
+) -> Result<Scan> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    scan_bytes(&bytes, &path.display().to_string(), topics, f)
+}
+
+/// [`scan`] over bytes already in memory; `name` names them in messages.
+///
+/// Chunks are decompressed and decoded in parallel (on rayon's pool), a
+/// window of them at a time, and their messages handed to `f` in order.
+/// A chunk whose data does not decompress to its stated size and CRC is
+/// skipped whole, one whose records stop parsing is read up to there; each
+/// leaves a note in [`Scan::skipped`], and the scan goes on with the next
+/// chunk. A file cut short (or with a top-level record that does not
+/// parse) is read up to the fault, the whole records of a cut chunk
+/// included, and the note says where reading stopped.
+pub fn scan_bytes(
+    bytes: &[u8],
+    name: &str,
+    topics: &Topics<'_>,
+    f: impl FnMut(Msg<'_>, u64) -> Result<()>,
+) -> Result<Scan> {
+    if bytes.is_empty() {
+        bail!("{name}: empty file, not an MCAP log");
+    }
+    let Some(body) = bytes.strip_prefix(mcap::MAGIC) else {
+        bail!("{name}: not an MCAP file (it does not start with the MCAP magic bytes)");
+    };
+    let (tops, fault) = top_level(body);
+    scan_chunked(bytes, name, topics, &tops, fault, f)
+}
+
+/// The scan over the top-level records: chunks decoded in parallel, a
+/// window at a time, then their records taken in order.
+fn scan_chunked(
+    bytes: &[u8],
+    name: &str,
+    topics: &Topics<'_>,
+    tops: &[Top<'_>],
+    fault: Option<String>,
+    mut f: impl FnMut(Msg<'_>, u64) -> Result<()>,
+) -> Result<Scan> {
+    // The channels a chunk's decoder knows: those of the summary section
+    // (writers put channel records inside the chunks, so the top level may
+    // have none), of the top level, and those met in the chunks of earlier
+    // windows. The scan itself links messages to channels in file order,
+    // as the streaming reader does; a message decoded under a channel not
+    // yet in force there is dropped as on an unknown channel.
+    let chan_kind = |c: &records::Channel| ChanKind::new(&c.topic, &c.message_encoding, topics);
+    let mut known: HashMap<u16, ChanKind> = HashMap::new();
+    if let Ok(Some(summary)) = mcap::read::Summary::read(bytes) {
+        for (id, c) in &summary.channels {
+            known.insert(*id, ChanKind::new(&c.topic, &c.message_encoding, topics));
+        }
+    }
+    for t in tops {
+        if let Top::Channel(c) = t {
+            known.insert(c.id, chan_kind(c));
+        }
+    }
+    let chunks: Vec<(&records::ChunkHeader, &[u8], bool)> = tops
+        .iter()
+        .filter_map(|t| match t {
+            Top::Chunk(h, d, whole) => Some((h, &d[..], *whole)),
+            _ => None,
+        })
+        .collect();
+    // A few chunks per thread per window: enough to balance, few enough
+    // that decoded messages do not pile up in memory.
+    let window = 4 * rayon::current_num_threads().max(1);
+    let mut acc = ChannelAccumulator::default();
+    let mut s = ScanState::new(name, topics);
+    let mut decoded: Vec<ChunkOut> = (0..window).map(|_| ChunkOut::default()).collect();
+    let (mut next_chunk, mut first_decoded, mut in_window) = (0, 0, 0);
+    // Why reading stopped: a schema or channel that does not link (where
+    // the streaming reader stops too), else the fault in the file if any.
+    let mut fail: Option<String> = None;
+    'tops: for top in tops {
+        match top {
+            Top::Schema(h, d) => {
+                if let Err(e) = acc.add_schema(h.clone(), Cow::Borrowed(&d[..])) {
+                    fail = Some(e.to_string());
+                    break;
+                }
+            }
+            Top::Channel(c) => {
+                if let Err(e) = acc.add_channel(c.clone()) {
+                    fail = Some(e.to_string());
+                    break;
+                }
+            }
+            Top::Message(h, d) => s.message(h, Payload::Raw(d), |id| acc.get(id), &mut f)?,
+            Top::Chunk(..) => {
+                if next_chunk >= first_decoded + in_window {
+                    first_decoded = next_chunk;
+                    let end = (next_chunk + window).min(chunks.len());
+                    in_window = end - next_chunk;
+                    decoded[..in_window]
+                        .par_iter_mut()
+                        .zip(&chunks[next_chunk..end])
+                        .for_each_init(Vec::new, |buf, (out, (h, d, whole))| {
+                            decode_chunk(h, d, *whole, &known, topics, out, buf)
+                        });
+                }
+                let number = next_chunk;
+                let chunk = &decoded[number - first_decoded];
+                next_chunk += 1;
+                for item in &chunk.items {
+                    match item {
+                        Item::Schema(h, d) => {
+                            if let Err(e) = acc.add_schema(h.clone(), Cow::Owned(d.clone())) {
+                                fail = Some(e.to_string());
+                                break 'tops;
+                            }
+                        }
+                        Item::Channel(c) => {
+                            if let Err(e) = acc.add_channel(c.clone()) {
+                                fail = Some(e.to_string());
+                                break 'tops;
+                            }
+                            known.insert(c.id, chan_kind(c));
+                        }
+                        Item::Msg(h, Body::Raw(d)) => {
+                            s.message(h, Payload::Raw(d), |id| acc.get(id), &mut f)?;
+                        }
+                        Item::Msg(h, body) => s.message(
+                            h,
+                            Payload::Decoded(body, chunk, number),
+                            |id| acc.get(id),
+                            &mut f,
+                        )?,
+                        Item::Broken(e) => {
+                            s.out.skipped.push(format!(
+                                "{name}: chunk {} skipped from after message {} on: {e}",
+                                number + 1,
+                                s.index
+                            ));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    if let Some(why) = fail.or(fault) {
+        s.out.skipped.push(format!(
+            "{name}: reading stopped after message {}: {why}",
+            s.index
+        ));
+    }
+    Ok(s.finish())
+}
+
+/// The scan through the `mcap` crate's streaming reader: the reference the
+/// tests hold [`scan_chunked`] to. (It is not used on user files: it
+/// panics on some truncated ones.)
+#[cfg(test)]
+fn scan_stream(
+    bytes: &[u8],
+    name: &str,
+    topics: &Topics<'_>,
+    mut f: impl FnMut(Msg<'_>, u64) -> Result<()>,
+) -> Result<Scan> {
+    let mut stream = RawMessageStream::new_with_options(bytes, Options::IgnoreEndMagic.into())
+        .with_context(|| format!("{name}: not an MCAP file"))?;
+    let mut s = ScanState::new(name, topics);
+    loop {
+        let msg = match stream.next() {
+            None => break,
+            Some(Ok(m)) => m,
+            Some(Err(e)) => {
+                s.out.skipped.push(format!(
+                    "{name}: reading stopped after message {}: {e}",
+                    s.index
+                ));
+                break;
+            }
+        };
+        s.message(
+            &msg.header,
+            Payload::Raw(&msg.data),
+            |id| stream.get_channel(id),
+            &mut f,
+        )?;
+    }
+    Ok(s.finish())
+}
