@@ -73,7 +73,7 @@ impl Surface {
                 twists.extend(j.column_iter().map(|c| c.into_owned()));
             }
         }
-        s.mark_unobservable(&twists, super::surface::OBSERVABLE_TOL);
+        s.mark_unobservable(&twists, super::OBSERVABLE_TOL);
         Ok(s)
     }
 

@@ -34,11 +34,13 @@
 
 mod build;
 mod mesh;
+mod motion_span;
 mod neighbors;
 mod observability;
 mod pieces;
 mod project;
 mod restrict;
+mod restriction;
 mod sampling;
 mod surface;
 mod surface_builder;
@@ -52,10 +54,12 @@ mod piece_rows;
 #[cfg(test)]
 pub(crate) use mesh::octahedron;
 pub use mesh::{TriMesh, load_mesh};
+pub use motion_span::OBSERVABLE_TOL;
 pub use pieces::Piece;
 pub use project::{MAX_PROJECTION_PIECES, SurfaceProjector};
+pub use restriction::Restriction;
 pub use sampling::{SamplingMode, SamplingOptions};
-pub use surface::{OBSERVABLE_TOL, Restriction, SampleKind, Surface, SurfaceStats};
+pub use surface::{SampleKind, Surface, SurfaceStats};
 
 /// Internals shared with `localize`.
 pub(crate) mod surface_internals {

@@ -6,12 +6,10 @@ use nalgebra::{Vector3, Vector6};
 
 use super::cones::ConeTable;
 use super::face_blocks::{FaceBlocks, LiveBlocks};
-use super::observability::MotionSpan;
+use super::motion_span::MotionSpan;
 use super::piece_rows::PieceRows;
 use super::pieces::Piece;
-pub use super::restrict::Restriction;
-use super::surface_builder::SurfaceBuilder;
-use crate::{Error, Result};
+use super::restriction::Restriction;
 
 /// What a sample stands for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -33,13 +31,6 @@ pub struct SurfaceStats {
     /// make (see [`Surface::mark_unobservable`]).
     pub unobservable: usize,
 }
-
-/// The relative tolerance below which a normal velocity counts as
-/// unobservable (see [`Surface::mark_unobservable`]): 1% of what the motion
-/// gives other samples, the tracker's default noise on `c_n`, so a face
-/// that a URDF's rounded or perturbed origins (up to 1e-3 rad) tilt into
-/// the motion still counts as unobservable.
-pub const OBSERVABLE_TOL: f64 = 1e-2;
 
 /// Samples of a link's surface in the link frame, structure of arrays.
 ///
@@ -97,38 +88,6 @@ impl Surface {
     #[inline(always)]
     pub(crate) fn live_blocks(&self, va: &[f64; 6], eps: f64) -> LiveBlocks<'_> {
         self.face_blocks.live(va, eps)
-    }
-
-    /// A surface from given samples (link frame): points `(k, 3)` and outward
-    /// normals (normalized here), each standing for `weight` m^2.
-    pub fn from_samples(points: &[Vector3<f64>], normals: &[Vector3<f64>]) -> Result<Surface> {
-        if points.len() != normals.len() {
-            return Err(Error::dim(
-                "normals",
-                format!("{} normals, one per point", points.len()),
-                format!("{}", normals.len()),
-            ));
-        }
-        let mut b = SurfaceBuilder::default();
-        for (i, (c, n)) in points.iter().zip(normals).enumerate() {
-            crate::error::check_finite("points", c.as_slice()).map_err(|_| Error::NonFinite {
-                what: format!("points[{i}]"),
-                index: i,
-                value: f64::NAN,
-            })?;
-            let len = n.norm();
-            if !len.is_finite() || len < 1e-12 {
-                return Err(Error::InvalidArgument {
-                    what: format!("normals[{i}]"),
-                    expected: "a non-zero finite normal".into(),
-                    got: format!("{n:?}"),
-                });
-            }
-            b.face(*c, n / len, 0.0, u32::MAX);
-        }
-        let mut s = b.finish()?;
-        s.exact_available = false;
-        Ok(s)
     }
 
     /// Number of samples.

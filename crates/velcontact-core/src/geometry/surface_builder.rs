@@ -6,7 +6,7 @@ use nalgebra::Vector3;
 
 use super::cones::ConeTable;
 use super::face_blocks::FaceBlocks;
-use super::observability::MotionSpan;
+use super::motion_span::MotionSpan;
 use super::piece_rows::PieceRows;
 use super::pieces::Piece;
 use super::surface::{SampleKind, Surface, SurfaceStats};
@@ -177,6 +177,40 @@ impl SurfaceBuilder {
         s.build_blocks();
         s.build_cone_cols();
         s.build_piece_rows();
+        Ok(s)
+    }
+}
+
+impl Surface {
+    /// A surface from given samples (link frame): points `(k, 3)` and outward
+    /// normals (normalized here), each standing for `weight` m^2.
+    pub fn from_samples(points: &[Vector3<f64>], normals: &[Vector3<f64>]) -> Result<Surface> {
+        if points.len() != normals.len() {
+            return Err(Error::dim(
+                "normals",
+                format!("{} normals, one per point", points.len()),
+                format!("{}", normals.len()),
+            ));
+        }
+        let mut b = SurfaceBuilder::default();
+        for (i, (c, n)) in points.iter().zip(normals).enumerate() {
+            crate::error::check_finite("points", c.as_slice()).map_err(|_| Error::NonFinite {
+                what: format!("points[{i}]"),
+                index: i,
+                value: f64::NAN,
+            })?;
+            let len = n.norm();
+            if !len.is_finite() || len < 1e-12 {
+                return Err(Error::InvalidArgument {
+                    what: format!("normals[{i}]"),
+                    expected: "a non-zero finite normal".into(),
+                    got: format!("{n:?}"),
+                });
+            }
+            b.face(*c, n / len, 0.0, u32::MAX);
+        }
+        let mut s = b.finish()?;
+        s.exact_available = false;
         Ok(s)
     }
 }
