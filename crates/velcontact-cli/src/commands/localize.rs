@@ -106,8 +106,9 @@ pub struct Args {
     #[arg(long)]
     pub eps: Option<f64>,
     /// Candidates from the thresholded samples instead of the exact zero
-    /// set of the velocity constraint: about 1.5x faster, accurate to about
-    /// the sample spacing rather than to the velocity noise.
+    /// set of the velocity constraint: faster (no zero-set extraction),
+    /// accurate to about the sample spacing rather than to the velocity
+    /// noise.
     #[arg(long)]
     pub sampled: bool,
     /// A TOML file with any of the options above, and `[[link]]` tables

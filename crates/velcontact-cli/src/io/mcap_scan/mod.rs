@@ -3,8 +3,8 @@
 //! messages decoded by [`super::ros`].
 //!
 //! The `mcap` crate's own reader would do the framing, decompression and
-//! CRC checks of an intact file, but on one thread, at about half the
-//! scan's rate on two cores (`docs/BENCHMARKS.md`), and its streaming
+//! CRC checks of an intact file, but on one thread, slower than this scan
+//! on more than one (figures in `docs/BENCHMARKS.md`), and its streaming
 //! reader panics on some cut files; so the scan, which parses records with
 //! the crate's own types, is the one path.
 
