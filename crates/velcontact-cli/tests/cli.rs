@@ -473,7 +473,7 @@ fn drop_last_velocity(data: &[u8]) -> Vec<u8> {
 fn encode_joint_state(stamp_ns: i64, names: &[String], pos: &[f64], vel: &[f64]) -> Vec<u8> {
     let mut b = vec![0u8, 1, 0, 0];
     let align = |b: &mut Vec<u8>, n: usize| {
-        while (b.len() - 4) % n != 0 {
+        while !(b.len() - 4).is_multiple_of(n) {
             b.push(0);
         }
     };

@@ -9,7 +9,7 @@ use crate::io::mcap_scan as log;
 /// Arguments of `velcontact info`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// The MCAP file.
+    /// The log: an MCAP file, a rosbag2 folder or a `.db3` file.
     pub input: PathBuf,
     /// Joint-state topic whose joint names to list.
     #[arg(long, default_value = "/joint_states")]
@@ -24,7 +24,7 @@ pub fn run(args: &Args) -> Result<bool> {
         joint: &args.joint_topic,
         ..Default::default()
     };
-    let log = log::scan(&args.input, &topics, |m, _| {
+    let log = crate::io::log::scan_log(&args.input, &topics, |m, _| {
         if let (log::Msg::Joint(js), None) = (m, &first) {
             first = Some(js.clone());
         }

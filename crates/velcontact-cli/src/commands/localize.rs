@@ -25,7 +25,8 @@ use crate::pipeline::Sink;
 use crate::pipeline::settings::Config;
 pub use crate::pipeline::settings::parse_window;
 pub use crate::pipeline::{
-    Outcome, Prepared, Row, Series, Settings, StepCandidates, decode, localize, prepare, reasons,
+    Outcome, Prepared, Row, Series, Settings, StepCandidates, decode, decode_path, localize,
+    prepare, reasons,
 };
 
 /// Arguments of `velcontact localize`. Options left out fall back to the
@@ -133,10 +134,10 @@ impl Settings {
                     toml::from_str(&text).with_context(|| format!("--config {}", p.display()))?;
                 // Paths in the config are relative to it.
                 if let Some(dir) = p.parent() {
-                    if let Some(u) = &c.urdf {
-                        if u.is_relative() {
-                            c.urdf = Some(dir.join(u));
-                        }
+                    if let Some(u) = &c.urdf
+                        && u.is_relative()
+                    {
+                        c.urdf = Some(dir.join(u));
                     }
                     for d in &mut c.package_dirs {
                         if d.is_relative() {
@@ -185,12 +186,12 @@ impl Settings {
                     "spacing of link '{name}': expected a positive length in m, got {s}"
                 )));
             }
-            if let Some(e) = e {
-                if !(*e > 0.0 && e.is_finite()) {
-                    return Err(usage(format!(
-                        "eps of link '{name}': expected a positive speed in m/s, got {e}"
-                    )));
-                }
+            if let Some(e) = e
+                && !(*e > 0.0 && e.is_finite())
+            {
+                return Err(usage(format!(
+                    "eps of link '{name}': expected a positive speed in m/s, got {e}"
+                )));
             }
         }
         let mut windows = args.windows.clone();
@@ -300,9 +301,7 @@ fn run_file(
     progress: Option<&indicatif::ProgressBar>,
 ) -> Result<Outcome> {
     let name = path.display().to_string();
-    let bytes = std::fs::read(path).with_context(|| format!("reading {name}"))?;
-    let series = decode(&bytes, &name, s, &p.model)?;
-    drop(bytes);
+    let series = decode_path(path, s, &p.model)?;
     if let Some(pb) = progress {
         pb.set_length(series.stamps.len() as u64);
     }

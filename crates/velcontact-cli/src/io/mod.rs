@@ -1,14 +1,19 @@
 //! Reading logs and writing outputs.
 //!
+//! * [`log`]: a log as users have it (MCAP file, rosbag2 folder, `.db3`),
+//!   told by its first bytes;
 //! * [`mcap_scan`]: the MCAP scan (chunks decompressed and decoded in
 //!   parallel, cut or corrupt files salvaged up to the damage);
+//! * [`db3`]: rosbag2's sqlite3 storage;
 //! * [`ros`]: the ROS 2 messages it reads, decoded from CDR and JSON;
 //! * [`csv`] and [`mcap_out`]: the outputs, each a [`crate::pipeline::Sink`];
 //! * [`fixed`]: the CSV's number formatting;
 //! * [`outfile`]: output files written through temporary files.
 
 pub mod csv;
+pub mod db3;
 pub mod fixed;
+pub mod log;
 pub mod mcap_out;
 pub mod mcap_scan;
 pub mod outfile;

@@ -2,6 +2,8 @@
 //! order, contact flags, and the floating base's states interpolated onto
 //! the steps.
 
+use std::path::Path;
+
 use anyhow::{Result, bail};
 use nalgebra::Isometry3;
 use velcontact_core::localize::finite_motion_twist;
@@ -106,11 +108,32 @@ pub fn reasons(skipped: &[String], max: usize) -> String {
 /// current rayon pool ([`velcontact_core::on_pool`]: from a thread outside
 /// any, moved onto the global pool at once, as the command runs each file).
 pub fn decode(bytes: &[u8], name: &str, s: &Settings, model: &Model) -> Result<Series> {
-    velcontact_core::on_pool(|| decode_on_pool(bytes, name, s, model))
+    velcontact_core::on_pool(|| decode_on_pool(LogSource::Bytes(bytes), name, s, model))
+}
+
+/// [`decode`] for the log at `path`: an MCAP file, a rosbag2 folder or a
+/// `.db3` file ([`crate::io::log::scan_log`]).
+pub fn decode_path(path: &Path, s: &Settings, model: &Model) -> Result<Series> {
+    let name = path.display().to_string();
+    velcontact_core::on_pool(|| decode_on_pool(LogSource::Path(path), &name, s, model))
+}
+
+/// Where a log's messages come from.
+#[derive(Clone, Copy)]
+enum LogSource<'a> {
+    /// An MCAP file's bytes.
+    Bytes(&'a [u8]),
+    /// A log on disk, of any format [`crate::io::log`] reads.
+    Path(&'a Path),
 }
 
 /// [`decode`] on a thread of the pool that runs it.
-fn decode_on_pool(bytes: &[u8], name: &str, s: &Settings, model: &Model) -> Result<Series> {
+fn decode_on_pool(
+    source: LogSource<'_>,
+    name: &str,
+    s: &Settings,
+    model: &Model,
+) -> Result<Series> {
     let topics = Topics {
         joint: &s.joint_topic,
         contact: s.contact_topic.as_deref(),
@@ -128,7 +151,7 @@ fn decode_on_pool(bytes: &[u8], name: &str, s: &Settings, model: &Model) -> Resu
     // Each kept joint state's message index, for the reorder below.
     let mut indices: Vec<u64> = Vec::new();
     let mut k = 0usize;
-    let scan = log::scan_bytes(bytes, name, &topics, |m, index| {
+    let handle = |m: Msg<'_>, index: u64| -> Result<()> {
         match m {
             Msg::Joint(js) => {
                 k += 1;
@@ -186,7 +209,11 @@ fn decode_on_pool(bytes: &[u8], name: &str, s: &Settings, model: &Model) -> Resu
             Msg::Base(b) => out.base.push(b),
         }
         Ok(())
-    })?;
+    };
+    let scan = match source {
+        LogSource::Bytes(bytes) => log::scan_bytes(bytes, name, &topics, handle)?,
+        LogSource::Path(path) => crate::io::log::scan_log(path, &topics, handle)?,
+    };
     out.scan = scan;
     skipped.extend(sort_by_stamp(&mut out, &indices, nq, name, &s.joint_topic));
     out.contact.sort_by_key(|c| c.0);

@@ -100,10 +100,10 @@ pub(super) fn top_level(body: &[u8]) -> (Vec<Top<'_>>, Option<String>) {
             }
             Framed::Cut(Some((op, len, part))) => {
                 // A chunk's header and the start of its data are kept.
-                if op == mcap::records::op::CHUNK {
-                    if let Some((header, data)) = partial_chunk(part) {
-                        out.push(Top::Chunk(header, Cow::Borrowed(data), false));
-                    }
+                if op == mcap::records::op::CHUNK
+                    && let Some((header, data)) = partial_chunk(part)
+                {
+                    out.push(Top::Chunk(header, Cow::Borrowed(data), false));
                 }
                 let why = format!(
                     "the file ends inside a record of {len} bytes at byte {at} (truncated)"

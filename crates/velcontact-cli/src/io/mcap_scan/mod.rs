@@ -24,7 +24,7 @@ pub use crate::io::ros::{
 
 mod chunk;
 mod framing;
-mod state;
+pub(crate) mod state;
 #[cfg(test)]
 mod tests;
 
@@ -97,6 +97,8 @@ pub struct Scan {
     pub start_ns: Option<u64>,
     /// Messages or records skipped, with the reason.
     pub skipped: Vec<String>,
+    /// Messages met, on every topic (decoded or not).
+    pub messages: u64,
 }
 
 /// Reads the MCAP file at `path` from memory, calling `f` for every decoded

@@ -30,24 +30,24 @@ pub(super) struct ChanState {
 }
 
 /// The state of a scan between messages.
-pub(super) struct ScanState<'n, 't> {
+pub(crate) struct ScanState<'n, 't> {
     pub(super) name: &'n str,
     pub(super) topics: &'t Topics<'t>,
-    pub(super) out: Scan,
+    pub(crate) out: Scan,
     /// The channels with messages, in the order of their first message.
     pub(super) chans: Vec<ChanState>,
     pub(super) by_id: HashMap<u16, usize>,
     /// The channel of the last message: most messages are on the channel
     /// of the one before.
     pub(super) last: Option<(u16, usize)>,
-    pub(super) index: u64,
+    pub(crate) index: u64,
     pub(super) js: JointState,
     /// The chunk number and names list last copied into `js.name`.
     pub(super) names_from: Option<(usize, usize)>,
 }
 
 impl<'n, 't> ScanState<'n, 't> {
-    pub(super) fn new(name: &'n str, topics: &'t Topics<'t>) -> Self {
+    pub(crate) fn new(name: &'n str, topics: &'t Topics<'t>) -> Self {
         Self {
             name,
             topics,
@@ -63,7 +63,7 @@ impl<'n, 't> ScanState<'n, 't> {
 
     /// The scan's results: the channels' counts gathered per topic (the
     /// schema and encoding of its first channel).
-    pub(super) fn finish(mut self) -> Scan {
+    pub(crate) fn finish(mut self) -> Scan {
         for c in self.chans {
             let st = self
                 .out
@@ -80,7 +80,20 @@ impl<'n, 't> ScanState<'n, 't> {
             st.first = st.first.min(c.first);
             st.last = st.last.max(c.last);
         }
+        self.out.messages = self.index;
         self.out
+    }
+
+    /// [`ScanState::message`] for a message's bytes as stored (a log
+    /// format other than MCAP hands its messages over this way).
+    pub(crate) fn raw_message<'a>(
+        &mut self,
+        header: &records::MessageHeader,
+        data: &[u8],
+        channel: impl FnOnce(u16) -> Option<Arc<Channel<'a>>>,
+        f: &mut impl FnMut(Msg<'_>, u64) -> Result<()>,
+    ) -> Result<()> {
+        self.message(header, Payload::Raw(data), channel, f)
     }
 
     /// Counts the message, and hands it to `f` if it is on a named topic

@@ -5,7 +5,7 @@ fn cdr_joint_state(names: &[&str], pos: &[f64], vel: &[f64]) -> Vec<u8> {
     let mut b = vec![0u8, 1, 0, 0];
     let mut body: Vec<u8> = Vec::new();
     let align = |body: &mut Vec<u8>, a: usize| {
-        while body.len() % a != 0 {
+        while !body.len().is_multiple_of(a) {
             body.push(0);
         }
     };
