@@ -566,6 +566,7 @@ fn package_paths_come_from_package_dir_and_the_config() {
             .args(extra)
             .env_remove("ROS_PACKAGE_PATH")
             .env_remove("VELCONTACT_PACKAGE_PATH")
+            .env_remove("AMENT_PREFIX_PATH")
             .output()
             .unwrap()
     };
@@ -593,6 +594,32 @@ fn package_paths_come_from_package_dir_and_the_config() {
     .unwrap();
     let cfg = dir.join("run.toml");
     let out = run(&["--config", cfg.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // ROS 2's install prefixes: `<prefix>/share/<package>`.
+    let out = bin()
+        .arg("localize")
+        .arg(example("arm.mcap"))
+        .args(["--link", "fore", "--contact-topic", "/contact", "--urdf", u])
+        .env_remove("ROS_PACKAGE_PATH")
+        .env_remove("VELCONTACT_PACKAGE_PATH")
+        .env("AMENT_PREFIX_PATH", format!("/nonexistent:{}", dir.display()))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // A URDF inside its own package finds the package's meshes unaided.
+    let in_pkg = dir.join("share").join("armpkg").join("urdf");
+    std::fs::create_dir_all(&in_pkg).unwrap();
+    std::fs::write(in_pkg.join("arm.urdf"), &urdf).unwrap();
+    let u2 = in_pkg.join("arm.urdf");
+    let out = run(&["--urdf", u2.to_str().unwrap()]);
     assert!(
         out.status.success(),
         "{}",

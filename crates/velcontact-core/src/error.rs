@@ -92,7 +92,7 @@ pub enum Error {
         if searched.is_empty() { "nothing (no package directories given)".to_string() } else {
             searched.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
         },
-        " (pass package_dirs, or --package-dir DIR to the command, or set VELCONTACT_PACKAGE_PATH or ROS_PACKAGE_PATH)"
+        " (pass package_dirs, or --package-dir DIR to the command, or set VELCONTACT_PACKAGE_PATH, ROS_PACKAGE_PATH or AMENT_PREFIX_PATH)"
     )]
     MeshNotFound {
         /// The filename as written in the URDF.

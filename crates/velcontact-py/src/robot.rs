@@ -116,8 +116,9 @@ impl RobotModel {
 #[pymethods]
 impl RobotModel {
     /// Loads a URDF file. ``package_dirs`` are searched for ``package://``
-    /// meshes (then ``VELCONTACT_PACKAGE_PATH`` and ``ROS_PACKAGE_PATH``);
-    /// meshes are only read when geometry is used.
+    /// meshes, then ``VELCONTACT_PACKAGE_PATH``, ``ROS_PACKAGE_PATH``,
+    /// ``AMENT_PREFIX_PATH``'s ``share/`` folders and the package the URDF
+    /// lies in; meshes are only read when geometry is used.
     #[staticmethod]
     #[pyo3(signature = (path, *, floating_base = false, package_dirs = Vec::new()))]
     fn from_urdf(

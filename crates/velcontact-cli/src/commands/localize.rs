@@ -41,8 +41,9 @@ pub struct Args {
     #[arg(long)]
     pub urdf: Option<PathBuf>,
     /// A directory that holds ROS packages, for `package://` mesh paths
-    /// (repeatable; searched before `VELCONTACT_PACKAGE_PATH` and
-    /// `ROS_PACKAGE_PATH`).
+    /// (repeatable; searched before `VELCONTACT_PACKAGE_PATH`,
+    /// `ROS_PACKAGE_PATH`, `AMENT_PREFIX_PATH`'s `share/` folders and the
+    /// package the URDF lies in).
     #[arg(long = "package-dir")]
     pub package_dirs: Vec<PathBuf>,
     /// Link whose contact to localize (repeatable).

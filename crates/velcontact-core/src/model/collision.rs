@@ -87,7 +87,8 @@ pub struct MeshResolver {
 
 impl MeshResolver {
     /// All package directories: those given, then those of
-    /// [`PACKAGE_PATH_ENV`], then `ROS_PACKAGE_PATH`.
+    /// [`PACKAGE_PATH_ENV`], then `ROS_PACKAGE_PATH` (ROS 1: folders that
+    /// hold packages; searched one level deep, not crawled).
     fn all_package_dirs(&self) -> Vec<PathBuf> {
         let mut dirs = self.package_dirs.clone();
         for var in [PACKAGE_PATH_ENV, "ROS_PACKAGE_PATH"] {
@@ -98,7 +99,13 @@ impl MeshResolver {
         dirs
     }
 
-    /// The candidate paths for `filename`, in search order.
+    /// The candidate paths for `filename`, in search order. For
+    /// `package://NAME/REL`: each package directory (given, then the
+    /// environment's, see `all_package_dirs`) as `DIR/NAME/REL` or, when
+    /// named `NAME`, `DIR/REL`; then `PREFIX/share/NAME/REL` for each prefix
+    /// of `AMENT_PREFIX_PATH`, as ROS 2 installs packages; then the package
+    /// the URDF lies in (the nearest folder above it named `NAME`), as
+    /// `ros2 launch` would find it.
     pub fn candidates(&self, filename: &str) -> Vec<PathBuf> {
         if let Some(rest) = filename.strip_prefix("package://") {
             let (package, rel) = rest.split_once('/').unwrap_or((rest, ""));
@@ -107,6 +114,23 @@ impl MeshResolver {
                 out.push(d.join(package).join(rel));
                 if d.file_name().is_some_and(|n| n == package) {
                     out.push(d.join(rel));
+                }
+            }
+            // ROS 2: a package is installed as `<prefix>/share/<package>`
+            // for each prefix of `AMENT_PREFIX_PATH`.
+            if let Some(v) = std::env::var_os("AMENT_PREFIX_PATH") {
+                for prefix in std::env::split_paths(&v).filter(|p| !p.as_os_str().is_empty()) {
+                    out.push(prefix.join("share").join(package).join(rel));
+                }
+            }
+            // Last, the package the URDF itself lies in: the nearest folder
+            // above it named as the package (`.../NAME/urdf/robot.urdf`).
+            if let Some(base) = &self.base_dir {
+                if let Some(root) = base
+                    .ancestors()
+                    .find(|a| a.file_name().is_some_and(|n| n == package))
+                {
+                    out.push(root.join(rel));
                 }
             }
             out
