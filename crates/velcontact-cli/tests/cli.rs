@@ -606,7 +606,10 @@ fn package_paths_come_from_package_dir_and_the_config() {
         .args(["--link", "fore", "--contact-topic", "/contact", "--urdf", u])
         .env_remove("ROS_PACKAGE_PATH")
         .env_remove("VELCONTACT_PACKAGE_PATH")
-        .env("AMENT_PREFIX_PATH", format!("/nonexistent:{}", dir.display()))
+        .env(
+            "AMENT_PREFIX_PATH",
+            format!("/nonexistent:{}", dir.display()),
+        )
         .output()
         .unwrap();
     assert!(
@@ -636,5 +639,24 @@ fn a_window_outside_the_log_is_reported() {
     assert!(
         err.contains("--window 50:60 s holds no joint state"),
         "{err}"
+    );
+}
+
+#[test]
+fn the_summary_says_why_a_logged_joint_is_not_read() {
+    let urdf =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/fixtures/mimic_gripper.urdf");
+    let model = velcontact_core::model::Model::from_urdf_file(&urdf, &Default::default()).unwrap();
+    let names: Vec<String> = ["finger_2", "elbow_mount", "gripper"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    assert_eq!(
+        velcontact_cli::pipeline::unused_joint_notes(&model, &names),
+        [
+            "finger_2 (mimic, computed from finger_1)",
+            "elbow_mount (a fixed joint of the model)",
+            "gripper (not in the model)",
+        ]
     );
 }

@@ -26,7 +26,7 @@ use crate::pipeline::settings::Config;
 pub use crate::pipeline::settings::parse_window;
 pub use crate::pipeline::{
     Outcome, Prepared, Row, Series, Settings, StepCandidates, decode, decode_path, localize,
-    prepare, reasons,
+    prepare, reasons, unused_joint_notes,
 };
 
 /// Arguments of `velcontact localize`. Options left out fall back to the
@@ -431,10 +431,10 @@ pub fn run(args: &Args) -> Result<bool> {
                 );
                 if !out.extra_names.is_empty() {
                     eprintln!(
-                        "velcontact: {}: ignored {} joint name(s) not in the model: {:?}",
+                        "velcontact: {}: {} logged joint(s) not read: {}",
                         path.display(),
                         out.extra_names.len(),
-                        out.extra_names
+                        unused_joint_notes(&prepared.model, &out.extra_names).join(", ")
                     );
                 }
                 for (i, sk) in out.skipped.iter().enumerate() {

@@ -10,5 +10,5 @@ pub mod series;
 pub mod settings;
 
 pub use run::{Outcome, Prepared, Row, Sink, StepCandidates, localize, prepare};
-pub use series::{Series, decode, decode_path, reasons};
+pub use series::{Series, decode, decode_path, reasons, unused_joint_notes};
 pub use settings::Settings;

@@ -361,3 +361,25 @@ pub(crate) fn base_states(series: &Series, t: &[f64]) -> Result<Vec<BaseState>> 
     }
     Ok(out)
 }
+
+/// Why each logged joint name that has no entry in `q` goes unused: a
+/// mimic joint (its value follows its leader's), a fixed joint of the
+/// model, or a name the model lacks; as `name (why)`.
+pub fn unused_joint_notes(model: &Model, names: &[String]) -> Vec<String> {
+    use velcontact_core::model::JointCoordinate;
+    names
+        .iter()
+        .map(|n| match model.joint(n) {
+            Ok(j) => match &j.coordinate {
+                JointCoordinate::Mimic { leader, .. } => {
+                    format!("{n} (mimic, computed from {leader})")
+                }
+                JointCoordinate::Independent { .. } => format!("{n} (in the model)"),
+            },
+            Err(velcontact_core::Error::InvalidArgument { .. }) => {
+                format!("{n} (a fixed joint of the model)")
+            }
+            Err(_) => format!("{n} (not in the model)"),
+        })
+        .collect()
+}
