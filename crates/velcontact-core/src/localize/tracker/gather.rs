@@ -4,7 +4,7 @@
 use nalgebra::Vector3;
 
 use super::contact_tracker::ContactTracker;
-use super::track::{EQ9_FLOOR, Hypo, Track, ln_normal, normal_cdf};
+use super::track::{EQ9_FLOOR, Hypo, PartSum, Track, ln_normal, normal_cdf};
 use crate::geometry::{Piece, SampleKind};
 use crate::spatial::Twist;
 
@@ -88,7 +88,13 @@ impl ContactTracker {
                     }
                 }
             }
-            // Means per part, then each part's point nearest its mean.
+            // Per part, its centroid as a curve (length-weighted segment
+            // midpoints; the mean of its points if it has no segment), then
+            // the part's point nearest that centroid. A part's points are
+            // where the zero set crosses piece boundaries, so their plain
+            // mean, or the point among them nearest it, would move with the
+            // triangulation: a planar link's zero line across a box face
+            // would be reported where it crosses the face's diagonal.
             sc.sums.clear();
             sc.slot.clear();
             sc.slot.resize(n, u32::MAX);
@@ -96,27 +102,73 @@ impl ContactTracker {
                 let r = sc.uf.find(i as u32) as usize;
                 if sc.slot[r] == u32::MAX {
                     sc.slot[r] = sc.sums.len() as u32;
-                    sc.sums
-                        .push((Vector3::zeros(), 0usize, f64::INFINITY, 0u32));
+                    sc.sums.push(PartSum {
+                        points: Vector3::zeros(),
+                        count: 0,
+                        mids: Vector3::zeros(),
+                        length: 0.0,
+                        best: f64::INFINITY,
+                        at: zs.points[i],
+                        index: i as u32,
+                    });
                 }
                 let e = &mut sc.sums[sc.slot[r] as usize];
-                e.0 += zs.points[i];
-                e.1 += 1;
+                e.points += zs.points[i];
+                e.count += 1;
+            }
+            for seg in &zs.segments {
+                let (a, b) = (seg[0] as usize, seg[1] as usize);
+                if sc.uf.find(a as u32) != sc.uf.find(b as u32) {
+                    continue;
+                }
+                let e = &mut sc.sums[sc.slot[sc.uf.find(a as u32) as usize] as usize];
+                let len = (zs.points[b] - zs.points[a]).norm();
+                e.mids += (zs.points[a] + zs.points[b]) * (0.5 * len);
+                e.length += len;
+            }
+            for e in sc.sums.iter_mut() {
+                if e.length > 0.0 {
+                    e.mids /= e.length;
+                } else {
+                    e.mids = e.points / e.count as f64;
+                }
             }
             for i in 0..n {
                 let r = sc.uf.find(i as u32) as usize;
                 let e = &mut sc.sums[sc.slot[r] as usize];
-                let d = (zs.points[i] - e.0 / e.1 as f64).norm_squared();
-                if d < e.2 {
-                    e.2 = d;
-                    e.3 = i as u32;
+                let d = (zs.points[i] - e.mids).norm_squared();
+                if d < e.best {
+                    e.best = d;
+                    e.at = zs.points[i];
+                    e.index = i as u32;
+                }
+            }
+            for seg in &zs.segments {
+                let (a, b) = (seg[0] as usize, seg[1] as usize);
+                if sc.uf.find(a as u32) != sc.uf.find(b as u32) {
+                    continue;
+                }
+                let e = &mut sc.sums[sc.slot[sc.uf.find(a as u32) as usize] as usize];
+                let (pa, pb) = (zs.points[a], zs.points[b]);
+                let ab = pb - pa;
+                let l2 = ab.norm_squared();
+                if l2 <= 0.0 {
+                    continue;
+                }
+                let u = ((e.mids - pa).dot(&ab) / l2).clamp(0.0, 1.0);
+                let p = pa + ab * u;
+                let d = (p - e.mids).norm_squared();
+                if d < e.best {
+                    e.best = d;
+                    e.at = p;
+                    e.index = if u < 0.5 { a as u32 } else { b as u32 };
                 }
             }
             for e in &sc.sums {
-                let i = e.3 as usize;
+                let i = e.index as usize;
                 let (cone, _, normal, second) = sc.kind[i];
                 self.hypos.push(Hypo {
-                    point: zs.points[i],
+                    point: e.at,
                     normal: if cone { zs.normals[i] } else { normal },
                     cone: [normal, second],
                     is_cone: cone,

@@ -78,7 +78,25 @@ pub(super) struct GroupScratch {
     pub(super) uf: UnionFind,
     pub(super) order: Vec<u32>,
     pub(super) slot: Vec<u32>,
-    pub(super) sums: Vec<(Vector3<f64>, usize, f64, u32)>,
+    pub(super) sums: Vec<PartSum>,
+}
+
+/// What the grouping sums over one zero-set part.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct PartSum {
+    /// Sum and count of its points (for a part without segments).
+    pub(super) points: Vector3<f64>,
+    pub(super) count: usize,
+    /// Sum of its segments' midpoints weighted by their lengths, and the
+    /// total length: the part's centroid as a curve, which its
+    /// triangulation does not move.
+    pub(super) mids: Vector3<f64>,
+    pub(super) length: f64,
+    /// The part's point nearest the centroid found so far: squared
+    /// distance, the point, and the zero-set point it lies next to.
+    pub(super) best: f64,
+    pub(super) at: Vector3<f64>,
+    pub(super) index: u32,
 }
 
 /// A zero-set part with the cone of the piece it lies on.
