@@ -22,22 +22,44 @@
 //! * [`dynamics`]: mass matrix, bias forces, RNEA, momentum observer;
 //! * [`signal`]: finite differences, low-pass filters, quantization.
 //!
+//! From a URDF to Algorithm 1's candidates on a link, in one step:
+//!
 //! ```
-//! use velcontact_core::model::{LoadOptions, Model};
+//! use velcontact_core::geometry::{SamplingOptions, Surface};
 //! use velcontact_core::kinematics::{Data, link_twist};
+//! use velcontact_core::localize::{LocalizerOptions, VelocityLocalizer};
+//! use velcontact_core::model::{LoadOptions, Model};
 //!
 //! let urdf = r#"<robot name="arm">
-//!   <link name="base"/><link name="tip"/>
-//!   <joint name="j" type="revolute">
-//!     <parent link="base"/><child link="tip"/>
-//!     <origin xyz="0 0 0.5"/><axis xyz="0 0 1"/>
-//!     <limit lower="-3" upper="3" effort="1" velocity="1"/>
+//!   <link name="base"/>
+//!   <link name="tip">
+//!     <collision><origin xyz="0.1 0 0"/><geometry><box size="0.2 0.02 0.02"/></geometry></collision>
+//!   </link>
+//!   <joint name="j" type="continuous">
+//!     <parent link="base"/><child link="tip"/><origin xyz="0 0 0.5"/><axis xyz="0 0 1"/>
 //!   </joint></robot>"#;
 //! let model = Model::from_urdf_str(urdf, &LoadOptions::default())?;
-//! let mut data = Data::new(&model);
 //! let tip = model.link_id("tip")?;
+//! let mut data = Data::new(&model);
+//! // Body twist [v; w] of the link in its own frame (eq. 5): turning about z.
 //! let twist = link_twist(&model, &mut data, tip, &[0.3], &[2.0], None, None)?;
 //! assert!((twist.angular.z - 2.0).abs() < 1e-12);
+//!
+//! // Algorithm 1 on the link's surface: the points whose normal velocity
+//! // n . (v + w x c) is zero. A link turning about its joint's axis can
+//! // only touch a stationary object where its normal points along the
+//! // radius from the axis: the middle lines y = 0 of its end faces x = 0
+//! // and x = 0.2, and those faces' long edges, whose normal cones hold the
+//! // radius.
+//! let surface = Surface::from_link(&model, tip, &SamplingOptions::default())?;
+//! let localizer = VelocityLocalizer::new(surface, LocalizerOptions::default())?;
+//! let candidates = localizer.candidates(&twist, None, None)?;
+//! let near = |a: f64, b: f64| (a - b).abs() < 1e-9;
+//! for p in &candidates.zero_set.points {
+//!     assert!(near(p.x, 0.0) || near(p.x, 0.2));
+//!     assert!(near(p.y, 0.0) || near(p.y.abs(), 0.01));
+//! }
+//! assert_eq!(candidates.clusters.len(), 6); // 2 lines and 4 edges
 //! # Ok::<(), velcontact_core::Error>(())
 //! ```
 
@@ -58,6 +80,15 @@ pub mod signal;
 pub mod spatial;
 
 pub use error::{Error, Result};
+/// The `nalgebra` this crate's API takes and returns (vectors, isometries,
+/// matrices), so that a user's types are the same version as ours.
+pub use nalgebra;
+
+/// The README's Rust blocks, compiled and run as doctests so that they
+/// cannot drift from the API.
+#[cfg(doctest)]
+#[doc = include_str!("../../../README.md")]
+pub struct ReadmeDoctests;
 
 /// Runs `f` on the current rayon pool: at once on a thread of a pool, or,
 /// from a thread outside any (Python, a control loop, `main`), moved onto
