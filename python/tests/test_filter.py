@@ -49,6 +49,14 @@ def test_spatial_localizer_finds_a_stationary_pivot() -> None:
     assert est.shape == (T, 3)
     assert np.isnan(est[~contact]).all()
     assert np.linalg.norm(est[-1] - x) < 1e-3
+    # Flags as ints (a log's 0/1 column) give the same answer; a table does not.
+    est_int = loc.localize_series(
+        np.zeros((T, 0)), np.zeros((T, 0)), contact.astype(np.int64), base_poses=poses,
+        base_twists=twists, t=np.arange(T) * 1e-3,
+    )
+    np.testing.assert_array_equal(est_int, est)
+    with pytest.raises(vc.ShapeError, match="in_contact"):
+        loc.localize_series(np.zeros((T, 0)), np.zeros((T, 0)), contact[:, None], base_poses=poses)
     with pytest.raises(vc.InvalidInputError, match="filter_options"):
         vc.SpatialLocalizer(m, "cyl", s, particles=10)
     with pytest.raises(vc.InvalidInputError, match="increasing"):

@@ -33,6 +33,8 @@ def test_rectangle_pivoting_on_a_stationary_point() -> None:
         h = h @ pin.exp6(pin.Motion(w * dt)).homogeneous
     poses = np.array(poses)
     est, counts = pos.localize_series(poses, contact, t, window=5)
+    est_int, _ = pos.localize_series(poses, np.asarray(contact).astype(int), t, window=5)
+    np.testing.assert_array_equal(est_int, est)
     assert est.shape == (T, 3) and counts.shape == (T,)
     # Exact once the impact has settled: the tracker scores no hypothesis in
     # the 25 ms after the impact (its settle_time), where the approach along

@@ -347,7 +347,7 @@ class SpatialLocalizer:
         self,
         q: _ArrayLike,
         qd: _ArrayLike,
-        in_contact: Sequence[bool] | npt.NDArray[np.bool_],
+        in_contact: _ArrayLike,
         *,
         base_poses: _ArrayLike | None = None,
         base_twists: _ArrayLike | None = None,
@@ -384,7 +384,7 @@ class PositionLocalizer:
     def localize_series(
         self,
         poses: _ArrayLike,
-        in_contact: Sequence[bool] | npt.NDArray[np.bool_],
+        in_contact: _ArrayLike,
         t: _ArrayLike,
         *,
         window: int = 1,

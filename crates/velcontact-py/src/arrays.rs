@@ -55,6 +55,16 @@ pub fn flags(what: &str, a: &AnyArray<'_>, n: usize) -> PyResult<Vec<bool>> {
     Ok(d.iter().map(|&x| x != 0.0).collect())
 }
 
+/// Contact flags from any 1-D array that casts to bool, of any length
+/// (the series' length is taken from it).
+pub fn flags_any(what: &str, a: &AnyArray<'_>) -> PyResult<Vec<bool>> {
+    let (s, _) = data(a);
+    if s.len() != 1 {
+        return Err(shape(what, "shape (T,)", fmt_shape(&s)));
+    }
+    flags(what, a, s[0])
+}
+
 /// A 2-D array with `n` columns; returns `(rows, data)`.
 pub fn rows<'a>(what: &str, a: &'a AnyArray<'_>, n: usize) -> PyResult<(usize, Cow<'a, [f64]>)> {
     let (s, d) = data(a);

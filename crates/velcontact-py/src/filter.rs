@@ -308,12 +308,13 @@ impl SpatialLocalizer {
         py: Python<'py>,
         q: AnyArray<'py>,
         qd: AnyArray<'py>,
-        in_contact: Vec<bool>,
+        in_contact: AnyArray<'py>,
         base_poses: Option<AnyArray<'py>>,
         base_twists: Option<AnyArray<'py>>,
         t: Option<AnyArray<'py>>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let m = &self.model;
+        let in_contact = crate::arrays::flags_any("in_contact", &in_contact)?;
         let n = in_contact.len();
         let (_, qs) = if m.nq() == 0 {
             (n, std::borrow::Cow::Owned(Vec::new()))

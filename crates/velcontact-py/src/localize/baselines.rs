@@ -98,10 +98,11 @@ impl PositionLocalizer {
         &self,
         py: Python<'py>,
         poses: AnyArray<'py>,
-        in_contact: Vec<bool>,
+        in_contact: AnyArray<'py>,
         t: AnyArray<'py>,
         window: usize,
     ) -> PyResult<SeriesResult<'py>> {
+        let in_contact = crate::arrays::flags_any("in_contact", &in_contact)?;
         let n = in_contact.len();
         let hs = crate::arrays::poses("poses", &poses, n)?;
         let tv = crate::arrays::vector("t", &t, n)?;
