@@ -3,12 +3,22 @@
 from collections.abc import Sequence
 from os import PathLike
 from pathlib import Path
-from typing import Any, final
+from typing import Any, Literal, final, overload
 
 import numpy as np
 import numpy.typing as npt
 
-from .types import Collision, Frame, MotionModel, MotionStatus, SamplingMode, SurfaceStats, TorqueEstimate
+from .types import (
+    Collision,
+    Frame,
+    MotionModel,
+    MotionStatus,
+    SamplingMode,
+    SurfaceStats,
+    TorqueEstimate,
+    TrackAlternatives,
+    TrackFlag,
+)
 
 __all__ = [
     "Candidates",
@@ -280,24 +290,92 @@ class VelocityLocalizer:
         self, twist: _ArrayLike, *, twist_before: _ArrayLike | None = None, twist_cov: _ArrayLike | None = None
     ) -> Candidates: ...
     def indices_within(self, twist: _ArrayLike, *, eps: float | None = None) -> npt.NDArray[np.int64]: ...
+    @overload
     def localize_series(
         self,
         twists: _ArrayLike,
         in_contact: _ArrayLike,
         *,
         t: _ArrayLike | None = None,
-        return_flags: bool = False,
-        return_alternatives: bool = False,
+        return_flags: Literal[False] = False,
+        return_alternatives: Literal[False] = False,
         **tracker_options: float,
-    ) -> tuple[Any, ...]:
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
         """Track a contact over ``(T, 6)`` twists; ``in_contact`` is any array that
-        casts to bool. Returns ``(estimates, counts)``, then the flags with
-        ``return_flags``, then a dict ``probability`` ``(T,)``, ``alternatives``
-        ``(T, 3, 3)``, ``alternative_probability`` ``(T, 3)`` with
-        ``return_alternatives``. ``tracker_options``: ``noise``,
-        ``noise_floor`` (m/s; 0 follows the exact zero set on noiseless data),
-        ``ambiguity_ratio``, ``switch_penalty``, ``edge_radius``,
-        ``settle_time``, ``lookback``, ``lead``, ``max_jump``,
+        casts to bool. Returns ``(estimates (T, 3), counts (T,))`` (link frame,
+        NaN without an estimate), then the flags (``TrackFlag`` per step) with
+        ``return_flags``, then a ``TrackAlternatives`` dict ``probability``
+        ``(T,)``, ``alternatives`` ``(T, 3, 3)``, ``alternative_probability``
+        ``(T, 3)`` with ``return_alternatives``. ``tracker_options``:
+        ``noise``, ``noise_floor`` (m/s; 0 follows the exact zero set on
+        noiseless data), ``ambiguity_ratio``, ``switch_penalty``,
+        ``edge_radius``, ``settle_time``, ``lookback``, ``lead``, ``max_jump``,
+        ``pause_fraction``, ``outlier``."""
+        ...
+    @overload
+    def localize_series(
+        self,
+        twists: _ArrayLike,
+        in_contact: _ArrayLike,
+        *,
+        t: _ArrayLike | None = None,
+        return_flags: Literal[True],
+        return_alternatives: Literal[False] = False,
+        **tracker_options: float,
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64], list[TrackFlag]]:
+        """Track a contact over ``(T, 6)`` twists; ``in_contact`` is any array that
+        casts to bool. Returns ``(estimates (T, 3), counts (T,))`` (link frame,
+        NaN without an estimate), then the flags (``TrackFlag`` per step) with
+        ``return_flags``, then a ``TrackAlternatives`` dict ``probability``
+        ``(T,)``, ``alternatives`` ``(T, 3, 3)``, ``alternative_probability``
+        ``(T, 3)`` with ``return_alternatives``. ``tracker_options``:
+        ``noise``, ``noise_floor`` (m/s; 0 follows the exact zero set on
+        noiseless data), ``ambiguity_ratio``, ``switch_penalty``,
+        ``edge_radius``, ``settle_time``, ``lookback``, ``lead``, ``max_jump``,
+        ``pause_fraction``, ``outlier``."""
+        ...
+    @overload
+    def localize_series(
+        self,
+        twists: _ArrayLike,
+        in_contact: _ArrayLike,
+        *,
+        t: _ArrayLike | None = None,
+        return_flags: Literal[False] = False,
+        return_alternatives: Literal[True],
+        **tracker_options: float,
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64], TrackAlternatives]:
+        """Track a contact over ``(T, 6)`` twists; ``in_contact`` is any array that
+        casts to bool. Returns ``(estimates (T, 3), counts (T,))`` (link frame,
+        NaN without an estimate), then the flags (``TrackFlag`` per step) with
+        ``return_flags``, then a ``TrackAlternatives`` dict ``probability``
+        ``(T,)``, ``alternatives`` ``(T, 3, 3)``, ``alternative_probability``
+        ``(T, 3)`` with ``return_alternatives``. ``tracker_options``:
+        ``noise``, ``noise_floor`` (m/s; 0 follows the exact zero set on
+        noiseless data), ``ambiguity_ratio``, ``switch_penalty``,
+        ``edge_radius``, ``settle_time``, ``lookback``, ``lead``, ``max_jump``,
+        ``pause_fraction``, ``outlier``."""
+        ...
+    @overload
+    def localize_series(
+        self,
+        twists: _ArrayLike,
+        in_contact: _ArrayLike,
+        *,
+        t: _ArrayLike | None = None,
+        return_flags: Literal[True],
+        return_alternatives: Literal[True],
+        **tracker_options: float,
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64], list[TrackFlag], TrackAlternatives]:
+        """Track a contact over ``(T, 6)`` twists; ``in_contact`` is any array that
+        casts to bool. Returns ``(estimates (T, 3), counts (T,))`` (link frame,
+        NaN without an estimate), then the flags (``TrackFlag`` per step) with
+        ``return_flags``, then a ``TrackAlternatives`` dict ``probability``
+        ``(T,)``, ``alternatives`` ``(T, 3, 3)``, ``alternative_probability``
+        ``(T, 3)`` with ``return_alternatives``. ``tracker_options``:
+        ``noise``, ``noise_floor`` (m/s; 0 follows the exact zero set on
+        noiseless data), ``ambiguity_ratio``, ``switch_penalty``,
+        ``edge_radius``, ``settle_time``, ``lookback``, ``lead``, ``max_jump``,
         ``pause_fraction``, ``outlier``."""
         ...
     def count_within(self, twists: _ArrayLike, *, eps: float | None = None) -> npt.NDArray[np.int64]: ...
