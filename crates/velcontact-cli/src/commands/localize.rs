@@ -304,7 +304,19 @@ fn run_file(
     let name = path.display().to_string();
     let series = decode_path(path, s, &p.model)?;
     if let Some(pb) = progress {
+        // The bar, sized from the decoded steps; its rate (and so its ETA)
+        // counts from here, not from the start of the decoding, when no
+        // step advanced.
+        pb.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{prefix:>20} [{bar:30}] {pos}/{len} steps ({eta})",
+            )
+            .expect("template")
+            .progress_chars("=> "),
+        );
         pb.set_length(series.stamps.len() as u64);
+        pb.set_position(0);
+        pb.reset_eta();
     }
     let link_names: Vec<&str> = s.links.iter().map(|l| l.0.as_str()).collect();
     // The pending temporary files are removed if anything below fails
@@ -351,17 +363,17 @@ pub fn run(args: &Args) -> Result<bool> {
     }
     let terminal = std::io::stderr().is_terminal();
     let bars = indicatif::MultiProgress::new();
-    let style = indicatif::ProgressStyle::with_template(
-        "{prefix:>20} [{bar:30}] {pos}/{len} steps ({eta})",
-    )
-    .expect("template")
-    .progress_chars("=> ");
+    // Until the log is decoded its step count is unknown: a spinner, then
+    // the bar sized from the decoded steps (see `run_file`).
+    let style = indicatif::ProgressStyle::with_template("{prefix:>20} {spinner} reading the log")
+        .expect("template");
     let jobs: Vec<Job> = args
         .inputs
         .iter()
         .map(|path| {
             let pb = terminal.then(|| {
                 let pb = bars.add(indicatif::ProgressBar::new(0));
+                pb.enable_steady_tick(std::time::Duration::from_millis(120));
                 pb.set_style(style.clone());
                 pb.set_prefix(
                     path.file_name()
