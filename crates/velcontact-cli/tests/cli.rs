@@ -15,7 +15,13 @@ fn fixture(name: &str) -> PathBuf {
 
 #[test]
 fn demo_runs_and_agrees_with_the_closed_form() {
-    let out = bin().args(["demo", "--steps", "100"]).output().unwrap();
+    // From a folder far from the source tree: the demo carries its files,
+    // as a `cargo install`ed binary must.
+    let out = bin()
+        .args(["demo", "--steps", "100"])
+        .current_dir(std::env::temp_dir())
+        .output()
+        .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
         out.status.success(),
@@ -24,6 +30,11 @@ fn demo_runs_and_agrees_with_the_closed_form() {
     );
     assert!(
         stdout.contains("ok: kinematics agree with the closed form"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("example log the bundled examples/arm/arm.mcap")
+            && stdout.contains("ok: the contacts in the example log agree with MuJoCo's"),
         "{stdout}"
     );
 }

@@ -14,8 +14,17 @@ use velcontact_core::spatial::Twist;
 /// The paper's five-bar (Table I), bundled in the binary.
 pub const FIVEBAR_URDF: &str = include_str!("../../../../examples/fivebar/fivebar.urdf");
 
-/// The bundled example log (`examples/arm/make_log.py`).
+/// The bundled example log's folder in the source tree
+/// (`examples/arm/make_log.py` writes it). The binary carries its files
+/// ([`EXAMPLE_URDF`], [`EXAMPLE_MCAP`]), so `cargo install` gives a
+/// working demo; this path is kept for those who named it.
 pub const EXAMPLE_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/arm");
+
+/// The example's URDF, bundled in the binary.
+pub const EXAMPLE_URDF: &str = include_str!("../../../../examples/arm/arm.urdf");
+
+/// The example log, bundled in the binary (about 50 kB).
+pub const EXAMPLE_MCAP: &[u8] = include_bytes!("../../../../examples/arm/arm.mcap");
 
 /// Arguments of `velcontact demo`.
 #[derive(clap::Args)]
@@ -26,14 +35,15 @@ pub struct Args {
     /// Print every N-th step of the table.
     #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u32).range(1..))]
     every: u32,
-    /// Directory of the example log (`arm.urdf`, `arm.mcap`).
-    #[arg(long, default_value = EXAMPLE_DIR)]
-    example_dir: std::path::PathBuf,
+    /// Directory of an example log to use instead of the bundled one
+    /// (`arm.urdf`, `arm.mcap`, as `examples/arm/make_log.py` writes them).
+    #[arg(long)]
+    example_dir: Option<std::path::PathBuf>,
 }
 
 /// The example log: `velcontact localize` on the MCAP the project recorded
 /// in MuJoCo, the estimates beside the ground truth stored in the log.
-fn example_log(dir: &std::path::Path) -> Result<()> {
+fn example_log(dir: &std::path::Path, shown: &str) -> Result<()> {
     use super::localize;
     let mcap = dir.join("arm.mcap");
     let args = localize::Args {
@@ -59,8 +69,7 @@ fn example_log(dir: &std::path::Path) -> Result<()> {
         truth.into_iter().map(|(t, _, p)| (t, p)).collect();
     println!();
     println!(
-        "example log {}: a planar arm's fore link pressed into a fixed edge and sliding along it (MuJoCo)",
-        mcap.display()
+        "example log {shown}: a planar arm's fore link pressed into a fixed edge and sliding along it (MuJoCo)"
     );
     println!(
         "{:>9} {:>28} {:>28} {:>9}",
@@ -213,7 +222,20 @@ pub fn run(args: &Args) -> Result<()> {
     }
     println!("ok: kinematics agree with the closed form");
     localize_part(&model, &mut data, q)?;
-    example_log(&args.example_dir)?;
+    match &args.example_dir {
+        Some(dir) => example_log(dir, &dir.join("arm.mcap").display().to_string())?,
+        None => {
+            // The bundled files, written out for the command's file inputs.
+            let dir = tempfile::Builder::new()
+                .prefix("velcontact-demo-")
+                .tempdir()
+                .context("a temporary folder for the bundled example")?;
+            std::fs::write(dir.path().join("arm.urdf"), EXAMPLE_URDF)
+                .and_then(|()| std::fs::write(dir.path().join("arm.mcap"), EXAMPLE_MCAP))
+                .context("writing the bundled example to a temporary folder")?;
+            example_log(dir.path(), "the bundled examples/arm/arm.mcap")?;
+        }
+    }
     Ok(())
 }
 
