@@ -5,6 +5,7 @@
 //! classes of `velcontact.errors`.
 
 mod arrays;
+mod cli;
 mod errors;
 mod filter;
 mod localize;
@@ -33,5 +34,6 @@ fn _velcontact(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<signal::FiniteDifference>()?;
     m.add_function(wrap_pyfunction!(signal::quantize, m)?)?;
     m.add_function(wrap_pyfunction!(signal::finite_difference, m)?)?;
+    m.add_function(wrap_pyfunction!(cli::run_cli, m)?)?;
     Ok(())
 }
