@@ -52,10 +52,10 @@ fn sampling(
         "random" => SamplingMode::Random,
         other => return Err(invalid("mode", "'even' or 'random'", format!("'{other}'"))),
     };
-    if let Some(s) = spacing {
-        if !(s > 0.0 && s.is_finite()) {
-            return Err(invalid("spacing", "a positive length in m", format!("{s}")));
-        }
+    if let Some(s) = spacing
+        && !(s > 0.0 && s.is_finite())
+    {
+        return Err(invalid("spacing", "a positive length in m", format!("{s}")));
     }
     if count == Some(0) {
         return Err(invalid("count", "a positive number of samples", "0".into()));
