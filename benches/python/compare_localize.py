@@ -1,6 +1,10 @@
 """Side by side from Python: Algorithm 1's candidate indices with velcontact
 against NumPy's ``np.nonzero(np.abs(A @ V) < eps)`` on the same rows, one
-thread each, at 1e4, 1e5 and 1e6 samples. Prints ns per sample.
+thread each, at 1e4, 1e5 and 1e6 samples. Prints ns per sample for the
+call users make, ``VelocityLocalizer(surface, eps=eps, exact=False)
+.candidates(twist).indices``, and for the bare kernel (``indices_within``)
+and counting (``count_within``) beside it. The goal: the user-facing call
+5 times NumPy at 1e5 samples.
 
     OPENBLAS_NUM_THREADS=1 RAYON_NUM_THREADS=1 .venv/bin/python benches/python/compare_localize.py
 """
@@ -25,7 +29,10 @@ def best(fn, number: int) -> float:
 
 def main() -> None:
     rng = np.random.default_rng(0)
-    print(f"{'samples':>9} {'numpy ns/sample':>16} {'vc count':>16} {'vc indices':>16} {'speedup':>15}")
+    print(
+        f"{'samples':>9} {'numpy ns/sample':>16} {'candidates()':>13} {'vc indices':>11} {'vc count':>9}"
+        f" {'speedup (candidates)':>21}"
+    )
     for k in (10_000, 100_000, 1_000_000):
         s = capsule_surface(k)
         faces = s.kinds == 0
@@ -37,14 +44,17 @@ def main() -> None:
         got = scan.indices_within(v, eps=eps)
         assert np.array_equal(got[: len(ref)], ref), "same candidates as NumPy"
         number = max(1, 2_000_000 // k)
+        user = vc.VelocityLocalizer(s, eps=eps, exact=False)
+        assert np.array_equal(np.sort(user.candidates(v).indices), np.sort(got)), "the call users make"
         t_np = best(lambda: np.nonzero(np.abs(A @ v) < eps), number)
+        t_user = best(lambda: user.candidates(v).indices, number)
         t_tree = best(lambda: scan.indices_within(v, eps=eps), number)
         # Counting only (no index array), for reference.
         t_scan = best(lambda: scan.count_within(v[None, :], eps=eps), number)
         n = len(A)
         print(
-            f"{n:>9} {t_np / n * 1e9:>16.2f} {t_scan / n * 1e9:>16.2f}"
-            f" {t_tree / n * 1e9:>16.2f} {t_np / t_tree:>14.1f}x"
+            f"{n:>9} {t_np / n * 1e9:>16.2f} {t_user / n * 1e9:>13.2f} {t_tree / n * 1e9:>11.2f}"
+            f" {t_scan / n * 1e9:>9.2f} {t_np / t_user:>20.1f}x"
         )
 
 

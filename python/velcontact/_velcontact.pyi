@@ -36,6 +36,7 @@ __all__ = [
     "__version__",
     "finite_difference",
     "quantize",
+    "run_cli",
 ]
 __version__: str
 

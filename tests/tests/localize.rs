@@ -948,3 +948,46 @@ fn position_method_planar_outlines_meet_at_a_stationary_contact() {
     let pts = PositionLocalizer::outline_intersections(&verts, &h0, &h1);
     assert!(pts.iter().any(|p| (p - c.xy()).norm() < 1e-12), "{pts:?}");
 }
+
+/// Clustering later gives the clusters that one call gives, exact or
+/// sampled, with or without eq. 9: what the lazy Python candidates rely on.
+#[test]
+fn clustering_later_gives_the_same_clusters() {
+    let mut rng = Rng(11);
+    for exact in [true, false] {
+        let loc = VelocityLocalizer::new(
+            box_surface(0.004),
+            LocalizerOptions {
+                exact,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        for k in 0..40 {
+            let tw = if k == 0 {
+                edge_twist()
+            } else {
+                Twist::new(
+                    Vector3::from_fn(|_, _| rng.uniform(-0.2, 0.2)),
+                    Vector3::from_fn(|_, _| rng.uniform(-2.0, 2.0)),
+                )
+            };
+            let before =
+                (k % 2 == 1).then(|| Twist::new(Vector3::new(0.0, 0.3, 0.0), Vector3::zeros()));
+            let mut one = velcontact_core::localize::Candidates::default();
+            loc.candidates_into(&tw, before.as_ref(), None, &mut one)
+                .unwrap();
+            let mut later = velcontact_core::localize::Candidates::default();
+            loc.candidates_unclustered_into(&tw, before.as_ref(), None, &mut later)
+                .unwrap();
+            assert!(later.clusters.is_empty());
+            assert_eq!(later.indices, one.indices);
+            loc.cluster(&mut later);
+            assert_eq!(later.clusters.len(), one.clusters.len());
+            for (a, b) in later.clusters.iter().zip(&one.clusters) {
+                assert_eq!(a.point, b.point);
+                assert_eq!(a.size, b.size);
+            }
+        }
+    }
+}

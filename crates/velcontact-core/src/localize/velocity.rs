@@ -94,6 +94,8 @@ pub struct Candidates {
     pub status: MotionStatus,
     /// The threshold used (m/s); NaN under the statistical gate.
     pub threshold: f64,
+    /// Whether `zero_set` was extracted (the clusters are then its own).
+    exact: bool,
     scratch: ClusterScratch,
     remap: Vec<u32>,
     vals: Vec<f64>,
@@ -117,6 +119,7 @@ impl Candidates {
         self.clusters.clear();
         self.status = MotionStatus::Ok;
         self.threshold = f64::NAN;
+        self.exact = false;
     }
 }
 
@@ -216,6 +219,21 @@ impl VelocityLocalizer {
     /// * `twist_cov`: the twist's 6x6 covariance; when given, the
     ///   statistical gate `|c_n| <= k sigma` replaces the threshold.
     pub fn candidates_into(
+        &self,
+        twist: &Twist,
+        twist_before: Option<&Twist>,
+        twist_cov: Option<&Matrix6<f64>>,
+        out: &mut Candidates,
+    ) -> Result<()> {
+        self.candidates_passes(twist, twist_before, twist_cov, out)?;
+        self.cluster_pass(out);
+        Ok(())
+    }
+
+    /// Every pass of [`VelocityLocalizer::candidates_into`] but the
+    /// clustering.
+    #[inline]
+    fn candidates_passes(
         &self,
         twist: &Twist,
         twist_before: Option<&Twist>,
@@ -478,6 +496,18 @@ impl VelocityLocalizer {
                     &mut out.remap,
                 );
             }
+            out.exact = true;
+        }
+    }
+
+    /// The clusters of `out`: of its exact zero set when it has one, else of
+    /// its candidate samples (the last pass of
+    /// [`VelocityLocalizer::candidates_into`]).
+    #[inline]
+    fn cluster_pass(&self, out: &mut Candidates) {
+        let s = &self.surface;
+        out.clusters.clear();
+        if out.exact {
             cluster_zero_set(
                 &out.zero_set,
                 0.5 * s.spacing(),
@@ -496,6 +526,27 @@ impl VelocityLocalizer {
             );
             out.indices = idx;
         }
+    }
+
+    /// [`VelocityLocalizer::candidates_into`] without its last pass, the
+    /// clustering: `out.clusters` is left empty, for a caller that reads
+    /// only the candidates (the indices, the zero set) or clusters later
+    /// with [`VelocityLocalizer::cluster`], which gives the same clusters.
+    pub fn candidates_unclustered_into(
+        &self,
+        twist: &Twist,
+        twist_before: Option<&Twist>,
+        twist_cov: Option<&Matrix6<f64>>,
+        out: &mut Candidates,
+    ) -> Result<()> {
+        self.candidates_passes(twist, twist_before, twist_cov, out)
+    }
+
+    /// Fills `out.clusters` for candidates from
+    /// [`VelocityLocalizer::candidates_unclustered_into`] (a no-op's worth
+    /// of work to redo on clustered ones: the same clusters again).
+    pub fn cluster(&self, out: &mut Candidates) {
+        self.cluster_pass(out);
     }
 
     /// [`VelocityLocalizer::candidates_into`] into a new [`Candidates`].

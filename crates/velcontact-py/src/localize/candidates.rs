@@ -1,6 +1,8 @@
 //! `velcontact.Candidates` and `velcontact.Cluster`: one step's candidates,
 //! with the arrays and clusters users read.
 
+use std::sync::{Arc, OnceLock};
+
 use nalgebra::Vector3;
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
@@ -34,18 +36,34 @@ impl Cluster {
     }
 }
 
-/// The candidate set of one twist.
+/// Where a candidate set's sample points and normals come from.
+enum Samples {
+    /// Copied out when the set was made.
+    Copied {
+        points: Vec<Vector3<f64>>,
+        normals: Vec<Vector3<f64>>,
+    },
+    /// Read from the localizer's surface on access.
+    Surface(Arc<loc::VelocityLocalizer>),
+}
+
+/// The candidate set of one twist. What a caller may never read (the
+/// samples' points and normals, the clusters) is computed on first access,
+/// so that `candidates(twist).indices` costs Algorithm 1's scan and little
+/// more.
 #[pyclass(module = "velcontact", frozen)]
 pub struct Candidates {
     inner: loc::Candidates,
-    points: Vec<Vector3<f64>>,
-    normals: Vec<Vector3<f64>>,
+    samples: Samples,
+    /// The clusters, computed on first access (or given).
+    clusters: OnceLock<Vec<loc::Cluster>>,
 }
 
 impl Candidates {
-    /// Wraps core candidates with the points and normals of their samples.
+    /// Wraps core candidates that already hold their clusters, with the
+    /// points and normals of their samples copied from `surface`.
     pub(crate) fn wrap(
-        inner: loc::Candidates,
+        mut inner: loc::Candidates,
         surface: &velcontact_core::geometry::Surface,
     ) -> Self {
         let points = inner
@@ -58,10 +76,51 @@ impl Candidates {
             .iter()
             .map(|&i| surface.normals()[i as usize])
             .collect();
+        let clusters = OnceLock::from(std::mem::take(&mut inner.clusters));
         Self {
             inner,
-            points,
-            normals,
+            samples: Samples::Copied { points, normals },
+            clusters,
+        }
+    }
+
+    /// Wraps core candidates made without their clusters
+    /// ([`loc::VelocityLocalizer::candidates_unclustered_into`]) by
+    /// `localizer`, which computes them, and gives the samples' points and
+    /// normals, on first access.
+    pub(crate) fn lazy(inner: loc::Candidates, localizer: Arc<loc::VelocityLocalizer>) -> Self {
+        Self {
+            inner,
+            samples: Samples::Surface(localizer),
+            clusters: OnceLock::new(),
+        }
+    }
+
+    /// The clusters, computed once.
+    fn cluster_list(&self) -> &[loc::Cluster] {
+        self.clusters.get_or_init(|| match &self.samples {
+            Samples::Copied { .. } => Vec::new(),
+            Samples::Surface(localizer) => {
+                let mut c = self.inner.clone();
+                localizer.cluster(&mut c);
+                c.clusters
+            }
+        })
+    }
+
+    /// The candidate samples' points or normals.
+    fn sample_vectors(&self, normals: bool) -> Vec<Vector3<f64>> {
+        match &self.samples {
+            Samples::Copied { points, normals: n } => if normals { n } else { points }.clone(),
+            Samples::Surface(localizer) => {
+                let s = localizer.surface();
+                let from = if normals { s.normals() } else { s.points() };
+                self.inner
+                    .indices
+                    .iter()
+                    .map(|&i| from[i as usize])
+                    .collect()
+            }
         }
     }
 }
@@ -71,12 +130,12 @@ impl Candidates {
     /// ``(n, 3)`` candidate sample points (link frame).
     #[getter]
     fn points<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        vec3s(py, self.points.iter().copied())
+        vec3s(py, self.sample_vectors(false).into_iter())
     }
     /// ``(n, 3)`` their normals.
     #[getter]
     fn normals<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        vec3s(py, self.normals.iter().copied())
+        vec3s(py, self.sample_vectors(true).into_iter())
     }
     /// ``(n,)`` their sample indices.
     #[getter]
@@ -106,8 +165,7 @@ impl Candidates {
     /// Connected clusters (of the exact zero set when available).
     #[getter]
     fn clusters(&self, py: Python<'_>) -> Vec<Cluster> {
-        self.inner
-            .clusters
+        self.cluster_list()
             .iter()
             .map(|c| Cluster {
                 point: PyArray1::from_slice(py, c.point.as_slice()).unbind(),
@@ -161,7 +219,7 @@ impl Candidates {
         format!(
             "Candidates(n={}, clusters={}, zero_set_points={}, status='{}')",
             self.inner.indices.len(),
-            self.inner.clusters.len(),
+            self.cluster_list().len(),
             self.inner.zero_set.points.len(),
             self.status()
         )

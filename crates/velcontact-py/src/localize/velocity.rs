@@ -1,6 +1,8 @@
 //! `velcontact.VelocityLocalizer`: Algorithm 1 on one surface, one step or
 //! a whole series.
 
+use std::sync::Arc;
+
 use nalgebra::Matrix6;
 use numpy::PyArray1;
 use pyo3::prelude::*;
@@ -19,7 +21,7 @@ use crate::surface::Surface;
 /// sets, and a threshold relative to the motion where one is needed.
 #[pyclass(module = "velcontact", frozen)]
 pub struct VelocityLocalizer {
-    inner: loc::VelocityLocalizer,
+    inner: Arc<loc::VelocityLocalizer>,
 }
 
 #[pymethods]
@@ -42,7 +44,7 @@ impl VelocityLocalizer {
             ..Default::default()
         };
         Ok(Self {
-            inner: loc::VelocityLocalizer::new((*surface.inner).clone(), opts).py()?,
+            inner: Arc::new(loc::VelocityLocalizer::new((*surface.inner).clone(), opts).py()?),
         })
     }
 
@@ -80,9 +82,14 @@ impl VelocityLocalizer {
             }
         };
         let c = py
-            .detach(|| self.inner.candidates(&t, tb.as_ref(), cov.as_ref()))
+            .detach(|| {
+                let mut c = loc::Candidates::default();
+                self.inner
+                    .candidates_unclustered_into(&t, tb.as_ref(), cov.as_ref(), &mut c)
+                    .map(|()| c)
+            })
             .py()?;
-        Ok(Candidates::wrap(c, self.inner.surface()))
+        Ok(Candidates::lazy(c, Arc::clone(&self.inner)))
     }
 
     /// The indices of the samples with ``|a . V| < eps`` (Algorithm 1's
@@ -139,7 +146,7 @@ impl VelocityLocalizer {
             .map(|a| crate::arrays::vector("t", &a, n).map(|c| c.into_owned()))
             .transpose()?;
         let tw: Vec<Twist> = d.chunks(6).map(Twist::from_slice).collect();
-        let mut tracker = ContactTracker::new(self.inner.clone(), options);
+        let mut tracker = ContactTracker::new((*self.inner).clone(), options);
         let steps = py
             .detach(|| tracker.track_series(&tw, &in_contact, times.as_deref()))
             .py()?;
