@@ -15,13 +15,15 @@
 
 Run: `.venv/bin/python -m repro.experiments [--trials N]`; writes
 `repro/results/minitaur.csv`, `repro/results/fig8.png`, `repro/results/fig9.png`,
-`repro/results/fig10.png`, and the tables of `docs/REPRODUCTION.md`.
+`repro/results/fig10.png` (copied to `docs/figures/`), and the tables of
+`docs/REPRODUCTION.md`.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -164,7 +166,7 @@ def ddhand(path: Path, trials: int, seed: int = 0) -> dict[str, np.ndarray]:
     ax.set_ylabel("contact along the link (mm)")
     ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=150)
     out_arr = {k: np.array(v) for k, v in out.items()}
     out_arr["_range_mm"] = np.array([trace[1].min() * 1e3, trace[1].max() * 1e3])
     return out_arr
@@ -225,7 +227,7 @@ def fig10(path: Path) -> list[tuple[float, float]]:
         ax.set_xlim(-180, 180)
     axes[0].set_ylabel("height along the axis (mm)")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=150)
     return errs
 
 
@@ -252,7 +254,7 @@ def write(rows, window_rows, fig10_errs, dd, trials: int, seconds: float) -> Non
     ax.set_ylabel("mean error (mm)")
     ax.legend()
     fig.tight_layout()
-    fig.savefig(res / "fig8.png", dpi=120)
+    fig.savefig(res / "fig8.png", dpi=150)
     lines = [
         f"\n### Minitaur-like leg ({trials} estimates per position, 16-bit encoders;"
         " mean error ± standard deviation, mm)\n",
@@ -316,6 +318,10 @@ def main(argv=None) -> int:
     errs = fig10(study.RESULTS / "fig10.png")
     dd = ddhand(study.RESULTS / "fig9.png", max(1, a.trials // 10))
     write(rows, window_rows, errs, dd, a.trials, time.time() - t0)
+    # The figures the docs embed, committed beside them.
+    study.FIGURES.mkdir(parents=True, exist_ok=True)
+    for name in ("fig8.png", "fig9.png", "fig10.png"):
+        shutil.copyfile(study.RESULTS / name, study.FIGURES / name)
     print(f"done in {time.time() - t0:.0f} s")
     return 0
 

@@ -11,6 +11,10 @@ Methods, all localizing the contact on `distal_b` from the motor encoders
   order 2, -3 dB at 142 Hz);
 - Velocity(q, qdot) sampled: the same with Algorithm 1 as printed (the
   thresholded samples) instead of velcontact's exact zero set;
+- Velocity(q, qdot) SG: velocities by a causal Savitzky-Golay fit, a
+  quadratic least-squares fit over the same 0.02 s window as Velocity(q),
+  its slope taken at the newest sample (no lag for a motion that is
+  quadratic over the window, where the window's difference lags 10 ms);
 - Torque(q), Torque(q, qdot): the external motor torques
   `G^T (M qdd + h) - tau_m` from the same two velocity estimates (the loop's
   constraint forces drop out under `G^T`, `G = dq/dq_motors`), then the
@@ -22,8 +26,8 @@ estimate and MuJoCo's contact point. Noise enters the measurements only, so
 one simulation serves every trial of a sweep.
 
 Run: `.venv/bin/python -m repro.study` (add `--trials 10` for a quick run).
-Writes `repro/results/trials.csv`, `repro/results/fig4.png` and the tables
-of `docs/REPRODUCTION.md`.
+Writes `repro/results/trials.csv`, the figure `docs/figures/fig4.png` (also
+`repro/results/fig4.png`) and the tables of `docs/REPRODUCTION.md`.
 """
 
 from __future__ import annotations
@@ -45,6 +49,7 @@ from . import fivebar
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "repro" / "results"
+FIGURES = ROOT / "docs" / "figures"
 LINK = "distal_b"
 WINDOW = 80  # 0.02 s at 4000 Hz
 GRAVITY = np.array([0.0, -9.81, 0.0])
@@ -53,7 +58,15 @@ GRAVITY = np.array([0.0, -9.81, 0.0])
 # velcontact's statistical gate joins once the study supplies a twist
 # covariance (without one the gate is not used and the row would repeat
 # Velocity(q,qdot)).
-METHODS = ["Position", "Velocity(q)", "Velocity(q,qdot)", "Velocity(q,qdot) sampled", "Torque(q)", "Torque(q,qdot)"]
+METHODS = [
+    "Position",
+    "Velocity(q)",
+    "Velocity(q,qdot)",
+    "Velocity(q,qdot) sampled",
+    "Velocity(q,qdot) SG",
+    "Torque(q)",
+    "Torque(q,qdot)",
+]
 SWEEPS: dict[str, list[float]] = {
     "encoder_bits": [8, 10, 12, 14, 16, 18, 20],
     "torque_noise_nm": [0.0, 0.001, 0.003, 0.01, 0.03],
@@ -124,6 +137,26 @@ def loop_jacobians(m: vc.RobotModel, q: np.ndarray) -> np.ndarray:
     return g
 
 
+def savgol_slope(x: np.ndarray, dt: float, window: int) -> np.ndarray:
+    """Causal Savitzky-Golay velocities of `x` `(T, n)`: per sample, the
+    slope at that sample of the quadratic least-squares fit to the last
+    `window` samples (fewer at the start, down to 3; the first sample's
+    slope is 0)."""
+    out = np.zeros_like(x)
+    cache: dict[int, np.ndarray] = {}
+    for k in range(1, len(x)):
+        n = min(window, k + 1)
+        if n not in cache:
+            # Rows of the fit's pseudo-inverse; the slope at tau = 0 is the
+            # coefficient of tau (the newest sample at tau = 0, older ones
+            # at tau = -dt, -2 dt, ...).
+            tau = -dt * np.arange(n - 1, -1, -1)
+            deg = 2 if n >= 3 else 1
+            cache[n] = np.linalg.pinv(np.vander(tau, deg + 1, increasing=True))[1]
+        out[k] = cache[n] @ x[k - n + 1 : k + 1]
+    return out
+
+
 def velocity_estimate(m: vc.RobotModel, q: np.ndarray, g: np.ndarray, qdm: np.ndarray, t: np.ndarray) -> np.ndarray:
     """The link's body twists `(T, 6)` from motor velocities (the knees'
     through the loop)."""
@@ -184,6 +217,7 @@ def trial(sc: Scene, cond: dict, rng: np.random.Generator, methods=METHODS,
 
     qdm_fd = finite_difference(qm, t, window=WINDOW)
     qdm_lp = LowPass(2, 142.0, fivebar.RATE, channels=2).filter(finite_difference(qm, t, window=1))
+    qdm_sg = savgol_slope(qm, float(t[1] - t[0]), WINDOW) if "Velocity(q,qdot) SG" in methods else qdm_lp
 
     def err(est_link: np.ndarray) -> float:
         w = estimate_world(m, q[rel], est_link)[:, :2]
@@ -197,7 +231,8 @@ def trial(sc: Scene, cond: dict, rng: np.random.Generator, methods=METHODS,
         est, _ = vc.PositionLocalizer(surface).localize_series(poses, in_contact, t, window=WINDOW)
         out["Position"] = err(est[rel])
     for name, qdm, lz in [("Velocity(q)", qdm_fd, loc), ("Velocity(q,qdot)", qdm_lp, loc),
-                          ("Velocity(q,qdot) sampled", qdm_lp, vc.VelocityLocalizer(surface, exact=False))]:
+                          ("Velocity(q,qdot) sampled", qdm_lp, vc.VelocityLocalizer(surface, exact=False)),
+                          ("Velocity(q,qdot) SG", qdm_sg, loc)]:
         if name in methods:
             est, _ = lz.localize_series(velocity_estimate(m, q, g, qdm, t), in_contact, t=t)
             out[name] = err(est[rel])
@@ -255,6 +290,15 @@ def run_study(
     return rows
 
 
+def rms_interval(e: np.ndarray) -> tuple[float, float, float]:
+    """The RMS of the per-trial errors `e` and its 95% confidence interval:
+    the normal interval of the mean of `e**2`, through the square root."""
+    sq = e**2
+    m = float(sq.mean())
+    half = 1.96 * float(sq.std(ddof=1)) / math.sqrt(len(sq)) if len(sq) > 1 else 0.0
+    return math.sqrt(m), math.sqrt(max(m - half, 0.0)), math.sqrt(m + half)
+
+
 def table(rows, sweep: str, methods=METHODS) -> dict[str, dict[float, np.ndarray]]:
     out: dict[str, dict[float, list]] = {}
     for r in rows:
@@ -276,22 +320,27 @@ def write_outputs(rows, trials: int, seconds: float) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 4, figsize=(18, 4))
+    fig, axes = plt.subplots(1, 4, figsize=(16, 3.8))
     labels = {"encoder_bits": "(a) Encoder resolution (bits)", "torque_noise_nm": "(b) Torque noise (N m)",
               "geometric_noise_pct": "(c) Geometric noise (%)", "inertial_noise_pct": "(d) Inertial noise (%)"}
     for ax, sweep in zip(axes, SWEEPS):
         tb = table(rows, sweep)
         for meth, d in tb.items():
             lv = sorted(d)
-            ax.plot(lv, [np.sqrt(np.mean(d[x] ** 2)) * 1e3 for x in lv], marker="o", label=meth)
+            mid, lo, hi = zip(*(rms_interval(d[x]) for x in lv))
+            line = ax.plot(lv, np.array(mid) * 1e3, marker="o", markersize=3, label=meth)[0]
+            ax.fill_between(lv, np.array(lo) * 1e3, np.array(hi) * 1e3, color=line.get_color(), alpha=0.15, lw=0)
         ax.set_xlabel(labels[sweep])
         ax.set_ylabel("RMS error (mm)")
         ax.set_yscale("log")
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize=7)
+    fig.suptitle(f"Fig. 4 rerun: RMS error over {trials} trials per condition, 95% confidence bands", fontsize=9)
     fig.tight_layout()
-    fig.savefig(RESULTS / "fig4.tmp.png", dpi=120)
-    (RESULTS / "fig4.tmp.png").replace(RESULTS / "fig4.png")
+    FIGURES.mkdir(parents=True, exist_ok=True)
+    for path in (RESULTS / "fig4.png", FIGURES / "fig4.png"):
+        fig.savefig(path.with_suffix(".tmp.png"), dpi=150 if path.parent == FIGURES else 120)
+        path.with_suffix(".tmp.png").replace(path)
     write_markdown(rows, trials, seconds)
 
 

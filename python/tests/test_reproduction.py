@@ -26,8 +26,12 @@ TORQUE = ["Torque(q)", "Torque(q,qdot)"]
 
 
 @pytest.fixture(scope="module")
-def tables() -> dict:
-    rows = study.run_study(TRIALS, SWEEPS, seed=1, progress=False)
+def rows() -> list:
+    return study.run_study(TRIALS, SWEEPS, seed=1, progress=False)
+
+
+@pytest.fixture(scope="module")
+def tables(rows) -> dict:
     return {s: study.table(rows, s) for s in SWEEPS}
 
 
@@ -75,3 +79,29 @@ def test_every_method_degrades_with_geometric_noise(tables) -> None:
         rms0 = np.sqrt(np.mean(t[m][0.0] ** 2))
         rms10 = np.sqrt(np.mean(t[m][10.0] ** 2))
         assert rms10 > 2 * rms0, f"{m}: {rms0 * 1e3:.2f} -> {rms10 * 1e3:.2f} mm"
+
+
+def test_the_study_writes_its_figure_and_tables(rows, tmp_path, monkeypatch) -> None:
+    # The study's own writer, pointed at a scratch tree.
+    (tmp_path / "docs").mkdir()
+    monkeypatch.setattr(study, "ROOT", tmp_path)
+    monkeypatch.setattr(study, "RESULTS", tmp_path / "results")
+    monkeypatch.setattr(study, "FIGURES", tmp_path / "docs" / "figures")
+    study.write_outputs(rows, TRIALS, 1.0)
+    png = (tmp_path / "docs" / "figures" / "fig4.png").read_bytes()
+    assert png.startswith(b"\x89PNG") and len(png) > 10_000
+    assert (tmp_path / "results" / "fig4.png").is_file()
+    text = (tmp_path / "docs" / "REPRODUCTION.md").read_text()
+    assert "Velocity(q,qdot) SG" in text and "Preliminary" in text
+
+
+def test_the_docs_embed_the_committed_figures() -> None:
+    docs = Path(__file__).resolve().parents[2] / "docs"
+    text = (docs / "REPRODUCTION.md").read_text()
+    for name in ("fig4.png", "fig8.png", "fig9.png", "fig10.png"):
+        f = docs / "figures" / name
+        assert f.is_file(), f"{f}: written by python -m repro"
+        assert f.read_bytes().startswith(b"\x89PNG")
+        assert f.stat().st_size < 600_000, f"{f}: keep the docs' figures small"
+        assert f"figures/{name}" in text, f"REPRODUCTION.md does not embed {name}"
+
