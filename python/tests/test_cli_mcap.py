@@ -82,8 +82,10 @@ def test_foxglove_outputs_open_with_the_protobuf_reader(binary: Path, tmp_path: 
     surface = [e for e in first_scene.entities if e.id == "fore/surface"][0]
     assert (surface.cubes[0].size.x, surface.cubes[0].size.y) == pytest.approx((0.2, 0.02))
     cloud = seen["/velcontact/fore/candidates"][-1][1]
-    pts = np.frombuffer(cloud.data, dtype="<f4").reshape(-1, 3)
+    assert [f.name for f in cloud.fields] == ["x", "y", "z", "normal_velocity"] and cloud.point_stride == 16
+    pts = np.frombuffer(cloud.data, dtype="<f4").reshape(-1, 4)
     assert cloud.frame_id == "fore" and len(pts) > 0 and np.all(np.abs(pts[:, 0] - 0.1) <= 0.1 + 1e-6)
+    assert np.all(np.isfinite(pts[:, 3]))  # colour by it in Foxglove (0 on the exact zero set)
     tf = seen["/tf_velcontact"][0][1]
     assert tf.parent_frame_id == "base" and tf.child_frame_id == "fore"
     # The estimate sphere follows the PointStamped estimate.
@@ -251,3 +253,51 @@ def test_cli_and_python_defaults_give_one_answer(binary: Path, tmp_path: Path) -
     assert [r["flag"] for r in rows] == list(flags)
     p = np.array([float(r["p"]) for r in rows])
     np.testing.assert_allclose(p, alt["probability"], atol=1e-8, equal_nan=True)
+
+
+def box_stl(lo: tuple[float, float, float], hi: tuple[float, float, float]) -> str:
+    """An ASCII STL of the box [lo, hi] (12 triangles, outward normals)."""
+    corners = np.array([[(lo, hi)[i >> k & 1][k] for k in range(3)] for i in range(8)])
+    quads = [(0, 2, 6, 4), (1, 5, 7, 3), (0, 4, 5, 1), (2, 3, 7, 6), (0, 1, 3, 2), (4, 6, 7, 5)]
+    out = ["solid box"]
+    for a, b, c, d in quads:
+        for tri in ((a, b, c), (a, c, d)):
+            p = corners[list(tri)]
+            n = np.cross(p[1] - p[0], p[2] - p[0])
+            n /= np.linalg.norm(n)
+            if n @ (p.mean(axis=0) - corners.mean(axis=0)) < 0:
+                p = p[::-1]
+                n = -n
+            out.append(f"facet normal {n[0]} {n[1]} {n[2]}\nouter loop")
+            out += [f"vertex {v[0]} {v[1]} {v[2]}" for v in p]
+            out.append("endloop\nendfacet")
+    return "\n".join(out + ["endsolid box"]) + "\n"
+
+
+def test_a_mesh_link_is_drawn_as_one_triangle_list(binary: Path, tmp_path: Path) -> None:
+    from mcap_protobuf.decoder import DecoderFactory
+
+    (tmp_path / "fore.stl").write_text(box_stl((0.0, -0.01, -0.01), (0.2, 0.01, 0.01)))
+    urdf = (ROOT / "examples/arm/arm.urdf").read_text().replace(
+        '<geometry><box size="0.2 0.02 0.02"/></geometry>',
+        f'<geometry><mesh filename="{tmp_path / "fore.stl"}"/></geometry>', 1)
+    (tmp_path / "arm.urdf").write_text(urdf.replace('<origin xyz="0.1 0 0"/><geometry><mesh', "<geometry><mesh", 1))
+    out = tmp_path / "est.mcap"
+    r = subprocess.run(
+        [binary, "localize", ROOT / "examples/arm/arm.mcap", "--urdf", tmp_path / "arm.urdf",
+         "--link", "fore", "--contact-topic", "/contact", "--csv", tmp_path / "est.csv", "-o", out],
+        capture_output=True, text=True,
+    )
+    assert r.returncode == 0, r.stderr
+    with open(out, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        scenes = [m for _, _, _, m in reader.iter_decoded_messages(topics=["/velcontact/fore/scene"])]
+    surface = [e for u in scenes for e in u.entities if e.id == "fore/surface"]
+    assert len(surface) == 1, "the link's shape is sent once"
+    (tri,) = surface[0].triangles
+    assert not surface[0].spheres
+    assert len(tri.indices) == 36 and len(tri.points) == 8  # 12 triangles over the box's 8 corners
+    p = np.array([[v.x, v.y, v.z] for v in tri.points])
+    np.testing.assert_allclose(p.min(axis=0), [0.0, -0.01, -0.01], atol=1e-9)
+    np.testing.assert_allclose(p.max(axis=0), [0.2, 0.01, 0.01], atol=1e-9)
+

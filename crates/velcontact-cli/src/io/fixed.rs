@@ -1,7 +1,10 @@
 //! Fast fixed-point decimal formatting for the CSV: the same text as
 //! `format!("{:.9}", v)` (exact rounding of the binary value, ties to
 //! even), without the general formatter's machinery, which was a third of
-//! the serial work per step.
+//! the serial work per step; except that a value that rounds to zero is
+//! written without a sign: `-0.000000000` would read as another number to
+//! a diff and to a person, for a coordinate that is 1e-19 one way or the
+//! other of zero.
 
 /// A small output buffer on the stack (a CSV row is well under its size).
 pub struct Line {
@@ -57,11 +60,12 @@ impl Line {
         self.push(&d);
     }
 
-    /// Appends `v` as `format!("{:.9}", v)` would.
+    /// Appends `v` as `format!("{:.9}", v)` would, a value that rounds to
+    /// zero without its sign.
     pub fn push_f64_9(&mut self, v: f64) {
         match fixed9(v) {
             Some((neg, q)) => {
-                if neg {
+                if neg && q != 0 {
                     self.push(b"-");
                 }
                 self.push_u64(q / 1_000_000_000);
@@ -167,7 +171,14 @@ mod tests {
             cases.push((u - 0.5) * 2.0 * 10f64.powi((r % 12) as i32 - 9));
         }
         for v in cases {
-            assert_eq!(fast(v), format!("{v:.9}"), "{v:e} ({:#x})", v.to_bits());
+            let std = format!("{v:.9}");
+            // The one difference: no sign on a value that rounds to zero.
+            let want = if std == "-0.000000000" {
+                "0.000000000".to_string()
+            } else {
+                std
+            };
+            assert_eq!(fast(v), want, "{v:e} ({:#x})", v.to_bits());
         }
     }
 

@@ -4,17 +4,19 @@
 //! (`foxglove.FrameTransform`), the Foxglove ones in protobuf with the
 //! schemas of the `foxglove` crate.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 use std::io::{Seek, Write};
 
 use anyhow::Result;
 use foxglove::Encode;
 use foxglove::messages::{
-    Color, CubePrimitive, CylinderPrimitive, FrameTransform, PackedElementField, PointCloud, Pose,
-    Quaternion, SceneEntity, SceneEntityDeletion, SceneUpdate, SpherePrimitive, Timestamp,
-    Vector3 as FVector3, packed_element_field::NumericType, scene_entity_deletion,
+    Color, CubePrimitive, CylinderPrimitive, FrameTransform, PackedElementField, Point3,
+    PointCloud, Pose, Quaternion, SceneEntity, SceneEntityDeletion, SceneUpdate, SpherePrimitive,
+    Timestamp, TriangleListPrimitive, Vector3 as FVector3, packed_element_field::NumericType,
+    scene_entity_deletion,
 };
 use nalgebra::{Isometry3, Vector3};
+use velcontact_core::geometry::Piece;
 use velcontact_core::model::CollisionShape;
 
 use super::outfile::OutWriter;
@@ -157,16 +159,45 @@ fn surface_entity(p: &Prepared, li: usize, t_ns: i64, name: &str) -> SceneEntity
         }
     }
     if meshes {
-        // The surface samples, as small spheres (at most 5000).
-        let pts = loc.surface().points();
-        let stride = pts.len().div_ceil(5000).max(1);
-        let d = loc.surface().spacing() * 0.5;
-        for c in pts.iter().step_by(stride) {
-            e.spheres.push(SpherePrimitive {
-                pose: Some(pose(&Isometry3::translation(c.x, c.y, c.z))),
-                size: v3(d, d, d),
-                color: Some(SURFACE_COLOR),
-            });
+        // The mesh elements' triangles (the surface's exact pieces, in the
+        // link frame), once, as one indexed triangle list: a shared vertex
+        // is sent once.
+        let is_mesh = |el: u32| {
+            link.collisions
+                .get(el as usize)
+                .is_some_and(|c| matches!(c.shape, CollisionShape::Mesh { .. }))
+        };
+        let mut tri = TriangleListPrimitive {
+            pose: Some(pose(&Isometry3::identity())),
+            color: Some(SURFACE_COLOR),
+            ..Default::default()
+        };
+        let mut index: HashMap<[u64; 3], u32> = HashMap::new();
+        for piece in loc.surface().pieces() {
+            if let Piece::Triangle {
+                vertices, element, ..
+            } = piece
+            {
+                if !is_mesh(*element) {
+                    continue;
+                }
+                for v in vertices {
+                    let key = [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()];
+                    let next = tri.points.len() as u32;
+                    let i = *index.entry(key).or_insert_with(|| {
+                        tri.points.push(Point3 {
+                            x: v.x,
+                            y: v.y,
+                            z: v.z,
+                        });
+                        next
+                    });
+                    tri.indices.push(i);
+                }
+            }
+        }
+        if !tri.indices.is_empty() {
+            e.triangles.push(tri);
         }
     }
     e
@@ -346,8 +377,8 @@ impl<'p> McapOut<'p> {
         }
         if r.in_contact {
             self.cloud_bytes.clear();
-            for c in cands.points() {
-                for v in [c.x as f32, c.y as f32, c.z as f32] {
+            for (c, cn) in cands.points().zip(cands.normal_velocity()) {
+                for v in [c.x as f32, c.y as f32, c.z as f32, cn as f32] {
                     self.cloud_bytes.extend_from_slice(&v.to_le_bytes());
                 }
             }
@@ -360,8 +391,13 @@ impl<'p> McapOut<'p> {
                 timestamp: Some(stamp(r.t_ns)),
                 frame_id: name.clone(),
                 pose: Some(pose(&Isometry3::identity())),
-                point_stride: 12,
-                fields: vec![field("x", 0), field("y", 4), field("z", 8)],
+                point_stride: 16,
+                fields: vec![
+                    field("x", 0),
+                    field("y", 4),
+                    field("z", 8),
+                    field("normal_velocity", 12),
+                ],
                 data: foxglove::bytes::Bytes::copy_from_slice(&self.cloud_bytes),
             };
             encode(&pc, &mut buf)?;

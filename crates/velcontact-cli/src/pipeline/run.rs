@@ -513,6 +513,18 @@ impl<'a> StepCandidates<'a> {
             .copied()
             .chain(idx.iter().map(move |&i| surface.points()[i as usize]))
     }
+
+    /// The normal velocity `c_n` (m/s) at each of [`StepCandidates::points`],
+    /// in the same order: 0 on the exact zero set, the sample's own within
+    /// the threshold for sampled candidates.
+    pub fn normal_velocity(&self) -> impl Iterator<Item = f64> + 'a {
+        let c = self.cands;
+        let exact = self.active && !c.zero_set.points.is_empty();
+        let sampled = self.active && !exact;
+        let zeros = if exact { c.zero_set.points.len() } else { 0 };
+        let nv: &'a [f64] = if sampled { &c.normal_velocity } else { &[] };
+        std::iter::repeat_n(0.0, zeros).chain(nv.iter().copied())
+    }
 }
 
 /// One step and link of a batch: its twist, pose and candidate set.
