@@ -225,7 +225,7 @@ fn add_outline(
 impl<'a> Element<'a> {
     /// The element to sample for a URDF shape; `mesh` holds the loaded mesh
     /// of a mesh shape.
-    fn of(shape: &CollisionShape, mesh: Option<&'a TriMesh>) -> Result<Element<'a>> {
+    pub(super) fn of(shape: &CollisionShape, mesh: Option<&'a TriMesh>) -> Result<Element<'a>> {
         Ok(match shape {
             CollisionShape::Box { size } => Element::Box { half: size / 2.0 },
             CollisionShape::Sphere { radius } => Element::Sphere { radius: *radius },
@@ -264,7 +264,7 @@ fn with_collisions(model: &Model, link: LinkId) -> Result<&crate::model::Link> {
     Ok(l)
 }
 
-fn sample_elements(
+pub(super) fn sample_elements(
     elements: &[(Element<'_>, Isometry3<f64>)],
     opts: &SamplingOptions,
 ) -> Result<Surface> {

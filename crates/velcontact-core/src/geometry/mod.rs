@@ -28,7 +28,10 @@
 //! as such (its `feature_normal_at_point` returns none on cylinders and
 //! capsules, and a face normal on mesh edges and vertices), it has no mesh
 //! loader, and since 0.26 its math types are glam's, to and from which
-//! every call would convert. The particle filter's index is a grid rather
+//! every call would convert. A stack that already holds its shapes as
+//! parry's builds surfaces from them with the `parry` feature
+//! (`Surface::from_parry_shape`), an input path that maps each shape onto
+//! the URDF element of the same geometry. The particle filter's index is a grid rather
 //! than parry's BVH for a measured reason of its own (see
 //! [`crate::filter`]).
 
@@ -37,6 +40,8 @@ mod mesh;
 mod motion_span;
 mod neighbors;
 mod observability;
+#[cfg(feature = "parry")]
+mod parry;
 mod pieces;
 mod project;
 mod restrict;
