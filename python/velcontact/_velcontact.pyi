@@ -324,16 +324,6 @@ class VelocityLocalizer:
         return_alternatives: Literal[False] = False,
         **tracker_options: float,
     ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64], list[TrackFlag]]:
-        """Track a contact over ``(T, 6)`` twists; ``in_contact`` is any array that
-        casts to bool. Returns ``(estimates (T, 3), counts (T,))`` (link frame,
-        NaN without an estimate), then the flags (``TrackFlag`` per step) with
-        ``return_flags``, then a ``TrackAlternatives`` dict ``probability``
-        ``(T,)``, ``alternatives`` ``(T, 3, 3)``, ``alternative_probability``
-        ``(T, 3)`` with ``return_alternatives``. ``tracker_options``:
-        ``noise``, ``noise_floor`` (m/s; 0 follows the exact zero set on
-        noiseless data), ``ambiguity_ratio``, ``switch_penalty``,
-        ``edge_radius``, ``settle_time``, ``lookback``, ``lead``, ``max_jump``,
-        ``pause_fraction``, ``outlier``."""
         ...
     @overload
     def localize_series(
@@ -346,16 +336,6 @@ class VelocityLocalizer:
         return_alternatives: Literal[True],
         **tracker_options: float,
     ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64], TrackAlternatives]:
-        """Track a contact over ``(T, 6)`` twists; ``in_contact`` is any array that
-        casts to bool. Returns ``(estimates (T, 3), counts (T,))`` (link frame,
-        NaN without an estimate), then the flags (``TrackFlag`` per step) with
-        ``return_flags``, then a ``TrackAlternatives`` dict ``probability``
-        ``(T,)``, ``alternatives`` ``(T, 3, 3)``, ``alternative_probability``
-        ``(T, 3)`` with ``return_alternatives``. ``tracker_options``:
-        ``noise``, ``noise_floor`` (m/s; 0 follows the exact zero set on
-        noiseless data), ``ambiguity_ratio``, ``switch_penalty``,
-        ``edge_radius``, ``settle_time``, ``lookback``, ``lead``, ``max_jump``,
-        ``pause_fraction``, ``outlier``."""
         ...
     @overload
     def localize_series(
@@ -368,16 +348,6 @@ class VelocityLocalizer:
         return_alternatives: Literal[True],
         **tracker_options: float,
     ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64], list[TrackFlag], TrackAlternatives]:
-        """Track a contact over ``(T, 6)`` twists; ``in_contact`` is any array that
-        casts to bool. Returns ``(estimates (T, 3), counts (T,))`` (link frame,
-        NaN without an estimate), then the flags (``TrackFlag`` per step) with
-        ``return_flags``, then a ``TrackAlternatives`` dict ``probability``
-        ``(T,)``, ``alternatives`` ``(T, 3, 3)``, ``alternative_probability``
-        ``(T, 3)`` with ``return_alternatives``. ``tracker_options``:
-        ``noise``, ``noise_floor`` (m/s; 0 follows the exact zero set on
-        noiseless data), ``ambiguity_ratio``, ``switch_penalty``,
-        ``edge_radius``, ``settle_time``, ``lookback``, ``lead``, ``max_jump``,
-        ``pause_fraction``, ``outlier``."""
         ...
     def count_within(self, twists: _ArrayLike, *, eps: float | None = None) -> npt.NDArray[np.int64]: ...
 

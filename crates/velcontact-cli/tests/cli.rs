@@ -569,18 +569,23 @@ fn package_paths_come_from_package_dir_and_the_config() {
             1,
         );
     std::fs::write(dir.join("arm.urdf"), &urdf).unwrap();
-    let run = |extra: &[&str]| {
-        bin()
-            .arg("localize")
+    // The command with `extra` arguments, and `AMENT_PREFIX_PATH` if given
+    // (no package path from the environment otherwise).
+    let run_with = |extra: &[&str], ament: Option<String>| {
+        let mut cmd = bin();
+        cmd.arg("localize")
             .arg(example("arm.mcap"))
             .args(["--link", "fore", "--contact-topic", "/contact"])
             .args(extra)
             .env_remove("ROS_PACKAGE_PATH")
             .env_remove("VELCONTACT_PACKAGE_PATH")
-            .env_remove("AMENT_PREFIX_PATH")
-            .output()
-            .unwrap()
+            .env_remove("AMENT_PREFIX_PATH");
+        if let Some(a) = ament {
+            cmd.env("AMENT_PREFIX_PATH", a);
+        }
+        cmd.output().unwrap()
     };
+    let run = |extra: &[&str]| run_with(extra, None);
     let urdf_arg = dir.join("arm.urdf");
     let u = urdf_arg.to_str().unwrap();
     let out = run(&["--urdf", u]);
@@ -611,18 +616,10 @@ fn package_paths_come_from_package_dir_and_the_config() {
         String::from_utf8_lossy(&out.stderr)
     );
     // ROS 2's install prefixes: `<prefix>/share/<package>`.
-    let out = bin()
-        .arg("localize")
-        .arg(example("arm.mcap"))
-        .args(["--link", "fore", "--contact-topic", "/contact", "--urdf", u])
-        .env_remove("ROS_PACKAGE_PATH")
-        .env_remove("VELCONTACT_PACKAGE_PATH")
-        .env(
-            "AMENT_PREFIX_PATH",
-            format!("/nonexistent:{}", dir.display()),
-        )
-        .output()
-        .unwrap();
+    let out = run_with(
+        &["--urdf", u],
+        Some(format!("/nonexistent:{}", dir.display())),
+    );
     assert!(
         out.status.success(),
         "{}",
