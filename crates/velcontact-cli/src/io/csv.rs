@@ -13,7 +13,8 @@ pub const CSV_HEADER: &str =
     "t,link,in_contact,x,y,z,wx,wy,wz,n_candidates,flag,p,alt_x,alt_y,alt_z,alt_p";
 
 /// Writes one CSV row (no allocation: numbers are formatted into a stack
-/// buffer, with the same text as `{:.9}`, and written at once).
+/// buffer, with the text of `{:.9}` (a value that rounds to zero without
+/// its sign), and written at once).
 pub fn write_csv_row(w: &mut impl Write, link: &str, r: &Row) -> std::io::Result<()> {
     let mut l = Line::default();
     let secs = r.t_ns.div_euclid(1_000_000_000);
@@ -102,6 +103,16 @@ mod tests {
 
     #[test]
     fn csv_rows_match_the_standard_formatting() {
+        // `{:.9}`, but a value that rounds to zero without a sign (see
+        // `fixed`).
+        let f9 = |v: f64| {
+            let s = format!("{v:.9}");
+            if s == "-0.000000000" {
+                "0.000000000".to_string()
+            } else {
+                s
+            }
+        };
         for (t_ns, local, flag) in [
             (
                 1_700_000_000_123_456_789i64,
@@ -136,7 +147,7 @@ mod tests {
             );
             for v in [r.local, r.world] {
                 match v {
-                    Some(v) => want += &format!(",{:.9},{:.9},{:.9}", v.x, v.y, v.z),
+                    Some(v) => want += &format!(",{},{},{}", f9(v.x), f9(v.y), f9(v.z)),
                     None => want += ",nan,nan,nan",
                 }
             }
@@ -144,8 +155,12 @@ mod tests {
             match r.alternative {
                 Some((a, p)) => {
                     want += &format!(
-                        ",{:.9},{:.9},{:.9},{:.9},{:.9}\n",
-                        r.probability, a.x, a.y, a.z, p
+                        ",{},{},{},{},{}\n",
+                        f9(r.probability),
+                        f9(a.x),
+                        f9(a.y),
+                        f9(a.z),
+                        f9(p)
                     )
                 }
                 None => want += ",nan,nan,nan,nan,nan\n",
