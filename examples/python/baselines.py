@@ -11,21 +11,9 @@ Run after ``scripts/setup.sh``: ``.venv/bin/python examples/python/baselines.py`
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import velcontact as vc
-
-
-def example_robot_data() -> Path:
-    """The ``robots`` folder that ``pip install example-robot-data`` writes."""
-    for entry in sys.path:
-        d = Path(entry) / "cmeel.prefix" / "share" / "example-robot-data" / "robots"
-        if d.is_dir():
-            return d
-    raise SystemExit("example-robot-data is not installed: pip install example-robot-data")
-
+from robot_data import example_robot_data
 
 model = vc.RobotModel.from_urdf(example_robot_data() / "panda_description" / "urdf" / "panda.urdf")
 link = "panda_link6"

@@ -12,21 +12,9 @@ Run after ``scripts/setup.sh``: ``.venv/bin/python examples/python/panda_contact
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import velcontact as vc
-
-
-def example_robot_data() -> Path:
-    """The ``robots`` folder that ``pip install example-robot-data`` writes."""
-    for entry in sys.path:
-        d = Path(entry) / "cmeel.prefix" / "share" / "example-robot-data" / "robots"
-        if d.is_dir():
-            return d
-    raise SystemExit("example-robot-data is not installed: pip install example-robot-data")
-
+from robot_data import example_robot_data
 
 urdf = example_robot_data() / "panda_description" / "urdf" / "panda.urdf"
 # Its meshes are package://example-robot-data/... paths: found in the

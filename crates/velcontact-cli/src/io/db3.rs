@@ -95,6 +95,14 @@ pub fn scan_db3(
         }
     }
     let mut s = ScanState::new(name, topics);
+    // A message that cannot be handed on: counted, and its reason noted.
+    let skip = |s: &mut ScanState<'_, '_>, topic: Option<&str>, why: String| {
+        s.index += 1;
+        let on = topic.map(|t| format!("topic {t}, ")).unwrap_or_default();
+        s.out
+            .skipped
+            .push(format!("{name}: {on}message {}: {why}", s.index));
+    };
     let mut stmt = db
         .prepare("SELECT topic_id, timestamp, data FROM messages ORDER BY timestamp, id")
         .map_err(not_a_bag)?;
@@ -118,10 +126,7 @@ pub fn scan_db3(
         let (topic_id, stamp): (i64, i64) = match (row.get(0), row.get(1)) {
             (Ok(a), Ok(b)) => (a, b),
             (Err(e), _) | (_, Err(e)) => {
-                s.index += 1;
-                s.out
-                    .skipped
-                    .push(format!("{name}: message {}: unreadable row: {e}", s.index));
+                skip(&mut s, None, format!("unreadable row: {e}"));
                 continue;
             }
         };
@@ -135,11 +140,8 @@ pub fn scan_db3(
         let data = match row.get_ref(2).map(|v| v.as_blob()) {
             Ok(Ok(b)) => b,
             _ => {
-                s.index += 1;
-                s.out.skipped.push(format!(
-                    "{name}: topic {}, message {}: its data is not a blob",
-                    channels[cid as usize].topic, s.index
-                ));
+                let topic = Some(channels[cid as usize].topic.as_str());
+                skip(&mut s, topic, "its data is not a blob".into());
                 continue;
             }
         };
@@ -150,11 +152,8 @@ pub fn scan_db3(
                 match zstd::stream::copy_decode(data, &mut inflated) {
                     Ok(()) => &inflated[..],
                     Err(e) => {
-                        s.index += 1;
-                        s.out.skipped.push(format!(
-                            "{name}: topic {}, message {}: does not decompress (zstd): {e}",
-                            channels[cid as usize].topic, s.index
-                        ));
+                        let topic = Some(channels[cid as usize].topic.as_str());
+                        skip(&mut s, topic, format!("does not decompress (zstd): {e}"));
                         continue;
                     }
                 }

@@ -501,14 +501,23 @@ pub struct StepCandidates<'a> {
 }
 
 impl<'a> StepCandidates<'a> {
+    /// The exact zero set's points, or the candidate samples' indices and
+    /// their normal velocities; all empty outside contact.
+    fn parts(&self) -> (&'a [Vector3<f64>], &'a [u32], &'a [f64]) {
+        let c = self.cands;
+        if !self.active {
+            (&[], &[], &[])
+        } else if !c.zero_set.points.is_empty() {
+            (&c.zero_set.points, &[], &[])
+        } else {
+            (&[], &c.indices, &c.normal_velocity)
+        }
+    }
+
     /// The candidate points (link frame, m): the exact zero set's points, or
     /// the candidate samples; none outside contact.
     pub fn points(&self) -> impl Iterator<Item = Vector3<f64>> + 'a {
-        let (c, surface) = (self.cands, self.surface);
-        let exact = self.active && !c.zero_set.points.is_empty();
-        let sampled = self.active && !exact;
-        let zs: &'a [Vector3<f64>] = if exact { &c.zero_set.points } else { &[] };
-        let idx: &'a [u32] = if sampled { &c.indices } else { &[] };
+        let ((zs, idx, _), surface) = (self.parts(), self.surface);
         zs.iter()
             .copied()
             .chain(idx.iter().map(move |&i| surface.points()[i as usize]))
@@ -518,12 +527,8 @@ impl<'a> StepCandidates<'a> {
     /// in the same order: 0 on the exact zero set, the sample's own within
     /// the threshold for sampled candidates.
     pub fn normal_velocity(&self) -> impl Iterator<Item = f64> + 'a {
-        let c = self.cands;
-        let exact = self.active && !c.zero_set.points.is_empty();
-        let sampled = self.active && !exact;
-        let zeros = if exact { c.zero_set.points.len() } else { 0 };
-        let nv: &'a [f64] = if sampled { &c.normal_velocity } else { &[] };
-        std::iter::repeat_n(0.0, zeros).chain(nv.iter().copied())
+        let (zs, _, nv) = self.parts();
+        std::iter::repeat_n(0.0, zs.len()).chain(nv.iter().copied())
     }
 }
 

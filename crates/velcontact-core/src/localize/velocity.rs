@@ -225,15 +225,16 @@ impl VelocityLocalizer {
         twist_cov: Option<&Matrix6<f64>>,
         out: &mut Candidates,
     ) -> Result<()> {
-        self.candidates_passes(twist, twist_before, twist_cov, out)?;
+        self.candidates_unclustered_into(twist, twist_before, twist_cov, out)?;
         self.cluster_pass(out);
         Ok(())
     }
 
-    /// Every pass of [`VelocityLocalizer::candidates_into`] but the
-    /// clustering.
-    #[inline]
-    fn candidates_passes(
+    /// [`VelocityLocalizer::candidates_into`] without its last pass, the
+    /// clustering: `out.clusters` is left empty, for a caller that reads
+    /// only the candidates (the indices, the zero set) or clusters later
+    /// with [`VelocityLocalizer::cluster`], which gives the same clusters.
+    pub fn candidates_unclustered_into(
         &self,
         twist: &Twist,
         twist_before: Option<&Twist>,
@@ -526,20 +527,6 @@ impl VelocityLocalizer {
             );
             out.indices = idx;
         }
-    }
-
-    /// [`VelocityLocalizer::candidates_into`] without its last pass, the
-    /// clustering: `out.clusters` is left empty, for a caller that reads
-    /// only the candidates (the indices, the zero set) or clusters later
-    /// with [`VelocityLocalizer::cluster`], which gives the same clusters.
-    pub fn candidates_unclustered_into(
-        &self,
-        twist: &Twist,
-        twist_before: Option<&Twist>,
-        twist_cov: Option<&Matrix6<f64>>,
-        out: &mut Candidates,
-    ) -> Result<()> {
-        self.candidates_passes(twist, twist_before, twist_cov, out)
     }
 
     /// Fills `out.clusters` for candidates from

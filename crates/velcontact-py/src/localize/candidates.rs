@@ -1,6 +1,7 @@
 //! `velcontact.Candidates` and `velcontact.Cluster`: one step's candidates,
 //! with the arrays and clusters users read.
 
+use std::borrow::Cow;
 use std::sync::{Arc, OnceLock};
 
 use nalgebra::Vector3;
@@ -109,17 +110,21 @@ impl Candidates {
     }
 
     /// The candidate samples' points or normals.
-    fn sample_vectors(&self, normals: bool) -> Vec<Vector3<f64>> {
+    fn sample_vectors(&self, normals: bool) -> Cow<'_, [Vector3<f64>]> {
         match &self.samples {
-            Samples::Copied { points, normals: n } => if normals { n } else { points }.clone(),
+            Samples::Copied { points, normals: n } => {
+                Cow::Borrowed(if normals { n } else { points })
+            }
             Samples::Surface(localizer) => {
                 let s = localizer.surface();
                 let from = if normals { s.normals() } else { s.points() };
-                self.inner
-                    .indices
-                    .iter()
-                    .map(|&i| from[i as usize])
-                    .collect()
+                Cow::Owned(
+                    self.inner
+                        .indices
+                        .iter()
+                        .map(|&i| from[i as usize])
+                        .collect(),
+                )
             }
         }
     }
@@ -130,12 +135,12 @@ impl Candidates {
     /// ``(n, 3)`` candidate sample points (link frame).
     #[getter]
     fn points<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        vec3s(py, self.sample_vectors(false).into_iter())
+        vec3s(py, self.sample_vectors(false).iter().copied())
     }
     /// ``(n, 3)`` their normals.
     #[getter]
     fn normals<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        vec3s(py, self.sample_vectors(true).into_iter())
+        vec3s(py, self.sample_vectors(true).iter().copied())
     }
     /// ``(n,)`` their sample indices.
     #[getter]
