@@ -236,3 +236,49 @@ fn filter_steps_allocate_nothing_once_grown() {
         "allocations in steady filter steps (warm-up made {warm})"
     );
 }
+
+#[test]
+fn contact_estimator_step_allocates_nothing_after_warm_up() {
+    use velcontact_core::estimator::{ContactEstimator, Detection, EstimatorOptions, StepInput};
+    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let urdf = r#"<robot name="arm"><link name="base"/>
+      <link name="a"><inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>
+        <collision><origin xyz="0 0 0.1"/><geometry><box size="0.05 0.05 0.2"/></geometry></collision></link>
+      <link name="b"><inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>
+        <collision><origin xyz="0 0 0.1"/><geometry><cylinder radius="0.03" length="0.2"/></geometry></collision></link>
+      <joint name="j1" type="revolute"><parent link="base"/><child link="a"/><axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+      <joint name="j2" type="revolute"><parent link="a"/><child link="b"/><origin xyz="0 0 0.2"/><axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+    </robot>"#;
+    let model = Model::from_urdf_str(urdf, &LoadOptions::default()).unwrap();
+    let opts = EstimatorOptions {
+        detect: Detection::Effort,
+        calibration_time: 0.01,
+        ..Default::default()
+    };
+    let mut est = ContactEstimator::new(&model, None, opts).unwrap();
+    let q = [0.3, 0.4];
+    let qd = [0.5, -0.2];
+    let mut tau = [0.0, 0.0];
+    let mut run = |est: &mut ContactEstimator, k0: usize, n: usize| {
+        for k in k0..k0 + n {
+            // Calibration, then an external torque that opens a contact,
+            // then release: every branch of the step.
+            let ext = if (40..140).contains(&(k % 200)) {
+                2.0
+            } else {
+                0.0
+            };
+            tau[1] = -ext;
+            let input = StepInput::new(k as f64 * 1e-3, &q, &qd).with_tau(&tau);
+            std::hint::black_box(est.step(&input).unwrap());
+        }
+    };
+    run(&mut est, 0, 400);
+    let before = allocs();
+    run(&mut est, 400, 400);
+    assert_eq!(
+        allocs() - before,
+        0,
+        "allocations in ContactEstimator::step"
+    );
+}

@@ -68,6 +68,7 @@ mod simd;
 
 pub mod dynamics;
 pub mod error;
+pub mod estimator;
 pub mod filter;
 pub mod geometry;
 pub mod kinematics;

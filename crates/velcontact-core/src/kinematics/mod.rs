@@ -23,6 +23,8 @@ mod loops;
 pub use batch::{link_jacobians_batch, link_poses_batch, link_twists_batch};
 pub use data::Data;
 pub use fk::forward_kinematics;
+pub(crate) use fk::forward_kinematics_unchecked;
+pub(crate) use jacobian::fill_jacobian;
 pub use jacobian::{
     ReferenceFrame, compute_link_jacobian, link_point_jacobian, link_twist, link_twist_in,
 };

@@ -1,0 +1,681 @@
+//! [`ContactEstimator`]: the model, the links' surfaces, and one step.
+
+use nalgebra::{Matrix6, Matrix6xX, Vector3, Vector6};
+
+use super::belief::Belief;
+use super::detect::Detector;
+use super::evidence::{TorqueFit, ln_normal_cdf, robust_ln};
+use super::options::{Detection, EstimatorOptions};
+use super::types::{
+    ContactEstimate, EstimateAlternative, EstimateFlag, MAX_ESTIMATE_ALTERNATIVES, StepInput,
+};
+use crate::dynamics::MomentumObserver;
+use crate::geometry::{SamplingOptions, Surface};
+use crate::kinematics::{Data, ReferenceFrame};
+use crate::model::{LinkId, Model};
+use crate::spatial::{Twist, transform_twist_inverse};
+use crate::{Error, Result};
+
+/// The torque density's outlier level (nats below a perfect fit): a
+/// residual beyond five standard deviations is as likely as any other.
+const TORQUE_FLOOR: f64 = -12.5;
+
+/// A link whose best wrench leaves this whitened squared residual is at
+/// the torque density's floor to within `e^-10` of it at every sample.
+const TORQUE_SKIP: f64 = -2.0 * TORQUE_FLOOR + 20.0;
+
+/// Which links may be touched, where, and how hard, one control tick at a
+/// time (see the [module docs](super)).
+#[derive(Clone, Debug)]
+pub struct ContactEstimator {
+    model: Model,
+    opts: EstimatorOptions,
+    links: Vec<LinkId>,
+    surfaces: Vec<Surface>,
+    /// Start of each link's face samples in the concatenated arrays, and
+    /// the total at the end.
+    starts: Vec<usize>,
+    /// Concatenated face samples (link frames), their normals and rows.
+    points: Vec<Vector3<f64>>,
+    normals: Vec<Vector3<f64>>,
+    /// Face-only neighbour lists per link (CSR, local indices).
+    neighbors: Vec<(Vec<u32>, Vec<u32>)>,
+    /// `support[k * nv + j]`: joint `j` lies between link `k` and the root.
+    support: Vec<bool>,
+    data: Data,
+    observer: Option<MomentumObserver>,
+    detector: Detector,
+    ws: Workspace,
+    /// Slot 0: the robot-level contact; slot `1 + k`: link `k`'s own flag.
+    slots: Vec<Belief>,
+    out: Vec<ContactEstimate>,
+    last_t: Option<f64>,
+}
+
+/// Per-step scratch, sized at construction.
+#[derive(Clone, Debug)]
+struct Workspace {
+    jac: Vec<Matrix6xX<f64>>,
+    twists: Vec<Twist>,
+    vmax: Vec<f64>,
+    poses: Vec<nalgebra::Isometry3<f64>>,
+    /// The observer's residual less its calibrated offset (N m).
+    residual: Vec<f64>,
+    /// A slot's target torque (the residual less the other slots' share).
+    target: Vec<f64>,
+    fits: Vec<TorqueFit>,
+    /// Whitened squared torque beyond each link's support.
+    beyond: Vec<f64>,
+    /// Per link, the smallest whitened squared residual of any wrench.
+    wrench_floor: Vec<f64>,
+    /// Twist history for eq. 9: times, and `links` twists per time.
+    hist_t: std::collections::VecDeque<f64>,
+    hist_v: std::collections::VecDeque<Twist>,
+    flags: Vec<bool>,
+}
+
+impl ContactEstimator {
+    /// An estimator over `links` (default: every link with collision
+    /// geometry that moves with a joint), each sampled at the default
+    /// spacing.
+    pub fn new(model: &Model, links: Option<&[LinkId]>, opts: EstimatorOptions) -> Result<Self> {
+        let ids: Vec<LinkId> = match links {
+            Some(l) => l.to_vec(),
+            None => Self::default_links(model),
+        };
+        let mut surfaces = Vec::with_capacity(ids.len());
+        for &l in &ids {
+            surfaces.push(Surface::from_link(model, l, &SamplingOptions::default())?);
+        }
+        Self::with_surfaces(model, ids.into_iter().zip(surfaces).collect(), opts)
+    }
+
+    /// Every link with collision geometry on a body a joint moves (links
+    /// fixed to a fixed base can neither move nor load a joint).
+    pub fn default_links(model: &Model) -> Vec<LinkId> {
+        model
+            .links()
+            .iter()
+            .enumerate()
+            .filter(|(_, l)| !l.collisions.is_empty() && (l.body != 0 || model.is_floating_base()))
+            .map(|(i, _)| LinkId(i))
+            .collect()
+    }
+
+    /// An estimator over the given link surfaces (link frames).
+    pub fn with_surfaces(
+        model: &Model,
+        links: Vec<(LinkId, Surface)>,
+        opts: EstimatorOptions,
+    ) -> Result<Self> {
+        opts.validate()?;
+        if links.is_empty() {
+            return Err(Error::invalid(
+                "links",
+                "at least one link with collision geometry",
+                "none",
+            ));
+        }
+        let nv = model.nv();
+        if opts.detect == Detection::Effort && model.is_floating_base() {
+            return Err(Error::invalid(
+                "detect",
+                "flags or always for a floating base (effort detection needs the \
+                 fixed-base momentum observer)",
+                "effort",
+            ));
+        }
+        let mut ids = Vec::with_capacity(links.len());
+        let mut surfaces = Vec::with_capacity(links.len());
+        let (mut starts, mut points, mut normals, mut neighbors) =
+            (vec![0usize], Vec::new(), Vec::new(), Vec::new());
+        for (l, s) in links {
+            if l.index() >= model.links().len() {
+                return Err(Error::invalid("links", "links of the model", l.index()));
+            }
+            if ids.contains(&l) {
+                return Err(Error::invalid(
+                    "links",
+                    "each link once",
+                    &model.link(l).name,
+                ));
+            }
+            let nf = s.num_faces();
+            if nf == 0 {
+                return Err(Error::invalid(
+                    "links",
+                    "links whose surfaces have face samples",
+                    format!("none on {}", model.link(l).name),
+                ));
+            }
+            points.extend_from_slice(&s.points()[..nf]);
+            normals.extend_from_slice(&s.normals()[..nf]);
+            let (off, list) = s.neighbors();
+            let (mut o2, mut l2) = (vec![0u32], Vec::new());
+            for i in 0..nf {
+                for &j in &list[off[i] as usize..off[i + 1] as usize] {
+                    if (j as usize) < nf && j as usize != i {
+                        l2.push(j);
+                    }
+                }
+                o2.push(l2.len() as u32);
+            }
+            neighbors.push((o2, l2));
+            starts.push(points.len());
+            ids.push(l);
+            surfaces.push(s);
+        }
+        let mut data = Data::new(model);
+        // The support: a joint's column of a link's Jacobian is nonzero at
+        // every configuration exactly when the joint moves the link.
+        let q0 = vec![0.0; model.nq()];
+        crate::kinematics::forward_kinematics(model, &mut data, &q0, None)?;
+        let mut support = vec![false; ids.len() * nv];
+        for (k, &l) in ids.iter().enumerate() {
+            crate::kinematics::fill_jacobian(model, &mut data, l, ReferenceFrame::Local);
+            for j in 0..nv {
+                support[k * nv + j] = data.jacobian.column(j).amax() > 0.0;
+            }
+        }
+        let observer = if model.is_floating_base() {
+            None
+        } else {
+            Some(MomentumObserver::new(model, opts.observer_gain)?)
+        };
+        let nl = ids.len();
+        let total = points.len();
+        let mut slots = vec![Belief::new(0..nl, 0..total, nv)];
+        for k in 0..nl {
+            slots.push(Belief::new(k..k + 1, starts[k]..starts[k + 1], nv));
+        }
+        let ws = Workspace {
+            jac: vec![Matrix6xX::zeros(nv); nl],
+            twists: vec![Twist::zero(); nl],
+            vmax: vec![0.0; nl],
+            poses: vec![nalgebra::Isometry3::identity(); nl],
+            residual: vec![0.0; nv],
+            target: vec![0.0; nv],
+            fits: vec![TorqueFit::default(); nl],
+            beyond: vec![0.0; nl],
+            wrench_floor: vec![0.0; nl],
+            hist_t: Default::default(),
+            hist_v: Default::default(),
+            flags: vec![false; nl + 1],
+        };
+        Ok(Self {
+            detector: Detector::new(nv, &opts)?,
+            model: model.clone(),
+            opts,
+            links: ids,
+            surfaces,
+            starts,
+            points,
+            normals,
+            neighbors,
+            support,
+            data,
+            observer,
+            ws,
+            slots,
+            out: Vec::with_capacity(nl + 1),
+            last_t: None,
+        })
+    }
+
+    /// The links, in the order of per-link flags.
+    pub fn links(&self) -> &[LinkId] {
+        &self.links
+    }
+
+    /// The link surfaces, in [`ContactEstimator::links`] order.
+    pub fn surfaces(&self) -> &[Surface] {
+        &self.surfaces
+    }
+
+    /// The options.
+    pub fn options(&self) -> &EstimatorOptions {
+        &self.opts
+    }
+
+    /// The model.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// The robot-level contact's log-weights (unnormalized log posterior),
+    /// one per face sample of every link, in [`ContactEstimator::links`]
+    /// order: link `k`'s are `log_weights()[sample_range(k)]`, at
+    /// `surfaces()[k].points()[..num_faces]`. Stale outside contact.
+    pub fn log_weights(&self) -> &[f64] {
+        &self.slots[0].lw
+    }
+
+    /// The range of link `k`'s samples in [`ContactEstimator::log_weights`].
+    pub fn sample_range(&self, k: usize) -> std::ops::Range<usize> {
+        self.starts[k]..self.starts[k + 1]
+    }
+
+    /// Whether the torque band of effort detection is calibrated.
+    pub fn calibrated(&self) -> bool {
+        self.detector.calibrated()
+    }
+
+    /// Forgets every contact, the observer and the calibration.
+    pub fn reset(&mut self) {
+        if let Some(o) = &mut self.observer {
+            o.reset();
+        }
+        self.detector.reset();
+        for s in &mut self.slots {
+            s.active = false;
+            s.last = None;
+            s.explained.fill(0.0);
+        }
+        self.ws.hist_t.clear();
+        self.ws.hist_v.clear();
+        self.out.clear();
+        self.last_t = None;
+    }
+
+    /// One control tick: the contacts at `input.t`, robot-level first, then
+    /// per-link flagged ones in link order; an ended contact reports once
+    /// more with [`EstimateFlag::Lost`]. Allocation-free after the first
+    /// steps.
+    pub fn step(&mut self, input: &StepInput<'_>) -> Result<&[ContactEstimate]> {
+        self.check(input)?;
+        let dt = self
+            .last_t
+            .map_or(self.opts.correlation_time, |t0| input.t - t0);
+        self.kinematics(input);
+        let have_tau = self.torques(input)?;
+        // The robot-level flag and the per-link ones.
+        let nl = self.links.len();
+        let mut per_link = false;
+        let robot_flag = match input.in_contact {
+            None => None,
+            Some(f) if f.len() == 1 => Some(f[0]),
+            Some(f) => {
+                per_link = true;
+                Some(f.iter().any(|&x| x))
+            }
+        };
+        let on = self.detector.update(
+            &self.opts,
+            input.t,
+            have_tau.then_some(&self.ws.residual[..]),
+            robot_flag,
+        )?;
+        self.ws.flags[0] = on && !(per_link && self.opts.detect == Detection::Flags);
+        for k in 0..nl {
+            self.ws.flags[1 + k] = per_link
+                && self.opts.detect == Detection::Flags
+                && input.in_contact.is_some_and(|f| f[k]);
+        }
+        self.out.clear();
+        let w = (dt / self.opts.correlation_time).min(1.0);
+        for s in 0..self.slots.len() {
+            let active = self.ws.flags[s];
+            if !active {
+                let slot = &mut self.slots[s];
+                if slot.active {
+                    slot.active = false;
+                    slot.explained.fill(0.0);
+                    if let Some(mut last) = slot.last.take() {
+                        last.flag = EstimateFlag::Lost;
+                        self.out.push(last);
+                    }
+                }
+                continue;
+            }
+            if !self.slots[s].active {
+                self.start(s, input.t);
+            }
+            self.update(s, input.t, dt, w, have_tau);
+            let est = self.summarize(s, have_tau);
+            self.slots[s].last = Some(est);
+            self.out.push(est);
+        }
+        self.remember(input.t);
+        self.last_t = Some(input.t);
+        Ok(&self.out)
+    }
+
+    /// Steps through a whole series; one vector of contacts per step.
+    pub fn run<'a>(
+        &mut self,
+        inputs: impl IntoIterator<Item = StepInput<'a>>,
+    ) -> Result<Vec<Vec<ContactEstimate>>> {
+        inputs
+            .into_iter()
+            .map(|i| self.step(&i).map(|e| e.to_vec()))
+            .collect()
+    }
+
+    fn check(&self, input: &StepInput<'_>) -> Result<()> {
+        self.model.check_q("q", input.q)?;
+        crate::error::check_len("qd", input.qd, self.model.nv())?;
+        crate::error::check_finite("qd", input.qd)?;
+        if let Some(tau) = input.tau {
+            crate::error::check_len("tau", tau, self.model.nv())?;
+            crate::error::check_finite("tau", tau)?;
+        }
+        if !input.t.is_finite() || self.last_t.is_some_and(|t0| input.t <= t0) {
+            return Err(Error::invalid(
+                "t",
+                format!("a time after {}", self.last_t.unwrap_or(f64::NEG_INFINITY)),
+                input.t,
+            ));
+        }
+        if let Some(f) = input.in_contact {
+            let nl = self.links.len();
+            if f.len() != 1 && f.len() != nl {
+                return Err(Error::dim(
+                    "in_contact",
+                    format!("1 flag for the robot or {nl}, one per estimator link"),
+                    f.len(),
+                ));
+            }
+        }
+        if input.base_twist.is_some() && !self.model.is_floating_base() {
+            return Err(Error::invalid(
+                "base_twist",
+                "None for a fixed-base model",
+                "a twist",
+            ));
+        }
+        Ok(())
+    }
+
+    /// Forward kinematics, every link's LOCAL Jacobian and body twist.
+    fn kinematics(&mut self, input: &StepInput<'_>) {
+        crate::kinematics::forward_kinematics_unchecked(
+            &self.model,
+            &mut self.data,
+            input.q,
+            input.base_pose.as_ref(),
+        );
+        let qd = nalgebra::DVectorView::from_slice(input.qd, input.qd.len());
+        for (k, &l) in self.links.iter().enumerate() {
+            crate::kinematics::fill_jacobian(&self.model, &mut self.data, l, ReferenceFrame::Local);
+            self.ws.jac[k].copy_from(&self.data.jacobian);
+            let jv: Vector6<f64> = &self.data.jacobian * qd;
+            let mut t = Twist::from_vector(&jv);
+            if let Some(vb) = &input.base_twist {
+                let h_bl = self.data.link_pose_in_base(&self.model, l);
+                t = t + transform_twist_inverse(&h_bl, vb);
+            }
+            self.ws.twists[k] = t;
+            self.ws.vmax[k] = t.linear.norm() + t.angular.norm() * self.surfaces[k].radius();
+            self.ws.poses[k] = self.data.link_pose(&self.model, l);
+        }
+    }
+
+    /// The observer's residual less its offset, when torques are given.
+    fn torques(&mut self, input: &StepInput<'_>) -> Result<bool> {
+        let (Some(tau), Some(obs)) = (input.tau, self.observer.as_mut()) else {
+            return Ok(false);
+        };
+        let r = obs.update(&self.model, input.t, input.q, input.qd, tau)?;
+        let off = self.detector.offset();
+        for j in 0..r.len() {
+            self.ws.residual[j] = r[j] - off[j];
+        }
+        Ok(true)
+    }
+
+    fn remember(&mut self, t: f64) {
+        let ws = &mut self.ws;
+        ws.hist_t.push_back(t);
+        ws.hist_v.extend(ws.twists.iter().copied());
+        // Keep the newest entry at or before t - lookback, and all after.
+        while ws.hist_t.len() >= 2 && ws.hist_t[1] <= t - self.opts.lookback {
+            ws.hist_t.pop_front();
+            for _ in 0..ws.twists.len() {
+                ws.hist_v.pop_front();
+            }
+        }
+    }
+
+    fn start(&mut self, s: usize, t: f64) {
+        let slot = &mut self.slots[s];
+        slot.active = true;
+        slot.onset = t;
+        slot.last = None;
+        slot.lw.fill(0.0);
+        slot.reach.fill(0.0);
+        slot.approach_pending = self.opts.evidence.velocity && !self.ws.hist_t.is_empty();
+        let nl = self.links.len();
+        for (i, k) in slot.links.clone().enumerate() {
+            // The oldest twist kept: the one at or before t - lookback.
+            slot.before[i] = if self.ws.hist_t.is_empty() {
+                Twist::zero()
+            } else {
+                self.ws.hist_v[k.min(nl - 1)]
+            };
+        }
+    }
+
+    /// Adds the step's evidence to slot `s` and lets its contact slide.
+    fn update(&mut self, s: usize, t: f64, dt: f64, w: f64, have_tau: bool) {
+        let opts = &self.opts;
+        let nv = self.model.nv();
+        let use_tau = have_tau && (opts.evidence.torque || opts.evidence.support);
+        if use_tau {
+            // The slot's torque: the residual less the other slots' share.
+            self.ws.target.copy_from_slice(&self.ws.residual);
+            for (o, other) in self.slots.iter().enumerate() {
+                if o != s && other.active {
+                    for j in 0..nv {
+                        self.ws.target[j] -= other.explained[j];
+                    }
+                }
+            }
+            let norm = self.ws.target.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let rel = opts.torque_relative * norm / (nv.max(1) as f64).sqrt();
+            let sigma = &self.detector.sigma;
+            for k in self.slots[s].links.clone() {
+                let (mut sv, mut g) = (Vector6::zeros(), Matrix6::zeros());
+                let (mut t2, mut beyond) = (0.0, 0.0);
+                let jac = &self.ws.jac[k];
+                for j in 0..nv {
+                    let sj = sigma[j].hypot(rel);
+                    let tw = self.ws.target[j] / sj;
+                    if !self.support[k * nv + j] {
+                        beyond += tw * tw;
+                        continue;
+                    }
+                    t2 += tw * tw;
+                    let col: Vector6<f64> = jac.column(j) / sj;
+                    sv += col * tw;
+                    g += col * col.transpose();
+                }
+                self.ws.fits[k] = TorqueFit { s: sv, g, t2 };
+                self.ws.beyond[k] = beyond;
+                // The best any wrench on the link can do, a lower bound on
+                // every point force's residual: t2 - s^T G^-1 s.
+                let reg = g + Matrix6::identity() * (1e-9 * g.trace().max(1e-300));
+                self.ws.wrench_floor[k] = reg
+                    .cholesky()
+                    .map_or(0.0, |c| (t2 - sv.dot(&c.solve(&sv))).max(0.0));
+            }
+        }
+        let slot = &mut self.slots[s];
+        let decay = (-dt / opts.memory).exp();
+        let settled = t - slot.onset >= opts.settle_time;
+        let approach = settled && slot.approach_pending;
+        if approach {
+            slot.approach_pending = false;
+        }
+        let eps = opts.outlier;
+        let mu = opts.friction;
+        for (i, k) in slot.links.clone().enumerate() {
+            let (a, b) = (self.starts[k], self.starts[k + 1]);
+            let base = slot.samples.start;
+            let tw = self.ws.twists[k];
+            let vmax = self.ws.vmax[k];
+            let sig_v = opts.velocity_noise * vmax + opts.velocity_floor;
+            let ln_range = (2.0 * vmax.max(sig_v)).ln();
+            let ln_norm = -sig_v.ln() - 0.5 * (2.0 * std::f64::consts::PI).ln();
+            let before = slot.before[i];
+            let vb = before.linear.norm() + before.angular.norm() * self.surfaces[k].radius();
+            let sig_b = opts.velocity_noise * vb + opts.velocity_floor;
+            let link_ll = if use_tau && opts.evidence.support {
+                robust_ln(-0.5 * self.ws.beyond[k], eps, TORQUE_FLOOR)
+            } else {
+                0.0
+            };
+            let fit = &self.ws.fits[k];
+            // A link no wrench explains is at the torque density's floor
+            // everywhere: its samples' fits are skipped.
+            let floor_r2 = self.ws.wrench_floor[k];
+            let per_sample = use_tau && opts.evidence.torque && floor_r2 <= TORQUE_SKIP;
+            let link_ll = if use_tau && opts.evidence.torque && !per_sample {
+                link_ll + robust_ln(-0.5 * floor_r2, eps, TORQUE_FLOOR)
+            } else {
+                link_ll
+            };
+            for gi in a..b {
+                let (c, n) = (&self.points[gi], &self.normals[gi]);
+                let mut ll = link_ll;
+                if per_sample {
+                    let (r2, _) = fit.fit(c, n, mu);
+                    ll += robust_ln(-0.5 * r2, eps, TORQUE_FLOOR);
+                }
+                if opts.evidence.velocity && settled {
+                    let cn = n.dot(&tw.point_velocity(c));
+                    let z = cn / sig_v;
+                    ll += robust_ln(ln_norm - 0.5 * z * z + ln_range, eps, 0.0);
+                }
+                let li = gi - base;
+                let mut v = decay * slot.lw[li] + w * ll;
+                if approach {
+                    // Eq. 9: the point was moving into the obstacle.
+                    let cb = n.dot(&before.point_velocity(c));
+                    v += robust_ln(ln_normal_cdf(cb / sig_b), eps, 0.0);
+                }
+                slot.lw[li] = v;
+            }
+            // Sliding: at most max_slide_speed, one neighbour hop per
+            // spacing travelled.
+            slot.reach[i] += opts.max_slide_speed * dt;
+            let spacing = self.surfaces[k].spacing();
+            if slot.reach[i] >= spacing {
+                slot.reach[i] = slot.reach[i].rem_euclid(spacing);
+                let (off, list) = &self.neighbors[k];
+                slot.slide(a - base..b - base, off, list, a - base);
+            }
+        }
+    }
+
+    /// The slot's estimate: the best hypothesis, its spread, force, and
+    /// the best hypotheses elsewhere.
+    fn summarize(&mut self, s: usize, have_tau: bool) -> ContactEstimate {
+        let slot = &self.slots[s];
+        let base = slot.samples.start;
+        // The best sample per covered link.
+        let mut best = (f64::NEG_INFINITY, 0usize, 0usize);
+        for k in slot.links.clone() {
+            for gi in self.starts[k]..self.starts[k + 1] {
+                let v = slot.lw[gi - base];
+                if v > best.0 {
+                    best = (v, k, gi);
+                }
+            }
+        }
+        let (top, kb, gb) = best;
+        let pb = self.points[gb];
+        // Alternatives: the best of each other link, and the best place on
+        // this link farther than the ambiguity distance.
+        let far2 = self.opts.ambiguity_distance.powi(2);
+        let mut alts: [(f64, usize, usize); MAX_ESTIMATE_ALTERNATIVES] =
+            [(f64::NEG_INFINITY, 0, 0); MAX_ESTIMATE_ALTERNATIVES];
+        let mut push = |v: f64, k: usize, gi: usize| {
+            if v > alts[MAX_ESTIMATE_ALTERNATIVES - 1].0 {
+                let mut p = MAX_ESTIMATE_ALTERNATIVES - 1;
+                alts[p] = (v, k, gi);
+                while p > 0 && alts[p].0 > alts[p - 1].0 {
+                    alts.swap(p, p - 1);
+                    p -= 1;
+                }
+            }
+        };
+        for k in slot.links.clone() {
+            let mut lb = (f64::NEG_INFINITY, 0usize);
+            for gi in self.starts[k]..self.starts[k + 1] {
+                let v = slot.lw[gi - base];
+                if v > lb.0 && (k != kb || (self.points[gi] - pb).norm_squared() > far2) {
+                    lb = (v, gi);
+                }
+            }
+            if lb.0 > f64::NEG_INFINITY {
+                push(lb.0, k, lb.1);
+            }
+        }
+        let mut z = 1.0;
+        for a in &alts {
+            if a.0 > f64::NEG_INFINITY {
+                z += (a.0 - top).exp();
+            }
+        }
+        // The estimate: the posterior mean of the peak's neighbourhood.
+        let radius = 0.5 * self.opts.ambiguity_distance;
+        let local = self.starts[kb] - base..self.starts[kb + 1] - base;
+        let (mean, _) = slot.spread(&self.points[base..], local.clone(), &pb, radius, top);
+        let (_, cov) = slot.spread(
+            &self.points[base..],
+            local,
+            &pb,
+            self.opts.ambiguity_distance,
+            top,
+        );
+        let pose = self.ws.poses[kb];
+        let rot = pose.rotation;
+        let mut alternatives = [None; MAX_ESTIMATE_ALTERNATIVES];
+        let mut ambiguous = false;
+        for (o, a) in alts.iter().enumerate() {
+            if a.0 == f64::NEG_INFINITY {
+                continue;
+            }
+            let p = (a.0 - top).exp() / z;
+            ambiguous |= (top - a.0) < self.opts.ambiguity_ratio.ln();
+            let pt = self.points[a.2];
+            alternatives[o] = Some(EstimateAlternative {
+                link: self.links[a.1],
+                point: pt,
+                point_world: (self.ws.poses[a.1] * nalgebra::Point3::from(pt)).coords,
+                probability: p,
+            });
+        }
+        let normal = self.normals[gb];
+        let force = if have_tau && self.opts.evidence.torque {
+            let (_, f) = self.ws.fits[kb].fit(&pb, &normal, self.opts.friction);
+            // The torque this contact explains, for the other slots.
+            let nv = self.model.nv();
+            let jac = &self.ws.jac[kb];
+            let slot = &mut self.slots[s];
+            for j in 0..nv {
+                let c = jac.column(j);
+                let v = Vector3::new(c[0], c[1], c[2]);
+                let wv = Vector3::new(c[3], c[4], c[5]);
+                slot.explained[j] = (v + wv.cross(&pb)).dot(&f);
+            }
+            Some(rot * f)
+        } else {
+            None
+        };
+        let slot = &self.slots[s];
+        ContactEstimate {
+            link: self.links[kb],
+            point: mean,
+            point_world: (pose * nalgebra::Point3::from(mean)).coords,
+            normal,
+            normal_world: rot * normal,
+            covariance: cov,
+            std: cov.trace().max(0.0).sqrt(),
+            force,
+            flag: slot.flag(ambiguous),
+            probability: 1.0 / z,
+            alternatives,
+        }
+    }
+}

@@ -1,0 +1,249 @@
+//! The estimator's options: how contact is detected, which evidence
+//! isolates and localizes it, and the noise each piece of evidence assumes.
+//! Every threshold is in a physical unit (s, m, m/s, N m) or a fraction of
+//! one, so none depends on the step rate or the sample spacing.
+
+use crate::{Error, Result};
+
+/// How [`ContactEstimator`](super::ContactEstimator) decides that the robot
+/// is in contact.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Detection {
+    /// The contact flags of [`StepInput::in_contact`](super::StepInput)
+    /// (required at every step).
+    #[default]
+    Flags,
+    /// The momentum observer on the measured motor torques: contact while
+    /// some joint's external torque estimate leaves its calibrated band.
+    /// Needs a fixed base and [`StepInput::tau`](super::StepInput).
+    Effort,
+    /// Always in contact (a probe held against the world).
+    Always,
+}
+
+impl Detection {
+    /// The name the CLI and the Python bindings use.
+    pub fn name(self) -> &'static str {
+        match self {
+            Detection::Flags => "flags",
+            Detection::Effort => "effort",
+            Detection::Always => "always",
+        }
+    }
+
+    /// Parses `flags`, `effort` or `always`.
+    pub fn parse(s: &str) -> Result<Self> {
+        match s {
+            "flags" => Ok(Detection::Flags),
+            "effort" => Ok(Detection::Effort),
+            "always" => Ok(Detection::Always),
+            _ => Err(Error::invalid("detect", "one of flags, effort, always", s)),
+        }
+    }
+}
+
+/// Which evidence enters the hypotheses' weights. Each can be turned off;
+/// the torque terms need [`StepInput::tau`](super::StepInput) and a fixed
+/// base, and are skipped (not an error) at steps without torques.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Evidence {
+    /// The velocity constraint (eq. 8): a contact point has `c_n = 0`, and
+    /// was approaching at the impact (eq. 9).
+    pub velocity: bool,
+    /// Torque consistency: `tau_ext = J_c^T f` at the point, with `f` in
+    /// the friction cone about the inward normal, over the joints between
+    /// the link and the root.
+    pub torque: bool,
+    /// The residual's support: the joints beyond the link (not between it
+    /// and the root) read zero external torque.
+    pub support: bool,
+}
+
+impl Default for Evidence {
+    fn default() -> Self {
+        Self {
+            velocity: true,
+            torque: true,
+            support: true,
+        }
+    }
+}
+
+/// Options of a [`ContactEstimator`](super::ContactEstimator).
+#[derive(Clone, Debug, PartialEq)]
+pub struct EstimatorOptions {
+    /// How contact is detected. Default [`Detection::Flags`].
+    pub detect: Detection,
+    /// Which evidence is used. Default: all.
+    pub evidence: Evidence,
+    /// Friction coefficient of the cone the contact force lies in. Default
+    /// 0.5.
+    pub friction: f64,
+    /// Gain `K` (1/s) of the momentum observer: its estimate follows the
+    /// external torque with time constant `1/K`. Default 100 (10 ms).
+    pub observer_gain: f64,
+    /// Length (s) of the contact-free stretch at the start of the log over
+    /// which the observer's noise is calibrated, per joint. Default 0.2.
+    pub calibration_time: f64,
+    /// Effort detection: contact when some joint's estimate leaves its
+    /// calibrated mean by this many standard deviations. Default 6.
+    pub threshold_sigma: f64,
+    /// Effort detection thresholds (N m, one per joint) instead of the
+    /// calibrated ones. Default `None`.
+    pub effort_thresholds: Option<Vec<f64>>,
+    /// A floor (N m) on every joint's threshold and torque noise, so an
+    /// observer that reads exact zeros (simulation) still has a band.
+    /// Default 0.05.
+    pub torque_floor: f64,
+    /// Hysteresis: contact ends when every joint is back within this
+    /// fraction of its threshold for [`EstimatorOptions::release_time`].
+    /// Default 0.5.
+    pub release_fraction: f64,
+    /// How long (s) the estimate must stay inside the release band before
+    /// the contact ends. Default 0.02.
+    pub release_time: f64,
+    /// The torque model's error as a fraction of the external torque's
+    /// size (model inertias, friction, the observer's lag). Default 0.05.
+    pub torque_relative: f64,
+    /// The standard deviation of `c_n` as a fraction of the link's largest
+    /// point speed. Default 0.03.
+    pub velocity_noise: f64,
+    /// A floor (m/s) on that standard deviation. Default 1e-4.
+    pub velocity_floor: f64,
+    /// How long (s) before detection the impact may have happened: the
+    /// twist that far back is the approach tested by eq. 9. Default 0.03.
+    pub lookback: f64,
+    /// How long (s) after detection the contact is settling: the velocity
+    /// constraint is not scored yet (`c_n` at the contact is the
+    /// compression rate, which in a soft contact lasts several of its time
+    /// constants). Default 0.1.
+    pub settle_time: f64,
+    /// Correlation time (s) of the evidence: steps closer than this are
+    /// one observation, so the posterior does not depend on the step rate.
+    /// Model error is not white: at 0.01 s the Panda in MuJoCo read a 200
+    /// mm wrong point as certain from torques alone, at 0.05 s as
+    /// ambiguous. Default 0.05.
+    pub correlation_time: f64,
+    /// Memory (s): older evidence fades with this time constant, so a
+    /// contact that slides away is followed. Default 0.5.
+    pub memory: f64,
+    /// The fastest a contact slides over the link (m/s). Default 0.5.
+    pub max_slide_speed: f64,
+    /// Weight of the outlier density in each step's likelihood, so one bad
+    /// step costs a bounded amount. Default 0.05.
+    pub outlier: f64,
+    /// A runner-up whose posterior is at least the best's divided by this
+    /// makes the estimate ambiguous. Default 20.
+    pub ambiguity_ratio: f64,
+    /// Hypotheses closer than this (m) on one link are the same contact.
+    /// Default 0.03.
+    pub ambiguity_distance: f64,
+}
+
+impl Default for EstimatorOptions {
+    fn default() -> Self {
+        Self {
+            detect: Detection::Flags,
+            evidence: Evidence::default(),
+            friction: 0.5,
+            observer_gain: 100.0,
+            calibration_time: 0.2,
+            threshold_sigma: 6.0,
+            effort_thresholds: None,
+            torque_floor: 0.05,
+            release_fraction: 0.5,
+            release_time: 0.02,
+            torque_relative: 0.05,
+            velocity_noise: 0.03,
+            velocity_floor: 1e-4,
+            lookback: 0.03,
+            settle_time: 0.1,
+            correlation_time: 0.05,
+            memory: 0.5,
+            max_slide_speed: 0.5,
+            outlier: 0.05,
+            ambiguity_ratio: 20.0,
+            ambiguity_distance: 0.03,
+        }
+    }
+}
+
+impl EstimatorOptions {
+    /// Checks every option, naming the first bad one.
+    pub fn validate(&self) -> Result<()> {
+        let pos = |what: &str, x: f64| {
+            if x > 0.0 && x.is_finite() {
+                Ok(())
+            } else {
+                Err(Error::invalid(what, "a positive finite number", x))
+            }
+        };
+        let nonneg = |what: &str, x: f64| {
+            if x >= 0.0 && x.is_finite() {
+                Ok(())
+            } else {
+                Err(Error::invalid(what, "a non-negative finite number", x))
+            }
+        };
+        pos("friction", self.friction)?;
+        pos("observer_gain", self.observer_gain)?;
+        nonneg("calibration_time", self.calibration_time)?;
+        pos("threshold_sigma", self.threshold_sigma)?;
+        pos("torque_floor", self.torque_floor)?;
+        nonneg("release_time", self.release_time)?;
+        nonneg("torque_relative", self.torque_relative)?;
+        nonneg("velocity_noise", self.velocity_noise)?;
+        nonneg("velocity_floor", self.velocity_floor)?;
+        nonneg("lookback", self.lookback)?;
+        nonneg("settle_time", self.settle_time)?;
+        pos("correlation_time", self.correlation_time)?;
+        pos("memory", self.memory)?;
+        pos("max_slide_speed", self.max_slide_speed)?;
+        pos("ambiguity_distance", self.ambiguity_distance)?;
+        if !(self.velocity_noise > 0.0 || self.velocity_floor > 0.0) {
+            return Err(Error::invalid(
+                "velocity_noise",
+                "velocity_noise or velocity_floor above zero",
+                self.velocity_noise,
+            ));
+        }
+        if !(self.release_fraction > 0.0 && self.release_fraction <= 1.0) {
+            return Err(Error::invalid(
+                "release_fraction",
+                "a fraction in (0, 1]",
+                self.release_fraction,
+            ));
+        }
+        if !(self.outlier > 0.0 && self.outlier < 1.0) {
+            return Err(Error::invalid(
+                "outlier",
+                "a probability in (0, 1)",
+                self.outlier,
+            ));
+        }
+        if !(self.ambiguity_ratio >= 1.0 && self.ambiguity_ratio.is_finite()) {
+            return Err(Error::invalid(
+                "ambiguity_ratio",
+                "a finite ratio >= 1",
+                self.ambiguity_ratio,
+            ));
+        }
+        if let Some(th) = &self.effort_thresholds {
+            if let Some(x) = th.iter().find(|x| !(**x > 0.0 && x.is_finite())) {
+                return Err(Error::invalid(
+                    "effort_thresholds",
+                    "positive thresholds in N m",
+                    x,
+                ));
+            }
+        }
+        if !self.evidence.velocity && !self.evidence.torque && !self.evidence.support {
+            return Err(Error::invalid(
+                "evidence",
+                "at least one of velocity, torque, support",
+                "none",
+            ));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,320 @@
+//! The run-time contact estimator on a seven-joint arm of boxes, with
+//! motor torques made consistent with the model's dynamics (RNEA) and a
+//! known contact force, so the momentum observer sees the true external
+//! torque: detection, isolation, localization and force; the no-confident-
+//! wrong-answer property; per-link flags; bad input.
+
+use nalgebra::{DMatrix, Vector3};
+use velcontact_core::dynamics::{DynamicsData, GRAVITY, rnea};
+use velcontact_core::estimator::{
+    ContactEstimator, Detection, EstimateFlag, EstimatorOptions, Evidence, StepInput,
+};
+use velcontact_core::geometry::{SamplingOptions, Surface};
+use velcontact_core::kinematics::{Data, ReferenceFrame, forward_kinematics, link_point_jacobian};
+use velcontact_core::model::{LoadOptions, Model};
+
+const DT: f64 = 1e-3;
+
+fn arm() -> Model {
+    let mut xml = String::from(r#"<robot name="arm7"><link name="base"/>"#);
+    let axes = [
+        "0 0 1", "0 1 0", "0 0 1", "0 1 0", "0 0 1", "0 1 0", "0 0 1",
+    ];
+    let mut parent = "base".to_string();
+    for (i, ax) in axes.iter().enumerate() {
+        let name = format!("l{}", i + 1);
+        xml += &format!(
+            r#"<link name="{name}">
+              <inertial><origin xyz="0 0 0.07"/><mass value="{m}"/>
+                <inertia ixx="0.01" iyy="0.01" izz="0.004" ixy="0" ixz="0" iyz="0"/></inertial>
+              <collision><origin xyz="0 0 0.07"/><geometry><box size="0.06 0.05 0.14"/></geometry></collision>
+            </link>
+            <joint name="j{k}" type="revolute"><parent link="{parent}"/><child link="{name}"/>
+              <origin xyz="0 0 {z}"/><axis xyz="{ax}"/><limit lower="-3" upper="3" effort="100" velocity="3"/></joint>"#,
+            m = 2.0 - 0.2 * i as f64,
+            k = i + 1,
+            z = if i == 0 { 0.1 } else { 0.15 },
+        );
+        parent = name;
+    }
+    xml += "</robot>";
+    Model::from_urdf_str(&xml, &LoadOptions::default()).unwrap()
+}
+
+struct Log {
+    t: Vec<f64>,
+    q: Vec<Vec<f64>>,
+    qd: Vec<Vec<f64>>,
+    tau: Vec<Vec<f64>>,
+    /// Whether the force acts at the step.
+    on: Vec<bool>,
+    c: Vector3<f64>,
+    f_link: Vector3<f64>,
+}
+
+/// Free motion, an approach along the contact's outward normal, then a
+/// force `f` at `c` (link frame) on `link` while the arm moves through the
+/// joints that keep `c` still, then release.
+fn simulate(model: &Model, link: &str, sample: usize) -> Log {
+    let id = model.link_id(link).unwrap();
+    let s = Surface::from_link(model, id, &SamplingOptions::default()).unwrap();
+    let (c, n) = (s.points()[sample], s.normals()[sample]);
+    let f_link = -n * 12.0 + n.cross(&Vector3::new(0.3, 0.5, 0.8)).normalize() * 2.0;
+    let nv = model.nv();
+    let mut data = Data::new(model);
+    let mut dd = DynamicsData::new(model);
+    let (free, approach, contact, release) = (300, 20, 700, 100);
+    let total = free + approach + contact + release;
+    let mut q = vec![0.2, -0.5, 0.3, 1.2, -0.4, 0.9, 0.1];
+    let mut jp = nalgebra::Matrix3xX::zeros(nv);
+    let (mut qs, mut qds, mut on) = (vec![], vec![], vec![]);
+    for k in 0..total {
+        let t = k as f64 * DT;
+        forward_kinematics(model, &mut data, &q, None).unwrap();
+        link_point_jacobian(model, &mut data, id, &c, ReferenceFrame::Local, &mut jp).unwrap();
+        let j = DMatrix::from_column_slice(3, nv, jp.as_slice());
+        let svd = j.clone().svd(true, true);
+        let pinv = svd.pseudo_inverse(1e-9).unwrap();
+        let null = DMatrix::identity(nv, nv) - &pinv * &j;
+        let z = nalgebra::DVector::from_fn(nv, |i, _| {
+            (2.0 * std::f64::consts::PI * (0.4 + 0.13 * i as f64) * t + i as f64).sin()
+        });
+        let mut qd = &null * z * 0.6;
+        if (free..free + approach).contains(&k) {
+            // A smooth approach: speed sin^2 up to 0.1 m/s along n.
+            let u = std::f64::consts::PI * (k - free) as f64 / approach as f64;
+            let v = n * (0.1 * u.sin().powi(2));
+            qd += &pinv * nalgebra::DVector::from_column_slice(v.as_slice());
+        }
+        qs.push(q.clone());
+        qds.push(qd.as_slice().to_vec());
+        on.push((free + approach..free + approach + contact).contains(&k));
+        for i in 0..nv {
+            q[i] += qd[i] * DT;
+        }
+    }
+    let mut tau = Vec::with_capacity(total);
+    for k in 0..total {
+        let qdd: Vec<f64> = (0..nv)
+            .map(|i| {
+                // Backward differences, as the observer integrates.
+                let prev = if k == 0 { qds[0][i] } else { qds[k - 1][i] };
+                (qds[k][i] - prev) / DT
+            })
+            .collect();
+        let mut tm = rnea(model, &mut dd, &qs[k], &qds[k], &qdd, None, &GRAVITY)
+            .unwrap()
+            .to_vec();
+        if on[k] {
+            forward_kinematics(model, &mut data, &qs[k], None).unwrap();
+            link_point_jacobian(model, &mut data, id, &c, ReferenceFrame::Local, &mut jp).unwrap();
+            let ext = jp.transpose() * f_link;
+            for i in 0..nv {
+                tm[i] -= ext[i];
+            }
+        }
+        tau.push(tm);
+    }
+    Log {
+        t: (0..total).map(|k| k as f64 * DT).collect(),
+        q: qs,
+        qd: qds,
+        tau,
+        on,
+        c,
+        f_link,
+    }
+}
+
+fn inputs(log: &Log, torques: bool) -> Vec<StepInput<'_>> {
+    (0..log.t.len())
+        .map(|k| {
+            let s = StepInput::new(log.t[k], &log.q[k], &log.qd[k]);
+            if torques { s.with_tau(&log.tau[k]) } else { s }
+        })
+        .collect()
+}
+
+#[test]
+fn fused_evidence_finds_link_point_and_force_from_effort() {
+    let model = arm();
+    let log = simulate(&model, "l5", 150);
+    let opts = EstimatorOptions {
+        detect: Detection::Effort,
+        ..Default::default()
+    };
+    let mut est = ContactEstimator::new(&model, None, opts).unwrap();
+    let l5 = model.link_id("l5").unwrap();
+    let onset = log.on.iter().position(|&x| x).unwrap();
+    let (mut detected, mut lost) = (None, 0);
+    let (mut sustained, mut right, mut errs) = (0, 0, vec![]);
+    for (k, input) in inputs(&log, true).iter().enumerate() {
+        let out = est.step(input).unwrap();
+        if detected.is_none() && out.iter().any(|e| e.flag != EstimateFlag::Lost) {
+            detected = Some(k);
+        }
+        lost += out.iter().filter(|e| e.flag == EstimateFlag::Lost).count();
+        if log.on[k] && k > onset + 150 {
+            sustained += 1;
+            let e = out.first().expect("an estimate in sustained contact");
+            if e.link == l5 {
+                right += 1;
+                errs.push((e.point - log.c).norm());
+                let f = e.force.expect("a force with torques");
+                assert!(
+                    (f - est_rot(&model, &log.q[k], "l5") * log.f_link).norm() < 0.2 * 12.0,
+                    "force {f} at step {k}"
+                );
+            }
+            // Never a confident wrong answer.
+            if e.flag != EstimateFlag::Ambiguous {
+                assert!(
+                    e.link == l5 && (e.point - log.c).norm() < 0.02,
+                    "step {k}: {e:?}"
+                );
+            }
+        }
+    }
+    let delay = detected.unwrap() as f64 - onset as f64;
+    assert!(
+        (0.0..=10.0).contains(&delay),
+        "detected {delay} steps after the onset"
+    );
+    assert_eq!(lost, 1, "the end of the contact is reported once");
+    assert!(
+        right as f64 >= 0.99 * sustained as f64,
+        "{right} of {sustained}"
+    );
+    errs.sort_by(f64::total_cmp);
+    let median = errs[errs.len() / 2];
+    assert!(median < 0.01, "median error {median}");
+}
+
+fn est_rot(model: &Model, q: &[f64], link: &str) -> nalgebra::UnitQuaternion<f64> {
+    let mut d = Data::new(model);
+    forward_kinematics(model, &mut d, q, None).unwrap();
+    d.link_pose(model, model.link_id(link).unwrap()).rotation
+}
+
+#[test]
+fn step_by_step_equals_run() {
+    let model = arm();
+    let log = simulate(&model, "l6", 40);
+    let opts = EstimatorOptions {
+        detect: Detection::Effort,
+        ..Default::default()
+    };
+    let mut a = ContactEstimator::new(&model, None, opts.clone()).unwrap();
+    let batch = a.run(inputs(&log, true)).unwrap();
+    let mut b = ContactEstimator::new(&model, None, opts).unwrap();
+    for (k, input) in inputs(&log, true).iter().enumerate() {
+        assert_eq!(b.step(input).unwrap(), &batch[k][..], "step {k}");
+    }
+    // And again after a reset.
+    a.reset();
+    assert_eq!(a.run(inputs(&log, true)).unwrap(), batch);
+}
+
+#[test]
+fn per_link_flags_open_one_contact_per_link() {
+    let model = arm();
+    let log = simulate(&model, "l4", 100);
+    let links: Vec<_> = ["l3", "l4", "l7"]
+        .iter()
+        .map(|n| model.link_id(n).unwrap())
+        .collect();
+    let opts = EstimatorOptions {
+        evidence: Evidence {
+            velocity: true,
+            torque: false,
+            support: false,
+        },
+        ..Default::default()
+    };
+    let mut est = ContactEstimator::new(&model, Some(&links), opts).unwrap();
+    for (k, input) in inputs(&log, false).iter().enumerate() {
+        // The arm's l4 touches; l7 is (also) flagged for a while.
+        let flags = [false, log.on[k], (500..700).contains(&k)];
+        let out = est.step(&input.with_contact(&flags)).unwrap();
+        let open = flags.iter().filter(|&&f| f).count();
+        let live = out.iter().filter(|e| e.flag != EstimateFlag::Lost).count();
+        assert_eq!(live, open, "step {k}");
+        for e in out {
+            assert!(e.link == links[1] || e.link == links[2], "step {k}: {e:?}");
+        }
+    }
+}
+
+#[test]
+fn bad_input_is_named() {
+    let model = arm();
+    let mut est = ContactEstimator::new(&model, None, EstimatorOptions::default()).unwrap();
+    let q = [0.0; 7];
+    let err = est
+        .step(&StepInput::new(0.0, &q, &q))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("in_contact"), "{err}");
+    let err = est
+        .step(&StepInput::new(0.0, &q, &q).with_contact(&[true, false]))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("in_contact") && err.contains("7"), "{err}");
+    let err = est
+        .step(&StepInput::new(0.0, &q, &q[..6]).with_contact(&[true]))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("qd"), "{err}");
+    est.step(&StepInput::new(0.0, &q, &q).with_contact(&[false]))
+        .unwrap();
+    let err = est
+        .step(&StepInput::new(0.0, &q, &q).with_contact(&[false]))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("t:"), "{err}");
+
+    let mut eff = ContactEstimator::new(
+        &model,
+        None,
+        EstimatorOptions {
+            detect: Detection::Effort,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let err = eff
+        .step(&StepInput::new(0.0, &q, &q))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("tau"), "{err}");
+
+    let solo = Model::from_urdf_file(
+        velcontact_tests::fixture("solo12.urdf"),
+        &LoadOptions {
+            floating_base: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let foot = solo.link_id("HR_FOOT").unwrap();
+    let s = Surface::from_samples(&[Vector3::zeros()], &[Vector3::z()]).unwrap();
+    let err = ContactEstimator::with_surfaces(
+        &solo,
+        vec![(foot, s)],
+        EstimatorOptions {
+            detect: Detection::Effort,
+            ..Default::default()
+        },
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(err.contains("floating base"), "{err}");
+    let bad = EstimatorOptions {
+        memory: -1.0,
+        ..Default::default()
+    };
+    let err = ContactEstimator::new(&model, None, bad)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("memory"), "{err}");
+}
