@@ -15,6 +15,8 @@ from . import errors, signal, types
 from ._velcontact import (
     Candidates,
     Cluster,
+    Contact,
+    ContactEstimator,
     MomentumObserver,
     ParticleFilter,
     PositionLocalizer,
@@ -45,6 +47,8 @@ __all__ = [
     "VelocityLocalizer",
     "Candidates",
     "Cluster",
+    "Contact",
+    "ContactEstimator",
     "MomentumObserver",
     "TorqueLocalizer",
     "ParticleFilter",

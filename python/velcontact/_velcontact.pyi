@@ -23,6 +23,8 @@ from .types import (
 __all__ = [
     "Candidates",
     "Cluster",
+    "Contact",
+    "ContactEstimator",
     "FiniteDifference",
     "LowPass",
     "MomentumObserver",
@@ -385,6 +387,103 @@ class ParticleFilter:
     @property
     def converged(self) -> bool: ...
     def modes(self, *, radius: float | None = None, min_weight: float = 0.05) -> list[tuple[_F64, float]]: ...
+
+@final
+class Contact:
+    """One contact at one step of a ``ContactEstimator``."""
+
+    @property
+    def link(self) -> str: ...
+    @property
+    def point(self) -> _F64:
+        """``(3,)`` point, link frame (m)."""
+    @property
+    def point_world(self) -> _F64:
+        """``(3,)`` point, world (m)."""
+    @property
+    def normal(self) -> _F64:
+        """``(3,)`` outward normal, link frame."""
+    @property
+    def normal_world(self) -> _F64: ...
+    @property
+    def force(self) -> _F64 | None:
+        """``(3,)`` contact force on the link (world, N); ``None`` without torques."""
+    @property
+    def std(self) -> float:
+        """Root of the trace of ``covariance`` (m)."""
+    @property
+    def covariance(self) -> _F64:
+        """``(3, 3)`` covariance of the point (link frame, m^2)."""
+    @property
+    def flag(self) -> Literal["acquired", "tracked", "ambiguous", "lost"]: ...
+    @property
+    def probability(self) -> float: ...
+    @property
+    def alternatives(self) -> list[dict[str, Any]]:
+        """Other hypotheses: dicts with ``link``, ``point``, ``point_world``
+        and ``probability``, most probable first."""
+
+@final
+class ContactEstimator:
+    """Which links are touched, where and how hard, one control tick at a
+    time: the velocity constraint, the momentum observer's external torque
+    fitted in the friction cone, and the residual's support, fused over
+    the surface samples of every link.
+
+    ``detect``: ``"flags"`` (give ``in_contact``), ``"effort"`` (the
+    momentum observer on ``tau``; fixed base) or ``"always"``. ``options``:
+    ``spacing`` (m), ``evidence`` (a subset of ``("velocity", "torque",
+    "support")``) and the Rust ``EstimatorOptions`` by name
+    (``observer_gain``, ``calibration_time``, ``threshold_sigma``,
+    ``effort_thresholds``, ``torque_floor``, ``release_fraction``,
+    ``release_time``, ``torque_relative``, ``velocity_noise``,
+    ``velocity_floor``, ``lookback``, ``settle_time``, ``correlation_time``,
+    ``memory``, ``max_slide_speed``, ``outlier``, ``ambiguity_ratio``,
+    ``ambiguity_distance``)."""
+
+    def __new__(
+        cls,
+        model: RobotModel,
+        links: Sequence[str] | None = None,
+        *,
+        detect: Literal["flags", "effort", "always"] = "flags",
+        friction: float = 0.5,
+        **options: Any,
+    ) -> ContactEstimator: ...
+    @property
+    def links(self) -> list[str]: ...
+    def reset(self) -> None: ...
+    def step(
+        self,
+        q: _ArrayLike,
+        qd: _ArrayLike,
+        *,
+        t: float | None = None,
+        tau: _ArrayLike | None = None,
+        base_pose: _ArrayLike | None = None,
+        base_twist: _ArrayLike | None = None,
+        in_contact: bool | _ArrayLike | None = None,
+    ) -> list[Contact]:
+        """One tick (``t`` defaults to 1 ms after the last); ``in_contact``
+        is a bool for the robot or one flag per link of ``links``."""
+    def run(
+        self,
+        t: _ArrayLike,
+        q: _ArrayLike,
+        qd: _ArrayLike,
+        *,
+        tau: _ArrayLike | None = None,
+        in_contact: _ArrayLike | None = None,
+        base_poses: _ArrayLike | None = None,
+        base_twists: _ArrayLike | None = None,
+    ) -> dict[str, npt.NDArray[Any]]:
+        """A whole series in Rust: one row per step and contact (link ``""``
+        and flag ``"no_contact"`` at a step without one), keys ``step``,
+        ``t``, ``link``, ``point``, ``point_world``, ``normal``, ``force``,
+        ``std``, ``probability``, ``flag``."""
+    def log_weights(self) -> dict[str, tuple[_F64, _F64]]:
+        """The robot-level contact's log posterior per link: ``(points (n,
+        3), log_weights (n,))``."""
 
 @final
 class SpatialLocalizer:

@@ -7,6 +7,7 @@
 mod arrays;
 mod cli;
 mod errors;
+mod estimator;
 mod filter;
 mod localize;
 pub(crate) mod robot;
@@ -30,6 +31,8 @@ fn _velcontact(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<localize::MomentumObserver>()?;
     m.add_class::<filter::ParticleFilter>()?;
     m.add_class::<filter::SpatialLocalizer>()?;
+    m.add_class::<estimator::ContactEstimator>()?;
+    m.add_class::<estimator::Contact>()?;
     m.add_class::<signal::LowPass>()?;
     m.add_class::<signal::FiniteDifference>()?;
     m.add_function(wrap_pyfunction!(signal::quantize, m)?)?;

@@ -1,0 +1,213 @@
+"""MuJoCo scenes on example-robot-data's Panda as it ships (its STL
+collision meshes): a fixed sphere that a chosen point of a chosen link is
+driven into and then pressed against while the arm keeps moving through the
+joints that leave that point still, so the contact slides and rolls. The
+arm is position-servoed (MuJoCo's implicit joint servos and gravity
+compensation, so the motor torques are the servos' plus gravity's); the
+log holds what a real arm's would: joint positions, velocities and motor
+torques, and no contact flag. MuJoCo's contacts are the truth."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import velcontact as vc
+
+DT = 1e-3
+# Joint position servos (kp N m/rad, kv N m s/rad): arm, then both fingers.
+GAINS = [(300, 30)] * 4 + [(100, 8), (60, 5), (30, 2)] + [(200, 5)] * 2
+ARM = 7  # the arm's joints; the two finger joints are held
+
+
+def _urdf_for_mujoco(erd: Path) -> str:
+    text = (erd / "panda_description" / "urdf" / "panda.urdf").read_text()
+    # MuJoCo reads STL, not the visual COLLADA files, and no package:// paths.
+    text = re.sub(r"<visual>.*?</visual>", "", text, flags=re.S)
+    text = text.replace("package://example-robot-data/robots/", str(erd) + "/")
+    return text.replace(
+        '<robot name="panda">',
+        '<robot name="panda"><mujoco><compiler strippath="false" discardvisual="true"/></mujoco>',
+        1,
+    )
+
+
+@dataclass
+class Obstacle:
+    """A fixed sphere (world, m)."""
+
+    center: np.ndarray
+    radius: float
+
+
+@dataclass
+class Run:
+    t: np.ndarray  # (T,)
+    q: np.ndarray  # (T, nq)
+    qd: np.ndarray  # (T, nv)
+    tau: np.ndarray  # (T, nv) motor torques (actuator + known damping)
+    link: list[str]  # (T,) the touched link per step, "" without contact ("+"-joined if two)
+    point: np.ndarray  # (T, 2, 3) true contact points, link frames (NaN without)
+    force: np.ndarray  # (T, 2, 3) contact forces on the links, world (N)
+    links: list[str]  # the scene's target links, one per obstacle
+    constraint: np.ndarray  # (T, nv) MuJoCo's constraint torques (the external torque)
+
+
+class PandaScene:
+    """The Panda in MuJoCo and its velcontact twin, from the same URDF."""
+
+    def __init__(self, erd: Path) -> None:
+        self.erd = erd
+        self.urdf_text = _urdf_for_mujoco(erd)
+        self.model = vc.RobotModel.from_urdf(erd / "panda_description" / "urdf" / "panda.urdf")
+
+    def compile(self, obstacles: list[Obstacle]) -> mujoco.MjModel:
+        spec = mujoco.MjSpec.from_string(self.urdf_text)
+        spec.option.timestep = DT
+        # Implicit joint damping: the position servos below are stiff.
+        spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+        for b in spec.bodies:
+            b.gravcomp = 1.0  # gravity compensation, in qfrc_passive
+        for g in spec.geoms:
+            g.contype, g.conaffinity = 1, 2  # the arm touches obstacles, not itself
+        for i, ob in enumerate(obstacles):
+            spec.worldbody.add_geom(
+                name=f"obstacle{i}",
+                type=mujoco.mjtGeom.mjGEOM_SPHERE,
+                size=[ob.radius, 0, 0],
+                pos=ob.center,
+                contype=2,
+                conaffinity=1,
+                # MuJoCo's default soft contact.
+                solref=[0.02, 1.0],
+            )
+        for j, (kp, kv) in zip(spec.joints, GAINS):
+            a = spec.add_actuator()
+            a.target = j.name
+            a.trntype = mujoco.mjtTrn.mjTRN_JOINT
+            a.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+            a.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+            a.gainprm[0] = kp
+            a.biasprm[:3] = [0.0, -kp, -kv]
+            a.ctrllimited = False
+        return spec.compile()
+
+    def reference(
+        self,
+        targets: list[tuple[str, np.ndarray, np.ndarray]],
+        q0: np.ndarray,
+        rng,
+        duration: float,
+        approach: tuple[float, float],
+        push: float,
+        retract: float | None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Joint references: the targets' points (link frame) fixed, except
+        along their world normals during the approach (``push`` m in) and
+        the retraction; the rest of the motion in the points' null space."""
+        steps = int(round(duration / DT))
+        m = self.model
+        q = q0.copy()
+        Q, QD = np.zeros((steps, m.nq)), np.zeros((steps, m.nv))
+        freqs = rng.uniform(0.3, 0.9, size=(3, ARM))
+        phases = rng.uniform(0, 2 * np.pi, size=(3, ARM))
+        amps = rng.normal(size=(3, ARM))
+        for k in range(steps):
+            t = k * DT
+            rows, rhs = [], []
+            for link, c, n_link in targets:
+                J = m.point_jacobian(link, c, q, frame="world")[:, :ARM]
+                n_w = m.link_pose(link, q)[:3, :3] @ n_link
+                speed = 0.0
+                if approach[0] <= t < approach[1]:
+                    speed = push / (approach[1] - approach[0])
+                elif retract is not None and retract <= t < retract + 0.1:
+                    speed = -2 * push / 0.1
+                rows.append(J)
+                rhs.append(speed * n_w)
+            A = np.vstack(rows)
+            b = np.concatenate(rhs)
+            pinv = np.linalg.pinv(A)
+            null = np.eye(ARM) - pinv @ A
+            z = (amps * np.sin(2 * np.pi * freqs * t + phases)).sum(axis=0)
+            z *= 0.35 / max(float(np.linalg.norm(z)), 1e-9)
+            qd = np.zeros(m.nv)
+            qd[:ARM] = pinv @ b + null @ z
+            Q[k], QD[k] = q, qd
+            q = q + qd * DT
+        return Q, QD
+
+    def simulate(
+        self,
+        targets: list[tuple[str, np.ndarray, np.ndarray]],
+        q0: np.ndarray,
+        *,
+        seed: int = 0,
+        duration: float = 2.6,
+        gap: float = 0.004,
+        push: float = 0.012,
+        radius: float = 0.03,
+        retract: float | None = 2.4,
+    ) -> Run:
+        rng = np.random.default_rng(seed)
+        m = self.model
+        obstacles = []
+        for link, c, n_link in targets:
+            h = m.link_pose(link, q0)
+            p, n_w = h[:3, :3] @ c + h[:3, 3], h[:3, :3] @ n_link
+            obstacles.append(Obstacle(p + n_w * (radius + gap), radius))
+        Q_ref, QD_ref = self.reference(targets, q0, rng, duration, (0.3, 0.5), gap + push, retract)
+        # MuJoCo ignores the URDF's mimic tag: its second finger joint is
+        # held like the first, and its torque enters the leader's.
+        Q_ref = np.c_[Q_ref, Q_ref[:, -1]]
+        QD_ref = np.c_[QD_ref, QD_ref[:, -1]]
+        mm = self.compile(obstacles)
+        d = mujoco.MjData(mm)
+        d.qpos[:] = np.r_[q0, q0[-1]]
+        steps = len(Q_ref)
+        body_of = {mm.body(i).name: i for i in range(mm.nbody)}
+        geom_link = [mm.body(mm.geom_bodyid[g]).name for g in range(mm.ngeom)]
+        obstacle_geoms = {mm.geom(f"obstacle{i}").id: i for i in range(len(obstacles))}
+        t = np.zeros(steps)
+        Q, QD, TAU = np.zeros((steps, m.nq)), np.zeros((steps, m.nv)), np.zeros((steps, m.nv))
+        links, P, F = [], np.full((steps, 2, 3), np.nan), np.full((steps, 2, 3), np.nan)
+        f6 = np.zeros(6)
+        CON = np.zeros((steps, m.nv))
+        for k in range(steps):
+            d.ctrl[:] = Q_ref[k]
+            mujoco.mj_step(mm, d)
+            t[k], Q[k], QD[k] = d.time, d.qpos[:-1], d.qvel[:-1]
+            tau = d.qfrc_actuator + d.qfrc_passive
+            TAU[k] = tau[:-1]
+            TAU[k, -1] += tau[-1]
+            CON[k] = d.qfrc_constraint[:-1]
+            CON[k, -1] += d.qfrc_constraint[-1]
+            touched = []
+            for i in range(d.ncon):
+                con = d.contact[i]
+                g1, g2 = con.geom1, con.geom2
+                if g1 not in obstacle_geoms and g2 not in obstacle_geoms:
+                    continue
+                slot = obstacle_geoms[g1] if g1 in obstacle_geoms else obstacle_geoms[g2]
+                lg = g2 if g1 in obstacle_geoms else g1
+                link = geom_link[lg]
+                mujoco.mj_contactForce(mm, d, i, f6)
+                frame = con.frame.reshape(3, 3)
+                f_world = frame.T @ f6[:3]  # signed below
+                b = body_of[link]
+                R, x = d.xmat[b].reshape(3, 3), d.xpos[b]
+                # On the link, the force pushes it away from the obstacle.
+                if f_world @ (con.pos - obstacles[slot].center) < 0:
+                    f_world = -f_world
+                pt = R.T @ (con.pos - x)
+                if np.isnan(P[k, slot, 0]):
+                    P[k, slot], F[k, slot] = pt, f_world
+                else:  # several contact points on one pair: their mean, summed force
+                    P[k, slot] = 0.5 * (P[k, slot] + pt)
+                    F[k, slot] += f_world
+                touched.append(link)
+            links.append("+".join(sorted(set(touched))))
+        return Run(t, Q, QD, TAU, links, P, F, [tl[0] for tl in targets], CON)
