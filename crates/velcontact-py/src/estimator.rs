@@ -21,7 +21,7 @@ use crate::state;
 const OPTION_NAMES: &str = "spacing, evidence, observer_gain, calibration_time, threshold_sigma, \
     effort_thresholds, torque_floor, release_fraction, release_time, torque_relative, \
     velocity_noise, velocity_floor, lookback, settle_time, correlation_time, memory, \
-    max_slide_speed, outlier, ambiguity_ratio or ambiguity_distance";
+    max_slide_speed, outlier, ambiguity_ratio, ambiguity_distance or ambiguity_std";
 
 /// One contact at one step.
 #[pyclass(module = "velcontact", frozen)]
@@ -221,6 +221,7 @@ impl ContactEstimator {
                     "outlier" => o.outlier = v.extract()?,
                     "ambiguity_ratio" => o.ambiguity_ratio = v.extract()?,
                     "ambiguity_distance" => o.ambiguity_distance = v.extract()?,
+                    "ambiguity_std" => o.ambiguity_std = v.extract()?,
                     other => {
                         return Err(invalid("options", OPTION_NAMES, format!("'{other}'")));
                     }

@@ -33,6 +33,10 @@ pub(super) struct Belief {
     /// once when the contact has settled.
     pub before: Vec<Twist>,
     pub approach_pending: bool,
+    /// The best log-weight at the last step (the active set's reference).
+    pub top: f64,
+    /// Start of the slice of inactive hypotheses scored at the next step.
+    pub cursor: usize,
     pub last: Option<ContactEstimate>,
     /// The torque the slot's last estimate explains, `J_c^T f` (nv), which
     /// the other slots' torque fits subtract.
@@ -52,6 +56,8 @@ impl Belief {
             onset: 0.0,
             before: vec![Twist::zero(); nl],
             approach_pending: false,
+            top: 0.0,
+            cursor: 0,
             last: None,
             explained: vec![0.0; nv],
         }

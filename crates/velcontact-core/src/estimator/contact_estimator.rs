@@ -24,6 +24,19 @@ const TORQUE_FLOOR: f64 = -12.5;
 /// the torque density's floor to within `e^-10` of it at every sample.
 const TORQUE_SKIP: f64 = -2.0 * TORQUE_FLOOR + 20.0;
 
+/// Hypotheses more than this many nats below the best (posterior odds
+/// below e^-15, beyond the alternatives reported) are not scored at every
+/// step.
+const ACTIVE_GAP: f64 = 15.0;
+
+/// Modes more than this many nats below the best (posterior odds below
+/// e^-12) are not reported as alternatives.
+const ALTERNATIVE_RANGE: f64 = 12.0;
+
+/// Every hypothesis outside the active set is scored again at least this
+/// often (s), so a contact that moves far is found again.
+const REFRESH_TIME: f64 = 0.2;
+
 /// Which links may be touched, where, and how hard, one control tick at a
 /// time (see the [module docs](super)).
 #[derive(Clone, Debug)]
@@ -442,6 +455,8 @@ impl ContactEstimator {
         slot.onset = t;
         slot.last = None;
         slot.lw.fill(0.0);
+        slot.top = 0.0;
+        slot.cursor = 0;
         slot.reach.fill(0.0);
         slot.approach_pending = self.opts.evidence.velocity && !self.ws.hist_t.is_empty();
         let nl = self.links.len();
@@ -508,6 +523,13 @@ impl ContactEstimator {
         }
         let eps = opts.outlier;
         let mu = opts.friction;
+        // The active set: hypotheses within ACTIVE_GAP nats of the last
+        // step's best are scored; the others take the lowest step
+        // log-likelihood, and a slice of them is scored in turn so that
+        // each is rescored every REFRESH_TIME.
+        let active_floor = slot.top - ACTIVE_GAP;
+        let ns = slot.samples.len();
+        let refresh_len = ((ns as f64 * dt / REFRESH_TIME).ceil() as usize).clamp(1, ns);
         for (i, k) in slot.links.clone().enumerate() {
             let (a, b) = (self.starts[k], self.starts[k + 1]);
             let base = slot.samples.start;
@@ -534,7 +556,25 @@ impl ContactEstimator {
             } else {
                 link_ll
             };
+            // The lowest log-likelihood a sample's step can have: what the
+            // samples outside the active set are given.
+            let mut ll_floor = link_ll;
+            if per_sample {
+                ll_floor += eps.ln() + TORQUE_FLOOR;
+            }
+            if opts.evidence.velocity && settled {
+                ll_floor += eps.ln();
+            }
+            let frozen_v = w * ll_floor;
             for gi in a..b {
+                let li = gi - base;
+                let old = slot.lw[li];
+                let refresh = (li >= slot.cursor && li < slot.cursor + refresh_len)
+                    || li + slot.samples.len() < slot.cursor + refresh_len;
+                if old < active_floor && !refresh && !approach {
+                    slot.lw[li] = decay * old + frozen_v;
+                    continue;
+                }
                 let (c, n) = (&self.points[gi], &self.normals[gi]);
                 let mut ll = link_ll;
                 if per_sample {
@@ -546,8 +586,7 @@ impl ContactEstimator {
                     let z = cn / sig_v;
                     ll += robust_ln(ln_norm - 0.5 * z * z + ln_range, eps, 0.0);
                 }
-                let li = gi - base;
-                let mut v = decay * slot.lw[li] + w * ll;
+                let mut v = decay * old + w * ll;
                 if approach {
                     // Eq. 9: the point was moving into the obstacle.
                     let cb = n.dot(&before.point_velocity(c));
@@ -565,6 +604,7 @@ impl ContactEstimator {
                 slot.slide(a - base..b - base, off, list, a - base);
             }
         }
+        slot.cursor = (slot.cursor + refresh_len) % ns.max(1);
     }
 
     /// The slot's estimate: the best hypothesis, its spread, force, and
@@ -583,6 +623,8 @@ impl ContactEstimator {
             }
         }
         let (top, kb, gb) = best;
+        self.slots[s].top = top;
+        let slot = &self.slots[s];
         let pb = self.points[gb];
         // Alternatives: the best of each other link, and the best place on
         // this link farther than the ambiguity distance.
@@ -599,11 +641,27 @@ impl ContactEstimator {
                 }
             }
         };
+        // An alternative is a mode: a local maximum of the log-weights over
+        // the neighbour graph (not the slope of the best's peak just past
+        // the ambiguity distance). Modes far below the best do not matter.
+        let relevant = top - ALTERNATIVE_RANGE;
         for k in slot.links.clone() {
             let mut lb = (f64::NEG_INFINITY, 0usize);
-            for gi in self.starts[k]..self.starts[k + 1] {
+            let (off, list) = &self.neighbors[k];
+            let start = self.starts[k];
+            for gi in start..self.starts[k + 1] {
                 let v = slot.lw[gi - base];
-                if v > lb.0 && (k != kb || (self.points[gi] - pb).norm_squared() > far2) {
+                if v <= lb.0 || v < relevant {
+                    continue;
+                }
+                if k == kb && (self.points[gi] - pb).norm_squared() <= far2 {
+                    continue;
+                }
+                let li = gi - start;
+                let is_mode = list[off[li] as usize..off[li + 1] as usize]
+                    .iter()
+                    .all(|&j| slot.lw[start + j as usize - base] <= v);
+                if is_mode {
                     lb = (v, gi);
                 }
             }
@@ -621,17 +679,17 @@ impl ContactEstimator {
         let radius = 0.5 * self.opts.ambiguity_distance;
         let local = self.starts[kb] - base..self.starts[kb + 1] - base;
         let (mean, _) = slot.spread(&self.points[base..], local.clone(), &pb, radius, top);
-        let (_, cov) = slot.spread(
-            &self.points[base..],
-            local,
-            &pb,
-            self.opts.ambiguity_distance,
-            top,
-        );
+        // The spread of the whole link's posterior about the estimate: a
+        // ridge of equally likely hypotheses (a candidate curve the motion
+        // does not cut) has no second mode, but a wide spread.
+        let (_, cov) = slot.spread(&self.points[base..], local, &mean, f64::INFINITY, top);
+        let std = cov.trace().max(0.0).sqrt();
         let pose = self.ws.poses[kb];
         let rot = pose.rotation;
         let mut alternatives = [None; MAX_ESTIMATE_ALTERNATIVES];
-        let mut ambiguous = false;
+        // A ridge of hypotheses (no second mode, a wide spread) is as
+        // ambiguous as a rival mode.
+        let mut ambiguous = std > self.opts.ambiguity_std;
         for (o, a) in alts.iter().enumerate() {
             if a.0 == f64::NEG_INFINITY {
                 continue;
@@ -671,7 +729,7 @@ impl ContactEstimator {
             normal,
             normal_world: rot * normal,
             covariance: cov,
-            std: cov.trace().max(0.0).sqrt(),
+            std,
             force,
             flag: slot.flag(ambiguous),
             probability: 1.0 / z,

@@ -138,6 +138,13 @@ pub struct EstimatorOptions {
     /// Hypotheses closer than this (m) on one link are the same contact.
     /// Default 0.03.
     pub ambiguity_distance: f64,
+    /// An estimate whose posterior standard deviation (m, over its link)
+    /// exceeds this is ambiguous even without a rival mode: a ridge of
+    /// equally likely hypotheses, as on a link whose motion in contact is
+    /// a rotation about one axis. On the Panda in MuJoCo well-localized
+    /// contacts read 12-17 mm (the evidence is tempered) and ridges 17-28
+    /// mm; the default errs on the side of "ambiguous". Default 0.016.
+    pub ambiguity_std: f64,
 }
 
 impl Default for EstimatorOptions {
@@ -164,6 +171,7 @@ impl Default for EstimatorOptions {
             outlier: 0.05,
             ambiguity_ratio: 20.0,
             ambiguity_distance: 0.03,
+            ambiguity_std: 0.016,
         }
     }
 }
@@ -200,6 +208,7 @@ impl EstimatorOptions {
         pos("memory", self.memory)?;
         pos("max_slide_speed", self.max_slide_speed)?;
         pos("ambiguity_distance", self.ambiguity_distance)?;
+        pos("ambiguity_std", self.ambiguity_std)?;
         if !(self.velocity_noise > 0.0 || self.velocity_floor > 0.0) {
             return Err(Error::invalid(
                 "velocity_noise",

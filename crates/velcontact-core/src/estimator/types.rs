@@ -108,10 +108,8 @@ pub struct ContactEstimate {
     pub normal: Vector3<f64>,
     /// The normal in the world.
     pub normal_world: Vector3<f64>,
-    /// Covariance (m^2, link frame) of the point under the posterior,
-    /// over the hypotheses within
-    /// [`EstimatorOptions::ambiguity_distance`](super::EstimatorOptions)
-    /// of it.
+    /// Covariance (m^2, link frame) of the point under the posterior over
+    /// the link's hypotheses, about the estimate.
     pub covariance: Matrix3<f64>,
     /// The square root of the covariance's trace (m).
     pub std: f64,
