@@ -46,9 +46,20 @@ pub struct Args {
     /// package the URDF lies in).
     #[arg(long = "package-dir")]
     pub package_dirs: Vec<PathBuf>,
-    /// Link whose contact to localize (repeatable).
+    /// Link whose contact to localize (repeatable). `auto`: every link
+    /// with collision geometry that a joint moves, through the run-time
+    /// estimator, which isolates the touched link (the CSV's `link`
+    /// column names it).
     #[arg(long = "link")]
     pub links: Vec<String>,
+    /// How the run-time estimator detects contact: `flags` (the contact
+    /// topic or the windows), `effort` (the momentum observer on the joint
+    /// states' efforts, calibrated on the first 0.2 s, which must be free
+    /// of contact; fixed base) or `always` [default with `--link auto`:
+    /// flags when a contact topic or windows are given, else effort when
+    /// the log has efforts, else always; the summary says which ran].
+    #[arg(long, value_parser = ["flags", "effort", "always"])]
+    pub detect: Option<String>,
     /// Output MCAP, per link: the estimate as `geometry_msgs/msg/PointStamped`
     /// (link frame) on `/velcontact/<link>/contact`; the candidate set as
     /// `foxglove.PointCloud` on `/velcontact/<link>/candidates`; the estimate
@@ -157,9 +168,16 @@ impl Settings {
             .ok_or_else(|| UsageError("--urdf: needed (or `urdf` in the config)".into()))?;
         let spacing = args.spacing.or(cfg.spacing).unwrap_or(0.002);
         let eps = args.eps.or(cfg.eps);
+        let auto_links = args.links.iter().any(|l| l == "auto");
+        if auto_links && args.links.len() > 1 {
+            return Err(usage(
+                "--link auto: every link already; give it alone".to_string(),
+            ));
+        }
         let mut links: Vec<(String, f64, Option<f64>)> = args
             .links
             .iter()
+            .filter(|l| *l != "auto")
             .map(|l| (l.clone(), spacing, eps))
             .collect();
         if links.is_empty() {
@@ -169,9 +187,10 @@ impl Settings {
                 .map(|l| (l.name.clone(), l.spacing.unwrap_or(spacing), l.eps.or(eps)))
                 .collect();
         }
-        if links.is_empty() {
+        if links.is_empty() && !auto_links {
             return Err(usage(
-                "--link: at least one link (or `[[link]]` tables in the config)".to_string(),
+                "--link: at least one link, or auto (or `[[link]]` tables in the config)"
+                    .to_string(),
             ));
         }
         for (i, (name, ..)) in links.iter().enumerate() {
@@ -240,7 +259,29 @@ impl Settings {
             particle: filter == "particle",
             filter_auto,
             sampled: args.sampled || cfg.sampled.unwrap_or(false),
+            auto_links,
+            detect: args.detect.clone().or(cfg.detect),
+            estimator_spacing: args.spacing.or(cfg.spacing),
         };
+        if let Some(d) = &s.detect
+            && !["flags", "effort", "always"].contains(&d.as_str())
+        {
+            return Err(usage(format!(
+                "detect: expected flags, effort or always, got '{d}'"
+            )));
+        }
+        if s.estimator() && args.output.is_some() {
+            return Err(usage(
+                "-o: the MCAP output of the run-time estimator (--link auto, --detect) is not                  built yet; use --csv"
+                    .to_string(),
+            ));
+        }
+        if s.estimator() && (args.filter.is_some() || args.method.is_some() || s.sampled) {
+            return Err(usage(
+                "--filter, --method and --sampled choose the per-link localizers; the run-time                  estimator (--link auto, --detect) has its own"
+                    .to_string(),
+            ));
+        }
         if s.floating_base && s.base_odom_topic.is_none() && s.base_pose_topic.is_none() {
             return Err(usage(
                 "--floating-base: needs --base-odom-topic or --base-pose-topic".to_string(),
@@ -317,6 +358,25 @@ fn run_file(
         pb.set_length(series.stamps.len() as u64);
         pb.set_position(0);
         pb.reset_eta();
+    }
+    if let Some(est) = &p.estimator {
+        let (detect, note) = crate::pipeline::estimate::choose_detection(s, &series, &p.model)
+            .with_context(|| name.clone())?;
+        let (mut csv_out, csv_pending) = csv.open()?;
+        let mut out = crate::pipeline::estimate::estimate(
+            s,
+            est,
+            &p.model,
+            &series,
+            &name,
+            detect,
+            progress,
+            &mut csv_out,
+        )?;
+        csv_out.finish()?;
+        csv_pending.commit()?;
+        out.notes.push(note);
+        return Ok(out);
     }
     let link_names: Vec<&str> = s.links.iter().map(|l| l.0.as_str()).collect();
     // The pending temporary files are removed if anything below fails
@@ -438,7 +498,10 @@ pub fn run(args: &Args) -> Result<bool> {
                     out.steps,
                     out.in_contact,
                     out.estimates,
-                    s.links.len(),
+                    prepared
+                        .estimator
+                        .as_ref()
+                        .map_or(s.links.len(), |e| e.links().len()),
                     out.skipped.len()
                 );
                 if !out.extra_names.is_empty() {
@@ -458,6 +521,9 @@ pub fn run(args: &Args) -> Result<bool> {
                         break;
                     }
                     eprintln!("velcontact: skipped: {sk}");
+                }
+                for n in &out.notes {
+                    eprintln!("velcontact: {}: {n}", path.display());
                 }
                 any_skipped |= !out.skipped.is_empty();
             }

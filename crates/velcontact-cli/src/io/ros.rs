@@ -22,6 +22,9 @@ pub struct JointState {
     pub position: Vec<f64>,
     /// Velocities; empty when the driver does not publish them.
     pub velocity: Vec<f64>,
+    /// Efforts (motor torques, N m or N); empty when the driver does not
+    /// publish them (or the message ends before them).
+    pub effort: Vec<f64>,
 }
 
 /// A little-endian or big-endian CDR reader over one message, alignment
@@ -144,6 +147,11 @@ pub fn decode_joint_state_cdr(data: &[u8], out: &mut JointState) -> Result<()> {
     }
     r.f64_seq(&mut out.position)?;
     r.f64_seq(&mut out.velocity)?;
+    // Efforts are optional to localization: a message cut before them
+    // reads as one without (the series then says efforts are missing).
+    if r.f64_seq(&mut out.effort).is_err() {
+        out.effort.clear();
+    }
     Ok(())
 }
 
@@ -181,6 +189,7 @@ fn decode_joint_state_json(data: &[u8], out: &mut JointState) -> Result<()> {
     out.name = names;
     out.position = arr("position")?;
     out.velocity = arr("velocity")?;
+    out.effort = arr("effort").unwrap_or_default();
     Ok(())
 }
 

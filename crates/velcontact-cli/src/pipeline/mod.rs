@@ -3,8 +3,10 @@
 //! once), [`series`] (a log decoded into joint-state steps, with the base
 //! interpolated onto them) and [`run`] (the model and surfaces prepared once,
 //! then per step kinematics, candidates, the tracker or the particle filter,
-//! and a [`Sink`] that takes every row).
+//! and a [`Sink`] that takes every row), and [`estimate`] (`--link auto`
+//! and `--detect`: the run-time contact estimator, which names the link).
 
+pub mod estimate;
 pub mod run;
 pub mod series;
 pub mod settings;

@@ -64,6 +64,9 @@ pub struct Prepared {
     pub particle: Vec<bool>,
     /// Per link: which method runs, and why, for the summary.
     pub choice: Vec<String>,
+    /// The run-time estimator (`--link auto`, `--detect`), in place of the
+    /// per-link localizers.
+    pub estimator: Option<velcontact_core::estimator::ContactEstimator>,
 }
 
 /// Loads the URDF and builds each link's surface.
@@ -79,6 +82,31 @@ pub fn prepare(s: &Settings) -> Result<Prepared> {
     .with_context(|| format!("loading {}", s.urdf.display()))?;
     let mut links = Vec::new();
     let (mut particles, mut choice) = (Vec::new(), Vec::new());
+    if s.estimator() {
+        let est = super::estimate::prepare_estimator(s, &model)?;
+        let names: Vec<&str> = est
+            .links()
+            .iter()
+            .map(|&l| model.link(l).name.as_str())
+            .collect();
+        choice.push(format!(
+            "run-time estimator over {} link(s){}: {}",
+            names.len(),
+            if s.auto_links {
+                " (--link auto: every link with collision geometry that a joint moves)"
+            } else {
+                ""
+            },
+            names.join(", ")
+        ));
+        return Ok(Prepared {
+            model,
+            links,
+            particle: particles,
+            choice,
+            estimator: Some(est),
+        });
+    }
     for (name, spacing, eps) in &s.links {
         let id = model
             .link_id(name)
@@ -139,6 +167,7 @@ pub fn prepare(s: &Settings) -> Result<Prepared> {
         links,
         particle: particles,
         choice,
+        estimator: None,
     })
 }
 
@@ -154,6 +183,8 @@ pub struct Outcome {
     pub skipped: Vec<String>,
     /// Names in the messages that the model does not have.
     pub extra_names: Vec<String>,
+    /// What ran on this file, for the summary (the estimator's detection).
+    pub notes: Vec<String>,
 }
 
 /// Localizes over a decoded series, calling `sink` with every row and the
@@ -489,6 +520,7 @@ fn localize_on_pool(
         in_contact: contacts,
         skipped: all_skipped,
         extra_names: series.extra_names.clone(),
+        notes: Vec::new(),
     })
 }
 

@@ -24,6 +24,11 @@ pub struct Series {
     pub qd: Vec<f64>,
     /// Whether every step carried velocities.
     pub have_velocity: bool,
+    /// Efforts (motor torques), row-major (NaN rows where the log has
+    /// none).
+    pub tau: Vec<f64>,
+    /// Whether every step carried finite efforts for the model's joints.
+    pub have_effort: bool,
     /// Contact flags `(ns, value)`.
     pub contact: Vec<(i64, bool)>,
     /// Base samples.
@@ -54,8 +59,9 @@ fn sort_by_stamp(
     let mut order: Vec<usize> = (0..n).collect();
     order.sort_by_key(|&k| out.stamps[k]);
     let mut skipped = Vec::new();
-    let (mut stamps, mut q, mut qd) = (
+    let (mut stamps, mut q, mut qd, mut tau) = (
         Vec::with_capacity(n),
+        Vec::with_capacity(n * nq),
         Vec::with_capacity(n * nq),
         Vec::with_capacity(n * nq),
     );
@@ -71,8 +77,9 @@ fn sort_by_stamp(
         stamps.push(t);
         q.extend_from_slice(&out.q[k * nq..(k + 1) * nq]);
         qd.extend_from_slice(&out.qd[k * nq..(k + 1) * nq]);
+        tau.extend_from_slice(&out.tau[k * nq..(k + 1) * nq]);
     }
-    (out.stamps, out.q, out.qd) = (stamps, q, qd);
+    (out.stamps, out.q, out.qd, out.tau) = (stamps, q, qd, tau);
     skipped
 }
 
@@ -144,6 +151,7 @@ fn decode_on_pool(
     let nq = model.nq();
     let mut out = Series {
         have_velocity: true,
+        have_effort: true,
         ..Default::default()
     };
     let mut idx: Vec<usize> = Vec::new();
@@ -204,6 +212,14 @@ fn decode_on_pool(
                     idx.iter()
                         .map(|&i| js.velocity.get(i).copied().unwrap_or(f64::NAN)),
                 );
+                let effort_ok = js.effort.len() == js.name.len()
+                    && idx.iter().all(|&i| js.effort[i].is_finite());
+                out.have_effort &= effort_ok;
+                out.tau.extend(idx.iter().map(
+                    |&i| {
+                        if effort_ok { js.effort[i] } else { f64::NAN }
+                    },
+                ));
             }
             Msg::Contact(t, b) => out.contact.push((t, b)),
             Msg::Base(b) => out.base.push(b),

@@ -54,6 +54,7 @@ pub(crate) struct Config {
     pub(crate) spacing: Option<f64>,
     pub(crate) eps: Option<f64>,
     pub(crate) sampled: Option<bool>,
+    pub(crate) detect: Option<String>,
 }
 
 /// Options resolved from the arguments, the config file and the defaults.
@@ -88,4 +89,20 @@ pub struct Settings {
     pub filter_auto: bool,
     /// Thresholded samples rather than the exact zero set.
     pub sampled: bool,
+    /// `--link auto`: every link with collision geometry, through the
+    /// run-time estimator.
+    pub auto_links: bool,
+    /// `--detect`: the estimator's detection (`flags`, `effort`,
+    /// `always`); with `--link auto` and no `--detect`, chosen per log.
+    pub detect: Option<String>,
+    /// The estimator's surface spacing (m): `--spacing` when given, else
+    /// the surfaces' default.
+    pub estimator_spacing: Option<f64>,
+}
+
+impl Settings {
+    /// Whether the run-time estimator runs (`--link auto` or `--detect`).
+    pub fn estimator(&self) -> bool {
+        self.auto_links || self.detect.is_some()
+    }
 }

@@ -69,6 +69,7 @@ pub(super) enum Body {
         names: usize,
         position: std::ops::Range<usize>,
         velocity: std::ops::Range<usize>,
+        effort: std::ops::Range<usize>,
     },
     Contact(bool),
     Base(BaseSample),
@@ -146,11 +147,14 @@ pub(super) fn decode_chunk(
                                 out.vals.extend_from_slice(&js.position);
                                 let p1 = out.vals.len();
                                 out.vals.extend_from_slice(&js.velocity);
+                                let p2 = out.vals.len();
+                                out.vals.extend_from_slice(&js.effort);
                                 Body::Joint {
                                     stamp_ns: js.stamp_ns,
                                     names: out.names.len() - 1,
                                     position: p0..p1,
-                                    velocity: p1..out.vals.len(),
+                                    velocity: p1..p2,
+                                    effort: p2..out.vals.len(),
                                 }
                             }
                             Err(e) => {

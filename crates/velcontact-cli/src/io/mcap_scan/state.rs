@@ -175,6 +175,7 @@ impl<'n, 't> ScanState<'n, 't> {
                         names,
                         position,
                         velocity,
+                        effort,
                     },
                 ) => {
                     js.stamp_ns = if *stamp_ns == 0 { t as i64 } else { *stamp_ns };
@@ -191,6 +192,8 @@ impl<'n, 't> ScanState<'n, 't> {
                     js.position.extend_from_slice(&chunk.vals[position.clone()]);
                     js.velocity.clear();
                     js.velocity.extend_from_slice(&chunk.vals[velocity.clone()]);
+                    js.effort.clear();
+                    js.effort.extend_from_slice(&chunk.vals[effort.clone()]);
                     Ok(Msg::Joint(&*js))
                 }
                 (Kind::Contact, Body::Contact(b)) => Ok(Msg::Contact(t as i64, *b)),

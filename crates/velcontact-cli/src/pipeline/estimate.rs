@@ -1,0 +1,290 @@
+//! `--link auto` and `--detect`: the run-time contact estimator over a
+//! decoded series, one step at a time, as a robot would run it. Which link
+//! is touched is the estimator's answer, so each row names it; a step with
+//! no contact gets one row with an empty link.
+
+use std::io::Write;
+
+use anyhow::{Context, Result, bail};
+use velcontact_core::estimator::{
+    ContactEstimate, ContactEstimator, Detection, EstimatorOptions, StepInput,
+};
+use velcontact_core::geometry::{SamplingOptions, Surface};
+use velcontact_core::model::Model;
+
+use super::Outcome;
+use super::series::Series;
+use super::series::base_states;
+use super::settings::Settings;
+use crate::io::fixed::Line;
+
+/// The estimator mode's CSV header: the tracker's columns (the alternative
+/// in its own link's frame), then the force (world, N), the point's
+/// standard deviation (m) and the alternative's link.
+pub const ESTIMATE_CSV_HEADER: &str = "t,link,in_contact,x,y,z,wx,wy,wz,n_candidates,flag,p,\
+    alt_x,alt_y,alt_z,alt_p,fx,fy,fz,std,alt_link";
+
+/// The estimator built once for the settings' links (every link with
+/// collision geometry for `--link auto`), cloned for each file.
+pub fn prepare_estimator(s: &Settings, model: &Model) -> Result<ContactEstimator> {
+    let ids = if s.auto_links {
+        ContactEstimator::default_links(model)
+    } else {
+        s.links
+            .iter()
+            .map(|(n, ..)| model.link_id(n).with_context(|| format!("--link {n}")))
+            .collect::<Result<_>>()?
+    };
+    if ids.is_empty() {
+        bail!(
+            "--link auto: {} has no link with collision geometry that a joint moves",
+            s.urdf.display()
+        );
+    }
+    let mut pairs = Vec::with_capacity(ids.len());
+    for id in ids {
+        let name = &model.link(id).name;
+        let surface = Surface::from_link(
+            model,
+            id,
+            &SamplingOptions {
+                spacing: s.estimator_spacing,
+                ..Default::default()
+            },
+        )
+        .with_context(|| format!("surface of link '{name}' ({})", s.urdf.display()))?;
+        pairs.push((id, surface));
+    }
+    // The detection is chosen per file (it depends on what the log holds);
+    // `Always` here only builds the estimator.
+    let opts = EstimatorOptions {
+        detect: Detection::Always,
+        ..Default::default()
+    };
+    Ok(ContactEstimator::with_surfaces(model, pairs, opts)?)
+}
+
+/// Which detection runs on this series, and why (for the summary).
+pub fn choose_detection(
+    s: &Settings,
+    series: &Series,
+    model: &Model,
+) -> Result<(Detection, String)> {
+    let flags = s.contact_topic.is_some() || !s.windows.is_empty();
+    let efforts = series.have_effort && !series.stamps.is_empty();
+    let detect = match s.detect.as_deref() {
+        Some(d) => Detection::parse(d).map_err(|e| anyhow::anyhow!("--detect: {e}"))?,
+        None if flags => Detection::Flags,
+        None if efforts && !model.is_floating_base() => Detection::Effort,
+        None => Detection::Always,
+    };
+    let why = match detect {
+        Detection::Flags if !flags => {
+            bail!("--detect flags: needs --contact-topic or --window")
+        }
+        Detection::Flags => {
+            if s.contact_topic.is_some() {
+                "the contact topic".to_string()
+            } else {
+                "the --window list".to_string()
+            }
+        }
+        Detection::Effort if model.is_floating_base() => bail!(
+            "--detect effort: needs a fixed base (the momentum observer); use --contact-topic or --detect always"
+        ),
+        Detection::Effort if !efforts => bail!(
+            "--detect effort: the joint states on {} carry no finite effort for every model joint",
+            s.joint_topic
+        ),
+        Detection::Effort => format!(
+            "the momentum observer on {} efforts{}",
+            s.joint_topic,
+            if s.detect.is_none() {
+                " (the log has efforts and no contact topic)"
+            } else {
+                ""
+            }
+        ),
+        Detection::Always => {
+            if s.detect.is_none() {
+                "every step (no contact topic, no windows, no efforts)".to_string()
+            } else {
+                "every step".to_string()
+            }
+        }
+    };
+    Ok((detect, format!("detection: {} ({why})", detect.name())))
+}
+
+/// Runs the estimator over `series`, writing one CSV row per step and
+/// contact (a row with an empty link where there is none) to `out`.
+#[allow(clippy::too_many_arguments)]
+pub fn estimate(
+    s: &Settings,
+    template: &ContactEstimator,
+    model: &Model,
+    series: &Series,
+    name: &str,
+    detect: Detection,
+    progress: Option<&indicatif::ProgressBar>,
+    out: &mut impl Write,
+) -> Result<Outcome> {
+    let mut opts = template.options().clone();
+    opts.detect = detect;
+    let surfaces: Vec<_> = template
+        .links()
+        .iter()
+        .copied()
+        .zip(template.surfaces().iter().cloned())
+        .collect();
+    let mut est = ContactEstimator::with_surfaces(model, surfaces, opts)?;
+    let (nq, nv) = (model.nq(), model.nv());
+    let steps = series.stamps.len();
+    let origin = series.scan.start_ns.unwrap_or(0) as i64;
+    let t: Vec<f64> = series
+        .stamps
+        .iter()
+        .map(|&x| (x - origin) as f64 * 1e-9)
+        .collect();
+    let qd_owned;
+    let qd: &[f64] = if series.have_velocity || nq == 0 {
+        &series.qd
+    } else if steps >= 2 {
+        qd_owned = velcontact_core::signal::finite_difference(&series.q, &t, nq, 1)?;
+        &qd_owned
+    } else {
+        bail!("{name}: one usable joint state and no velocities to go with it");
+    };
+    let base = if s.floating_base {
+        Some(base_states(series, &t).with_context(|| name.to_string())?)
+    } else {
+        None
+    };
+    let mut skipped = Vec::new();
+    let (mut in_contact_steps, mut estimates) = (0usize, 0usize);
+    writeln!(out, "{ESTIMATE_CSV_HEADER}").with_context(|| format!("writing the CSV of {name}"))?;
+    let names: Vec<&str> = model.links().iter().map(|l| l.name.as_str()).collect();
+    for k in 0..steps {
+        let (bp, bt) = match &base {
+            Some(b) => match &b[k] {
+                Ok((p, v)) => (Some(*p), Some(*v)),
+                Err(why) => {
+                    skipped.push(format!("{name}: joint state at t = {:.6} s: {why}", t[k]));
+                    continue;
+                }
+            },
+            None => (None, None),
+        };
+        let flag = if !s.windows.is_empty() {
+            s.windows.iter().any(|&(a, b)| t[k] >= a && t[k] <= b)
+        } else if s.contact_topic.is_some() {
+            let i = series.contact.partition_point(|c| c.0 <= series.stamps[k]);
+            i > 0 && series.contact[i - 1].1
+        } else {
+            false
+        };
+        let flags = [flag];
+        let input = StepInput {
+            t: t[k],
+            q: &series.q[k * nq..(k + 1) * nq],
+            qd: &qd[k * nv..(k + 1) * nv],
+            tau: (detect == Detection::Effort || series.have_effort)
+                .then(|| &series.tau[k * nv..(k + 1) * nv])
+                .filter(|x| x.iter().all(|v| v.is_finite())),
+            base_pose: bp,
+            base_twist: bt,
+            in_contact: (detect == Detection::Flags).then_some(&flags[..]),
+        };
+        let contacts = est
+            .step(&input)
+            .with_context(|| format!("{name}: joint state at t = {:.6} s", t[k]))?;
+        let live = contacts.iter().filter(|c| c.flag.name() != "lost").count();
+        in_contact_steps += usize::from(live > 0);
+        estimates += live;
+        if contacts.is_empty() {
+            write_row(out, series.stamps[k], "", false, None, &names)
+        } else {
+            contacts.iter().try_for_each(|c| {
+                write_row(
+                    out,
+                    series.stamps[k],
+                    names[c.link.index()],
+                    true,
+                    Some(c),
+                    &names,
+                )
+            })
+        }
+        .with_context(|| format!("writing the CSV of {name}"))?;
+        if let Some(pb) = progress {
+            pb.inc(1);
+        }
+    }
+    Ok(Outcome {
+        steps,
+        estimates,
+        in_contact: in_contact_steps,
+        skipped,
+        extra_names: series.extra_names.clone(),
+        notes: Vec::new(),
+    })
+}
+
+fn write_row(
+    w: &mut impl Write,
+    t_ns: i64,
+    link: &str,
+    in_contact: bool,
+    c: Option<&ContactEstimate>,
+    names: &[&str],
+) -> std::io::Result<()> {
+    let mut l = Line::default();
+    let secs = t_ns.div_euclid(1_000_000_000);
+    if secs < 0 {
+        l.push(b"-");
+    }
+    l.push_u64(secs.unsigned_abs());
+    l.push(b".");
+    l.push_9(t_ns.rem_euclid(1_000_000_000) as u64);
+    l.push(b",");
+    w.write_all(l.as_bytes())?;
+    w.write_all(link.as_bytes())?;
+    let mut l = Line::default();
+    let num = |l: &mut Line, x: f64| {
+        l.push(b",");
+        if x.is_finite() {
+            l.push_f64_9(x);
+        } else {
+            l.push(b"nan");
+        }
+    };
+    let nan3 = [f64::NAN; 3];
+    l.push(if in_contact { b",1" } else { b",0" });
+    let p = c.map_or(nan3, |c| c.point.into());
+    let pw = c.map_or(nan3, |c| c.point_world.into());
+    for x in p.into_iter().chain(pw) {
+        num(&mut l, x);
+    }
+    l.push(b",0,");
+    l.push(c.map_or("no_contact", |c| c.flag.name()).as_bytes());
+    w.write_all(l.as_bytes())?;
+    let mut l = Line::default();
+    num(&mut l, c.map_or(f64::NAN, |c| c.probability));
+    let alt = c.and_then(|c| c.alternatives[0]);
+    let a = alt.map_or(nan3, |a| a.point.into());
+    for x in a {
+        num(&mut l, x);
+    }
+    num(&mut l, alt.map_or(f64::NAN, |a| a.probability));
+    let f = c.and_then(|c| c.force).map_or(nan3, |f| f.into());
+    for x in f {
+        num(&mut l, x);
+    }
+    num(&mut l, c.map_or(f64::NAN, |c| c.std));
+    l.push(b",");
+    w.write_all(l.as_bytes())?;
+    if let Some(a) = alt {
+        w.write_all(names[a.link.index()].as_bytes())?;
+    }
+    w.write_all(b"\n")
+}
