@@ -18,6 +18,7 @@ import numpy as np
 import velcontact as vc
 
 DT = 1e-3
+Q0 = np.array([0.0, -0.3, 0.0, -2.0, 0.0, 1.9, 0.8, 0.02])
 # Joint position servos (kp N m/rad, kv N m s/rad): arm, then both fingers.
 GAINS = [(300, 30)] * 4 + [(100, 8), (60, 5), (30, 2)] + [(200, 5)] * 2
 ARM = 7  # the arm's joints; the two finger joints are held
@@ -211,3 +212,66 @@ class PandaScene:
                 touched.append(link)
             links.append("+".join(sorted(set(touched))))
         return Run(t, Q, QD, TAU, links, P, F, [tl[0] for tl in targets], CON)
+
+    def simulate_sample(self, link: str, fraction: float, **kw) -> Run:
+        """A press on the sample at ``fraction`` of the link's samples, from Q0."""
+        s = vc.Surface.from_link(self.model, link)
+        i = int(fraction * len(s.points))
+        return self.simulate([(link, s.points[i], s.normals[i])], Q0, push=0.003, **kw)
+
+
+def noisy(run: Run, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """16-bit encoders, 1e-3 rad/s velocity noise, 1% torque noise (of each
+    joint's largest torque)."""
+    rng = np.random.default_rng(seed)
+    q = run.q + rng.normal(size=run.q.shape) * 2 * np.pi / 2**16
+    qd = run.qd + rng.normal(size=run.qd.shape) * 1e-3
+    tau = run.tau + rng.normal(size=run.tau.shape) * 0.01 * np.abs(run.tau).max(axis=0)
+    return q, qd, tau
+
+
+def same_body(model: vc.RobotModel, a: str, b: str) -> bool:
+    """Whether links ``a`` and ``b`` move as one (a fixed joint between)."""
+    rng = np.random.default_rng(1)
+    rel = []
+    for _ in range(2):
+        q = rng.uniform(-1, 1, size=model.nq)
+        rel.append(np.linalg.inv(model.link_pose(a, q)) @ model.link_pose(b, q))
+    return bool(np.allclose(rel[0], rel[1], atol=1e-9))
+
+
+def sustained_metrics(model: vc.RobotModel, run: Run, out: dict, link: str, after: float = 0.15) -> dict:
+    """Detection delay, and over the steps of sustained contact (from
+    ``after`` s past the impact): the right link (any link rigidly attached
+    to it counts: MuJoCo merges them), the world point error on those
+    steps, the force error, the ambiguous share, and the share of steps
+    that are not flagged ambiguous yet wrong (other link, or over 2 cm)."""
+    truth = np.array([lk != "" for lk in run.link])
+    onset = int(np.argmax(truth))
+    step = out["step"]
+    found = out["link"] != ""
+    delay = (step[np.argmax(found)] - onset) * DT if found.any() else np.inf
+    sustained = np.where(truth & (np.arange(len(truth)) > onset + after / DT))[0]
+    rows = np.array([np.where(step == k)[0][0] for k in sustained])
+    names = out["link"][rows]
+    bodies = {n: same_body(model, n, link) for n in set(names) if n}
+    right = np.array([bool(n) and bodies[n] for n in names])
+    poses = [model.link_pose(link, run.q[k]) for k in sustained]
+    truth_w = np.array([h[:3, :3] @ run.point[k, 0] + h[:3, 3] for h, k in zip(poses, sustained)])
+    err = np.linalg.norm(out["point_world"][rows] - truth_w, axis=1)
+    ferr = np.linalg.norm(out["force"][rows] - run.force[sustained, 0], axis=1)
+    sure = out["flag"][rows] != "ambiguous"
+    wrong = ~right | (err > 0.02)
+    return {
+        "delay": delay,
+        "right": right.mean(),
+        "median": float(np.median(err[right])) if right.any() else np.nan,
+        "p95": float(np.percentile(err[right], 95)) if right.any() else np.nan,
+        "force": float(np.nanmedian(ferr)) if np.isfinite(ferr).any() else np.nan,
+        "ambiguous": 1 - sure.mean(),
+        "sure_wrong": (sure & wrong).mean(),
+        "err": err,
+        "right_rows": right,
+        "sure": sure,
+        "force_err": ferr,
+    }

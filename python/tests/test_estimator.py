@@ -7,10 +7,17 @@ both."""
 
 from __future__ import annotations
 
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 import velcontact as vc
-from mujoco_panda import PandaScene
+from mujoco_panda import PandaScene, noisy, sustained_metrics
+
+ROOT = Path(__file__).resolve().parents[2]
 
 Q0 = np.array([0.0, -0.3, 0.0, -2.0, 0.0, 1.9, 0.8, 0.02])
 
@@ -31,26 +38,6 @@ def link5_run(scene):
     qd = run.qd + rng.normal(size=run.qd.shape) * 1e-3
     tau = run.tau + rng.normal(size=run.tau.shape) * 0.01 * np.abs(run.tau).max(axis=0)
     return run, q, qd, tau
-
-
-def evaluate(run, out, link):
-    truth = np.array([lk != "" for lk in run.link])
-    onset = int(np.argmax(truth))
-    step = out["step"]
-    detected = step[np.argmax(out["link"] != "")]
-    sustained = truth & (np.arange(len(truth)) > onset + 150)
-    rows = np.array([np.where(step == k)[0][0] for k in np.where(sustained)[0]])
-    right = out["link"][rows] == link
-    err = np.linalg.norm(out["point"][rows] - run.point[sustained, 0], axis=1)
-    return {
-        "delay_s": (detected - onset) * 1e-3,
-        "right": right.mean(),
-        "median_mm": np.median(err[right]) * 1e3,
-        "flags": out["flag"][rows],
-        "err": err,
-        "right_rows": right,
-        "force_err": np.linalg.norm(out["force"][rows] - run.force[sustained, 0], axis=1),
-    }
 
 
 def test_run_keys_and_rows(scene) -> None:
@@ -107,20 +94,136 @@ def test_bad_input_is_named(scene) -> None:
         est.step(Q0, np.zeros(8), in_contact=[True, False])
 
 
-@pytest.mark.parametrize("evidence", [("velocity",), ("torque", "support"), ("velocity", "torque", "support")])
-def test_panda_in_mujoco_never_confidently_wrong(scene, link5_run, evidence) -> None:
-    run, q, qd, tau = link5_run
-    est = vc.ContactEstimator(scene.model, detect="effort", evidence=evidence)
-    r = evaluate(run, est.run(run.t, q, qd, tau=tau), "panda_link5")
-    print(evidence, {k: v for k, v in r.items() if k in ("delay_s", "right", "median_mm")})
-    assert 0 <= r["delay_s"] <= 0.01, "effort detection within 10 ms of the impact"
-    # An estimate that is not flagged ambiguous is on the right link and
-    # within 2 cm: never a confident wrong answer.
-    sure = r["flags"] != "ambiguous"
-    assert (r["right_rows"][sure]).all()
-    assert (r["err"][sure] < 0.02).all(), np.sort(r["err"][sure])[-5:]
-    if "torque" in evidence:
-        assert r["right"] >= 0.99, "the residual's support isolates the link"
-    if evidence == ("velocity", "torque", "support"):
-        pressed = run.force[~np.isnan(run.force[:, 0, 0]), 0]
-        assert np.median(r["force_err"]) < 0.25 * np.median(np.linalg.norm(pressed, axis=1))
+# One press per link, on points whose obstacle is clear of the arm and
+# whose MuJoCo contact (on the mesh's convex hull) lies on the mesh.
+CASES = [("panda_link3", 0.5), ("panda_link4", 0.7), ("panda_link5", 0.5), ("panda_link6", 0.3), ("panda_link7", 0.3)]
+EVIDENCE = {"velocity": ("velocity",), "torque": ("torque", "support"), "both": ("velocity", "torque", "support")}
+
+
+@pytest.fixture(scope="module")
+def presses(scene):
+    """Per case and evidence, the metrics of ``sustained_metrics``."""
+    out = {}
+    for link, frac in CASES:
+        run = scene.simulate_sample(link, frac)
+        truth = np.array([lk != "" for lk in run.link])
+        # The scene is what it claims: one sustained contact, on the link.
+        assert truth.sum() > 1500 and not truth[:300].any()
+        assert {lk for lk in run.link if lk} == {link}
+        q, qd, tau = noisy(run)
+        for name, ev in EVIDENCE.items():
+            est = vc.ContactEstimator(scene.model, detect="effort", evidence=ev)
+            out[link, name] = sustained_metrics(scene.model, run, est.run(run.t, q, qd, tau=tau), link)
+    return out
+
+
+@pytest.mark.parametrize("case", CASES, ids=lambda c: c[0])
+def test_panda_in_mujoco(presses, case) -> None:
+    link = case[0]
+    for name in EVIDENCE:
+        r = presses[link, name]
+        print(link, name, {k: r[k] for k in ("delay", "right", "median", "p95", "ambiguous", "sure_wrong")})
+        assert 0 <= r["delay"] <= 0.01, "effort detection within 10 ms of the impact"
+        # Never a confident wrong answer: an estimate not flagged ambiguous
+        # is on the right link and within 2 cm.
+        assert r["sure_wrong"] == 0.0, (name, r["sure_wrong"])
+    assert presses[link, "torque"]["right"] >= 0.99, "the residual's support isolates the link"
+    assert presses[link, "both"]["right"] >= 0.99
+    if link in ("panda_link6", "panda_link7"):
+        # Links with six and seven joints below them: the goals hold, and
+        # the fusion beats either evidence alone.
+        both = presses[link, "both"]
+        assert both["median"] <= 0.005 and both["p95"] <= 0.015, both
+        assert both["median"] < presses[link, "torque"]["median"]
+        assert both["median"] < presses[link, "velocity"]["median"] or presses[link, "velocity"]["right"] < 0.99
+        assert np.median(both["force_err"]) < 1.0, "force within 1 N"
+
+
+@pytest.fixture(scope="module")
+def binary() -> Path:
+    subprocess.run(["cargo", "build", "-q", "-p", "velcontact-cli"], cwd=ROOT, check=True)
+    return ROOT / "target" / "debug" / "velcontact"
+
+
+def test_command_isolates_the_link_from_efforts(scene, binary: Path, tmp_path: Path) -> None:
+    """`velcontact localize --link auto` on a ROS 2 log written by the
+    third-party writer, with efforts and no contact topic: effort detection
+    is chosen and said, the CSV names the touched link, and its rows are
+    the Python estimator's on the same data."""
+    from mcap_ros2.writer import Writer
+
+    sys.path.insert(0, str(ROOT / "examples" / "arm"))
+    import make_log
+
+    run = scene.simulate_sample("panda_link6", 0.3, duration=1.2, retract=1.0)
+    q, qd, tau = noisy(run)
+    log = tmp_path / "panda.mcap"
+    names = scene.model.joint_names
+    with open(log, "wb") as f:
+        w = Writer(f)
+        js = w.register_msgdef("sensor_msgs/msg/JointState", make_log.JOINT_STATE)
+        for k, t in enumerate(run.t):
+            w.write_message(
+                "/joint_states",
+                js,
+                {
+                    "header": {"stamp": make_log.stamp(t), "frame_id": ""},
+                    "name": names,
+                    "position": [float(x) for x in q[k]],
+                    "velocity": [float(x) for x in qd[k]],
+                    "effort": [float(x) for x in tau[k]],
+                },
+                log_time=make_log.T0_NS + int(round(t * 1e9)),
+            )
+        w.finish()
+    out_csv = tmp_path / "est.csv"
+    urdf = scene.erd / "panda_description" / "urdf" / "panda.urdf"
+    r = subprocess.run(
+        [binary, "localize", log, "--urdf", urdf, "--link", "auto", "--csv", out_csv],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 0, r.stderr
+    assert "detection: effort" in r.stderr and "panda_link6" in r.stderr, r.stderr
+    with open(out_csv) as f:
+        rows = list(csv.DictReader(f))
+    # The command counts time from the log's first message, in whole ns.
+    ns = np.array([int(round(t * 1e9)) for t in run.t])
+    t_log = (ns - ns[0]) * 1e-9
+    py = vc.ContactEstimator(scene.model, detect="effort").run(t_log, q, qd, tau=tau)
+    assert [row["link"] for row in rows] == list(py["link"])
+    assert [row["flag"] for row in rows] == list(py["flag"])
+    cli_pts = np.array([[float(row[k]) for k in ("x", "y", "z")] for row in rows])
+    np.testing.assert_allclose(cli_pts, py["point"], atol=2e-9)
+    truth = np.array([lk != "" for lk in run.link])
+    onset = int(np.argmax(truth))
+    sustained = [row["link"] for row, k in zip(rows, py["step"]) if truth[k] and k > onset + 150]
+    assert sustained and all(lk == "panda_link6" for lk in sustained)
+
+    # Asked for what the log cannot give, or for an output not built yet.
+    bundled = ROOT / "examples" / "arm"
+    r = subprocess.run(
+        [
+            binary,
+            "localize",
+            bundled / "arm.mcap",
+            "--urdf",
+            bundled / "arm.urdf",
+            "--link",
+            "auto",
+            "--detect",
+            "effort",
+            "--csv",
+            tmp_path / "x.csv",
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode != 0 and "effort" in r.stderr, r.stderr
+    assert not (tmp_path / "x.csv").exists(), "no half-written output"
+    r = subprocess.run(
+        [binary, "localize", log, "--urdf", urdf, "--link", "auto", "-o", tmp_path / "x.mcap"],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 2 and "-o" in r.stderr, r.stderr
