@@ -706,7 +706,10 @@ impl ContactEstimator {
         }
         let normal = self.normals[gb];
         let force = if have_tau && self.opts.evidence.torque {
-            let (_, f) = self.ws.fits[kb].fit(&pb, &normal, self.opts.friction);
+            let (r2, f) = self.ws.fits[kb].fit(&pb, &normal, self.opts.friction);
+            // One contact there does not explain the torques (another
+            // contact, or a model that is wrong): no place is sure.
+            ambiguous |= r2 + self.ws.beyond[kb] > TORQUE_SKIP;
             // The torque this contact explains, for the other slots.
             let nv = self.model.nv();
             let jac = &self.ws.jac[kb];
