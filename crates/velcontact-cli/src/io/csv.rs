@@ -45,19 +45,11 @@ pub fn write_csv_row(w: &mut impl Write, link: &str, r: &Row) -> std::io::Result
     l.push(b",");
     l.push(r.flag.name().as_bytes());
     let mut l2 = Line::default();
-    let num = |l: &mut Line, x: f64| {
-        l.push(b",");
-        if x.is_finite() {
-            l.push_f64_9(x);
-        } else {
-            l.push(b"nan");
-        }
-    };
-    num(&mut l2, r.probability);
+    l2.push_field(r.probability);
     match r.alternative {
         Some((a, p)) => {
             for x in [a.x, a.y, a.z, p] {
-                num(&mut l2, x);
+                l2.push_field(x);
             }
         }
         None => l2.push(b",nan,nan,nan,nan"),

@@ -60,6 +60,17 @@ impl Line {
         self.push(&d);
     }
 
+    /// Appends a CSV field: a comma, then `v` as [`Line::push_f64_9`]
+    /// writes it, or `nan` for a value that is not finite.
+    pub fn push_field(&mut self, v: f64) {
+        self.push(b",");
+        if v.is_finite() {
+            self.push_f64_9(v);
+        } else {
+            self.push(b"nan");
+        }
+    }
+
     /// Appends `v` as `format!("{:.9}", v)` would, a value that rounds to
     /// zero without its sign.
     pub fn push_f64_9(&mut self, v: f64) {

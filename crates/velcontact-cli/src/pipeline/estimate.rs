@@ -14,7 +14,7 @@ use velcontact_core::model::Model;
 
 use super::Outcome;
 use super::series::Series;
-use super::series::base_states;
+
 use super::settings::Settings;
 use crate::io::fixed::Line;
 
@@ -140,26 +140,8 @@ pub fn estimate(
     let mut est = ContactEstimator::with_surfaces(model, surfaces, opts)?;
     let (nq, nv) = (model.nq(), model.nv());
     let steps = series.stamps.len();
-    let origin = series.scan.start_ns.unwrap_or(0) as i64;
-    let t: Vec<f64> = series
-        .stamps
-        .iter()
-        .map(|&x| (x - origin) as f64 * 1e-9)
-        .collect();
-    let qd_owned;
-    let qd: &[f64] = if series.have_velocity || nq == 0 {
-        &series.qd
-    } else if steps >= 2 {
-        qd_owned = velcontact_core::signal::finite_difference(&series.q, &t, nq, 1)?;
-        &qd_owned
-    } else {
-        bail!("{name}: one usable joint state and no velocities to go with it");
-    };
-    let base = if s.floating_base {
-        Some(base_states(series, &t).with_context(|| name.to_string())?)
-    } else {
-        None
-    };
+    let (t, qd, base) = super::series::step_inputs(series, s.floating_base, nq, name)?;
+    let qd: &[f64] = &qd;
     let mut skipped = Vec::new();
     let (mut in_contact_steps, mut estimates) = (0usize, 0usize);
     writeln!(out, "{ESTIMATE_CSV_HEADER}").with_context(|| format!("writing the CSV of {name}"))?;
@@ -250,37 +232,29 @@ fn write_row(
     w.write_all(l.as_bytes())?;
     w.write_all(link.as_bytes())?;
     let mut l = Line::default();
-    let num = |l: &mut Line, x: f64| {
-        l.push(b",");
-        if x.is_finite() {
-            l.push_f64_9(x);
-        } else {
-            l.push(b"nan");
-        }
-    };
     let nan3 = [f64::NAN; 3];
     l.push(if in_contact { b",1" } else { b",0" });
     let p = c.map_or(nan3, |c| c.point.into());
     let pw = c.map_or(nan3, |c| c.point_world.into());
     for x in p.into_iter().chain(pw) {
-        num(&mut l, x);
+        l.push_field(x);
     }
     l.push(b",0,");
     l.push(c.map_or("no_contact", |c| c.flag.name()).as_bytes());
     w.write_all(l.as_bytes())?;
     let mut l = Line::default();
-    num(&mut l, c.map_or(f64::NAN, |c| c.probability));
+    l.push_field(c.map_or(f64::NAN, |c| c.probability));
     let alt = c.and_then(|c| c.alternatives[0]);
     let a = alt.map_or(nan3, |a| a.point.into());
     for x in a {
-        num(&mut l, x);
+        l.push_field(x);
     }
-    num(&mut l, alt.map_or(f64::NAN, |a| a.probability));
+    l.push_field(alt.map_or(f64::NAN, |a| a.probability));
     let f = c.and_then(|c| c.force).map_or(nan3, |f| f.into());
     for x in f {
-        num(&mut l, x);
+        l.push_field(x);
     }
-    num(&mut l, c.map_or(f64::NAN, |c| c.std));
+    l.push_field(c.map_or(f64::NAN, |c| c.std));
     l.push(b",");
     w.write_all(l.as_bytes())?;
     if let Some(a) = alt {

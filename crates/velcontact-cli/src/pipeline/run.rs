@@ -5,7 +5,7 @@
 //! filter of Sec. VI-B, and one [`Row`] per link handed to the caller's
 //! sink ([`localize`]). Outputs implement [`Sink`].
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use nalgebra::{Isometry3, Point3, Vector3};
 use rayon::prelude::*;
 use velcontact_core::filter::FilterOptions;
@@ -16,10 +16,9 @@ use velcontact_core::localize::{
     VelocityLocalizer, finite_motion_twist,
 };
 use velcontact_core::model::{LinkId, LoadOptions, Model};
-use velcontact_core::signal::finite_difference;
 use velcontact_core::spatial::Twist;
 
-use super::series::{BaseState, Series, base_states};
+use super::series::{BaseState, Series};
 use super::settings::Settings;
 
 /// An output of the run: it takes every row, in order, with the link's
@@ -219,26 +218,8 @@ fn localize_on_pool(
     let nq = m.nq();
     let steps = series.stamps.len();
     let mut skipped = Vec::new();
-    let origin = series.scan.start_ns.unwrap_or(0) as i64;
-    let t: Vec<f64> = series
-        .stamps
-        .iter()
-        .map(|&s| (s - origin) as f64 * 1e-9)
-        .collect();
-    let qd_owned;
-    let qd: &[f64] = if series.have_velocity || nq == 0 {
-        &series.qd
-    } else if steps >= 2 {
-        qd_owned = finite_difference(&series.q, &t, nq, 1)?;
-        &qd_owned
-    } else {
-        bail!("{name}: one usable joint state and no velocities to go with it");
-    };
-    let base = if s.floating_base {
-        Some(base_states(series, &t).with_context(|| name.to_string())?)
-    } else {
-        None
-    };
+    let (t, qd, base) = super::series::step_inputs(series, s.floating_base, nq, name)?;
+    let qd: &[f64] = &qd;
     let mut usable = vec![true; steps];
     if let Some(b) = &base {
         for (k, st) in b.iter().enumerate() {

@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use nalgebra::Isometry3;
 use velcontact_core::localize::finite_motion_twist;
 use velcontact_core::model::Model;
@@ -323,6 +323,46 @@ pub(crate) type BaseState = std::result::Result<(Isometry3<f64>, Twist), &'stati
 
 /// Per step: the base pose and body twist of a floating base (`None` for a
 /// fixed base), or why the step cannot be used.
+/// What the steps' kinematics need beside the positions: their times (s
+/// from the log's first message), the velocities (the logged ones, or
+/// differentiated from the positions when the log has none), and for a
+/// floating base its state at each step.
+pub(crate) type StepInputs<'a> = (
+    Vec<f64>,
+    std::borrow::Cow<'a, [f64]>,
+    Option<Vec<BaseState>>,
+);
+
+/// The [`StepInputs`] of `series`.
+pub(crate) fn step_inputs<'a>(
+    series: &'a Series,
+    floating_base: bool,
+    nq: usize,
+    name: &str,
+) -> Result<StepInputs<'a>> {
+    let origin = series.scan.start_ns.unwrap_or(0) as i64;
+    let t: Vec<f64> = series
+        .stamps
+        .iter()
+        .map(|&s| (s - origin) as f64 * 1e-9)
+        .collect();
+    let qd = if series.have_velocity || nq == 0 {
+        std::borrow::Cow::Borrowed(&series.qd[..])
+    } else if series.stamps.len() >= 2 {
+        std::borrow::Cow::Owned(velcontact_core::signal::finite_difference(
+            &series.q, &t, nq, 1,
+        )?)
+    } else {
+        anyhow::bail!("{name}: one usable joint state and no velocities to go with it");
+    };
+    let base = if floating_base {
+        Some(base_states(series, &t).with_context(|| name.to_string())?)
+    } else {
+        None
+    };
+    Ok((t, qd, base))
+}
+
 pub(crate) fn base_states(series: &Series, t: &[f64]) -> Result<Vec<BaseState>> {
     let mut poses: Vec<(i64, Isometry3<f64>)> = series
         .base

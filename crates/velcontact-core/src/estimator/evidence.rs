@@ -69,14 +69,7 @@ impl TorqueFit {
         // generator g(th) = -n + mu (cos th t1 + sin th t2), the best
         // magnitude is (b . g)^+ / (g^T P g), leaving t2 - ((b . g)^+)^2 /
         // (g^T P g). A scan of the angle, then golden-section refinement.
-        let t1 = n
-            .cross(&if n.x.abs() < 0.9 {
-                Vector3::x()
-            } else {
-                Vector3::y()
-            })
-            .normalize();
-        let t2v = n.cross(&t1);
+        let (t1, t2v) = crate::spatial::tangent_basis(n);
         let gain = |th: f64| {
             let g = -n + (t1 * th.cos() + t2v * th.sin()) * mu;
             let bg = b.dot(&g).max(0.0);

@@ -194,14 +194,7 @@ fn friction_fit(
     g: &Matrix6<f64>,
     t2: f64,
 ) -> (f64, Vector3<f64>) {
-    let t1 = n
-        .cross(&if n.x.abs() < 0.9 {
-            Vector3::x()
-        } else {
-            Vector3::y()
-        })
-        .normalize();
-    let t2v = n.cross(&t1);
+    let (t1, t2v) = crate::spatial::tangent_basis(n);
     let mut f = SMatrix::<f64, 3, SIDES>::zeros();
     for k in 0..SIDES {
         let th = std::f64::consts::TAU * k as f64 / SIDES as f64;

@@ -37,5 +37,5 @@ pub use se3::{
     adjoint, adjoint_inverse, se3_exp, se3_log, transform_twist, transform_twist_inverse,
     transform_wrench,
 };
-pub use so3::{hat, so3_exp, so3_log, vee};
+pub use so3::{hat, so3_exp, so3_log, tangent_basis, vee};
 pub use twist::{Twist, Wrench, normal_velocity_row};

@@ -14,6 +14,20 @@ pub fn hat(v: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
 }
 
+/// Two unit tangents `(t1, t2)` with `(t1, t2, n)` right-handed, for a
+/// unit normal `n`: `t1 = n x e / |n x e|` with `e` the axis x unless `n`
+/// is near it (then y), `t2 = n x t1`. Friction cones about `n` are built
+/// on them.
+pub fn tangent_basis(n: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    let e = if n.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    let t1 = n.cross(&e).normalize();
+    (t1, n.cross(&t1))
+}
+
 /// The inverse of [`hat`]: the vector of a skew-symmetric matrix.
 ///
 /// Reads the antisymmetric part `(M - M^T) / 2`, so a matrix that is only
