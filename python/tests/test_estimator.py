@@ -139,6 +139,28 @@ def test_panda_in_mujoco(presses, case) -> None:
         assert np.median(both["force_err"]) < 1.0, "force within 1 N"
 
 
+def test_two_contacts_are_never_a_confident_single_answer(scene) -> None:
+    """Presses on links 5 and 7 at once: the estimator tracks one contact
+    (two without per-link flags are not built), and says it is unsure:
+    the torques are not explained by one contact."""
+    from mujoco_panda import Q0
+
+    targets = []
+    for link, frac in [("panda_link5", 0.5), ("panda_link7", 0.3)]:
+        s = vc.Surface.from_link(scene.model, link)
+        i = int(frac * len(s.points))
+        targets.append((link, s.points[i], s.normals[i]))
+    run = scene.simulate(targets, Q0, push=0.003)
+    both = np.array([lk == "panda_link5+panda_link7" for lk in run.link])
+    assert both.sum() > 1500
+    q, qd, tau = noisy(run)
+    out = vc.ContactEstimator(scene.model, detect="effort").run(run.t, q, qd, tau=tau)
+    onset = int(np.argmax(both))
+    sustained = np.isin(out["step"], np.where(both & (np.arange(len(both)) > onset + 150))[0])
+    assert sustained.sum() > 1000
+    assert (out["flag"][sustained] == "ambiguous").all()
+
+
 @pytest.fixture(scope="module")
 def binary() -> Path:
     subprocess.run(["cargo", "build", "-q", "-p", "velcontact-cli"], cwd=ROOT, check=True)

@@ -439,7 +439,7 @@ class ContactEstimator:
     ``release_time``, ``torque_relative``, ``velocity_noise``,
     ``velocity_floor``, ``lookback``, ``settle_time``, ``correlation_time``,
     ``memory``, ``max_slide_speed``, ``outlier``, ``ambiguity_ratio``,
-    ``ambiguity_distance``, ``ambiguity_std``)."""
+    ``ambiguity_distance``, ``ambiguity_std``, ``max_unexplained``)."""
 
     def __new__(
         cls,

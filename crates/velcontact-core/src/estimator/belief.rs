@@ -37,6 +37,9 @@ pub(super) struct Belief {
     pub top: f64,
     /// Start of the slice of inactive hypotheses scored at the next step.
     pub cursor: usize,
+    /// Share of the external torque the estimate leaves unexplained,
+    /// averaged over the memory.
+    pub misfit: f64,
     pub last: Option<ContactEstimate>,
     /// The torque the slot's last estimate explains, `J_c^T f` (nv), which
     /// the other slots' torque fits subtract.
@@ -58,6 +61,7 @@ impl Belief {
             approach_pending: false,
             top: 0.0,
             cursor: 0,
+            misfit: 0.0,
             last: None,
             explained: vec![0.0; nv],
         }

@@ -344,7 +344,7 @@ impl ContactEstimator {
                 self.start(s, input.t);
             }
             self.update(s, input.t, dt, w, have_tau);
-            let est = self.summarize(s, have_tau);
+            let est = self.summarize(s, have_tau, dt);
             self.slots[s].last = Some(est);
             self.out.push(est);
         }
@@ -457,6 +457,7 @@ impl ContactEstimator {
         slot.lw.fill(0.0);
         slot.top = 0.0;
         slot.cursor = 0;
+        slot.misfit = 0.0;
         slot.reach.fill(0.0);
         slot.approach_pending = self.opts.evidence.velocity && !self.ws.hist_t.is_empty();
         let nl = self.links.len();
@@ -609,7 +610,7 @@ impl ContactEstimator {
 
     /// The slot's estimate: the best hypothesis, its spread, force, and
     /// the best hypotheses elsewhere.
-    fn summarize(&mut self, s: usize, have_tau: bool) -> ContactEstimate {
+    fn summarize(&mut self, s: usize, have_tau: bool, dt: f64) -> ContactEstimate {
         let slot = &self.slots[s];
         let base = slot.samples.start;
         // The best sample per covered link.
@@ -714,12 +715,28 @@ impl ContactEstimator {
             let nv = self.model.nv();
             let jac = &self.ws.jac[kb];
             let slot = &mut self.slots[s];
+            let (mut left, mut total) = (0.0, 0.0);
             for j in 0..nv {
                 let c = jac.column(j);
                 let v = Vector3::new(c[0], c[1], c[2]);
                 let wv = Vector3::new(c[3], c[4], c[5]);
                 slot.explained[j] = (v + wv.cross(&pb)).dot(&f);
+                let target = self.ws.target[j];
+                left += (target - slot.explained[j]).powi(2);
+                total += target * target;
             }
+            // The share of the external torque the contact leaves
+            // unexplained, averaged over the memory: a second contact
+            // leaves a quarter to three quarters of it, a single one a
+            // few percent (the Panda in MuJoCo).
+            let fraction = if total > 0.0 {
+                (left / total).sqrt().min(1.0)
+            } else {
+                0.0
+            };
+            let a = (-dt / self.opts.memory).exp();
+            slot.misfit = a * slot.misfit + (1.0 - a) * fraction;
+            ambiguous |= slot.misfit > self.opts.max_unexplained;
             Some(rot * f)
         } else {
             None

@@ -145,6 +145,13 @@ pub struct EstimatorOptions {
     /// contacts read 12-17 mm (the evidence is tempered) and ridges 17-28
     /// mm; the default errs on the side of "ambiguous". Default 0.016.
     pub ambiguity_std: f64,
+    /// The largest share of the external torque (of its norm, averaged
+    /// over [`EstimatorOptions::memory`]) a contact may leave unexplained
+    /// and still be sure: more means another contact, or a model the
+    /// torques do not fit. On the Panda in MuJoCo one contact leaves 2-5%
+    /// (90th percentile 4-10%), two contacts read as one leave 27% (75%).
+    /// Default 0.15.
+    pub max_unexplained: f64,
 }
 
 impl Default for EstimatorOptions {
@@ -172,6 +179,7 @@ impl Default for EstimatorOptions {
             ambiguity_ratio: 20.0,
             ambiguity_distance: 0.03,
             ambiguity_std: 0.016,
+            max_unexplained: 0.15,
         }
     }
 }
@@ -209,6 +217,7 @@ impl EstimatorOptions {
         pos("max_slide_speed", self.max_slide_speed)?;
         pos("ambiguity_distance", self.ambiguity_distance)?;
         pos("ambiguity_std", self.ambiguity_std)?;
+        pos("max_unexplained", self.max_unexplained)?;
         if !(self.velocity_noise > 0.0 || self.velocity_floor > 0.0) {
             return Err(Error::invalid(
                 "velocity_noise",
