@@ -150,6 +150,9 @@ fn evidence(v: &Bound<'_, PyAny>) -> PyResult<Evidence> {
 pub struct ContactEstimator {
     inner: Mutex<CoreEstimator>,
     model: Arc<Model>,
+    /// The estimator's links (fixed at construction), for per-link flags
+    /// and the `links` getter without taking the estimator's lock.
+    links: Vec<String>,
     clock: Mutex<Option<f64>>,
 }
 
@@ -160,7 +163,7 @@ impl ContactEstimator {
         }
         let a: AnyArray<'_> = v.extract()?;
         let (s, d) = data(&a);
-        let nl = self.inner.lock().map(|e| e.links().len()).unwrap_or(0);
+        let nl = self.links.len();
         if s.len() != 1 || (s[0] != 1 && s[0] != nl) {
             return Err(shape(
                 what,
@@ -247,8 +250,14 @@ impl ContactEstimator {
             pairs.push((id, s));
         }
         let inner = CoreEstimator::with_surfaces(&m, pairs, o).py()?;
+        let links = inner
+            .links()
+            .iter()
+            .map(|&l| m.link(l).name.clone())
+            .collect();
         Ok(Self {
             inner: Mutex::new(inner),
+            links,
             model: m,
             clock: Mutex::new(None),
         })
@@ -256,11 +265,8 @@ impl ContactEstimator {
 
     /// The estimator's links, in the order of per-link flags.
     #[getter]
-    fn links(&self, py: Python<'_>) -> Vec<String> {
-        let ids = state::with(py, &self.inner, |e| e.links().to_vec());
-        ids.iter()
-            .map(|&l| self.model.link(l).name.clone())
-            .collect()
+    fn links(&self) -> Vec<String> {
+        self.links.clone()
     }
 
     /// The robot-level contact's log posterior over the surface samples:
@@ -395,7 +401,7 @@ impl ContactEstimator {
             }
             None => None,
         };
-        let nl = state::with(py, &self.inner, |e| e.links().len());
+        let nl = self.links.len();
         let flags: Option<(usize, Vec<bool>)> = match &in_contact {
             Some(a) => {
                 let (s, d) = data(a);

@@ -17,13 +17,7 @@ pub const CSV_HEADER: &str =
 /// its sign), and written at once).
 pub fn write_csv_row(w: &mut impl Write, link: &str, r: &Row) -> std::io::Result<()> {
     let mut l = Line::default();
-    let secs = r.t_ns.div_euclid(1_000_000_000);
-    if secs < 0 {
-        l.push(b"-");
-    }
-    l.push_u64(secs.unsigned_abs());
-    l.push(b".");
-    l.push_9(r.t_ns.rem_euclid(1_000_000_000) as u64);
+    l.push_stamp(r.t_ns);
     l.push(b",");
     w.write_all(l.as_bytes())?;
     w.write_all(link.as_bytes())?;

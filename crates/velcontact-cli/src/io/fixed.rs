@@ -60,6 +60,18 @@ impl Line {
         self.push(&d);
     }
 
+    /// Appends a stamp in ns as seconds with nine decimals (`-` before
+    /// stamps before the epoch).
+    pub fn push_stamp(&mut self, t_ns: i64) {
+        let secs = t_ns.div_euclid(1_000_000_000);
+        if secs < 0 {
+            self.push(b"-");
+        }
+        self.push_u64(secs.unsigned_abs());
+        self.push(b".");
+        self.push_9(t_ns.rem_euclid(1_000_000_000) as u64);
+    }
+
     /// Appends a CSV field: a comma, then `v` as [`Line::push_f64_9`]
     /// writes it, or `nan` for a value that is not finite.
     pub fn push_field(&mut self, v: f64) {

@@ -170,9 +170,11 @@ pub fn estimate(
             t: t[k],
             q: &series.q[k * nq..(k + 1) * nq],
             qd: &qd[k * nv..(k + 1) * nv],
-            tau: (detect == Detection::Effort || series.have_effort)
-                .then(|| &series.tau[k * nv..(k + 1) * nv])
-                .filter(|x| x.iter().all(|v| v.is_finite())),
+            // Every row is finite when the series has efforts, and effort
+            // detection was refused without them.
+            tau: series
+                .have_effort
+                .then(|| &series.tau[k * nv..(k + 1) * nv]),
             base_pose: bp,
             base_twist: bt,
             in_contact: (detect == Detection::Flags).then_some(&flags[..]),
@@ -221,13 +223,7 @@ fn write_row(
     names: &[&str],
 ) -> std::io::Result<()> {
     let mut l = Line::default();
-    let secs = t_ns.div_euclid(1_000_000_000);
-    if secs < 0 {
-        l.push(b"-");
-    }
-    l.push_u64(secs.unsigned_abs());
-    l.push(b".");
-    l.push_9(t_ns.rem_euclid(1_000_000_000) as u64);
+    l.push_stamp(t_ns);
     l.push(b",");
     w.write_all(l.as_bytes())?;
     w.write_all(link.as_bytes())?;

@@ -460,14 +460,10 @@ impl ContactEstimator {
         slot.misfit = 0.0;
         slot.reach.fill(0.0);
         slot.approach_pending = self.opts.evidence.velocity && !self.ws.hist_t.is_empty();
-        let nl = self.links.len();
         for (i, k) in slot.links.clone().enumerate() {
-            // The oldest twist kept: the one at or before t - lookback.
-            slot.before[i] = if self.ws.hist_t.is_empty() {
-                Twist::zero()
-            } else {
-                self.ws.hist_v[k.min(nl - 1)]
-            };
+            // The oldest twists kept (link k's is the k-th): the step at or
+            // before t - lookback.
+            slot.before[i] = self.ws.hist_v.get(k).copied().unwrap_or_else(Twist::zero);
         }
     }
 
