@@ -11,7 +11,7 @@ world-from-frame matrices, and all arrays are ``float64``.
 
 from __future__ import annotations
 
-from . import errors, signal, types
+from . import errors, logs, signal, types
 from ._velcontact import (
     Candidates,
     Cluster,
@@ -30,9 +30,11 @@ from ._velcontact import (
 from .errors import (
     ConvergenceError,
     InvalidInputError,
+    LogError,
     MeshNotFoundError,
     NonFiniteError,
     ShapeError,
+    SkippedInputWarning,
     TooLargeError,
     UnknownJointError,
     UnknownLinkError,
@@ -40,6 +42,7 @@ from .errors import (
     UrdfError,
     VelcontactError,
 )
+from .logs import localize_log, read_joint_states
 
 __all__ = [
     "RobotModel",
@@ -54,8 +57,11 @@ __all__ = [
     "ParticleFilter",
     "PositionLocalizer",
     "SpatialLocalizer",
+    "read_joint_states",
+    "localize_log",
     "__version__",
     "errors",
+    "logs",
     "signal",
     "types",
     "VelcontactError",
@@ -69,4 +75,6 @@ __all__ = [
     "MeshNotFoundError",
     "ConvergenceError",
     "TooLargeError",
+    "LogError",
+    "SkippedInputWarning",
 ]

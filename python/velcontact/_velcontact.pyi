@@ -39,6 +39,9 @@ __all__ = [
     "finite_difference",
     "quantize",
     "run_cli",
+    "read_joint_states",
+    "localize_file",
+    "LogRun",
 ]
 __version__: str
 
@@ -573,3 +576,28 @@ def run_cli(args: list[str]) -> int:
     and return its exit code; the GIL is released meanwhile. The console
     script ``velcontact`` calls it through ``velcontact.cli.main``."""
     ...
+
+def read_joint_states(
+    path: str | PathLike[str], topic: str = "/joint_states", joint_names: Sequence[str] | None = None
+) -> tuple[_F64, list[str], _F64, _F64, _F64, list[str]]:
+    """A log's joint states: ``(t, names, Q, QD, TAU, skipped)``; the GIL is
+    released while reading. ``velcontact.read_joint_states`` wraps it."""
+    ...
+
+def localize_file(argv: list[str]) -> dict[str, Any]:
+    """``velcontact localize`` on one log to the files ``argv`` names
+    (without the program and subcommand names); returns its summary."""
+    ...
+
+@final
+class LogRun:
+    """The command's pipeline over one log on its own thread; iterate it for
+    batches (dicts of column arrays). ``velcontact.localize_log`` wraps it."""
+
+    def __new__(cls, argv: list[str], model: RobotModel | None = None, batch_size: int = 65536) -> LogRun: ...
+    @property
+    def columns(self) -> list[tuple[str, str]]: ...
+    def progress(self) -> tuple[int, int]: ...
+    def __iter__(self) -> LogRun: ...
+    def __next__(self) -> dict[str, Any]: ...
+    def summary(self) -> dict[str, Any] | None: ...

@@ -3,7 +3,8 @@
 ``pip install velcontact`` installs a ``velcontact`` console script that
 calls :func:`main`: the same Rust command as the binary that cargo builds
 (``velcontact localize``, ``info``, ``demo``, ``inspect``), with the same
-arguments, outputs and exit codes, and no cargo needed.
+arguments, outputs and exit codes, and no cargo needed; and ``velcontact
+fleet``, many logs on Ray (:mod:`velcontact.fleet`).
 """
 
 from __future__ import annotations
@@ -25,6 +26,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     its temporary output files on the way out. For use from a script or a
     terminal; in a notebook, call the Python API instead."""
     args = list(sys.argv[1:] if argv is None else argv)
+    if args[:1] == ["fleet"]:
+        # Ray runs in Python: `velcontact fleet` is velcontact.fleet.
+        from . import fleet
+
+        return fleet.main(args[1:])
     # Python's own SIGINT handler only runs between bytecodes, never while
     # the command holds the thread: give the signal back its default action
     # (the command installs its own handler where it writes files).

@@ -7,7 +7,9 @@ mesh raises :class:`MeshNotFoundError`, which is also a
 particles than the cap (2^26) or than the memory available raises
 :class:`TooLargeError`, also an :class:`InvalidInputError` and a
 :class:`MemoryError`. A missing URDF file raises the builtin
-:class:`FileNotFoundError`.
+:class:`FileNotFoundError`. A log that cannot be read or used as asked
+raises :class:`LogError`; messages of a log that were skipped are reported
+with a :class:`SkippedInputWarning`.
 """
 
 from __future__ import annotations
@@ -24,6 +26,8 @@ __all__ = [
     "MeshNotFoundError",
     "ConvergenceError",
     "TooLargeError",
+    "LogError",
+    "SkippedInputWarning",
 ]
 
 
@@ -72,3 +76,11 @@ class TooLargeError(InvalidInputError, MemoryError):
 
     The message names the argument and the bytes.
     """
+
+
+class LogError(VelcontactError, ValueError):
+    """A log cannot be read or used as asked: the message names the file, topic and message."""
+
+
+class SkippedInputWarning(UserWarning):
+    """Some of a log's messages were skipped; the message counts them and gives the first reasons."""

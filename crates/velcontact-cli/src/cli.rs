@@ -41,6 +41,15 @@ enum Command {
     Localize(Box<commands::localize::Args>),
     /// Topics, types, counts, time range and joint names of a log.
     Info(commands::info::Args),
+    /// Many logs on a Ray cluster: run by the Python package (`pip install
+    /// 'velcontact[ray]'`, then its `velcontact fleet` or `python -m
+    /// velcontact.fleet`), since Ray runs in Python.
+    #[command(disable_help_flag = true)]
+    Fleet {
+        /// The fleet runner's arguments.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
 }
 
 /// Parses `args` (the program's name first, as `std::env::args_os` gives
@@ -65,6 +74,12 @@ where
         Command::Inspect(a) => commands::inspect::run(&a).map(|()| false),
         Command::Localize(a) => commands::localize::run(&a),
         Command::Info(a) => commands::info::run(&a),
+        Command::Fleet { .. } => Err(commands::UsageError(
+            "fleet: runs on Ray, in Python: `pip install 'velcontact[ray]'`, then `velcontact \
+             fleet ...` from that install or `python -m velcontact.fleet ...`"
+                .into(),
+        )
+        .into()),
     };
     match result {
         Ok(false) => 0,

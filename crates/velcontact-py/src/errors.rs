@@ -38,9 +38,15 @@ fn class<'py>(py: Python<'py>, name: &str) -> PyResult<&'py Bound<'py, PyType>> 
 
 /// Converts a core error into the matching `velcontact.errors` exception.
 pub fn to_py(err: Error) -> PyErr {
+    let msg = err.to_string();
+    with_message(&err, msg)
+}
+
+/// The exception [`to_py`] raises for `err`, with the message `msg` (the
+/// error with its context, where it came through the command's pipeline).
+pub fn with_message(err: &Error, msg: String) -> PyErr {
     Python::attach(|py| {
-        let msg = err.to_string();
-        let name = match &err {
+        let name = match err {
             Error::Io { source, .. } if source.kind() == std::io::ErrorKind::NotFound => {
                 return PyFileNotFoundError::new_err(msg);
             }

@@ -10,6 +10,7 @@ mod errors;
 mod estimator;
 mod filter;
 mod localize;
+mod logs;
 pub(crate) mod robot;
 mod signal;
 mod state;
@@ -38,5 +39,8 @@ fn _velcontact(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(signal::quantize, m)?)?;
     m.add_function(wrap_pyfunction!(signal::finite_difference, m)?)?;
     m.add_function(wrap_pyfunction!(cli::run_cli, m)?)?;
+    m.add_function(wrap_pyfunction!(logs::read_joint_states, m)?)?;
+    m.add_class::<logs::LogRun>()?;
+    m.add_function(wrap_pyfunction!(logs::localize_file, m)?)?;
     Ok(())
 }

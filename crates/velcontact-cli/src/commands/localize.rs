@@ -17,11 +17,15 @@ use anyhow::{Context, Result, bail};
 use rayon::prelude::*;
 
 use super::UsageError;
-use crate::io::csv::CsvSink;
+use std::io::Write;
+
 pub use crate::io::csv::{CSV_HEADER, write_csv_row};
 use crate::io::mcap_out::{McapOut, McapSink};
 use crate::io::outfile::{Target, check_distinct};
-use crate::pipeline::Sink;
+use crate::io::parquet::ParquetOut;
+use crate::io::table::Layout;
+use crate::pipeline::estimate::{ESTIMATE_CSV_HEADER, write_estimate_row};
+use crate::pipeline::file::{Emit, process};
 use crate::pipeline::settings::Config;
 pub use crate::pipeline::settings::parse_window;
 pub use crate::pipeline::{
@@ -74,6 +78,12 @@ pub struct Args {
     /// `-o`). Default: standard output.
     #[arg(long)]
     pub csv: Option<PathBuf>,
+    /// Output Parquet file with the CSV's columns and types (and the stamp
+    /// also as int64 ns in `t_ns`), zstd-compressed, written as the rows
+    /// come; a number the CSV writes as nan is null (`{stem}` as for
+    /// `-o`). With `--parquet` and no `--csv`, no CSV is written.
+    #[arg(long)]
+    pub parquet: Option<PathBuf>,
     /// Topic of the `sensor_msgs/msg/JointState` messages [default:
     /// /joint_states].
     #[arg(long)]
@@ -131,6 +141,28 @@ pub struct Args {
     /// More detail on standard error.
     #[arg(short, long)]
     pub verbose: bool,
+}
+
+/// `localize`'s arguments alone, for [`parse_args`].
+#[derive(clap::Parser)]
+#[command(name = "localize", no_binary_name = true)]
+struct ArgsOnly {
+    #[command(flatten)]
+    args: Args,
+}
+
+/// Parses `argv` (without a program name) as `velcontact localize`'s
+/// arguments, for callers in process (Python's `localize_log`); the error
+/// is clap's message.
+pub fn parse_args<I, T>(argv: I) -> std::result::Result<Args, String>
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    use clap::Parser;
+    ArgsOnly::try_parse_from(argv)
+        .map(|a| a.args)
+        .map_err(|e| e.render().to_string())
 }
 
 impl Settings {
@@ -272,13 +304,15 @@ impl Settings {
         }
         if s.estimator() && args.output.is_some() {
             return Err(usage(
-                "-o: the MCAP output of the run-time estimator (--link auto, --detect) is not                  built yet; use --csv"
+                "-o: the MCAP output of the run-time estimator (--link auto, --detect) is not \
+                 built yet; use --csv or --parquet"
                     .to_string(),
             ));
         }
         if s.estimator() && (args.filter.is_some() || args.method.is_some() || s.sampled) {
             return Err(usage(
-                "--filter, --method and --sampled choose the per-link localizers; the run-time                  estimator (--link auto, --detect) has its own"
+                "--filter, --method and --sampled choose the per-link localizers; the run-time \
+                 estimator (--link auto, --detect) has its own"
                     .to_string(),
             ));
         }
@@ -301,13 +335,20 @@ impl Settings {
     }
 }
 
+/// The outputs of one input, resolved before anything is written.
+#[derive(Clone, Debug, Default)]
+pub struct Outputs {
+    /// The CSV (standard output without `--csv`, unless `--parquet` is
+    /// given).
+    pub csv: Option<Target>,
+    /// The MCAP (`-o`).
+    pub mcap: Option<Target>,
+    /// The Parquet file (`--parquet`).
+    pub parquet: Option<Target>,
+}
+
 /// One input with its outputs and progress bar.
-type Job = (
-    PathBuf,
-    Target,
-    Option<Target>,
-    Option<indicatif::ProgressBar>,
-);
+type Job = (PathBuf, Outputs, Option<indicatif::ProgressBar>);
 
 fn name_for(template: &Path, input: &Path, many: bool) -> PathBuf {
     let stem = input
@@ -332,81 +373,98 @@ fn name_for(template: &Path, input: &Path, many: bool) -> PathBuf {
     }
 }
 
-/// Processes one input to its outputs (regular files through temporary
-/// files renamed at the end, see [`super::outfile`]). Returns the outcome.
-fn run_file(
+/// Processes the log at `path` to its outputs (regular files through
+/// temporary files renamed at the end, see [`crate::io::outfile`], so a
+/// failed run leaves none half-written). Returns the outcome.
+pub fn localize_file(
     s: &Settings,
     p: &Prepared,
     path: &Path,
-    csv: &Target,
-    mcap: Option<&Target>,
+    outputs: &Outputs,
     progress: Option<&indicatif::ProgressBar>,
 ) -> Result<Outcome> {
-    let name = path.display().to_string();
-    let series = decode_path(path, s, &p.model)?;
-    if let Some(pb) = progress {
-        // The bar, sized from the decoded steps; its rate (and so its ETA)
-        // counts from here, not from the start of the decoding, when no
-        // step advanced.
-        pb.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{prefix:>20} [{bar:30}] {pos}/{len} steps ({eta})",
-            )
-            .expect("template")
-            .progress_chars("=> "),
-        );
-        pb.set_length(series.stamps.len() as u64);
-        pb.set_position(0);
-        pb.reset_eta();
-    }
-    if let Some(est) = &p.estimator {
-        let (detect, note) = crate::pipeline::estimate::choose_detection(s, &series, &p.model)
-            .with_context(|| name.clone())?;
-        let (mut csv_out, csv_pending) = csv.open()?;
-        let mut out = crate::pipeline::estimate::estimate(
-            s,
-            est,
-            &p.model,
-            &series,
-            &name,
-            detect,
-            progress,
-            &mut csv_out,
-        )?;
-        csv_out.finish()?;
-        csv_pending.commit()?;
-        out.notes.push(note);
-        return Ok(out);
-    }
-    let link_names: Vec<&str> = s.links.iter().map(|l| l.0.as_str()).collect();
+    let (layout, names) = crate::pipeline::file::layout(s, p);
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
     // The pending temporary files are removed if anything below fails
     // (dropped uncommitted), and renamed only when all went well.
-    let (csv_out, csv_pending) = csv.open()?;
-    let mut csv_sink = CsvSink::new(csv_out, &link_names, csv.shown())?;
-    let (mut mcap_out, mcap_pending) = match mcap {
+    let mut pending = Vec::new();
+    let mut csv = match &outputs.csv {
         Some(t) => {
-            let (w, pending) = t.open()?;
-            let sink = McapSink::new(w, matches!(t, Target::Replace(_)));
-            (Some(McapOut::create(sink, p, &link_names)?), Some(pending))
+            let (mut w, done) = t.open()?;
+            pending.push(done);
+            let header = match layout {
+                Layout::Tracker => CSV_HEADER,
+                Layout::Estimate => ESTIMATE_CSV_HEADER,
+            };
+            writeln!(w, "{header}").with_context(|| format!("writing {}", t.shown()))?;
+            Some((w, t.shown()))
         }
-        None => (None, None),
+        None => None,
     };
-    let mcap_name = mcap.map(Target::shown).unwrap_or_default();
-    let out = localize(s, p, &series, &name, progress, |row, pose, cands| {
-        csv_sink.step(row, pose, cands)?;
-        if let Some(m) = &mut mcap_out {
-            m.step(row, pose, cands)
-                .with_context(|| format!("writing {mcap_name}"))?;
+    let mut mcap = match &outputs.mcap {
+        Some(t) => {
+            if layout == Layout::Estimate {
+                bail!(
+                    "-o: the MCAP output of the run-time estimator (--link auto, --detect) is not \
+                     built yet; use --csv or --parquet"
+                );
+            }
+            let (w, done) = t.open()?;
+            pending.push(done);
+            let sink = McapSink::new(w, matches!(t, Target::Replace(_)));
+            Some((McapOut::create(sink, p, &names)?, t.shown()))
         }
-        Ok(())
+        None => None,
+    };
+    let mut parquet = match &outputs.parquet {
+        Some(t) => {
+            let (w, done) = t.open()?;
+            pending.push(done);
+            Some(ParquetOut::create(w, layout, &names, t.shown())?)
+        }
+        None => None,
+    };
+    let out = process(s, p, path, progress, |e| {
+        match e {
+            Emit::Track(row, pose, cands) => {
+                if let Some((w, shown)) = &mut csv {
+                    write_csv_row(w, names[row.link], row)
+                        .with_context(|| format!("writing {shown}"))?;
+                }
+                if let Some((m, shown)) = &mut mcap {
+                    m.step(row, pose, cands)
+                        .with_context(|| format!("writing {shown}"))?;
+                }
+                if let Some(pq) = &mut parquet {
+                    pq.table().push_row(row);
+                }
+            }
+            Emit::Estimate(t_ns, c) => {
+                if let Some((w, shown)) = &mut csv {
+                    write_estimate_row(w, t_ns, c, &names)
+                        .with_context(|| format!("writing {shown}"))?;
+                }
+                if let Some(pq) = &mut parquet {
+                    pq.table().push_estimate(t_ns, c);
+                }
+            }
+        }
+        match &mut parquet {
+            Some(pq) => pq.flush_full(),
+            None => Ok(()),
+        }
     })?;
-    csv_sink.into_inner().finish()?;
-    if let Some(m) = mcap_out.take() {
-        m.finish().with_context(|| format!("writing {mcap_name}"))?;
+    if let Some((w, _)) = csv {
+        w.finish()?;
     }
-    csv_pending.commit()?;
-    if let Some(pending) = mcap_pending {
-        pending.commit()?;
+    if let Some((m, shown)) = mcap {
+        m.finish().with_context(|| format!("writing {shown}"))?;
+    }
+    if let Some(pq) = parquet {
+        pq.finish()?.finish()?;
+    }
+    for done in pending {
+        done.commit()?;
     }
     Ok(out)
 }
@@ -415,9 +473,21 @@ fn run_file(
 pub fn run(args: &Args) -> Result<bool> {
     let s = Settings::resolve(args)?;
     let many = args.inputs.len() > 1;
-    if many && args.csv.as_deref().is_none_or(|c| c.as_os_str() == "-") {
+    let stdout_csv = args
+        .csv
+        .as_deref()
+        .map_or(args.parquet.is_none(), |c| c.as_os_str() == "-");
+    if many
+        && (stdout_csv
+            || args
+                .parquet
+                .as_deref()
+                .is_some_and(|q| q.as_os_str() == "-"))
+    {
         return Err(UsageError(
-            "--csv: a file is needed with several inputs (standard output holds one table)".into(),
+            "--csv, --parquet: a file is needed with several inputs (standard output holds one \
+             table)"
+                .into(),
         )
         .into());
     }
@@ -443,15 +513,20 @@ pub fn run(args: &Args) -> Result<bool> {
                 pb
             });
             let csv = match args.csv.as_deref() {
-                Some(c) => Target::resolve(&name_for(c, path, many), "--csv")?,
-                None => Target::Stdout,
+                Some(c) => Some(Target::resolve(&name_for(c, path, many), "--csv")?),
+                None if args.parquet.is_some() => None,
+                None => Some(Target::Stdout),
             };
-            let mcap = args
-                .output
-                .as_deref()
-                .map(|o| Target::resolve(&name_for(o, path, many), "-o"))
-                .transpose()?;
-            Ok((path.clone(), csv, mcap, pb))
+            let resolve = |o: Option<&Path>, flag: &str| {
+                o.map(|o| Target::resolve(&name_for(o, path, many), flag))
+                    .transpose()
+            };
+            let outputs = Outputs {
+                csv,
+                mcap: resolve(args.output.as_deref(), "-o")?,
+                parquet: resolve(args.parquet.as_deref(), "--parquet")?,
+            };
+            Ok((path.clone(), outputs, pb))
         })
         .collect::<Result<_>>()?;
     // No output may be an input (a log, the URDF, the config) or another
@@ -463,13 +538,16 @@ pub fn run(args: &Args) -> Result<bool> {
     }
     let outputs: Vec<(&str, &Target)> = jobs
         .iter()
-        .flat_map(|(_, csv, mcap, _)| {
+        .flat_map(|(_, o, _)| {
             let csv_flag = if args.csv.is_some() {
                 "--csv"
             } else {
                 "the CSV (standard output without --csv)"
             };
-            std::iter::once((csv_flag, csv)).chain(mcap.iter().map(|m| ("-o", m)))
+            let csv = o.csv.iter().map(move |c| (csv_flag, c));
+            let mcap = o.mcap.iter().map(|m| ("-o", m));
+            csv.chain(mcap)
+                .chain(o.parquet.iter().map(|q| ("--parquet", q)))
         })
         .collect();
     check_distinct(&inputs, &outputs)?;
@@ -478,8 +556,8 @@ pub fn run(args: &Args) -> Result<bool> {
     // batches run on the same pool).
     let results: Vec<Result<Outcome>> = jobs
         .par_iter()
-        .map(|(path, csv, mcap, pb)| {
-            let r = run_file(&s, &prepared, path, csv, mcap.as_ref(), pb.as_ref());
+        .map(|(path, outputs, pb)| {
+            let r = localize_file(&s, &prepared, path, outputs, pb.as_ref());
             if let Some(pb) = pb {
                 pb.finish_and_clear();
             }

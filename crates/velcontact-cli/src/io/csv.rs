@@ -2,11 +2,8 @@
 
 use std::io::Write;
 
-use anyhow::{Context, Result};
-use nalgebra::Isometry3;
-
 use super::fixed::Line;
-use crate::pipeline::{Row, Sink, StepCandidates};
+use crate::pipeline::Row;
 
 /// The CSV header.
 pub const CSV_HEADER: &str =
@@ -51,34 +48,6 @@ pub fn write_csv_row(w: &mut impl Write, link: &str, r: &Row) -> std::io::Result
     l2.push(b"\n");
     w.write_all(l.as_bytes())?;
     w.write_all(l2.as_bytes())
-}
-
-/// The CSV as a [`Sink`]: the header when made, then a row per call; `name`
-/// (the file as shown to the user) names it in errors.
-pub struct CsvSink<'a, W: Write> {
-    out: W,
-    links: &'a [&'a str],
-    name: String,
-}
-
-impl<'a, W: Write> CsvSink<'a, W> {
-    /// Writes the header to `out`; `links` are the settings' link names.
-    pub fn new(mut out: W, links: &'a [&'a str], name: String) -> Result<Self> {
-        writeln!(out, "{CSV_HEADER}").with_context(|| format!("writing {name}"))?;
-        Ok(Self { out, links, name })
-    }
-
-    /// The writer, to finish it.
-    pub fn into_inner(self) -> W {
-        self.out
-    }
-}
-
-impl<W: Write> Sink for CsvSink<'_, W> {
-    fn step(&mut self, row: &Row, _pose: &Isometry3<f64>, _cands: &StepCandidates) -> Result<()> {
-        write_csv_row(&mut self.out, self.links[row.link], row)
-            .with_context(|| format!("writing {}", self.name))
-    }
 }
 
 #[cfg(test)]

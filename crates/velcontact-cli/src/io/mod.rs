@@ -6,7 +6,10 @@
 //!   parallel, cut or corrupt files salvaged up to the damage);
 //! * [`db3`]: rosbag2's sqlite3 storage;
 //! * [`ros`]: the ROS 2 messages it reads, decoded from CDR and JSON;
-//! * [`csv`] and [`mcap_out`]: the outputs, each a [`crate::pipeline::Sink`];
+//! * [`csv`] and [`mcap_out`]: the CSV rows and the MCAP output (a
+//!   [`crate::pipeline::Sink`]);
+//! * [`table`] and [`parquet`]: the rows as typed columns, and the Parquet
+//!   output written from them a row group at a time;
 //! * [`fixed`]: the CSV's number formatting;
 //! * [`outfile`]: output files written through temporary files.
 
@@ -17,4 +20,6 @@ pub mod log;
 pub mod mcap_out;
 pub mod mcap_scan;
 pub mod outfile;
+pub mod parquet;
 pub mod ros;
+pub mod table;

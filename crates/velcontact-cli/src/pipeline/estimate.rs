@@ -116,8 +116,10 @@ pub fn choose_detection(
     Ok((detect, format!("detection: {} ({why})", detect.name())))
 }
 
-/// Runs the estimator over `series`, writing one CSV row per step and
-/// contact (a row with an empty link where there is none) to `out`.
+/// Runs the estimator over `series`, calling `emit` with every step's
+/// stamp (ns) and each of its contacts, or `None` once for a step without
+/// one: the rows of the CSV ([`write_estimate_row`]) and of the Parquet
+/// table.
 #[allow(clippy::too_many_arguments)]
 pub fn estimate(
     s: &Settings,
@@ -127,7 +129,7 @@ pub fn estimate(
     name: &str,
     detect: Detection,
     progress: Option<&indicatif::ProgressBar>,
-    out: &mut impl Write,
+    mut emit: impl FnMut(i64, Option<&ContactEstimate>) -> Result<()>,
 ) -> Result<Outcome> {
     let mut opts = template.options().clone();
     opts.detect = detect;
@@ -144,8 +146,6 @@ pub fn estimate(
     let qd: &[f64] = &qd;
     let mut skipped = Vec::new();
     let (mut in_contact_steps, mut estimates) = (0usize, 0usize);
-    writeln!(out, "{ESTIMATE_CSV_HEADER}").with_context(|| format!("writing the CSV of {name}"))?;
-    let names: Vec<&str> = model.links().iter().map(|l| l.name.as_str()).collect();
     for k in 0..steps {
         let (bp, bt) = match &base {
             Some(b) => match &b[k] {
@@ -186,20 +186,12 @@ pub fn estimate(
         in_contact_steps += usize::from(live > 0);
         estimates += live;
         if contacts.is_empty() {
-            write_row(out, series.stamps[k], "", false, None, &names)
+            emit(series.stamps[k], None)?;
         } else {
-            contacts.iter().try_for_each(|c| {
-                write_row(
-                    out,
-                    series.stamps[k],
-                    names[c.link.index()],
-                    true,
-                    Some(c),
-                    &names,
-                )
-            })
+            contacts
+                .iter()
+                .try_for_each(|c| emit(series.stamps[k], Some(c)))?;
         }
-        .with_context(|| format!("writing the CSV of {name}"))?;
         if let Some(pb) = progress {
             pb.inc(1);
         }
@@ -214,11 +206,12 @@ pub fn estimate(
     })
 }
 
-fn write_row(
+/// Writes one row of the estimator's CSV ([`ESTIMATE_CSV_HEADER`]): the
+/// contact `c` at stamp `t_ns`, or a step without contact (an empty link);
+/// `names` are the model's link names.
+pub fn write_estimate_row(
     w: &mut impl Write,
     t_ns: i64,
-    link: &str,
-    in_contact: bool,
     c: Option<&ContactEstimate>,
     names: &[&str],
 ) -> std::io::Result<()> {
@@ -226,10 +219,10 @@ fn write_row(
     l.push_stamp(t_ns);
     l.push(b",");
     w.write_all(l.as_bytes())?;
-    w.write_all(link.as_bytes())?;
+    w.write_all(c.map_or("", |c| names[c.link.index()]).as_bytes())?;
     let mut l = Line::default();
     let nan3 = [f64::NAN; 3];
-    l.push(if in_contact { b",1" } else { b",0" });
+    l.push(if c.is_some() { b",1" } else { b",0" });
     let p = c.map_or(nan3, |c| c.point.into());
     let pw = c.map_or(nan3, |c| c.point_world.into());
     for x in p.into_iter().chain(pw) {

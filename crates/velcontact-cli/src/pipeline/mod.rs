@@ -4,13 +4,15 @@
 //! interpolated onto them) and [`run`] (the model and surfaces prepared once,
 //! then per step kinematics, candidates, the tracker or the particle filter,
 //! and a [`Sink`] that takes every row), and [`estimate`] (`--link auto`
-//! and `--detect`: the run-time contact estimator, which names the link).
+//! and `--detect`: the run-time contact estimator, which names the link),
+//! and [`file`] (one log from its file to its rows, for every output).
 
 pub mod estimate;
+pub mod file;
 pub mod run;
 pub mod series;
 pub mod settings;
 
-pub use run::{Outcome, Prepared, Row, Sink, StepCandidates, localize, prepare};
-pub use series::{Series, decode, decode_path, reasons, unused_joint_notes};
+pub use run::{Outcome, Prepared, Row, Sink, StepCandidates, localize, prepare, prepare_model};
+pub use series::{Series, decode, decode_path, read_joint_states, reasons, unused_joint_notes};
 pub use settings::Settings;

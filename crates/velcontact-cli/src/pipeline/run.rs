@@ -79,6 +79,12 @@ pub fn prepare(s: &Settings) -> Result<Prepared> {
         },
     )
     .with_context(|| format!("loading {}", s.urdf.display()))?;
+    prepare_model(s, model)
+}
+
+/// [`prepare`] for a model already loaded (Python's `localize_log` given a
+/// `RobotModel`); the settings' URDF only names it in messages.
+pub fn prepare_model(s: &Settings, model: Model) -> Result<Prepared> {
     let mut links = Vec::new();
     let (mut particles, mut choice) = (Vec::new(), Vec::new());
     if s.estimator() {
@@ -492,6 +498,9 @@ fn localize_on_pool(
         };
         done?;
         std::mem::swap(&mut cur, &mut next);
+    }
+    if let Some(pb) = progress {
+        pb.set_position(steps as u64);
     }
     let mut all_skipped = series.scan.skipped.clone();
     all_skipped.extend(skipped);

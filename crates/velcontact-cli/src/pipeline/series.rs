@@ -37,6 +37,10 @@ pub struct Series {
     pub scan: log::Scan,
     /// Names in the messages that the model does not have.
     pub extra_names: Vec<String>,
+    /// The joints of the columns of `q`, `qd` and `tau`: the model's
+    /// movable joints, or for [`read_joint_states`] the ones asked for (by
+    /// default the first message's).
+    pub names: Vec<String>,
 }
 
 /// Puts the joint states of `out` (message indices `indices`) in stamp
@@ -115,14 +119,53 @@ pub fn reasons(skipped: &[String], max: usize) -> String {
 /// current rayon pool ([`velcontact_core::on_pool`]: from a thread outside
 /// any, moved onto the global pool at once, as the command runs each file).
 pub fn decode(bytes: &[u8], name: &str, s: &Settings, model: &Model) -> Result<Series> {
-    velcontact_core::on_pool(|| decode_on_pool(LogSource::Bytes(bytes), name, s, model))
+    let joints = model.joint_names();
+    velcontact_core::on_pool(|| {
+        decode_on_pool(LogSource::Bytes(bytes), name, s, Columns::Model(joints))
+    })
 }
 
 /// [`decode`] for the log at `path`: an MCAP file, a rosbag2 folder or a
 /// `.db3` file ([`crate::io::log::scan_log`]).
 pub fn decode_path(path: &Path, s: &Settings, model: &Model) -> Result<Series> {
     let name = path.display().to_string();
-    velcontact_core::on_pool(|| decode_on_pool(LogSource::Path(path), &name, s, model))
+    let joints = model.joint_names();
+    velcontact_core::on_pool(|| {
+        decode_on_pool(LogSource::Path(path), &name, s, Columns::Model(joints))
+    })
+}
+
+/// The joint states on `topic` of the log at `path`, without a model: the
+/// columns are `joints` (by default the first message's names, in its
+/// order), the steps in stamp order with duplicates skipped, as
+/// [`decode_path`] reads them. Messages that lack one of the joints, or
+/// whose arrays do not match their names, are skipped and listed in
+/// `scan.skipped`.
+pub fn read_joint_states(path: &Path, topic: &str, joints: Option<&[String]>) -> Result<Series> {
+    let name = path.display().to_string();
+    let s = Settings {
+        joint_topic: topic.to_string(),
+        ..Settings::default()
+    };
+    velcontact_core::on_pool(|| {
+        decode_on_pool(
+            LogSource::Path(path),
+            &name,
+            &s,
+            joints.map_or(Columns::First, Columns::Given),
+        )
+    })
+}
+
+/// Which joints the series' columns hold.
+#[derive(Clone, Copy)]
+enum Columns<'a> {
+    /// The model's movable joints, in `q` order.
+    Model(&'a [String]),
+    /// The joints a caller asked for.
+    Given(&'a [String]),
+    /// The first joint state's names.
+    First,
 }
 
 /// Where a log's messages come from.
@@ -139,7 +182,7 @@ fn decode_on_pool(
     source: LogSource<'_>,
     name: &str,
     s: &Settings,
-    model: &Model,
+    columns: Columns<'_>,
 ) -> Result<Series> {
     let topics = Topics {
         joint: &s.joint_topic,
@@ -148,12 +191,18 @@ fn decode_on_pool(
         pose: s.base_pose_topic.as_deref(),
         twist: s.base_twist_topic.as_deref(),
     };
-    let nq = model.nq();
     let mut out = Series {
         have_velocity: true,
         have_effort: true,
+        names: match columns {
+            Columns::Model(j) | Columns::Given(j) => j.to_vec(),
+            Columns::First => Vec::new(),
+        },
         ..Default::default()
     };
+    // Without given joints, the first joint state names them.
+    let mut named = !matches!(columns, Columns::First);
+    let mut nq = out.names.len();
     let mut idx: Vec<usize> = Vec::new();
     let mut skipped = Vec::new();
     // Each kept joint state's message index, for the reorder below.
@@ -163,23 +212,34 @@ fn decode_on_pool(
         match m {
             Msg::Joint(js) => {
                 k += 1;
+                if !named {
+                    named = true;
+                    out.names = js.name.clone();
+                    nq = out.names.len();
+                    idx.clear();
+                }
                 if js.names_changed || idx.is_empty() && nq > 0 {
                     idx.clear();
                     let mut missing = Vec::new();
-                    for n in model.joint_names() {
+                    for n in &out.names {
                         match js.name.iter().position(|m| m == n) {
                             Some(i) => idx.push(i),
                             None => missing.push(n.clone()),
                         }
                     }
                     if !missing.is_empty() {
+                        let whose = match columns {
+                            Columns::Model(_) => "model's movable joints",
+                            Columns::Given(_) => "joints asked for",
+                            Columns::First => "first message's joints",
+                        };
                         bail!(
-                            "{name}: topic {}, message {index}: the joint states lack the model's movable joints {missing:?} (they have {:?})",
+                            "{name}: topic {}, message {index}: the joint states lack the {whose} {missing:?} (they have {:?})",
                             s.joint_topic,
                             js.name
                         );
                     }
-                    for e in js.name.iter().filter(|n| !model.joint_names().contains(n)) {
+                    for e in js.name.iter().filter(|n| !out.names.contains(n)) {
                         if !out.extra_names.contains(e) {
                             out.extra_names.push(e.clone());
                         }
@@ -231,6 +291,7 @@ fn decode_on_pool(
         LogSource::Path(path) => crate::io::log::scan_log(path, &topics, handle)?,
     };
     out.scan = scan;
+    let nq = out.names.len();
     skipped.extend(sort_by_stamp(&mut out, &indices, nq, name, &s.joint_topic));
     out.contact.sort_by_key(|c| c.0);
     out.base.sort_by_key(|b| b.t_ns);

@@ -58,7 +58,7 @@ pub(crate) struct Config {
 }
 
 /// Options resolved from the arguments, the config file and the defaults.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct Settings {
     /// The URDF.
     pub urdf: PathBuf,

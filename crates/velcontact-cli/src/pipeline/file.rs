@@ -1,0 +1,101 @@
+//! One log from its file to its rows: decoded ([`super::decode_path`]),
+//! then localized per link ([`super::localize`]) or run through the
+//! run-time estimator ([`super::estimate::estimate`]), every row handed to
+//! the caller as an [`Emit`]. The command's outputs and Python's
+//! `localize_log` both take their rows from here, so they cannot differ.
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use nalgebra::Isometry3;
+use velcontact_core::estimator::ContactEstimate;
+
+use super::estimate::{choose_detection, estimate};
+use super::run::{Outcome, Prepared, Row, StepCandidates, localize};
+use super::series::decode_path;
+use super::settings::Settings;
+use crate::io::table::Layout;
+
+/// One row of results, as the run produced it.
+pub enum Emit<'a> {
+    /// A step of one link of the per-link localizers, with the link's pose
+    /// (world) and the candidate set its tracker used (link frame).
+    Track(&'a Row, &'a Isometry3<f64>, &'a StepCandidates<'a>),
+    /// A step's contact from the run-time estimator (stamp in ns), or
+    /// `None` once for a step without contact.
+    Estimate(i64, Option<&'a ContactEstimate>),
+}
+
+/// The rows' layout for these settings.
+pub fn layout_of(s: &Settings) -> Layout {
+    if s.estimator() {
+        Layout::Estimate
+    } else {
+        Layout::Tracker
+    }
+}
+
+/// The rows' layout, and the names their link indices refer to: the
+/// settings' links, or the model's for the estimator.
+pub fn layout(s: &Settings, p: &Prepared) -> (Layout, Vec<String>) {
+    match layout_of(s) {
+        Layout::Estimate => (
+            Layout::Estimate,
+            p.model.links().iter().map(|l| l.name.clone()).collect(),
+        ),
+        Layout::Tracker => (
+            Layout::Tracker,
+            s.links.iter().map(|l| l.0.clone()).collect(),
+        ),
+    }
+}
+
+/// Decodes the log at `path` and localizes over it, calling `emit` with
+/// every row in order; `progress` (when given) is sized from the decoded
+/// steps and advanced per step. Returns what the file gave.
+pub fn process(
+    s: &Settings,
+    p: &Prepared,
+    path: &Path,
+    progress: Option<&indicatif::ProgressBar>,
+    mut emit: impl FnMut(Emit<'_>) -> Result<()> + Send,
+) -> Result<Outcome> {
+    let name = path.display().to_string();
+    let series = decode_path(path, s, &p.model)?;
+    if let Some(pb) = progress {
+        pb.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{prefix:>20} [{bar:30}] {pos}/{len} steps ({eta})",
+            )
+            .expect("template")
+            .progress_chars("=> "),
+        );
+        // Sized from the decoded steps; its rate (and so its ETA) counts
+        // from here, not from the start of the decoding, when no step
+        // advanced.
+        pb.set_length(series.stamps.len() as u64);
+        pb.set_position(0);
+        pb.reset_eta();
+    }
+    match &p.estimator {
+        Some(est) => {
+            let (detect, note) =
+                choose_detection(s, &series, &p.model).with_context(|| name.clone())?;
+            let mut out = estimate(
+                s,
+                est,
+                &p.model,
+                &series,
+                &name,
+                detect,
+                progress,
+                |t_ns, c| emit(Emit::Estimate(t_ns, c)),
+            )?;
+            out.notes.push(note);
+            Ok(out)
+        }
+        None => localize(s, p, &series, &name, progress, |row, pose, cands| {
+            emit(Emit::Track(row, pose, cands))
+        }),
+    }
+}
