@@ -231,6 +231,14 @@ def localize_logs(
         if s is None:
             last = os.path.join(errors, f"{row['partition']}.txt")
             why = open(last).read() if os.path.exists(last) else "see Ray's logs"
+            # No attempt wrote its file (it is renamed into place only at
+            # the end); one there is an older run's, not this one's.
+            part = os.path.join(output_dir, f"log={row['partition']}")
+            stale = os.path.join(part, "part-0.parquet")
+            if os.path.exists(stale):
+                os.remove(stale)
+            if os.path.isdir(part) and not os.listdir(part):
+                os.rmdir(part)
             s = {
                 "log": row["log"],
                 "partition": row["partition"],
@@ -244,7 +252,7 @@ def localize_logs(
                 "skipped_reasons": [],
                 "notes": [],
                 "host": "",
-                "seconds": float("nan"),
+                "seconds": None,
             }
         else:
             # Ray Data hands lists back as numpy arrays, numbers as numpy
@@ -257,7 +265,7 @@ def localize_logs(
         os.rmdir(errors)
     tmp = os.path.join(output_dir, f"._summary.json.{os.getpid()}.tmp")
     with open(tmp, "w") as f:
-        json.dump(summaries, f, indent=1, default=float)
+        json.dump(summaries, f, indent=1)
     os.replace(tmp, os.path.join(output_dir, "_summary.json"))
     return summaries
 
