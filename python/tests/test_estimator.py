@@ -222,7 +222,7 @@ def test_command_isolates_the_link_from_efforts(scene, binary: Path, tmp_path: P
     sustained = [row["link"] for row, k in zip(rows, py["step"]) if truth[k] and k > onset + 150]
     assert sustained and all(lk == "panda_link6" for lk in sustained)
 
-    # Asked for what the log cannot give, or for an output not built yet.
+    # Asked for what the log cannot give.
     bundled = ROOT / "examples" / "arm"
     r = subprocess.run(
         [
@@ -243,9 +243,57 @@ def test_command_isolates_the_link_from_efforts(scene, binary: Path, tmp_path: P
     )
     assert r.returncode != 0 and "effort" in r.stderr, r.stderr
     assert not (tmp_path / "x.csv").exists(), "no half-written output"
+    check_foxglove_output(binary, log, urdf, rows, tmp_path)
+
+
+def check_foxglove_output(binary: Path, log: Path, urdf: Path, rows: list[dict[str, str]], tmp_path: Path) -> None:
+    """The estimator's MCAP, read with the third-party ROS 2 and protobuf
+    decoders: a point per CSV contact in its link's frame, its force, and
+    an arrow of that force whose head is at the point."""
+    from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory
+    from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
+
+    out = tmp_path / "est.mcap"
     r = subprocess.run(
-        [binary, "localize", log, "--urdf", urdf, "--link", "auto", "-o", tmp_path / "x.mcap"],
+        [binary, "localize", log, "--urdf", urdf, "--link", "auto", "-o", out, "--csv", tmp_path / "again.csv"],
         capture_output=True,
         text=True,
     )
-    assert r.returncode == 2 and "-o" in r.stderr, r.stderr
+    assert r.returncode == 0, r.stderr
+    seen: dict[str, list] = {}
+    with open(out, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory(), Ros2DecoderFactory()])
+        for _, channel, _, msg in reader.iter_decoded_messages():
+            seen.setdefault(channel.topic, []).append(msg)
+    contacts = [row for row in rows if row["link"]]
+    assert len(seen["/velcontact/contact"]) == len(contacts) > 0
+    for m, row in zip(seen["/velcontact/contact"], contacts):
+        assert m.header.frame_id == row["link"]
+        np.testing.assert_allclose([m.point.x, m.point.y, m.point.z], [float(row[k]) for k in "xyz"], atol=1e-9)
+    forces = [row for row in contacts if row["fx"] != "nan"]
+    assert len(seen["/velcontact/force"]) == len(forces) > 0
+    for m, row in zip(seen["/velcontact/force"], forces):
+        assert m.header.frame_id == "panda_link0"
+        np.testing.assert_allclose(
+            [m.vector.x, m.vector.y, m.vector.z], [float(row[k]) for k in ("fx", "fy", "fz")], atol=1e-9
+        )
+    arrows = [e.arrows[0] for u in seen["/velcontact/scene"] for e in u.entities if e.arrows]
+    # No arrow for a force under 1 mN.
+    forces = [row for row in forces if np.linalg.norm([float(row[k]) for k in ("fx", "fy", "fz")]) > 1e-3]
+    assert len(arrows) == len(forces)
+    from scipy.spatial.transform import Rotation
+
+    for a, row in zip(arrows, forces):
+        o = a.pose.orientation
+        d = Rotation.from_quat([o.x, o.y, o.z, o.w]).apply([1.0, 0.0, 0.0])
+        tail = np.array([a.pose.position.x, a.pose.position.y, a.pose.position.z])
+        head = tail + d * (a.shaft_length + a.head_length)
+        np.testing.assert_allclose(head, [float(row[k]) for k in ("wx", "wy", "wz")], atol=1e-9)
+        f = np.array([float(row[k]) for k in ("fx", "fy", "fz")])
+        np.testing.assert_allclose(d, f / np.linalg.norm(f), atol=1e-9)
+    # Every estimator link's frame at every step, the shapes once.
+    steps = len({row["t"] for row in rows})
+    assert len(seen["/tf_velcontact"]) % steps == 0 and len(seen["/tf_velcontact"]) >= steps
+    shapes = [e for u in seen["/velcontact/scene"] for e in u.entities if e.id.endswith("/surface")]
+    assert len({e.id for e in shapes}) == len(shapes) == len(seen["/tf_velcontact"]) // steps

@@ -166,7 +166,7 @@ fn run(
         let out = process(&s, &p, &path, Some(&bar), |e| {
             match e {
                 Emit::Track(row, ..) => table.push_row(row),
-                Emit::Estimate(t_ns, c) => table.push_estimate(t_ns, c),
+                Emit::Estimate(t_ns, _, c) => table.push_step(t_ns, c),
             }
             if table.len() >= batch {
                 let full = table.clone();

@@ -20,6 +20,7 @@ use super::UsageError;
 use std::io::Write;
 
 pub use crate::io::csv::{CSV_HEADER, write_csv_row};
+use crate::io::mcap_estimate::EstimateMcap;
 use crate::io::mcap_out::{McapOut, McapSink};
 use crate::io::outfile::{Target, check_distinct};
 use crate::io::parquet::ParquetOut;
@@ -69,9 +70,13 @@ pub struct Args {
     /// `foxglove.PointCloud` on `/velcontact/<link>/candidates`; the estimate
     /// and the link's collision shapes as `foxglove.SceneUpdate` on
     /// `/velcontact/<link>/scene`; the link frames as
-    /// `foxglove.FrameTransform` on `/tf_velcontact`. With several inputs
-    /// `{stem}` is replaced by each input's file stem (else `-<stem>` is
-    /// appended).
+    /// `foxglove.FrameTransform` on `/tf_velcontact`. With `--link auto` or
+    /// `--detect` (the run-time estimator): every contact on
+    /// `/velcontact/contact` (link frame), its force as
+    /// `geometry_msgs/msg/Vector3Stamped` (world, N) on `/velcontact/force`,
+    /// and the links' shapes, the contacts and their forces as arrows on
+    /// `/velcontact/scene`. With several inputs `{stem}` is replaced by each
+    /// input's file stem (else `-<stem>` is appended).
     #[arg(short = 'o', long)]
     pub output: Option<PathBuf>,
     /// Output CSV, one row per joint-state step and link (`{stem}` as for
@@ -302,13 +307,6 @@ impl Settings {
                 "detect: expected flags, effort or always, got '{d}'"
             )));
         }
-        if s.estimator() && args.output.is_some() {
-            return Err(usage(
-                "-o: the MCAP output of the run-time estimator (--link auto, --detect) is not \
-                 built yet; use --csv or --parquet"
-                    .to_string(),
-            ));
-        }
         if s.estimator() && (args.filter.is_some() || args.method.is_some() || s.sampled) {
             return Err(usage(
                 "--filter, --method and --sampled choose the per-link localizers; the run-time \
@@ -401,21 +399,18 @@ pub fn localize_file(
         }
         None => None,
     };
-    let mut mcap = match &outputs.mcap {
-        Some(t) => {
-            if layout == Layout::Estimate {
-                bail!(
-                    "-o: the MCAP output of the run-time estimator (--link auto, --detect) is not \
-                     built yet; use --csv or --parquet"
-                );
+    let (mut mcap, mut estimate_mcap) = (None, None);
+    if let Some(t) = &outputs.mcap {
+        let (w, done) = t.open()?;
+        pending.push(done);
+        let sink = McapSink::new(w, matches!(t, Target::Replace(_)));
+        match (layout, &p.estimator) {
+            (Layout::Estimate, Some(est)) => {
+                estimate_mcap = Some((EstimateMcap::create(sink, &p.model, est)?, t.shown()));
             }
-            let (w, done) = t.open()?;
-            pending.push(done);
-            let sink = McapSink::new(w, matches!(t, Target::Replace(_)));
-            Some((McapOut::create(sink, p, &names)?, t.shown()))
+            _ => mcap = Some((McapOut::create(sink, p, &names)?, t.shown())),
         }
-        None => None,
-    };
+    }
     let mut parquet = match &outputs.parquet {
         Some(t) => {
             let (w, done) = t.open()?;
@@ -439,13 +434,21 @@ pub fn localize_file(
                     pq.table().push_row(row);
                 }
             }
-            Emit::Estimate(t_ns, c) => {
+            Emit::Estimate(t_ns, input, contacts) => {
                 if let Some((w, shown)) = &mut csv {
-                    write_estimate_row(w, t_ns, c, &names)
+                    // A row per contact, or one empty row.
+                    let none = contacts.is_empty().then_some(None);
+                    none.into_iter()
+                        .chain(contacts.iter().map(Some))
+                        .try_for_each(|c| write_estimate_row(w, t_ns, c, &names))
+                        .with_context(|| format!("writing {shown}"))?;
+                }
+                if let Some((m, shown)) = &mut estimate_mcap {
+                    m.step(t_ns, input, contacts)
                         .with_context(|| format!("writing {shown}"))?;
                 }
                 if let Some(pq) = &mut parquet {
-                    pq.table().push_estimate(t_ns, c);
+                    pq.table().push_step(t_ns, contacts);
                 }
             }
         }
@@ -458,6 +461,9 @@ pub fn localize_file(
         w.finish()?;
     }
     if let Some((m, shown)) = mcap {
+        m.finish().with_context(|| format!("writing {shown}"))?;
+    }
+    if let Some((m, shown)) = estimate_mcap {
         m.finish().with_context(|| format!("writing {shown}"))?;
     }
     if let Some(pq) = parquet {

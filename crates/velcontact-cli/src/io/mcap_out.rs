@@ -16,8 +16,8 @@ use foxglove::messages::{
     scene_entity_deletion,
 };
 use nalgebra::{Isometry3, Vector3};
-use velcontact_core::geometry::Piece;
-use velcontact_core::model::CollisionShape;
+use velcontact_core::geometry::{Piece, Surface};
+use velcontact_core::model::{CollisionShape, Link};
 
 use super::outfile::OutWriter;
 use crate::pipeline::{Prepared, Row, Sink, StepCandidates};
@@ -57,7 +57,7 @@ pub fn point_stamped(t_ns: i64, frame: &str, p: &Vector3<f64>) -> Vec<u8> {
     b
 }
 
-fn stamp(t_ns: i64) -> Timestamp {
+pub(crate) fn stamp(t_ns: i64) -> Timestamp {
     let t = t_ns.max(0);
     Timestamp::new(
         (t / 1_000_000_000).min(u32::MAX as i64) as u32,
@@ -65,7 +65,7 @@ fn stamp(t_ns: i64) -> Timestamp {
     )
 }
 
-fn pose(h: &Isometry3<f64>) -> Pose {
+pub(crate) fn pose(h: &Isometry3<f64>) -> Pose {
     let q = h.rotation.quaternion();
     Pose {
         position: Some(FVector3 {
@@ -82,7 +82,7 @@ fn pose(h: &Isometry3<f64>) -> Pose {
     }
 }
 
-fn v3(x: f64, y: f64, z: f64) -> Option<FVector3> {
+pub(crate) fn v3(x: f64, y: f64, z: f64) -> Option<FVector3> {
     Some(FVector3 { x, y, z })
 }
 
@@ -92,24 +92,22 @@ const SURFACE_COLOR: Color = Color {
     b: 0.7,
     a: 0.5,
 };
-const ESTIMATE_COLOR: Color = Color {
+pub(crate) const ESTIMATE_COLOR: Color = Color {
     r: 0.9,
     g: 0.2,
     b: 0.1,
     a: 1.0,
 };
 
-fn encode<T: Encode>(m: &T, buf: &mut Vec<u8>) -> Result<()> {
+pub(crate) fn encode<T: Encode>(m: &T, buf: &mut Vec<u8>) -> Result<()> {
     buf.clear();
     m.encode(buf)
         .map_err(|e| anyhow::anyhow!("encoding a Foxglove message: {e}"))
 }
 
-/// The link's shapes (collision primitives; mesh links as their surface
-/// samples) as a scene entity in the link frame.
-fn surface_entity(p: &Prepared, li: usize, t_ns: i64, name: &str) -> SceneEntity {
-    let (id, loc) = &p.links[li];
-    let link = &p.model.links()[id.index()];
+/// The link's shapes (collision primitives; mesh elements as the
+/// triangles of their surface) as a scene entity in the link frame.
+pub(crate) fn surface_entity(link: &Link, surface: &Surface, t_ns: i64, name: &str) -> SceneEntity {
     let mut e = SceneEntity {
         timestamp: Some(stamp(t_ns)),
         frame_id: name.to_string(),
@@ -173,7 +171,7 @@ fn surface_entity(p: &Prepared, li: usize, t_ns: i64, name: &str) -> SceneEntity
             ..Default::default()
         };
         let mut index: HashMap<[u64; 3], u32> = HashMap::new();
-        for piece in loc.surface().pieces() {
+        for piece in surface.pieces() {
             if let Piece::Triangle {
                 vertices, element, ..
             } = piece
@@ -223,14 +221,14 @@ impl McapSink {
         }
     }
 
-    fn into_inner(self) -> OutWriter {
+    pub(crate) fn into_inner(self) -> OutWriter {
         match self {
             McapSink::Seek(w) => w,
             McapSink::Stream(n) => n.into_inner(),
         }
     }
 
-    fn seekable(&self) -> bool {
+    pub(crate) fn seekable(&self) -> bool {
         matches!(self, McapSink::Seek(_))
     }
 }
@@ -370,9 +368,11 @@ impl<'p> McapOut<'p> {
         self.put(self.tf, r.t_ns, &buf)?;
         let mut update = SceneUpdate::default();
         if !self.surface_sent[li] {
+            let (id, loc) = &self.prepared.links[li];
+            let link = &self.prepared.model.links()[id.index()];
             update
                 .entities
-                .push(surface_entity(self.prepared, li, r.t_ns, &name));
+                .push(surface_entity(link, loc.surface(), r.t_ns, &name));
             self.surface_sent[li] = true;
         }
         if r.in_contact {

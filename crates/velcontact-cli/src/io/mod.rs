@@ -8,6 +8,8 @@
 //! * [`ros`]: the ROS 2 messages it reads, decoded from CDR and JSON;
 //! * [`csv`] and [`mcap_out`]: the CSV rows and the MCAP output (a
 //!   [`crate::pipeline::Sink`]);
+//! * [`mcap_estimate`]: the run-time estimator's MCAP (contacts, forces as
+//!   arrows);
 //! * [`table`] and [`parquet`]: the rows as typed columns, and the Parquet
 //!   output written from them a row group at a time;
 //! * [`fixed`]: the CSV's number formatting;
@@ -17,6 +19,7 @@ pub mod csv;
 pub mod db3;
 pub mod fixed;
 pub mod log;
+pub mod mcap_estimate;
 pub mod mcap_out;
 pub mod mcap_scan;
 pub mod outfile;

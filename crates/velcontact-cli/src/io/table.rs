@@ -265,6 +265,17 @@ impl Table {
         self.rows += 1;
     }
 
+    /// A step of the estimator table: a row per contact, or one row with
+    /// link `""`, not in contact, when there is none.
+    pub fn push_step(&mut self, t_ns: i64, contacts: &[ContactEstimate]) {
+        if contacts.is_empty() {
+            self.push_estimate(t_ns, None);
+        }
+        for c in contacts {
+            self.push_estimate(t_ns, Some(c));
+        }
+    }
+
     /// One row of the estimator table: a contact, or `None` for a step
     /// without one (link `""`, not in contact).
     pub fn push_estimate(&mut self, t_ns: i64, e: Option<&ContactEstimate>) {

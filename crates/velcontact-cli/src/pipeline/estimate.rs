@@ -117,9 +117,10 @@ pub fn choose_detection(
 }
 
 /// Runs the estimator over `series`, calling `emit` with every step's
-/// stamp (ns) and each of its contacts, or `None` once for a step without
-/// one: the rows of the CSV ([`write_estimate_row`]) and of the Parquet
-/// table.
+/// stamp (ns), its input and its contacts (none, one, or one per touched
+/// link): the CSV writes a row per contact, or one empty row
+/// ([`write_estimate_row`]), as does the Parquet table; the MCAP draws
+/// them.
 #[allow(clippy::too_many_arguments)]
 pub fn estimate(
     s: &Settings,
@@ -129,7 +130,7 @@ pub fn estimate(
     name: &str,
     detect: Detection,
     progress: Option<&indicatif::ProgressBar>,
-    mut emit: impl FnMut(i64, Option<&ContactEstimate>) -> Result<()>,
+    mut emit: impl FnMut(i64, &StepInput<'_>, &[ContactEstimate]) -> Result<()>,
 ) -> Result<Outcome> {
     let mut opts = template.options().clone();
     opts.detect = detect;
@@ -185,13 +186,7 @@ pub fn estimate(
         let live = contacts.iter().filter(|c| c.flag.name() != "lost").count();
         in_contact_steps += usize::from(live > 0);
         estimates += live;
-        if contacts.is_empty() {
-            emit(series.stamps[k], None)?;
-        } else {
-            contacts
-                .iter()
-                .try_for_each(|c| emit(series.stamps[k], Some(c)))?;
-        }
+        emit(series.stamps[k], &input, contacts)?;
         if let Some(pb) = progress {
             pb.inc(1);
         }

@@ -8,7 +8,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 use nalgebra::Isometry3;
-use velcontact_core::estimator::ContactEstimate;
+use velcontact_core::estimator::{ContactEstimate, StepInput};
 
 use super::estimate::{choose_detection, estimate};
 use super::run::{Outcome, Prepared, Row, StepCandidates, localize};
@@ -21,9 +21,9 @@ pub enum Emit<'a> {
     /// A step of one link of the per-link localizers, with the link's pose
     /// (world) and the candidate set its tracker used (link frame).
     Track(&'a Row, &'a Isometry3<f64>, &'a StepCandidates<'a>),
-    /// A step's contact from the run-time estimator (stamp in ns), or
-    /// `None` once for a step without contact.
-    Estimate(i64, Option<&'a ContactEstimate>),
+    /// A step of the run-time estimator: its stamp (ns), its input and
+    /// its contacts (empty without contact).
+    Estimate(i64, &'a StepInput<'a>, &'a [ContactEstimate]),
 }
 
 /// The rows' layout for these settings.
@@ -89,7 +89,7 @@ pub fn process(
                 &name,
                 detect,
                 progress,
-                |t_ns, c| emit(Emit::Estimate(t_ns, c)),
+                |t_ns, input, c| emit(Emit::Estimate(t_ns, input, c)),
             )?;
             out.notes.push(note);
             Ok(out)
