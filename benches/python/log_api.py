@@ -18,7 +18,6 @@ the contact topic, the default method (the contact tracker), two threads:
 from __future__ import annotations
 
 import argparse
-import os
 import statistics
 import subprocess
 import sys
@@ -49,11 +48,12 @@ def timed(cmd: list[str]) -> float:
 
 
 def peak_rss_mb(cmd: list[str]) -> float:
-    """The peak resident memory of `cmd` (MB), by `wait4`'s rusage."""
-    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    _, status, usage = os.wait4(p.pid, 0)
-    assert status == 0, cmd
-    return usage.ru_maxrss / 1024
+    """The peak resident memory of `cmd` (MB), as the command reports it
+    with `-v` (the kernel's high-water mark; a forked child's rusage would
+    count the Python parent's pages)."""
+    r = subprocess.run([*cmd, "-v"], check=True, capture_output=True, text=True)
+    line = next(x for x in r.stderr.splitlines() if "peak memory" in x)
+    return float(line.split("peak memory ")[1].split()[0])
 
 
 def main() -> None:

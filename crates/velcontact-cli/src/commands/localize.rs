@@ -475,6 +475,16 @@ pub fn localize_file(
     Ok(out)
 }
 
+/// The process's peak resident memory (MB), where the system says it
+/// (Linux: `VmHWM` of `/proc/self/status`): what a fleet's machine must
+/// hold per run, shown with `-v`.
+fn peak_memory_mb() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
+}
+
 /// Runs the command; returns whether input was skipped (exit code 3).
 pub fn run(args: &Args) -> Result<bool> {
     let s = Settings::resolve(args)?;
@@ -624,6 +634,11 @@ pub fn run(args: &Args) -> Result<bool> {
         for c in &prepared.choice {
             eprintln!("velcontact: {c}");
         }
+    }
+    if args.verbose
+        && let Some(mb) = peak_memory_mb()
+    {
+        eprintln!("velcontact: peak memory {mb:.0} MB");
     }
     match first_error {
         Some(e) if !many => Err(e),
