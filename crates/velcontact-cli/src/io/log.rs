@@ -11,7 +11,7 @@ use anyhow::{Context, Result, bail};
 use yaml_rust2::{Yaml, YamlLoader};
 
 use super::db3::{Blobs, SQLITE_MAGIC, scan_db3};
-use super::mcap_scan::{Msg, Scan, Topics, scan_bytes};
+use super::mcap_scan::{Msg, Scan, Topics, scan_bytes, scan_file as scan_mcap_file};
 
 /// The first bytes of a ROS 1 bag.
 const ROS1_MAGIC: &[u8] = b"#ROSBAG V2.0";
@@ -81,10 +81,15 @@ fn scan_file(
         };
         return scan_db3(path, &name, topics, blobs, f);
     }
-    let mut bytes = std::fs::read(path).with_context(|| format!("reading {name}"))?;
-    if head.starts_with(ZSTD_MAGIC) {
-        // A file compressed whole (rosbag2's `file` mode): inflated, then
-        // read as what it holds.
+    if !head.starts_with(ZSTD_MAGIC) {
+        // An MCAP file, read as the scan goes: it holds a window of
+        // chunks, not the file.
+        return scan_mcap_file(path, &name, topics, f);
+    }
+    {
+        // A file compressed whole (rosbag2's `file` mode): inflated in
+        // memory, then read as what it holds.
+        let bytes = std::fs::read(path).with_context(|| format!("reading {name}"))?;
         let inflated = zstd::stream::decode_all(&bytes[..])
             .with_context(|| format!("{name}: does not decompress (zstd)"))?;
         drop(bytes);
@@ -100,13 +105,12 @@ fn scan_file(
                 .with_context(|| format!("{name}: writing the inflated database"))?;
             return scan_db3(tmp.path(), &name, topics, Blobs::Plain, f);
         }
-        bytes = inflated;
+        scan_bytes(&inflated, &name, topics, f)
     }
-    scan_bytes(&bytes, &name, topics, f)
 }
 
 /// Reads into `buf` until it is full or the file ends; returns how much.
-fn read_up_to(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
+pub(crate) fn read_up_to(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
     let mut n = 0;
     while n < buf.len() {
         match r.read(&mut buf[n..])? {

@@ -23,10 +23,13 @@ pub use crate::io::ros::{
 };
 
 mod chunk;
+mod file;
 mod framing;
 pub(crate) mod state;
 #[cfg(test)]
 mod tests;
+
+pub use file::scan_file;
 
 use chunk::{Body, ChanKind, ChunkOut, Item, decode_chunk};
 use framing::{Top, top_level};
@@ -140,124 +143,212 @@ pub fn scan_bytes(
     scan_chunked(bytes, name, topics, &tops, fault, f)
 }
 
-/// The scan over the top-level records: chunks decoded in parallel, a
-/// window at a time, then their records taken in order.
+/// The scan over the top-level records of bytes in memory: [`Scanner`]
+/// over `tops`, cut into batches of a window of chunks each.
 fn scan_chunked(
     bytes: &[u8],
     name: &str,
     topics: &Topics<'_>,
     tops: &[Top<'_>],
     fault: Option<String>,
-    mut f: impl FnMut(Msg<'_>, u64) -> Result<()>,
+    f: impl FnMut(Msg<'_>, u64) -> Result<()>,
 ) -> Result<Scan> {
-    // The channels a chunk's decoder knows: those of the summary section
-    // (writers put channel records inside the chunks, so the top level may
-    // have none), of the top level, and those met in the chunks of earlier
-    // windows. The scan itself links messages to channels in file order,
-    // as the streaming reader does; a message decoded under a channel not
-    // yet in force there is dropped as on an unknown channel.
-    let chan_kind = |c: &records::Channel| ChanKind::new(&c.topic, &c.message_encoding, topics);
-    let mut known: HashMap<u16, ChanKind> = HashMap::new();
-    if let Ok(Some(summary)) = mcap::read::Summary::read(bytes) {
-        for (id, c) in &summary.channels {
-            known.insert(*id, ChanKind::new(&c.topic, &c.message_encoding, topics));
+    let summary = mcap::read::Summary::read(bytes).ok().flatten();
+    let mut sc = Scanner::new(name, topics, summary.as_ref(), f);
+    let mut rest = tops;
+    while !rest.is_empty() {
+        // Up to the record before the chunk after the window's last.
+        let mut chunks = 0;
+        let end = rest
+            .iter()
+            .position(|t| {
+                chunks += usize::from(matches!(t, Top::Chunk(..)));
+                chunks > sc.window
+            })
+            .unwrap_or(rest.len());
+        if !sc.batch(&rest[..end])? {
+            break;
+        }
+        rest = &rest[end..];
+    }
+    Ok(sc.finish(fault))
+}
+
+/// The scan's state over batches of top-level records in file order:
+/// each batch's chunks (at most [`Scanner::window`]) decoded in parallel,
+/// then its records taken in order. The memory it holds is one batch.
+struct Scanner<'t, F> {
+    name: &'t str,
+    topics: &'t Topics<'t>,
+    /// The channels a chunk's decoder knows: those of the summary section
+    /// (writers put channel records inside the chunks, so the top level
+    /// may have none), of the top level so far, and those met in the
+    /// chunks of earlier batches. The scan itself links messages to
+    /// channels in file order, as the streaming reader does; a message
+    /// decoded under a channel not yet in force there is dropped as on an
+    /// unknown channel.
+    known: HashMap<u16, ChanKind>,
+    acc: ChannelAccumulator<'static>,
+    s: ScanState<'t, 't>,
+    decoded: Vec<ChunkOut>,
+    /// Chunks per batch: a few per thread, enough to balance, few enough
+    /// that decoded messages do not pile up in memory.
+    window: usize,
+    /// Chunks handed over so far.
+    chunk_number: usize,
+    /// Why reading stopped: a schema or channel that does not link (where
+    /// the streaming reader stops too).
+    fail: Option<String>,
+    f: F,
+}
+
+impl<'t, F: FnMut(Msg<'_>, u64) -> Result<()>> Scanner<'t, F> {
+    fn new(
+        name: &'t str,
+        topics: &'t Topics<'t>,
+        summary: Option<&mcap::read::Summary>,
+        f: F,
+    ) -> Self {
+        let mut known = HashMap::new();
+        if let Some(summary) = summary {
+            for (id, c) in &summary.channels {
+                known.insert(*id, ChanKind::new(&c.topic, &c.message_encoding, topics));
+            }
+        }
+        let window = 4 * rayon::current_num_threads().max(1);
+        Self {
+            name,
+            topics,
+            known,
+            acc: ChannelAccumulator::default(),
+            s: ScanState::new(name, topics),
+            decoded: (0..window).map(|_| ChunkOut::default()).collect(),
+            window,
+            chunk_number: 0,
+            fail: None,
+            f,
         }
     }
-    for t in tops {
-        if let Top::Channel(c) = t {
-            known.insert(c.id, chan_kind(c));
+
+    /// Takes the records of one batch (at most `window` chunks); returns
+    /// whether to go on (false once a schema or channel fails to link).
+    fn batch(&mut self, tops: &[Top<'_>]) -> Result<bool> {
+        let topics = self.topics;
+        for t in tops {
+            if let Top::Channel(c) = t {
+                self.known
+                    .insert(c.id, ChanKind::new(&c.topic, &c.message_encoding, topics));
+            }
         }
-    }
-    let chunks: Vec<(&records::ChunkHeader, &[u8], bool)> = tops
-        .iter()
-        .filter_map(|t| match t {
-            Top::Chunk(h, d, whole) => Some((h, &d[..], *whole)),
-            _ => None,
-        })
-        .collect();
-    // A few chunks per thread per window: enough to balance, few enough
-    // that decoded messages do not pile up in memory.
-    let window = 4 * rayon::current_num_threads().max(1);
-    let mut acc = ChannelAccumulator::default();
-    let mut s = ScanState::new(name, topics);
-    let mut decoded: Vec<ChunkOut> = (0..window).map(|_| ChunkOut::default()).collect();
-    let (mut next_chunk, mut first_decoded, mut in_window) = (0, 0, 0);
-    // Why reading stopped: a schema or channel that does not link (where
-    // the streaming reader stops too), else the fault in the file if any.
-    let mut fail: Option<String> = None;
-    'tops: for top in tops {
-        match top {
-            Top::Schema(h, d) => {
-                if let Err(e) = acc.add_schema(h.clone(), Cow::Borrowed(&d[..])) {
-                    fail = Some(e.to_string());
-                    break;
+        let chunks: Vec<(&records::ChunkHeader, &[u8], bool)> = tops
+            .iter()
+            .filter_map(|t| match t {
+                Top::Chunk(h, d, whole) => Some((h, &d[..], *whole)),
+                _ => None,
+            })
+            .collect();
+        // A batch may hold one chunk more than the window: the part of a
+        // chunk that a cut file ends in.
+        if self.decoded.len() < chunks.len() {
+            self.decoded.resize_with(chunks.len(), ChunkOut::default);
+        }
+        let known = &self.known;
+        self.decoded[..chunks.len()]
+            .par_iter_mut()
+            .zip(&chunks)
+            .for_each_init(Vec::new, |buf, (out, (h, d, whole))| {
+                decode_chunk(h, d, *whole, known, topics, out, buf)
+            });
+        let mut in_batch = 0;
+        for top in tops {
+            match top {
+                Top::Schema(h, d) => {
+                    if let Err(e) = self.acc.add_schema(h.clone(), Cow::Owned(d.to_vec())) {
+                        self.fail = Some(e.to_string());
+                        return Ok(false);
+                    }
                 }
-            }
-            Top::Channel(c) => {
-                if let Err(e) = acc.add_channel(c.clone()) {
-                    fail = Some(e.to_string());
-                    break;
+                Top::Channel(c) => {
+                    if let Err(e) = self.acc.add_channel(c.clone()) {
+                        self.fail = Some(e.to_string());
+                        return Ok(false);
+                    }
                 }
-            }
-            Top::Message(h, d) => s.message(h, Payload::Raw(d), |id| acc.get(id), &mut f)?,
-            Top::Chunk(..) => {
-                if next_chunk >= first_decoded + in_window {
-                    first_decoded = next_chunk;
-                    let end = (next_chunk + window).min(chunks.len());
-                    in_window = end - next_chunk;
-                    decoded[..in_window]
-                        .par_iter_mut()
-                        .zip(&chunks[next_chunk..end])
-                        .for_each_init(Vec::new, |buf, (out, (h, d, whole))| {
-                            decode_chunk(h, d, *whole, &known, topics, out, buf)
-                        });
+                Top::Message(h, d) => {
+                    let acc = &self.acc;
+                    self.s
+                        .message(h, Payload::Raw(d), |id| acc.get(id), &mut self.f)?
                 }
-                let number = next_chunk;
-                let chunk = &decoded[number - first_decoded];
-                next_chunk += 1;
-                for item in &chunk.items {
-                    match item {
-                        Item::Schema(h, d) => {
-                            if let Err(e) = acc.add_schema(h.clone(), Cow::Owned(d.clone())) {
-                                fail = Some(e.to_string());
-                                break 'tops;
+                Top::Chunk(..) => {
+                    let number = self.chunk_number;
+                    self.chunk_number += 1;
+                    let chunk = &self.decoded[in_batch];
+                    in_batch += 1;
+                    for item in &chunk.items {
+                        match item {
+                            Item::Schema(h, d) => {
+                                if let Err(e) =
+                                    self.acc.add_schema(h.clone(), Cow::Owned(d.clone()))
+                                {
+                                    self.fail = Some(e.to_string());
+                                    return Ok(false);
+                                }
                             }
-                        }
-                        Item::Channel(c) => {
-                            if let Err(e) = acc.add_channel(c.clone()) {
-                                fail = Some(e.to_string());
-                                break 'tops;
+                            Item::Channel(c) => {
+                                if let Err(e) = self.acc.add_channel(c.clone()) {
+                                    self.fail = Some(e.to_string());
+                                    return Ok(false);
+                                }
+                                self.known.insert(
+                                    c.id,
+                                    ChanKind::new(&c.topic, &c.message_encoding, topics),
+                                );
                             }
-                            known.insert(c.id, chan_kind(c));
-                        }
-                        Item::Msg(h, Body::Raw(d)) => {
-                            s.message(h, Payload::Raw(d), |id| acc.get(id), &mut f)?;
-                        }
-                        Item::Msg(h, body) => s.message(
-                            h,
-                            Payload::Decoded(body, chunk, number),
-                            |id| acc.get(id),
-                            &mut f,
-                        )?,
-                        Item::Broken(e) => {
-                            s.out.skipped.push(format!(
-                                "{name}: chunk {} skipped from after message {} on: {e}",
-                                number + 1,
-                                s.index
-                            ));
+                            Item::Msg(h, Body::Raw(d)) => {
+                                let acc = &self.acc;
+                                self.s.message(
+                                    h,
+                                    Payload::Raw(d),
+                                    |id| acc.get(id),
+                                    &mut self.f,
+                                )?;
+                            }
+                            Item::Msg(h, body) => {
+                                let acc = &self.acc;
+                                self.s.message(
+                                    h,
+                                    Payload::Decoded(body, chunk, number),
+                                    |id| acc.get(id),
+                                    &mut self.f,
+                                )?
+                            }
+                            Item::Broken(e) => {
+                                self.s.out.skipped.push(format!(
+                                    "{}: chunk {} skipped from after message {} on: {e}",
+                                    self.name,
+                                    number + 1,
+                                    self.s.index
+                                ));
+                            }
                         }
                     }
                 }
             }
         }
+        Ok(true)
     }
-    if let Some(why) = fail.or(fault) {
-        s.out.skipped.push(format!(
-            "{name}: reading stopped after message {}: {why}",
-            s.index
-        ));
+
+    /// The scan's result; `fault` is why the file's records stopped, if
+    /// they did before their end.
+    fn finish(mut self, fault: Option<String>) -> Scan {
+        if let Some(why) = self.fail.take().or(fault) {
+            self.s.out.skipped.push(format!(
+                "{}: reading stopped after message {}: {why}",
+                self.name, self.s.index
+            ));
+        }
+        self.s.finish()
     }
-    Ok(s.finish())
 }
 
 /// The scan through the `mcap` crate's streaming reader: the reference the

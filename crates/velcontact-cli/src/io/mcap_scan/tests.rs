@@ -144,6 +144,43 @@ fn events(bytes: &[u8], chunked: bool) -> (Vec<String>, Vec<String>, Vec<String>
     } else {
         scan_stream(bytes, "x", &TOPICS, f).unwrap()
     };
+    (ev, scan.skipped.clone(), meta_of(&scan))
+}
+
+/// Messages handed over, notes, and topics with the start, as text.
+type Events = (Vec<String>, Vec<String>, Vec<String>);
+
+/// [`events`] of a scan by `how`: `scan_bytes` in memory, or `scan_file`
+/// of the bytes written to `file`; an error as its message.
+fn scan_events(
+    bytes: &[u8],
+    file: Option<&std::path::Path>,
+) -> std::result::Result<Events, String> {
+    let mut ev = Vec::new();
+    let f = |m: Msg<'_>, index: u64| {
+        ev.push(match m {
+            Msg::Joint(j) => format!(
+                "{index} joint {} {} {:?} {:?} {:?}",
+                j.stamp_ns, j.names_changed, j.name, j.position, j.velocity
+            ),
+            Msg::Contact(t, b) => format!("{index} contact {t} {b}"),
+            Msg::Base(b) => format!("{index} base {}", b.t_ns),
+        });
+        Ok(())
+    };
+    let scan = match file {
+        None => scan_bytes(bytes, "x", &TOPICS, f),
+        Some(path) => {
+            std::fs::write(path, bytes).unwrap();
+            scan_file(path, "x", &TOPICS, f)
+        }
+    }
+    .map_err(|e| format!("{e:#}"))?;
+    Ok((ev, scan.skipped.clone(), meta_of(&scan)))
+}
+
+/// A scan's topics and start, as text.
+fn meta_of(scan: &Scan) -> Vec<String> {
     let mut meta: Vec<String> = scan
         .topics
         .iter()
@@ -155,7 +192,7 @@ fn events(bytes: &[u8], chunked: bool) -> (Vec<String>, Vec<String>, Vec<String>
         })
         .collect();
     meta.push(format!("start {:?}", scan.start_ns));
-    (ev, scan.skipped, meta)
+    meta
 }
 
 /// The chunked scan hands over the same messages, notes and counts as
@@ -304,4 +341,38 @@ fn a_truncated_log_is_read_up_to_the_cut() {
         partial += usize::from(tops.iter().any(|t| matches!(t, Top::Chunk(_, _, false))));
     }
     assert!(compared > 20 && partial > 10, "{compared} {partial}");
+}
+
+/// The scan of a file read as it goes hands over what the scan of its
+/// bytes in memory does, notes and errors included: the log's variants,
+/// then each damaged (bytes flipped, runs overwritten, cut anywhere).
+#[test]
+fn the_file_scan_is_the_memory_scan() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("log.mcap");
+    let mut rng = velcontact_core::rng::SplitMix64::new(5);
+    let (mut same, mut errors) = (0, 0);
+    for bytes in log_variants() {
+        let mut cases = vec![bytes.clone(), Vec::new(), bytes[..5].to_vec()];
+        for k in 0..60 {
+            let mut bad = bytes.clone();
+            let at = (rng.uniform() * bad.len() as f64) as usize % bad.len();
+            match k % 3 {
+                0 => bad[at] ^= 1 << (k % 8),
+                1 => {
+                    let end = (at + 16).min(bad.len());
+                    bad[at..end].fill(0xff);
+                }
+                _ => bad.truncate(at),
+            }
+            cases.push(bad);
+        }
+        for bad in &cases {
+            let (mem, file) = (scan_events(bad, None), scan_events(bad, Some(&path)));
+            assert_eq!(mem, file, "{} bytes", bad.len());
+            same += 1;
+            errors += usize::from(mem.is_err());
+        }
+    }
+    assert!(same > 300 && errors > 5, "{same} cases, {errors} errors");
 }
