@@ -61,71 +61,85 @@ def main() -> None:
     ap.add_argument("--messages", type=int, default=200_000)
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--fleet-logs", type=int, default=8)
+    ap.add_argument("--only-fleet", action="store_true", help="time the fleet runner alone")
     a = ap.parse_args()
     b = str(binary())
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
         log = d / "long.mcap"
         write_long(log, a.messages)
-        csv, pq = str(d / "o.csv"), str(d / "o.parquet")
         n = a.messages
         print(f"log: {n} joint states ({log.stat().st_size / 1e6:.1f} MB)")
-        t_csv, t_pq = interleaved(
-            a.rounds,
-            lambda: timed([b, "localize", str(log), *ARGS, "--csv", csv]),
-            lambda: timed([b, "localize", str(log), *ARGS, "--parquet", pq]),
-        )
-        for what, ts in (("CSV", t_csv), ("Parquet", t_pq)):
-            print(f"binary to {what}: {n / min(ts) / 1e3:.0f} k msg/s (median {n / statistics.median(ts) / 1e3:.0f} k)")
-        print(f"Parquet {Path(pq).stat().st_size / 1e6:.1f} MB, CSV {Path(csv).stat().st_size / 1e6:.1f} MB")
+        if not a.only_fleet:
+            single(b, log, d, a.rounds, n)
+        fleet_runs(log, d, a.fleet_logs)
 
-        def in_process() -> float:
-            t0 = time.perf_counter()
-            vc.localize_log(log, URDF, "fore", contact_topic="/contact", progress=False)
-            return time.perf_counter() - t0
 
-        t_py, t_bin = interleaved(a.rounds, in_process, lambda: timed([b, "localize", str(log), *ARGS, "--csv", csv]))
-        ratios = [p / q for p, q in zip(t_py, t_bin)]
-        print(
-            f"localize_log / binary to CSV: median {statistics.median(ratios):.3f} "
-            f"(range {min(ratios):.3f}-{max(ratios):.3f}); localize_log {n / min(t_py) / 1e3:.0f} k msg/s"
-        )
-        for m in (10**5, 10**6, 10**7):
-            big = d / f"rss{m}.mcap"
-            write_long(big, m)
-            rss = peak_rss_mb([b, "localize", str(big), *ARGS, "--csv", csv])
-            print(f"peak RSS, {m} joint states: {rss:.0f} MB")
-            big.unlink()
+def single(b: str, log: Path, d: Path, rounds: int, n: int) -> None:
+    """The binary to CSV and to Parquet, localize_log against the binary,
+    and the binary's peak memory against the log's length."""
+    csv, pq = str(d / "o.csv"), str(d / "o.parquet")
+    t_csv, t_pq = interleaved(
+        rounds,
+        lambda: timed([b, "localize", str(log), *ARGS, "--csv", csv]),
+        lambda: timed([b, "localize", str(log), *ARGS, "--parquet", pq]),
+    )
+    for what, ts in (("CSV", t_csv), ("Parquet", t_pq)):
+        print(f"binary to {what}: {n / min(ts) / 1e3:.0f} k msg/s (median {n / statistics.median(ts) / 1e3:.0f} k)")
+    print(f"Parquet {Path(pq).stat().st_size / 1e6:.1f} MB, CSV {Path(csv).stat().st_size / 1e6:.1f} MB")
 
-        import ray
-        from velcontact import fleet
-
-        logs = []
-        for i in range(a.fleet_logs):
-            p = d / f"fleet{i}.mcap"
-            p.write_bytes(log.read_bytes())
-            logs.append(str(p))
+    def in_process() -> float:
         t0 = time.perf_counter()
-        for p in logs:
-            vc._velcontact.localize_file([p, *ARGS, "--parquet", str(d / "seq.parquet")])
-        serial = time.perf_counter() - t0
-        print(f"{a.fleet_logs} logs one after the other in process: {serial:.2f} s")
-        walls = {}
-        for workers in (1, 2):
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
-            try:
-                t0 = time.perf_counter()
-                s = fleet.localize_logs(logs, URDF, "fore", output_dir=d / f"ds{workers}", contact_topic="/contact")
-                walls[workers] = time.perf_counter() - t0
-            finally:
-                ray.shutdown()
-            assert all(x["status"] == "ok" for x in s), s
-            task = statistics.median(x["seconds"] for x in s)
-            print(f"fleet, {workers} worker(s): {walls[workers]:.2f} s wall, median task {task:.2f} s")
-        print(
-            f"fleet speed-up 2 vs 1 workers: {walls[1] / walls[2]:.2f}x; Ray's overhead per log (1 worker): "
-            f"{(walls[1] - serial) / a.fleet_logs:.2f} s"
-        )
+        vc.localize_log(log, URDF, "fore", contact_topic="/contact", progress=False)
+        return time.perf_counter() - t0
+
+    t_py, t_bin = interleaved(rounds, in_process, lambda: timed([b, "localize", str(log), *ARGS, "--csv", csv]))
+    ratios = [p / q for p, q in zip(t_py, t_bin)]
+    print(
+        f"localize_log / binary to CSV: median {statistics.median(ratios):.3f} "
+        f"(range {min(ratios):.3f}-{max(ratios):.3f}); localize_log {n / min(t_py) / 1e3:.0f} k msg/s"
+    )
+    for m in (10**5, 10**6, 10**7):
+        big = d / f"rss{m}.mcap"
+        write_long(big, m)
+        rss = peak_rss_mb([b, "localize", str(big), *ARGS, "--csv", csv])
+        print(f"peak RSS, {m} joint states: {rss:.0f} MB")
+        big.unlink()
+
+
+def fleet_runs(log: Path, d: Path, count: int) -> None:
+    """The fleet runner over `count` copies of `log`, with 1 and 2 Ray
+    workers, against the same logs one after the other in process."""
+    import ray
+    from velcontact import fleet
+
+    logs = []
+    for i in range(count):
+        p = d / f"fleet{i}.mcap"
+        p.write_bytes(log.read_bytes())
+        logs.append(str(p))
+    t0 = time.perf_counter()
+    for p in logs:
+        vc._velcontact.localize_file([p, *ARGS, "--parquet", str(d / "seq.parquet")])
+    serial = time.perf_counter() - t0
+    print(f"{count} logs one after the other in process (two threads): {serial:.2f} s")
+    walls, busy = {}, {}
+    for workers in (1, 2):
+        ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        try:
+            t0 = time.perf_counter()
+            s = fleet.localize_logs(logs, URDF, "fore", output_dir=d / f"ds{workers}", contact_topic="/contact")
+            walls[workers] = time.perf_counter() - t0
+        finally:
+            ray.shutdown()
+        assert all(x["status"] == "ok" for x in s), s
+        busy[workers] = sum(x["seconds"] for x in s)
+        task = statistics.median(x["seconds"] for x in s)
+        print(f"fleet, {workers} worker(s): {walls[workers]:.2f} s wall, median task {task:.2f} s (one thread each)")
+    print(
+        f"fleet speed-up 2 vs 1 workers: {walls[1] / walls[2]:.2f}x; Ray's overhead per log (1 worker: wall "
+        f"less the tasks' own time): {(walls[1] - busy[1]) / count:.2f} s"
+    )
 
 
 if __name__ == "__main__":

@@ -35,6 +35,7 @@ import argparse
 import glob
 import hashlib
 import json
+import math
 import os
 import sys
 import time
@@ -93,21 +94,12 @@ def _partition_names(paths: Sequence[str]) -> list[str]:
     return names
 
 
-def _run_one(row: dict[str, Any], argv_tail: list[str], output_dir: str) -> dict[str, Any]:
-    """One log: the command's pipeline to its Parquet partition. Errors
-    that a retry cannot fix become a ``failed`` summary; others propagate
-    for Ray to retry."""
-    from . import _velcontact
-
-    path, name = row["log"], row["partition"]
-    out_dir = os.path.join(output_dir, f"log={name}")
-    os.makedirs(out_dir, exist_ok=True)
-    out = os.path.join(out_dir, "part-0.parquet")
-    start = time.perf_counter()
-    summary: dict[str, Any] = {
-        "log": path,
-        "partition": name,
-        "output": out,
+def _summary(log: str, partition: str, **fields: Any) -> dict[str, Any]:
+    """A log's summary: nothing done yet, then `fields`."""
+    s: dict[str, Any] = {
+        "log": log,
+        "partition": partition,
+        "output": "",
         "status": "ok",
         "error": "",
         "steps": 0,
@@ -116,8 +108,29 @@ def _run_one(row: dict[str, Any], argv_tail: list[str], output_dir: str) -> dict
         "skipped": 0,
         "skipped_reasons": [],
         "notes": [],
-        "host": os.uname().nodename if hasattr(os, "uname") else "",
+        "host": "",
+        "seconds": None,
     }
+    s.update(fields)
+    return s
+
+
+def _run_one(row: dict[str, Any], argv_tail: list[str], output_dir: str, threads: int) -> dict[str, Any]:
+    """One log: the command's pipeline to its Parquet partition, on
+    `threads` threads (the CPUs Ray gave the task: the pipeline's thread
+    pool would otherwise take every core of the node, as many times as it
+    runs tasks). Errors that a retry cannot fix become a ``failed``
+    summary; others propagate for Ray to retry."""
+    # Read when the worker's pool starts, at its first log.
+    os.environ.setdefault("RAYON_NUM_THREADS", str(threads))
+    from . import _velcontact
+
+    path, name = row["log"], row["partition"]
+    out_dir = os.path.join(output_dir, f"log={name}")
+    os.makedirs(out_dir, exist_ok=True)
+    out = os.path.join(out_dir, "part-0.parquet")
+    start = time.perf_counter()
+    summary = _summary(path, name, output=out, host=os.uname().nodename if hasattr(os, "uname") else "")
     try:
         got = _velcontact.localize_file([path, *argv_tail, "--parquet", out])
     except Exception as e:
@@ -171,8 +184,8 @@ def localize_logs(
     command's flags in snake case). Connects to Ray at ``address`` (or
     starts a local instance, or uses the one already initialized, as
     ``ray.init(num_cpus=2)`` in a test), and runs one task per log with
-    ``num_cpus_per_log`` CPUs each; the command's own parallelism inside a
-    task uses those CPUs.
+    ``num_cpus_per_log`` CPUs each, as many threads in the task: a node
+    with N cores runs N logs at once by default.
 
     Returns one summary per log, in the order of the logs: ``log``,
     ``partition``, ``output`` (its Parquet file), ``status`` (``ok``,
@@ -217,7 +230,11 @@ def localize_logs(
         task: Any = _run_one  # takes its settings through fn_kwargs
         ds = ray.data.from_items(rows, override_num_blocks=len(rows)).map(
             task,
-            fn_kwargs={"argv_tail": argv_tail, "output_dir": output_dir},
+            fn_kwargs={
+                "argv_tail": argv_tail,
+                "output_dir": output_dir,
+                "threads": max(1, math.ceil(num_cpus_per_log)),
+            },
             num_cpus=num_cpus_per_log,
         )
         done = {r["log"]: r for r in ds.take_all()}
@@ -239,21 +256,12 @@ def localize_logs(
                 os.remove(stale)
             if os.path.isdir(part) and not os.listdir(part):
                 os.rmdir(part)
-            s = {
-                "log": row["log"],
-                "partition": row["partition"],
-                "output": "",
-                "status": "failed",
-                "error": f"its task failed {max_retries + 1} times (Ray's retries exhausted); last: {why}",
-                "steps": 0,
-                "in_contact": 0,
-                "estimates": 0,
-                "skipped": 0,
-                "skipped_reasons": [],
-                "notes": [],
-                "host": "",
-                "seconds": None,
-            }
+            s = _summary(
+                row["log"],
+                row["partition"],
+                status="failed",
+                error=f"its task failed {max_retries + 1} times (Ray's retries exhausted); last: {why}",
+            )
         else:
             # Ray Data hands lists back as numpy arrays, numbers as numpy
             # scalars: plain Python values for the caller and the JSON.

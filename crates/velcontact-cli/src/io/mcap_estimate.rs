@@ -16,7 +16,6 @@
 use std::collections::BTreeMap;
 
 use anyhow::Result;
-use foxglove::Encode;
 use foxglove::messages::{
     ArrowPrimitive, Color, FrameTransform, SceneEntity, SceneEntityDeletion, SceneUpdate,
     SpherePrimitive, scene_entity_deletion,
@@ -27,7 +26,8 @@ use velcontact_core::kinematics::{Data, forward_kinematics};
 use velcontact_core::model::{LinkId, Model};
 
 use super::mcap_out::{
-    ESTIMATE_COLOR, McapSink, POINT_STAMPED, encode, point_stamped, pose, stamp, surface_entity, v3,
+    ESTIMATE_COLOR, McapSink, McapStream, POINT_STAMPED, encode, point_stamped, pose, stamp,
+    surface_entity, v3,
 };
 
 /// The force arrow's length per newton (m/N): 10 N draws 5 cm, about a
@@ -73,7 +73,7 @@ const LOST_COLOR: Color = Color {
 
 /// The estimator's MCAP being written.
 pub struct EstimateMcap<'m> {
-    w: mcap::Writer<McapSink>,
+    w: McapStream,
     model: &'m Model,
     est: &'m ContactEstimator,
     data: Data,
@@ -85,43 +85,33 @@ pub struct EstimateMcap<'m> {
     surfaces_sent: bool,
     /// Contact slots drawn at the previous step.
     drawn: usize,
-    seq: u32,
     buf: Vec<u8>,
 }
 
 impl<'m> EstimateMcap<'m> {
     /// Starts an MCAP on `sink` for the estimator `est` over `model`.
     pub fn create(sink: McapSink, model: &'m Model, est: &'m ContactEstimator) -> Result<Self> {
-        let seekable = sink.seekable();
-        let mut w = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Zstd))
-            .profile("ros2")
-            .library(concat!("velcontact ", env!("CARGO_PKG_VERSION")))
-            .disable_seeking(!seekable)
-            .create(sink)?;
-        let schema = |w: &mut mcap::Writer<_>, s: Option<foxglove::Schema>| -> Result<u16> {
-            let s = s.expect("foxglove messages have schemas");
-            Ok(w.add_schema(&s.name, &s.encoding, &s.data)?)
-        };
-        let ps = w.add_schema(
+        let mut out = McapStream::create(sink)?;
+        let ps = out.w.add_schema(
             "geometry_msgs/msg/PointStamped",
             "ros2msg",
             POINT_STAMPED.as_bytes(),
         )?;
-        let vs = w.add_schema(
+        let vs = out.w.add_schema(
             "geometry_msgs/msg/Vector3Stamped",
             "ros2msg",
             VECTOR3_STAMPED.as_bytes(),
         )?;
-        let su = schema(&mut w, SceneUpdate::get_schema())?;
-        let ft = schema(&mut w, FrameTransform::get_schema())?;
+        let su = out.foxglove_schema::<SceneUpdate>()?;
+        let ft = out.foxglove_schema::<FrameTransform>()?;
+        let w = &mut out.w;
         let meta = BTreeMap::new();
         let contact = w.add_channel(ps, "/velcontact/contact", "cdr", &meta)?;
         let force = w.add_channel(vs, "/velcontact/force", "cdr", &meta)?;
         let scene = w.add_channel(su, "/velcontact/scene", "protobuf", &meta)?;
         let tf = w.add_channel(ft, "/tf_velcontact", "protobuf", &meta)?;
         Ok(Self {
-            w,
+            w: out,
             model,
             est,
             data: Data::new(model),
@@ -132,24 +122,12 @@ impl<'m> EstimateMcap<'m> {
             root: model.links()[0].name.clone(),
             surfaces_sent: false,
             drawn: 0,
-            seq: 0,
             buf: Vec::new(),
         })
     }
 
     fn put(&mut self, channel: u16, t_ns: i64, data: &[u8]) -> Result<()> {
-        let ns = t_ns.max(0) as u64;
-        self.w.write_to_known_channel(
-            &mcap::records::MessageHeader {
-                channel_id: channel,
-                sequence: self.seq,
-                log_time: ns,
-                publish_time: ns,
-            },
-            data,
-        )?;
-        self.seq = self.seq.wrapping_add(1);
-        Ok(())
+        self.w.put(channel, t_ns, data)
     }
 
     fn link_name(&self, l: LinkId) -> &str {
@@ -238,11 +216,9 @@ impl<'m> EstimateMcap<'m> {
         Ok(())
     }
 
-    /// Writes the summary, flushes and syncs (see
-    /// [`super::mcap_out::McapOut::finish`]).
-    pub fn finish(mut self) -> Result<()> {
-        self.w.finish()?;
-        self.w.into_inner().into_inner().finish()
+    /// Writes the summary, flushes and syncs ([`McapStream::finish`]).
+    pub fn finish(self) -> Result<()> {
+        self.w.finish()
     }
 }
 

@@ -257,9 +257,60 @@ impl Seek for McapSink {
     }
 }
 
+/// An output MCAP's writer (zstd chunks, the `ros2` profile; a stream
+/// written without seeking) and the sequence numbers of its messages.
+pub(crate) struct McapStream {
+    pub(crate) w: mcap::Writer<McapSink>,
+    seq: u32,
+}
+
+impl McapStream {
+    /// Starts an MCAP on `sink`.
+    pub(crate) fn create(sink: McapSink) -> Result<Self> {
+        let seekable = sink.seekable();
+        let w = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .profile("ros2")
+            .library(concat!("velcontact ", env!("CARGO_PKG_VERSION")))
+            .disable_seeking(!seekable)
+            .create(sink)?;
+        Ok(Self { w, seq: 0 })
+    }
+
+    /// Adds the schema of the Foxglove message `T`.
+    pub(crate) fn foxglove_schema<T: Encode>(&mut self) -> Result<u16> {
+        let s = T::get_schema().expect("foxglove messages have schemas");
+        Ok(self.w.add_schema(&s.name, &s.encoding, &s.data)?)
+    }
+
+    /// Writes one message on `channel` at `t_ns` (log and publish time).
+    pub(crate) fn put(&mut self, channel: u16, t_ns: i64, data: &[u8]) -> Result<()> {
+        let ns = t_ns.max(0) as u64;
+        self.w.write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: channel,
+                sequence: self.seq,
+                log_time: ns,
+                publish_time: ns,
+            },
+            data,
+        )?;
+        self.seq = self.seq.wrapping_add(1);
+        Ok(())
+    }
+
+    /// Writes the summary, flushes and syncs, reporting a failed flush (a
+    /// full disk) instead of dropping it, so the caller never renames a
+    /// half file into place.
+    pub(crate) fn finish(mut self) -> Result<()> {
+        self.w.finish()?;
+        self.w.into_inner().into_inner().finish()
+    }
+}
+
 /// An MCAP being written.
 pub struct McapOut<'p> {
-    w: mcap::Writer<McapSink>,
+    w: McapStream,
     prepared: &'p Prepared,
     names: Vec<String>,
     root: String,
@@ -269,7 +320,6 @@ pub struct McapOut<'p> {
     tf: u16,
     surface_sent: Vec<bool>,
     had_estimate: Vec<bool>,
-    seq: u32,
     buf: Vec<u8>,
     cloud_bytes: Vec<u8>,
 }
@@ -277,25 +327,16 @@ pub struct McapOut<'p> {
 impl<'p> McapOut<'p> {
     /// Starts an MCAP on `sink` with the channels of `links`.
     pub fn create(sink: McapSink, prepared: &'p Prepared, links: &[&str]) -> Result<Self> {
-        let seekable = sink.seekable();
-        let mut w = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Zstd))
-            .profile("ros2")
-            .library(concat!("velcontact ", env!("CARGO_PKG_VERSION")))
-            .disable_seeking(!seekable)
-            .create(sink)?;
-        let schema = |w: &mut mcap::Writer<_>, s: Option<foxglove::Schema>| -> Result<u16> {
-            let s = s.expect("foxglove messages have schemas");
-            Ok(w.add_schema(&s.name, &s.encoding, &s.data)?)
-        };
-        let ps = w.add_schema(
+        let mut out = McapStream::create(sink)?;
+        let ps = out.w.add_schema(
             "geometry_msgs/msg/PointStamped",
             "ros2msg",
             POINT_STAMPED.as_bytes(),
         )?;
-        let pc = schema(&mut w, PointCloud::get_schema())?;
-        let su = schema(&mut w, SceneUpdate::get_schema())?;
-        let ft = schema(&mut w, FrameTransform::get_schema())?;
+        let pc = out.foxglove_schema::<PointCloud>()?;
+        let su = out.foxglove_schema::<SceneUpdate>()?;
+        let ft = out.foxglove_schema::<FrameTransform>()?;
+        let w = &mut out.w;
         let meta = BTreeMap::new();
         let (mut contact, mut cloud, mut scene) = (Vec::new(), Vec::new(), Vec::new());
         for l in links {
@@ -311,7 +352,7 @@ impl<'p> McapOut<'p> {
         let tf = w.add_channel(ft, "/tf_velcontact", "protobuf", &meta)?;
         let root = prepared.model.links()[0].name.clone();
         Ok(Self {
-            w,
+            w: out,
             prepared,
             names: links.iter().map(|s| s.to_string()).collect(),
             root,
@@ -321,25 +362,13 @@ impl<'p> McapOut<'p> {
             tf,
             surface_sent: vec![false; links.len()],
             had_estimate: vec![false; links.len()],
-            seq: 0,
             buf: Vec::new(),
             cloud_bytes: Vec::new(),
         })
     }
 
     fn put(&mut self, channel: u16, t_ns: i64, data: &[u8]) -> Result<()> {
-        let ns = t_ns.max(0) as u64;
-        self.w.write_to_known_channel(
-            &mcap::records::MessageHeader {
-                channel_id: channel,
-                sequence: self.seq,
-                log_time: ns,
-                publish_time: ns,
-            },
-            data,
-        )?;
-        self.seq = self.seq.wrapping_add(1);
-        Ok(())
+        self.w.put(channel, t_ns, data)
     }
 
     /// Writes one row: the link frame, and in contact the candidates, the
@@ -435,12 +464,9 @@ impl<'p> McapOut<'p> {
         Ok(())
     }
 
-    /// Writes the summary, flushes and syncs, reporting a failed flush (a
-    /// full disk) instead of dropping it, so the caller never renames a
-    /// half file into place.
-    pub fn finish(mut self) -> Result<()> {
-        self.w.finish()?;
-        self.w.into_inner().into_inner().finish()
+    /// Writes the summary, flushes and syncs ([`McapStream::finish`]).
+    pub fn finish(self) -> Result<()> {
+        self.w.finish()
     }
 }
 

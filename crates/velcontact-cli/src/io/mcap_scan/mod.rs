@@ -263,14 +263,14 @@ impl<'t, F: FnMut(Msg<'_>, u64) -> Result<()>> Scanner<'t, F> {
         for top in tops {
             match top {
                 Top::Schema(h, d) => {
-                    if let Err(e) = self.acc.add_schema(h.clone(), Cow::Owned(d.to_vec())) {
-                        self.fail = Some(e.to_string());
+                    let r = self.acc.add_schema(h.clone(), Cow::Owned(d.to_vec()));
+                    if !linked(&mut self.fail, r) {
                         return Ok(false);
                     }
                 }
                 Top::Channel(c) => {
-                    if let Err(e) = self.acc.add_channel(c.clone()) {
-                        self.fail = Some(e.to_string());
+                    let r = self.acc.add_channel(c.clone());
+                    if !linked(&mut self.fail, r) {
                         return Ok(false);
                     }
                 }
@@ -287,16 +287,14 @@ impl<'t, F: FnMut(Msg<'_>, u64) -> Result<()>> Scanner<'t, F> {
                     for item in &chunk.items {
                         match item {
                             Item::Schema(h, d) => {
-                                if let Err(e) =
-                                    self.acc.add_schema(h.clone(), Cow::Owned(d.clone()))
-                                {
-                                    self.fail = Some(e.to_string());
+                                let r = self.acc.add_schema(h.clone(), Cow::Owned(d.clone()));
+                                if !linked(&mut self.fail, r) {
                                     return Ok(false);
                                 }
                             }
                             Item::Channel(c) => {
-                                if let Err(e) = self.acc.add_channel(c.clone()) {
-                                    self.fail = Some(e.to_string());
+                                let r = self.acc.add_channel(c.clone());
+                                if !linked(&mut self.fail, r) {
                                     return Ok(false);
                                 }
                                 self.known.insert(
@@ -348,6 +346,18 @@ impl<'t, F: FnMut(Msg<'_>, u64) -> Result<()>> Scanner<'t, F> {
             ));
         }
         self.s.finish()
+    }
+}
+
+/// Whether a schema or channel record linked; one that did not stops the
+/// scan there (its reason in `fail`), as it stops the streaming reader.
+fn linked<T>(fail: &mut Option<String>, r: mcap::McapResult<T>) -> bool {
+    match r {
+        Ok(_) => true,
+        Err(e) => {
+            *fail = Some(e.to_string());
+            false
+        }
     }
 }
 

@@ -123,19 +123,27 @@ fn log_variants() -> [Vec<u8>; 6] {
     .map(log_with)
 }
 
+/// A message handed over, as text.
+fn event(m: Msg<'_>, index: u64) -> String {
+    match m {
+        Msg::Joint(j) => format!(
+            "{index} joint {} {} {:?} {:?} {:?}",
+            j.stamp_ns, j.names_changed, j.name, j.position, j.velocity
+        ),
+        Msg::Contact(t, b) => format!("{index} contact {t} {b}"),
+        Msg::Base(b) => format!("{index} base {}", b.t_ns),
+    }
+}
+
+/// Messages handed over, notes, and topics with the start, as text.
+type Events = (Vec<String>, Vec<String>, Vec<String>);
+
 /// What a scan reports: every message handed over, the skipped notes,
 /// the topics and the start.
-fn events(bytes: &[u8], chunked: bool) -> (Vec<String>, Vec<String>, Vec<String>) {
+fn events(bytes: &[u8], chunked: bool) -> Events {
     let mut ev = Vec::new();
     let f = |m: Msg<'_>, index: u64| {
-        ev.push(match m {
-            Msg::Joint(j) => format!(
-                "{index} joint {} {} {:?} {:?} {:?}",
-                j.stamp_ns, j.names_changed, j.name, j.position, j.velocity
-            ),
-            Msg::Contact(t, b) => format!("{index} contact {t} {b}"),
-            Msg::Base(b) => format!("{index} base {}", b.t_ns),
-        });
+        ev.push(event(m, index));
         Ok(())
     };
     let scan = if chunked {
@@ -147,25 +155,15 @@ fn events(bytes: &[u8], chunked: bool) -> (Vec<String>, Vec<String>, Vec<String>
     (ev, scan.skipped.clone(), meta_of(&scan))
 }
 
-/// Messages handed over, notes, and topics with the start, as text.
-type Events = (Vec<String>, Vec<String>, Vec<String>);
-
-/// [`events`] of a scan by `how`: `scan_bytes` in memory, or `scan_file`
-/// of the bytes written to `file`; an error as its message.
+/// [`events`] of `scan_bytes` in memory, or of `scan_file` over the bytes
+/// written to `file`; an error as its message.
 fn scan_events(
     bytes: &[u8],
     file: Option<&std::path::Path>,
 ) -> std::result::Result<Events, String> {
     let mut ev = Vec::new();
     let f = |m: Msg<'_>, index: u64| {
-        ev.push(match m {
-            Msg::Joint(j) => format!(
-                "{index} joint {} {} {:?} {:?} {:?}",
-                j.stamp_ns, j.names_changed, j.name, j.position, j.velocity
-            ),
-            Msg::Contact(t, b) => format!("{index} contact {t} {b}"),
-            Msg::Base(b) => format!("{index} base {}", b.t_ns),
-        });
+        ev.push(event(m, index));
         Ok(())
     };
     let scan = match file {
