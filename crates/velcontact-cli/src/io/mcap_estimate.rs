@@ -216,7 +216,9 @@ impl<'m> EstimateMcap<'m> {
         Ok(())
     }
 
-    /// Writes the summary, flushes and syncs ([`McapStream::finish`]).
+    /// Writes the summary, flushes and syncs, reporting a failed flush (a
+    /// full disk) instead of dropping it, so the caller never renames a
+    /// half file into place.
     pub fn finish(self) -> Result<()> {
         self.w.finish()
     }

@@ -5,7 +5,7 @@
 //! then per step kinematics, candidates, the tracker or the particle filter,
 //! and a [`Sink`] that takes every row), and [`estimate`] (`--link auto`
 //! and `--detect`: the run-time contact estimator, which names the link),
-//! and [`file`] (one log from its file to its rows, for every output).
+//! and [`mod@file`] (one log from its file to its rows, for every output).
 
 pub mod estimate;
 pub mod file;
