@@ -68,49 +68,108 @@ impl TorqueFit {
         // The optimum is on the cone's surface (or at its apex): along a
         // generator g(th) = -n + mu (cos th t1 + sin th t2), the best
         // magnitude is (b . g)^+ / (g^T P g), leaving t2 - ((b . g)^+)^2 /
-        // (g^T P g). A scan of the angle, then golden-section refinement.
+        // (g^T P g). Both are quadratics in (1, cos th, sin th), whose
+        // coefficients are taken once; a scan of the angle, then
+        // golden-section refinement with each point's cosine and sine from
+        // its bracket's by angle addition (no trigonometric call).
         let (t1, t2v) = crate::spatial::tangent_basis(n);
-        let gain = |th: f64| {
-            let g = -n + (t1 * th.cos() + t2v * th.sin()) * mu;
+        let (pn, p1, p2) = (p * n, p * t1, p * t2v);
+        let (bn, b1, b2) = (b.dot(n), b.dot(&t1), b.dot(&t2v));
+        let (nn, n1, n2) = (n.dot(&pn), n.dot(&p1), n.dot(&p2));
+        let (q11, q12, q22) = (t1.dot(&p1), t1.dot(&p2), t2v.dot(&p2));
+        let gain = |(co, si): (f64, f64)| {
+            let bg = (mu * (b1 * co + b2 * si) - bn).max(0.0);
+            let gpg = (nn - 2.0 * mu * (co * n1 + si * n2)
+                + mu * mu * (co * co * q11 + 2.0 * co * si * q12 + si * si * q22))
+                .max(1e-300);
+            bg * bg / gpg
+        };
+        let force = |(co, si): (f64, f64)| {
+            let g = -n + (t1 * co + t2v * si) * mu;
             let bg = b.dot(&g).max(0.0);
             let gpg = g.dot(&(p * g)).max(1e-300);
-            (bg * bg / gpg, g * (bg / gpg))
+            g * (bg / gpg)
         };
-        const SCAN: usize = 12;
-        let step = std::f64::consts::TAU / SCAN as f64;
-        let (mut best_th, mut best) = (0.0, f64::NEG_INFINITY);
-        for i in 0..SCAN {
-            let th = i as f64 * step;
-            let (v, _) = gain(th);
+        let rot =
+            |(c0, s0): (f64, f64), (ca, sa): (f64, f64)| (c0 * ca - s0 * sa, s0 * ca + c0 * sa);
+        let (mut best_i, mut best) = (0, f64::NEG_INFINITY);
+        for (i, &cs) in SCAN.iter().enumerate() {
+            let v = gain(cs);
             if v > best {
                 best = v;
-                best_th = th;
+                best_i = i;
             }
         }
-        let (mut lo, mut hi) = (best_th - step, best_th + step);
-        const PHI: f64 = 0.618_033_988_749_894_8;
-        let (mut x1, mut x2) = (hi - PHI * (hi - lo), lo + PHI * (hi - lo));
-        let (mut v1, mut v2) = (gain(x1).0, gain(x2).0);
-        for _ in 0..16 {
+        // The bracket [lo, lo + w], w = 2 step: the scan's neighbours of
+        // its best angle; x1 = lo + PHI^2 w, x2 = lo + PHI w.
+        let widths = golden_widths();
+        let inv_step = (SCAN[1].0, -SCAN[1].1);
+        let mut lo = rot(SCAN[best_i], inv_step);
+        let (mut k, mut x1, mut x2) = (0, rot(lo, widths[2]), rot(lo, widths[1]));
+        let (mut v1, mut v2) = (gain(x1), gain(x2));
+        for _ in 0..GOLDEN_STEPS {
             if v1 < v2 {
+                // [x1, hi]: the old x2 is the new x1.
                 lo = x1;
                 x1 = x2;
                 v1 = v2;
-                x2 = lo + PHI * (hi - lo);
-                v2 = gain(x2).0;
+                x2 = rot(lo, widths[k + 2]);
+                v2 = gain(x2);
             } else {
-                hi = x2;
+                // [lo, x2]: the old x1 is the new x2.
                 x2 = x1;
                 v2 = v1;
-                x1 = hi - PHI * (hi - lo);
-                v1 = gain(x1).0;
+                x1 = rot(lo, widths[k + 3]);
+                v1 = gain(x1);
             }
+            k += 1;
         }
-        let th = if v1 > v2 { x1 } else { x2 };
-        let (v, f) = gain(th);
-        let (v, f) = if v >= best { (v, f) } else { gain(best_th) };
-        ((self.t2 - v).max(0.0), f)
+        let (v, cs) = if v1 > v2 { (v1, x1) } else { (v2, x2) };
+        let (v, cs) = if v >= best {
+            (v, cs)
+        } else {
+            (best, SCAN[best_i])
+        };
+        ((self.t2 - v).max(0.0), force(cs))
     }
+}
+
+/// The cone fit's scan: the cosine and sine of 12 angles, 30 degrees
+/// apart.
+const SCAN: [(f64, f64); 12] = {
+    const H: f64 = 0.866_025_403_784_438_6; // sqrt(3) / 2
+    [
+        (1.0, 0.0),
+        (H, 0.5),
+        (0.5, H),
+        (0.0, 1.0),
+        (-0.5, H),
+        (-H, 0.5),
+        (-1.0, 0.0),
+        (-H, -0.5),
+        (-0.5, -H),
+        (0.0, -1.0),
+        (0.5, -H),
+        (H, -0.5),
+    ]
+};
+
+/// Golden-section steps after the scan: the bracket shrinks to
+/// `0.618^16` of its 60 degrees, 0.03 degrees.
+const GOLDEN_STEPS: usize = 16;
+
+/// The cosine and sine of `PHI^k w0`, `w0` the scan's bracket (60
+/// degrees), for `k` up to the last golden-section step's.
+fn golden_widths() -> &'static [(f64, f64); GOLDEN_STEPS + 3] {
+    static W: std::sync::OnceLock<[(f64, f64); GOLDEN_STEPS + 3]> = std::sync::OnceLock::new();
+    W.get_or_init(|| {
+        const PHI: f64 = 0.618_033_988_749_894_8;
+        let w0 = 2.0 * std::f64::consts::TAU / SCAN.len() as f64;
+        std::array::from_fn(|k| {
+            let a = w0 * PHI.powi(k as i32);
+            (a.cos(), a.sin())
+        })
+    })
 }
 
 /// Whether `f` pushes into the surface of outward normal `n` within the
