@@ -31,6 +31,7 @@ pub mod impact;
 pub mod planar;
 mod position;
 mod spatial_pipeline;
+mod spatial_stream;
 mod torque;
 mod tracker;
 mod velocity;
@@ -40,6 +41,7 @@ pub use cluster::Cluster;
 pub use impact::FLAG_DROPOUT;
 pub use position::{PositionLocalizer, finite_motion_twist};
 pub use spatial_pipeline::{IMPACT_LEAD, IMPACT_LOOKBACK, SpatialLocalizer};
+pub use spatial_stream::SpatialStream;
 pub use torque::{ForceModel, TorqueEstimate, TorqueLocalizer, TorqueStatus};
 pub use tracker::{
     Alternative, ContactTracker, MAX_ALTERNATIVES, NOISE_WINDOW, TrackFlag, TrackStep,
