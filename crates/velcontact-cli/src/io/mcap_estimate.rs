@@ -26,8 +26,7 @@ use velcontact_core::kinematics::{Data, forward_kinematics};
 use velcontact_core::model::{LinkId, Model};
 
 use super::mcap_out::{
-    ESTIMATE_COLOR, McapSink, McapStream, POINT_STAMPED, encode, point_stamped, pose, stamp,
-    surface_entity, v3,
+    ESTIMATE_COLOR, McapSink, McapStream, encode, point_stamped, pose, stamp, surface_entity, v3,
 };
 
 /// The force arrow's length per newton (m/N): 10 N draws 5 cm, about a
@@ -92,11 +91,7 @@ impl<'m> EstimateMcap<'m> {
     /// Starts an MCAP on `sink` for the estimator `est` over `model`.
     pub fn create(sink: McapSink, model: &'m Model, est: &'m ContactEstimator) -> Result<Self> {
         let mut out = McapStream::create(sink)?;
-        let ps = out.w.add_schema(
-            "geometry_msgs/msg/PointStamped",
-            "ros2msg",
-            POINT_STAMPED.as_bytes(),
-        )?;
+        let ps = out.point_stamped_schema()?;
         let vs = out.w.add_schema(
             "geometry_msgs/msg/Vector3Stamped",
             "ros2msg",

@@ -277,6 +277,15 @@ impl McapStream {
         Ok(Self { w, seq: 0 })
     }
 
+    /// Adds the schema of `geometry_msgs/msg/PointStamped`.
+    pub(crate) fn point_stamped_schema(&mut self) -> Result<u16> {
+        Ok(self.w.add_schema(
+            "geometry_msgs/msg/PointStamped",
+            "ros2msg",
+            POINT_STAMPED.as_bytes(),
+        )?)
+    }
+
     /// Adds the schema of the Foxglove message `T`.
     pub(crate) fn foxglove_schema<T: Encode>(&mut self) -> Result<u16> {
         let s = T::get_schema().expect("foxglove messages have schemas");
@@ -328,11 +337,7 @@ impl<'p> McapOut<'p> {
     /// Starts an MCAP on `sink` with the channels of `links`.
     pub fn create(sink: McapSink, prepared: &'p Prepared, links: &[&str]) -> Result<Self> {
         let mut out = McapStream::create(sink)?;
-        let ps = out.w.add_schema(
-            "geometry_msgs/msg/PointStamped",
-            "ros2msg",
-            POINT_STAMPED.as_bytes(),
-        )?;
+        let ps = out.point_stamped_schema()?;
         let pc = out.foxglove_schema::<PointCloud>()?;
         let su = out.foxglove_schema::<SceneUpdate>()?;
         let ft = out.foxglove_schema::<FrameTransform>()?;

@@ -278,6 +278,22 @@ fn a_corrupt_chunk_is_skipped_and_the_rest_read() {
     }
 }
 
+/// `bytes` damaged the `k`-th way of three, at a random place: a bit
+/// flipped, 16 bytes overwritten, or cut there.
+fn damaged(bytes: &[u8], k: usize, rng: &mut velcontact_core::rng::SplitMix64) -> Vec<u8> {
+    let mut bad = bytes.to_vec();
+    let at = (rng.uniform() * bad.len() as f64) as usize % bad.len();
+    match k % 3 {
+        0 => bad[at] ^= 1 << (k % 8),
+        1 => {
+            let end = (at + 16).min(bad.len());
+            bad[at..end].fill(0xff);
+        }
+        _ => bad.truncate(at),
+    }
+    bad
+}
+
 /// Damaged logs never panic the scan: random bytes flipped, runs
 /// overwritten and cuts, on each of the test log's variants. Each
 /// yields a scan or an error.
@@ -288,16 +304,7 @@ fn damaged_logs_never_panic() {
     let (mut ok, mut err) = (0, 0);
     for bytes in &logs {
         for k in 0..150 {
-            let mut bad = bytes.clone();
-            let at = (rng.uniform() * bad.len() as f64) as usize % bad.len();
-            match k % 3 {
-                0 => bad[at] ^= 1 << (k % 8),
-                1 => {
-                    let end = (at + 16).min(bad.len());
-                    bad[at..end].fill(0xff);
-                }
-                _ => bad.truncate(at),
-            }
+            let bad = damaged(bytes, k, &mut rng);
             match scan_bytes(&bad, "x", &TOPICS, |_, _| Ok(())) {
                 Ok(_) => ok += 1,
                 Err(_) => err += 1,
@@ -353,17 +360,7 @@ fn the_file_scan_is_the_memory_scan() {
     for bytes in log_variants() {
         let mut cases = vec![bytes.clone(), Vec::new(), bytes[..5].to_vec()];
         for k in 0..60 {
-            let mut bad = bytes.clone();
-            let at = (rng.uniform() * bad.len() as f64) as usize % bad.len();
-            match k % 3 {
-                0 => bad[at] ^= 1 << (k % 8),
-                1 => {
-                    let end = (at + 16).min(bad.len());
-                    bad[at..end].fill(0xff);
-                }
-                _ => bad.truncate(at),
-            }
-            cases.push(bad);
+            cases.push(damaged(&bytes, k, &mut rng));
         }
         for bad in &cases {
             let (mem, file) = (scan_events(bad, None), scan_events(bad, Some(&path)));
