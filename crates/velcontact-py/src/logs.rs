@@ -169,9 +169,7 @@ fn run(
                 Emit::Estimate(t_ns, _, c) => table.push_step(t_ns, c),
             }
             if table.len() >= batch {
-                let full = table.clone();
-                table.clear();
-                tx.send(Message::Batch(full)).map_err(|_| gone())?;
+                tx.send(Message::Batch(table.take())).map_err(|_| gone())?;
             }
             Ok(())
         })?;

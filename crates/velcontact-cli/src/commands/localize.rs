@@ -25,7 +25,7 @@ use crate::io::mcap_out::{McapOut, McapSink};
 use crate::io::outfile::{Target, check_distinct};
 use crate::io::parquet::ParquetOut;
 use crate::io::table::Layout;
-use crate::pipeline::estimate::{ESTIMATE_CSV_HEADER, write_estimate_row};
+use crate::pipeline::estimate::{ESTIMATE_CSV_HEADER, write_estimate_step};
 use crate::pipeline::file::{Emit, process};
 use crate::pipeline::settings::Config;
 pub use crate::pipeline::settings::parse_window;
@@ -436,11 +436,7 @@ pub fn localize_file(
             }
             Emit::Estimate(t_ns, input, contacts) => {
                 if let Some((w, shown)) = &mut csv {
-                    // A row per contact, or one empty row.
-                    let none = contacts.is_empty().then_some(None);
-                    none.into_iter()
-                        .chain(contacts.iter().map(Some))
-                        .try_for_each(|c| write_estimate_row(w, t_ns, c, &names))
+                    write_estimate_step(w, t_ns, contacts, &names)
                         .with_context(|| format!("writing {shown}"))?;
                 }
                 if let Some((m, shown)) = &mut estimate_mcap {

@@ -39,24 +39,6 @@ const ARROW_MAX: f64 = 0.5;
 /// The sphere at a contact (m).
 const POINT_DIAMETER: f64 = 0.012;
 
-/// `geometry_msgs/msg/Vector3Stamped` in `ros2msg` form.
-const VECTOR3_STAMPED: &str = "std_msgs/Header header
-geometry_msgs/Vector3 vector
-================================================================================
-MSG: std_msgs/Header
-builtin_interfaces/Time stamp
-string frame_id
-================================================================================
-MSG: builtin_interfaces/Time
-int32 sec
-uint32 nanosec
-================================================================================
-MSG: geometry_msgs/Vector3
-float64 x
-float64 y
-float64 z
-";
-
 const AMBIGUOUS_COLOR: Color = Color {
     r: 1.0,
     g: 0.65,
@@ -92,11 +74,7 @@ impl<'m> EstimateMcap<'m> {
     pub fn create(sink: McapSink, model: &'m Model, est: &'m ContactEstimator) -> Result<Self> {
         let mut out = McapStream::create(sink)?;
         let ps = out.point_stamped_schema()?;
-        let vs = out.w.add_schema(
-            "geometry_msgs/msg/Vector3Stamped",
-            "ros2msg",
-            VECTOR3_STAMPED.as_bytes(),
-        )?;
+        let vs = out.vector3_stamped_schema()?;
         let su = out.foxglove_schema::<SceneUpdate>()?;
         let ft = out.foxglove_schema::<FrameTransform>()?;
         let w = &mut out.w;
@@ -187,7 +165,6 @@ impl<'m> EstimateMcap<'m> {
                 ..Default::default()
             };
             if let Some(f) = c.force {
-                // Vector3Stamped has PointStamped's layout.
                 self.put(self.force, t_ns, &point_stamped(t_ns, &self.root, &f))?;
                 if let Some(a) = arrow(&p, &f, color) {
                     e.arrows.push(a);

@@ -22,25 +22,37 @@ use velcontact_core::model::{CollisionShape, Link};
 use super::outfile::OutWriter;
 use crate::pipeline::{Prepared, Row, Sink, StepCandidates};
 
-/// `geometry_msgs/msg/PointStamped` in `ros2msg` form.
-pub const POINT_STAMPED: &str = "std_msgs/Header header
-geometry_msgs/Point point
-================================================================================
-MSG: std_msgs/Header
-builtin_interfaces/Time stamp
-string frame_id
-================================================================================
-MSG: builtin_interfaces/Time
-int32 sec
-uint32 nanosec
-================================================================================
-MSG: geometry_msgs/Point
-float64 x
-float64 y
-float64 z
-";
+/// The `ros2msg` definition of a stamped `geometry_msgs` message of three
+/// doubles: a header, then the field `$field` of type `$ty` (`Point`,
+/// `Vector3`), with the definitions they use.
+macro_rules! stamped_xyz {
+    ($ty:literal, $field:literal) => {
+        concat!(
+            "std_msgs/Header header\ngeometry_msgs/",
+            $ty,
+            " ",
+            $field,
+            "\n",
+            "================================================================================\n",
+            "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n",
+            "================================================================================\n",
+            "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n",
+            "================================================================================\n",
+            "MSG: geometry_msgs/",
+            $ty,
+            "\nfloat64 x\nfloat64 y\nfloat64 z\n"
+        )
+    };
+}
 
-/// CDR of a `geometry_msgs/msg/PointStamped`.
+/// `geometry_msgs/msg/PointStamped` in `ros2msg` form.
+pub const POINT_STAMPED: &str = stamped_xyz!("Point", "point");
+
+/// `geometry_msgs/msg/Vector3Stamped` in `ros2msg` form.
+pub const VECTOR3_STAMPED: &str = stamped_xyz!("Vector3", "vector");
+
+/// CDR of a `geometry_msgs/msg/PointStamped` (or of a `Vector3Stamped`,
+/// whose layout is the same).
 pub fn point_stamped(t_ns: i64, frame: &str, p: &Vector3<f64>) -> Vec<u8> {
     let mut b = vec![0u8, 1, 0, 0];
     b.extend_from_slice(&(t_ns.div_euclid(1_000_000_000) as i32).to_le_bytes());
@@ -283,6 +295,15 @@ impl McapStream {
             "geometry_msgs/msg/PointStamped",
             "ros2msg",
             POINT_STAMPED.as_bytes(),
+        )?)
+    }
+
+    /// Adds the schema of `geometry_msgs/msg/Vector3Stamped`.
+    pub(crate) fn vector3_stamped_schema(&mut self) -> Result<u16> {
+        Ok(self.w.add_schema(
+            "geometry_msgs/msg/Vector3Stamped",
+            "ros2msg",
+            VECTOR3_STAMPED.as_bytes(),
         )?)
     }
 

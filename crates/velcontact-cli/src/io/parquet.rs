@@ -110,7 +110,14 @@ impl<W: Write + Send> ParquetOut<W> {
             .writer
             .next_row_group()
             .with_context(|| format!("writing {name}"))?;
-        let dict = self.table.dictionary();
+        // The dictionary's strings as parquet byte arrays, which share their
+        // bytes: one allocation per distinct string, not per row.
+        let dict: Vec<ByteArray> = self
+            .table
+            .dictionary()
+            .iter()
+            .map(|s| ByteArray::from(s.as_bytes().to_vec()))
+            .collect();
         for (col, kind, values) in self.table.columns() {
             let mut w = rg
                 .next_column()
@@ -138,14 +145,8 @@ impl<W: Write + Send> ParquetOut<W> {
                 }
                 Values::Str(v) => {
                     self.bytes.clear();
-                    // ByteArray shares its bytes: one allocation per
-                    // distinct string, not per row.
-                    let shared: Vec<ByteArray> = dict
-                        .iter()
-                        .map(|s| ByteArray::from(s.as_bytes().to_vec()))
-                        .collect();
                     self.bytes
-                        .extend(v.iter().map(|&i| shared[i as usize].clone()));
+                        .extend(v.iter().map(|&i| dict[i as usize].clone()));
                     w.typed::<ByteArrayType>()
                         .write_batch(&self.bytes, None, None)
                 }

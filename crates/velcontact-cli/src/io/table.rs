@@ -220,6 +220,20 @@ impl Table {
         &self.dictionary
     }
 
+    /// The rows gathered, as a table of their own; this one is left
+    /// empty, with the same dictionary, to gather the next.
+    pub fn take(&mut self) -> Table {
+        let empty = self.names.iter().map(|&(_, k)| Values::new(k)).collect();
+        Table {
+            layout: self.layout,
+            names: self.names.clone(),
+            columns: std::mem::replace(&mut self.columns, empty),
+            dictionary: self.dictionary.clone(),
+            links: self.links,
+            rows: std::mem::take(&mut self.rows),
+        }
+    }
+
     /// Drops the rows, keeping the dictionary and the columns' capacity.
     pub fn clear(&mut self) {
         self.columns.iter_mut().for_each(Values::clear);

@@ -201,6 +201,23 @@ pub fn estimate(
     })
 }
 
+/// Writes a step's rows of the estimator's CSV: one per contact, or one
+/// empty row when there is none (as [`crate::io::table::Table::push_step`]
+/// gathers them).
+pub fn write_estimate_step(
+    w: &mut impl Write,
+    t_ns: i64,
+    contacts: &[ContactEstimate],
+    names: &[&str],
+) -> std::io::Result<()> {
+    if contacts.is_empty() {
+        return write_estimate_row(w, t_ns, None, names);
+    }
+    contacts
+        .iter()
+        .try_for_each(|c| write_estimate_row(w, t_ns, Some(c), names))
+}
+
 /// Writes one row of the estimator's CSV ([`ESTIMATE_CSV_HEADER`]): the
 /// contact `c` at stamp `t_ns`, or a step without contact (an empty link);
 /// `names` are the model's link names.
