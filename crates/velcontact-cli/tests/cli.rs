@@ -475,47 +475,7 @@ fn drop_last_velocity(data: &[u8]) -> Vec<u8> {
     let mut js = velcontact_cli::commands::log::JointState::default();
     velcontact_cli::commands::log::decode_joint_state_cdr(data, &mut js).unwrap();
     let v = &js.velocity[..js.velocity.len() - 1];
-    encode_joint_state(js.stamp_ns, &js.name, &js.position, v)
-}
-
-/// ROS 2 CDR (little endian) of a `sensor_msgs/msg/JointState` with an
-/// empty frame id and no efforts; alignment counts from after the 4-byte
-/// encapsulation header.
-fn encode_joint_state(stamp_ns: i64, names: &[String], pos: &[f64], vel: &[f64]) -> Vec<u8> {
-    let mut b = vec![0u8, 1, 0, 0];
-    let align = |b: &mut Vec<u8>, n: usize| {
-        while !(b.len() - 4).is_multiple_of(n) {
-            b.push(0);
-        }
-    };
-    let string = |b: &mut Vec<u8>, s: &str| {
-        align(b, 4);
-        b.extend_from_slice(&(s.len() as u32 + 1).to_le_bytes());
-        b.extend_from_slice(s.as_bytes());
-        b.push(0);
-    };
-    let floats = |b: &mut Vec<u8>, xs: &[f64]| {
-        align(b, 4);
-        b.extend_from_slice(&(xs.len() as u32).to_le_bytes());
-        if !xs.is_empty() {
-            align(b, 8);
-        }
-        for x in xs {
-            b.extend_from_slice(&x.to_le_bytes());
-        }
-    };
-    b.extend_from_slice(&(stamp_ns.div_euclid(1_000_000_000) as i32).to_le_bytes());
-    b.extend_from_slice(&(stamp_ns.rem_euclid(1_000_000_000) as u32).to_le_bytes());
-    string(&mut b, "");
-    align(&mut b, 4);
-    b.extend_from_slice(&(names.len() as u32).to_le_bytes());
-    for n in names {
-        string(&mut b, n);
-    }
-    floats(&mut b, pos);
-    floats(&mut b, vel);
-    floats(&mut b, &[]);
-    b
+    common::encode_joint_state(js.stamp_ns, &js.name, &js.position, v)
 }
 
 /// An ASCII STL of an axis-aligned box from `lo` to `hi`.

@@ -13,7 +13,7 @@ use velcontact_core::geometry::{SamplingOptions, Surface};
 use velcontact_core::model::Model;
 
 use super::Outcome;
-use super::series::Series;
+use super::steps::{LogInfo, Step, StepSource};
 
 use super::settings::Settings;
 use crate::io::fixed::Line;
@@ -65,13 +65,9 @@ pub fn prepare_estimator(s: &Settings, model: &Model) -> Result<ContactEstimator
 }
 
 /// Which detection runs on this series, and why (for the summary).
-pub fn choose_detection(
-    s: &Settings,
-    series: &Series,
-    model: &Model,
-) -> Result<(Detection, String)> {
+pub fn choose_detection(s: &Settings, log: &LogInfo, model: &Model) -> Result<(Detection, String)> {
     let flags = s.contact_topic.is_some() || !s.windows.is_empty();
-    let efforts = series.have_effort && !series.stamps.is_empty();
+    let efforts = log.have_effort && log.steps > 0;
     let detect = match s.detect.as_deref() {
         Some(d) => Detection::parse(d).map_err(|e| anyhow::anyhow!("--detect: {e}"))?,
         None if flags => Detection::Flags,
@@ -116,9 +112,9 @@ pub fn choose_detection(
     Ok((detect, format!("detection: {} ({why})", detect.name())))
 }
 
-/// Runs the estimator over `series`, calling `emit` with every step's
-/// stamp (ns), its input and its contacts (none, one, or one per touched
-/// link): the CSV writes a row per contact, or one empty row
+/// Runs the estimator over the steps of `source`, calling `emit` with
+/// every step's stamp (ns), its input and its contacts (none, one, or one
+/// per touched link): the CSV writes a row per contact, or one empty row
 /// ([`write_estimate_row`]), as does the Parquet table; the MCAP draws
 /// them.
 #[allow(clippy::too_many_arguments)]
@@ -126,7 +122,7 @@ pub fn estimate(
     s: &Settings,
     template: &ContactEstimator,
     model: &Model,
-    series: &Series,
+    source: &mut (dyn StepSource + Send),
     name: &str,
     detect: Detection,
     progress: Option<&indicatif::ProgressBar>,
@@ -141,62 +137,55 @@ pub fn estimate(
         .zip(template.surfaces().iter().cloned())
         .collect();
     let mut est = ContactEstimator::with_surfaces(model, surfaces, opts)?;
-    let (nq, nv) = (model.nq(), model.nv());
-    let steps = series.stamps.len();
-    let (t, qd, base) = super::series::step_inputs(series, s.floating_base, nq, name)?;
-    let qd: &[f64] = &qd;
+    let have_effort = source.info().have_effort;
     let mut skipped = Vec::new();
-    let (mut in_contact_steps, mut estimates) = (0usize, 0usize);
-    for k in 0..steps {
-        let (bp, bt) = match &base {
-            Some(b) => match &b[k] {
-                Ok((p, v)) => (Some(*p), Some(*v)),
-                Err(why) => {
-                    skipped.push(format!("{name}: joint state at t = {:.6} s: {why}", t[k]));
-                    continue;
-                }
-            },
+    let (mut steps, mut in_contact_steps, mut estimates) = (0usize, 0usize, 0usize);
+    let mut log_skipped = source.run(&mut |st: &Step<'_>| {
+        steps += 1;
+        let (bp, bt) = match &st.base {
+            Some(Ok((p, v))) => (Some(*p), Some(*v)),
+            Some(Err(why)) => {
+                skipped.push(format!("{name}: joint state at t = {:.6} s: {why}", st.t));
+                return Ok(());
+            }
             None => (None, None),
         };
         let flag = if !s.windows.is_empty() {
-            s.windows.iter().any(|&(a, b)| t[k] >= a && t[k] <= b)
-        } else if s.contact_topic.is_some() {
-            let i = series.contact.partition_point(|c| c.0 <= series.stamps[k]);
-            i > 0 && series.contact[i - 1].1
+            s.windows.iter().any(|&(a, b)| st.t >= a && st.t <= b)
         } else {
-            false
+            s.contact_topic.is_some() && st.contact
         };
         let flags = [flag];
         let input = StepInput {
-            t: t[k],
-            q: &series.q[k * nq..(k + 1) * nq],
-            qd: &qd[k * nv..(k + 1) * nv],
-            // Every row is finite when the series has efforts, and effort
+            t: st.t,
+            q: st.q,
+            qd: st.qd,
+            // Every row is finite when the log has efforts, and effort
             // detection was refused without them.
-            tau: series
-                .have_effort
-                .then(|| &series.tau[k * nv..(k + 1) * nv]),
+            tau: have_effort.then_some(st.tau),
             base_pose: bp,
             base_twist: bt,
             in_contact: (detect == Detection::Flags).then_some(&flags[..]),
         };
         let contacts = est
             .step(&input)
-            .with_context(|| format!("{name}: joint state at t = {:.6} s", t[k]))?;
+            .with_context(|| format!("{name}: joint state at t = {:.6} s", st.t))?;
         let live = contacts.iter().filter(|c| c.flag.name() != "lost").count();
         in_contact_steps += usize::from(live > 0);
         estimates += live;
-        emit(series.stamps[k], &input, contacts)?;
+        emit(st.stamp_ns, &input, contacts)?;
         if let Some(pb) = progress {
             pb.inc(1);
         }
-    }
+        Ok(())
+    })?;
+    log_skipped.extend(skipped);
     Ok(Outcome {
         steps,
         estimates,
         in_contact: in_contact_steps,
-        skipped,
-        extra_names: series.extra_names.clone(),
+        skipped: log_skipped,
+        extra_names: source.info().extra_names.clone(),
         notes: Vec::new(),
     })
 }

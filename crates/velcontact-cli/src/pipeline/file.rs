@@ -11,9 +11,11 @@ use nalgebra::Isometry3;
 use velcontact_core::estimator::{ContactEstimate, StepInput};
 
 use super::estimate::{choose_detection, estimate};
-use super::run::{Outcome, Prepared, Row, StepCandidates, localize};
+use super::run::{Outcome, Prepared, Row, StepCandidates, localize_steps};
 use super::series::decode_path;
 use super::settings::Settings;
+use super::steps::{SeriesSteps, StepSource};
+use super::stream::{StreamSteps, survey};
 use crate::io::table::Layout;
 
 /// One row of results, as the run produced it.
@@ -50,18 +52,49 @@ pub fn layout(s: &Settings, p: &Prepared) -> (Layout, Vec<String>) {
     }
 }
 
-/// Decodes the log at `path` and localizes over it, calling `emit` with
-/// every row in order; `progress` (when given) is sized from the decoded
-/// steps and advanced per step. Returns what the file gave.
+/// Streams the log at `path` and localizes over it, calling `emit` with
+/// every row in order; `progress` (when given) is sized from the survey's
+/// steps and advanced per step. The log is read twice, a survey and then
+/// the steps ([`super::stream`]), so memory does not grow with its
+/// length. Returns what the file gave.
 pub fn process(
     s: &Settings,
     p: &Prepared,
     path: &Path,
     progress: Option<&indicatif::ProgressBar>,
-    mut emit: impl FnMut(Emit<'_>) -> Result<()> + Send,
+    emit: impl FnMut(Emit<'_>) -> Result<()> + Send,
+) -> Result<Outcome> {
+    let name = path.display().to_string();
+    let joints = p.model.joint_names();
+    let survey = velcontact_core::on_pool(|| survey(path, &name, s, joints))?;
+    let mut steps = StreamSteps::new(path, &name, s, joints, survey);
+    process_steps(s, p, &mut steps, &name, progress, emit)
+}
+
+/// [`process`] over the steps of a series decoded in memory: the same
+/// rows, to the bit (the reference the streaming is tested against).
+pub fn process_in_memory(
+    s: &Settings,
+    p: &Prepared,
+    path: &Path,
+    progress: Option<&indicatif::ProgressBar>,
+    emit: impl FnMut(Emit<'_>) -> Result<()> + Send,
 ) -> Result<Outcome> {
     let name = path.display().to_string();
     let series = decode_path(path, s, &p.model)?;
+    let mut steps = SeriesSteps::new(&series, s.floating_base, p.model.nq(), &name);
+    process_steps(s, p, &mut steps, &name, progress, emit)
+}
+
+/// [`process`] over any source of steps.
+fn process_steps(
+    s: &Settings,
+    p: &Prepared,
+    steps: &mut (dyn StepSource + Send),
+    name: &str,
+    progress: Option<&indicatif::ProgressBar>,
+    mut emit: impl FnMut(Emit<'_>) -> Result<()> + Send,
+) -> Result<Outcome> {
     if let Some(pb) = progress {
         pb.set_style(
             indicatif::ProgressStyle::with_template(
@@ -70,31 +103,33 @@ pub fn process(
             .expect("template")
             .progress_chars("=> "),
         );
-        // Sized from the decoded steps; its rate (and so its ETA) counts
-        // from here, not from the start of the decoding, when no step
+        // Sized from the survey's steps; its rate (and so its ETA) counts
+        // from here, not from the start of the survey, when no step
         // advanced.
-        pb.set_length(series.stamps.len() as u64);
+        pb.set_length(steps.info().steps as u64);
         pb.set_position(0);
         pb.reset_eta();
     }
     match &p.estimator {
         Some(est) => {
             let (detect, note) =
-                choose_detection(s, &series, &p.model).with_context(|| name.clone())?;
-            let mut out = estimate(
-                s,
-                est,
-                &p.model,
-                &series,
-                &name,
-                detect,
-                progress,
-                |t_ns, input, c| emit(Emit::Estimate(t_ns, input, c)),
-            )?;
+                choose_detection(s, steps.info(), &p.model).with_context(|| name.to_string())?;
+            let mut out = velcontact_core::on_pool(|| {
+                estimate(
+                    s,
+                    est,
+                    &p.model,
+                    steps,
+                    name,
+                    detect,
+                    progress,
+                    |t_ns, input, c| emit(Emit::Estimate(t_ns, input, c)),
+                )
+            })?;
             out.notes.push(note);
             Ok(out)
         }
-        None => localize(s, p, &series, &name, progress, |row, pose, cands| {
+        None => localize_steps(s, p, steps, name, progress, |row, pose, cands| {
             emit(Emit::Track(row, pose, cands))
         }),
     }

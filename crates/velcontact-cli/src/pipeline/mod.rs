@@ -9,9 +9,12 @@
 
 pub mod estimate;
 pub mod file;
+pub(crate) mod joints;
 pub mod run;
 pub mod series;
 pub mod settings;
+pub mod steps;
+pub mod stream;
 
 pub use run::{Outcome, Prepared, Row, Sink, StepCandidates, localize, prepare, prepare_model};
 pub use series::{Series, decode, decode_path, read_joint_states, reasons, unused_joint_notes};

@@ -18,8 +18,13 @@ use velcontact_core::localize::{
 use velcontact_core::model::{LinkId, LoadOptions, Model};
 use velcontact_core::spatial::Twist;
 
-use super::series::{BaseState, Series};
+use std::collections::VecDeque;
+
+use velcontact_core::localize::SpatialStream;
+
+use super::series::Series;
 use super::settings::Settings;
+use super::steps::{SeriesSteps, Step, StepSource};
 
 /// An output of the run: it takes every row, in order, with the link's
 /// pose (world) and the candidate set its tracker used (link frame).
@@ -205,389 +210,554 @@ pub fn localize(
     progress: Option<&indicatif::ProgressBar>,
     sink: impl FnMut(&Row, &Isometry3<f64>, &StepCandidates) -> Result<()> + Send,
 ) -> Result<Outcome> {
-    velcontact_core::on_pool(|| localize_on_pool(s, p, series, name, progress, sink))
+    let mut steps = SeriesSteps::new(series, s.floating_base, p.model.nq(), name);
+    localize_steps(s, p, &mut steps, name, progress, sink)
 }
 
-/// One link's particle-filter estimates (world frame), one per step.
-type FilterSeries = Vec<Option<Vector3<f64>>>;
+/// [`localize`] over any [`StepSource`]: a series in memory or a file
+/// streamed ([`super::stream::StreamSteps`]), with the same rows.
+pub fn localize_steps(
+    s: &Settings,
+    p: &Prepared,
+    steps: &mut (dyn StepSource + Send),
+    name: &str,
+    progress: Option<&indicatif::ProgressBar>,
+    sink: impl FnMut(&Row, &Isometry3<f64>, &StepCandidates) -> Result<()> + Send,
+) -> Result<Outcome> {
+    velcontact_core::on_pool(|| localize_on_pool(s, p, steps, name, progress, sink))
+}
 
-/// [`localize`] on a thread of the pool that runs it.
+/// Steps per batch. Each slot holds its own candidate buffers: 256 steps
+/// keep them in cache (2048 ran 35% slower).
+const BATCH: usize = 256;
+
+/// A batch of steps, as they came and once computed.
+#[derive(Default)]
+struct Batch {
+    /// Steps in the batch.
+    n: usize,
+    /// Index (among all steps) of its first.
+    k0: usize,
+    stamps: Vec<i64>,
+    t: Vec<f64>,
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    /// A floating base's state (usable steps only).
+    base: Vec<Option<(Isometry3<f64>, Twist)>>,
+    usable: Vec<bool>,
+    in_contact: Vec<bool>,
+    /// Per step and link.
+    slots: Vec<Slot>,
+}
+
+impl Batch {
+    fn new(nl: usize) -> Self {
+        Self {
+            slots: (0..BATCH * nl).map(|_| Slot::default()).collect(),
+            ..Default::default()
+        }
+    }
+
+    fn clear(&mut self, k0: usize) {
+        self.n = 0;
+        self.k0 = k0;
+        self.stamps.clear();
+        self.t.clear();
+        self.q.clear();
+        self.qd.clear();
+        self.base.clear();
+        self.usable.clear();
+        self.in_contact.clear();
+    }
+}
+
+/// The position method's memory between batches: the links' poses at the
+/// last step of the batch before, and whether that step was usable.
+struct Before {
+    poses: Vec<Isometry3<f64>>,
+    usable: bool,
+    t: f64,
+}
+
+/// A step's rows held until the particle filter's estimates for it come
+/// (0.12 s of steps later), with copies of what the sink reads.
+struct HeldStep {
+    /// Its index among the usable steps (the filter streams' count).
+    k: usize,
+    rows: Vec<HeldRow>,
+}
+
+/// One link's row of a held step.
+struct HeldRow {
+    row: Row,
+    pose: Isometry3<f64>,
+    zs: Vec<Vector3<f64>>,
+    idx: Vec<u32>,
+    nv: Vec<f64>,
+}
+
+/// [`localize_steps`] on a thread of the pool that runs it.
 fn localize_on_pool(
     s: &Settings,
     p: &Prepared,
-    series: &Series,
+    source: &mut (dyn StepSource + Send),
     name: &str,
     progress: Option<&indicatif::ProgressBar>,
     mut sink: impl FnMut(&Row, &Isometry3<f64>, &StepCandidates) -> Result<()> + Send,
 ) -> Result<Outcome> {
     let m = &p.model;
     let nq = m.nq();
-    let steps = series.stamps.len();
-    let mut skipped = Vec::new();
-    let (t, qd, base) = super::series::step_inputs(series, s.floating_base, nq, name)?;
-    let qd: &[f64] = &qd;
-    let mut usable = vec![true; steps];
-    if let Some(b) = &base {
-        for (k, st) in b.iter().enumerate() {
-            if let Err(why) = st {
-                usable[k] = false;
-                skipped.push(format!("{name}: joint state at t = {:.6} s: {why}", t[k]));
-            }
-        }
-    }
-    let in_contact: Vec<bool> = (0..steps)
-        .map(|k| {
-            usable[k]
-                && if !s.windows.is_empty() {
-                    s.windows.iter().any(|&(a, b)| t[k] >= a && t[k] <= b)
-                } else if s.contact_topic.is_some() {
-                    let i = series.contact.partition_point(|c| c.0 <= series.stamps[k]);
-                    i > 0 && series.contact[i - 1].1
-                } else {
-                    true
-                }
-        })
-        .collect();
-    // A window that holds no joint state is a mistake (a time from another
-    // log, or in the wrong units): said, and counted as skipped (exit 3).
-    for &(a, b) in &s.windows {
-        if !t.iter().any(|&tk| tk >= a && tk <= b) {
-            skipped.push(format!(
-                "{name}: --window {a}:{b} s holds no joint state (they span {:.3} to {:.3} s from the log's start)",
-                t.first().copied().unwrap_or(0.0),
-                t.last().copied().unwrap_or(0.0)
-            ));
-        }
-    }
-    let bp = |k: usize| base.as_ref().and_then(|b| b[k].as_ref().ok().map(|x| x.0));
-    #[allow(clippy::type_complexity)]
-    let bt = |k: usize| base.as_ref().and_then(|b| b[k].as_ref().ok().map(|x| x.1));
-    // The particle filter runs over the whole series first (it is batch).
-    let filtered: Option<Vec<Option<FilterSeries>>> = if p.particle.iter().any(|&x| x) {
-        let idx: Vec<usize> = (0..steps).filter(|&k| usable[k]).collect();
-        let qs: Vec<f64> = idx
-            .iter()
-            .flat_map(|&k| series.q[k * nq..(k + 1) * nq].iter().copied())
-            .collect();
-        let qds: Vec<f64> = idx
-            .iter()
-            .flat_map(|&k| qd[k * nq..(k + 1) * nq].iter().copied())
-            .collect();
-        let flags: Vec<bool> = idx.iter().map(|&k| in_contact[k]).collect();
-        let bps: Option<Vec<Isometry3<f64>>> = base
-            .as_ref()
-            .map(|_| idx.iter().map(|&k| bp(k).expect("usable")).collect());
-        let bts: Option<Vec<Twist>> = base
-            .as_ref()
-            .map(|_| idx.iter().map(|&k| bt(k).expect("usable")).collect());
-        let mut per_link = Vec::new();
-        for ((id, loc), &on) in p.links.iter().zip(&p.particle) {
-            if !on {
-                per_link.push(None);
-                continue;
-            }
-            let fo: FilterOptions = SpatialLocalizer::default_filter_options(loc.surface());
-            let sl = SpatialLocalizer::new(loc.surface().clone(), *id, Some(fo))?;
-            let ts: Vec<f64> = idx.iter().map(|&k| t[k]).collect();
-            let est = sl.localize_series_timed(
-                m,
-                &qs,
-                &qds,
-                &flags,
-                Some(&ts),
-                bps.as_deref(),
-                bts.as_deref(),
-            )?;
-            let mut full = vec![None; steps];
-            for (j, &k) in idx.iter().enumerate() {
-                full[k] = est[j];
-            }
-            per_link.push(Some(full));
-        }
-        Some(per_link)
-    } else {
-        None
-    };
     let nl = p.links.len();
+    let mut skipped = Vec::new();
+    // The particle filter's links: a stream each, fed the usable steps,
+    // which gives each step's estimate once later steps cannot change it;
+    // the rows wait for them in `held`.
+    let spatial: Vec<Option<SpatialLocalizer>> = p
+        .links
+        .iter()
+        .zip(&p.particle)
+        .map(|((id, loc), &on)| {
+            on.then(|| {
+                let fo: FilterOptions = SpatialLocalizer::default_filter_options(loc.surface());
+                SpatialLocalizer::new(loc.surface().clone(), *id, Some(fo))
+            })
+            .transpose()
+        })
+        .collect::<velcontact_core::Result<_>>()?;
+    let mut streams: Vec<Option<velcontact_core::localize::SpatialStream<'_>>> = spatial
+        .iter()
+        .map(|sl| sl.as_ref().map(|sl| sl.stream(true)).transpose())
+        .collect::<velcontact_core::Result<_>>()?;
+    let any_filter = streams.iter().any(Option::is_some);
+    let mut held: VecDeque<HeldStep> = VecDeque::new();
+    let mut spare: Vec<HeldStep> = Vec::new();
+    let mut got = vec![0usize; nl];
     let mut trackers: Vec<ContactTracker> = p
         .links
         .iter()
         .map(|(_, l)| ContactTracker::new(l.clone(), TrackerOptions::default()))
         .collect();
-    let (mut estimates, mut contacts) = (0usize, 0usize);
+    let (mut estimates, mut contacts, mut usable_steps) = (0usize, 0usize, 0usize);
+    let mut window_hit = vec![false; s.windows.len()];
+    let (mut t_first, mut t_last) = (None, 0.0);
     // Batches of steps: kinematics and candidate sets in parallel (they are
     // independent per step), then the trackers and the sink in order (they
-    // are not). Each slot holds its own candidate buffers: 256 steps keep
-    // them in cache (2048 ran 35% slower). The trackers and sink of one
-    // batch run beside the computation of the next, through `rayon::join`
-    // on the pool's own threads: on two cores, one thread starts the next
-    // batch while the other runs the serial part, then joins it. (A
-    // dedicated thread for the serial part ran 15% slower: three busy
-    // threads on two cores.)
-    const BATCH: usize = 256;
-    let cap = BATCH.min(steps) * nl;
-    let mut cur: Vec<Slot> = (0..cap).map(|_| Slot::default()).collect();
-    let mut next: Vec<Slot> = (0..cap).map(|_| Slot::default()).collect();
-    let mut poses: Vec<Isometry3<f64>> = if s.position {
-        vec![Isometry3::identity(); (BATCH.min(steps) + 1) * nl]
-    } else {
-        Vec::new()
+    // are not). The trackers and sink of one batch run beside the
+    // computation of the next, through `rayon::join` on the pool's own
+    // threads: on two cores, one thread starts the next batch while the
+    // other runs the serial part, then joins it. (A dedicated thread for
+    // the serial part ran 15% slower: three busy threads on two cores.)
+    let mut cur = Batch::new(nl);
+    let mut fill = Batch::new(nl);
+    let mut have_cur = false;
+    let mut before = Before {
+        poses: vec![Isometry3::identity(); nl],
+        usable: false,
+        t: 0.0,
     };
-    let (usable, in_contact, t) = (&usable, &in_contact, &t);
-    let base = &base;
-    // Kinematics and candidate sets of the batch starting at `k0`; `poses`
-    // holds the link poses of the step before the batch on entry and of
-    // its last step on exit (the position method's finite motion).
-    let ctx = |k: usize| format!("{name}: joint state at t = {:.6} s", t[k]);
-    let compute = |k0: usize, slots: &mut [Slot], poses: &mut [Isometry3<f64>]| {
-        let k1 = (k0 + BATCH).min(steps);
+    let ctx = |t: f64| format!("{name}: joint state at t = {t:.6} s");
+    // Kinematics and candidate sets of a batch; `before` holds the link
+    // poses of the step before the batch on entry and of its last step on
+    // exit (the position method's finite motion).
+    let compute = |b: &mut Batch, before: &mut Before| {
         if let Some(pb) = progress {
-            pb.set_position(k0 as u64);
+            pb.set_position(b.k0 as u64);
         }
+        let n = b.n;
         // The velocity method's candidate sets need only their own step's
         // kinematics: one pass does both while the slot is in cache. The
         // position method's finite motion needs the step before, so its
         // kinematics come first for the whole batch.
         let fused = !s.position;
-        slots[..(k1 - k0) * nl]
+        let Batch {
+            t,
+            q,
+            qd,
+            base,
+            usable,
+            in_contact,
+            slots,
+            ..
+        } = b;
+        let (t, q, qd, base, usable, in_contact) = (&*t, &*q, &*qd, &*base, &*usable, &*in_contact);
+        slots[..n * nl]
             .par_chunks_mut(nl)
             .enumerate()
             .for_each_init(
                 || Data::new(m),
                 |data, (j, slots)| {
-                    let k = k0 + j;
-                    if !usable[k] {
+                    if !usable[j] {
                         return;
                     }
-                    if let Err(e) = step_kinematics(m, data, p, series, qd, base, k, slots) {
-                        slots[0].err = Some(e.context(ctx(k)));
+                    let (qj, qdj) = (&q[j * nq..(j + 1) * nq], &qd[j * nq..(j + 1) * nq]);
+                    if let Err(e) = step_kinematics(m, data, p, qj, qdj, base[j].as_ref(), slots) {
+                        slots[0].err = Some(e.context(ctx(t[j])));
                         return;
                     }
-                    if fused && in_contact[k] {
+                    if fused && in_contact[j] {
                         for ((_, loc), slot) in p.links.iter().zip(slots.iter_mut()) {
                             if let Err(e) =
                                 loc.candidates_into(&slot.twist, None, None, &mut slot.cands)
                             {
-                                slot.err = Some(anyhow::Error::from(e).context(ctx(k)));
+                                slot.err = Some(anyhow::Error::from(e).context(ctx(t[j])));
                                 break;
                             }
                         }
                     }
                 },
             );
-        if fused {
+        if fused || n == 0 {
             return;
         }
         // The position method: each step's finite motion since the one
-        // before (Sec. V-A), from the batch's poses after those of the step
-        // before it; a first step keeps eq. 5.
-        for j in 0..k1 - k0 {
-            for li in 0..nl {
-                poses[(j + 1) * nl + li] = slots[j * nl + li].pose;
-            }
+        // before (Sec. V-A); a first step keeps eq. 5.
+        let mut prev: Vec<Isometry3<f64>> = Vec::with_capacity(n * nl);
+        prev.extend_from_slice(&before.poses);
+        for j in 0..n - 1 {
+            prev.extend(slots[j * nl..(j + 1) * nl].iter().map(|sl| sl.pose));
         }
-        let poses_ref = &*poses;
-        slots[..(k1 - k0) * nl]
+        let (prev, before_usable, before_t) = (&prev, before.usable, before.t);
+        slots[..n * nl]
             .par_chunks_mut(nl)
             .enumerate()
             .for_each(|(j, slots)| {
-                let k = k0 + j;
-                if !usable[k] || slots[0].err.is_some() {
+                if !usable[j] || slots[0].err.is_some() {
                     return;
                 }
+                let (was_usable, t0) = if j == 0 {
+                    (before_usable, before_t)
+                } else {
+                    (usable[j - 1], t[j - 1])
+                };
                 for ((_, loc), (li, slot)) in p.links.iter().zip(slots.iter_mut().enumerate()) {
                     let r = (|| -> Result<()> {
-                        if k > 0 && usable[k - 1] {
-                            let p0 = poses_ref[j * nl + li];
-                            slot.twist = finite_motion_twist(&p0, &slot.pose, t[k] - t[k - 1])?;
+                        if was_usable {
+                            let p0 = prev[j * nl + li];
+                            slot.twist = finite_motion_twist(&p0, &slot.pose, t[j] - t0)?;
                         }
-                        if in_contact[k] {
+                        if in_contact[j] {
                             loc.candidates_into(&slot.twist, None, None, &mut slot.cands)?;
                         }
                         Ok(())
                     })();
                     if let Err(e) = r {
-                        slot.err = Some(e.context(ctx(k)));
+                        slot.err = Some(e.context(ctx(t[j])));
                         break;
                     }
                 }
             });
         for li in 0..nl {
-            poses[li] = slots[(k1 - k0 - 1) * nl + li].pose;
+            before.poses[li] = slots[(n - 1) * nl + li].pose;
         }
+        before.usable = usable[n - 1];
+        before.t = t[n - 1];
     };
-    // The trackers and the sink over the computed batch starting at `k0`.
-    let mut serial = |k0: usize, slots: &mut [Slot]| -> Result<()> {
-        let k1 = (k0 + BATCH).min(steps);
-        for k in k0..k1 {
-            if !usable[k] {
+    // The rows of a step to the sink, counted.
+    let mut emit = |row: &Row, pose: &Isometry3<f64>, cands: &StepCandidates| -> Result<()> {
+        contacts += row.in_contact as usize;
+        estimates += row.local.is_some() as usize;
+        sink(row, pose, cands)
+    };
+    // The trackers and the sink over a computed batch.
+    let mut serial = |b: &mut Batch| -> Result<()> {
+        for j in 0..b.n {
+            if !b.usable[j] {
                 continue;
             }
-            let row = &mut slots[(k - k0) * nl..(k - k0 + 1) * nl];
+            let (tj, in_contact) = (b.t[j], b.in_contact[j]);
+            let row = &mut b.slots[j * nl..(j + 1) * nl];
             if let Some(e) = row.iter_mut().find_map(|r| r.err.take()) {
                 return Err(e);
             }
+            let k = usable_steps;
+            usable_steps += 1;
+            let mut step_held = if any_filter {
+                let mut h = spare.pop().unwrap_or(HeldStep {
+                    k,
+                    rows: Vec::new(),
+                });
+                h.k = k;
+                Some(h)
+            } else {
+                None
+            };
             for (li, (slot, tr)) in row.iter_mut().zip(trackers.iter_mut()).enumerate() {
-                let st = tr.step_timed(
-                    Some(t[k]),
-                    &slot.twist,
-                    in_contact[k],
-                    Some(&mut slot.cands),
-                )?;
+                let st = tr.step_timed(Some(tj), &slot.twist, in_contact, Some(&mut slot.cands))?;
                 let pose = slot.pose;
-                let by_filter = filtered.as_ref().and_then(|f| f[li].as_ref());
-                let (local, world) = match by_filter {
-                    Some(f) => {
-                        let w = f[k];
-                        (
-                            w.map(|w| pose.inverse_transform_point(&Point3::from(w)).coords),
-                            w,
-                        )
-                    }
-                    None => (
-                        st.estimate,
-                        st.estimate.map(|e| (pose * Point3::from(e)).coords),
-                    ),
+                let by_filter = streams[li].is_some();
+                if let Some(stream) = &mut streams[li] {
+                    stream.push(tj, slot.eq5, pose, in_contact)?;
+                }
+                let out = Row {
+                    t_ns: b.stamps[j],
+                    link: li,
+                    in_contact,
+                    local: if by_filter { None } else { st.estimate },
+                    world: if by_filter {
+                        None
+                    } else {
+                        st.estimate.map(|e| (pose * Point3::from(e)).coords)
+                    },
+                    n_candidates: st.num_candidates,
+                    flag: st.flag,
+                    probability: if by_filter { f64::NAN } else { st.probability },
+                    alternative: if by_filter {
+                        None
+                    } else {
+                        st.alternatives[0].map(|a| (a.point, a.probability))
+                    },
                 };
-                contacts += in_contact[k] as usize;
-                estimates += local.is_some() as usize;
-                sink(
-                    &Row {
-                        t_ns: series.stamps[k],
-                        link: li,
-                        in_contact: in_contact[k],
-                        local,
-                        world,
-                        n_candidates: st.num_candidates,
-                        flag: st.flag,
-                        probability: if by_filter.is_some() {
-                            f64::NAN
-                        } else {
-                            st.probability
-                        },
-                        alternative: if by_filter.is_some() {
-                            None
-                        } else {
-                            st.alternatives[0].map(|a| (a.point, a.probability))
-                        },
-                    },
-                    &pose,
-                    &StepCandidates {
-                        cands: tr.candidates(),
-                        surface: tr.localizer().surface(),
-                        active: in_contact[k],
-                    },
-                )?;
+                let cands =
+                    StepCandidates::new(tr.candidates(), tr.localizer().surface(), in_contact);
+                match &mut step_held {
+                    None => emit(&out, &pose, &cands)?,
+                    Some(h) => {
+                        if h.rows.len() <= li {
+                            h.rows.push(HeldRow {
+                                row: out.clone(),
+                                pose,
+                                zs: Vec::new(),
+                                idx: Vec::new(),
+                                nv: Vec::new(),
+                            });
+                        }
+                        let r = &mut h.rows[li];
+                        (r.row, r.pose) = (out, pose);
+                        r.zs.clear();
+                        r.zs.extend_from_slice(cands.zs);
+                        r.idx.clear();
+                        r.idx.extend_from_slice(cands.idx);
+                        r.nv.clear();
+                        r.nv.extend_from_slice(cands.nv);
+                    }
+                }
+            }
+            if let Some(h) = step_held {
+                held.push_back(h);
+                take_estimates(&mut streams, &mut held, &mut got);
+                release(&mut held, &mut spare, &got, &streams, p, &mut emit)?;
             }
         }
         Ok(())
     };
-    if steps > 0 {
-        compute(0, &mut cur, &mut poses);
-    }
-    for k0 in (0..steps).step_by(BATCH) {
-        let k_next = k0 + BATCH;
-        let done = if k_next < steps {
-            let (done, ()) = rayon::join(
-                || serial(k0, &mut cur),
-                || compute(k_next, &mut next, &mut poses),
-            );
-            done
-        } else {
-            serial(k0, &mut cur)
+    let mut k_next = 0usize;
+    let mut push = |st: &Step<'_>| -> Result<()> {
+        let usable = match &st.base {
+            Some(Err(why)) => {
+                skipped.push(format!("{}: {why}", ctx(st.t)));
+                false
+            }
+            _ => true,
         };
-        done?;
-        std::mem::swap(&mut cur, &mut next);
+        let in_contact = usable
+            && if !s.windows.is_empty() {
+                s.windows.iter().any(|&(a, b)| st.t >= a && st.t <= b)
+            } else if s.contact_topic.is_some() {
+                st.contact
+            } else {
+                true
+            };
+        for (hit, &(a, b)) in window_hit.iter_mut().zip(&s.windows) {
+            *hit |= st.t >= a && st.t <= b;
+        }
+        t_first.get_or_insert(st.t);
+        t_last = st.t;
+        let b = &mut fill;
+        b.stamps.push(st.stamp_ns);
+        b.t.push(st.t);
+        b.q.extend_from_slice(st.q);
+        b.qd.extend_from_slice(st.qd);
+        b.base.push(st.base.and_then(|r| r.ok()));
+        b.usable.push(usable);
+        b.in_contact.push(in_contact);
+        b.n += 1;
+        k_next += 1;
+        if b.n == BATCH {
+            if have_cur {
+                let (done, ()) =
+                    rayon::join(|| serial(&mut cur), || compute(&mut fill, &mut before));
+                done?;
+            } else {
+                compute(&mut fill, &mut before);
+            }
+            std::mem::swap(&mut cur, &mut fill);
+            fill.clear(k_next);
+            have_cur = true;
+        }
+        Ok(())
+    };
+    let mut log_skipped = source.run(&mut push)?;
+    if fill.n > 0 {
+        if have_cur {
+            let (done, ()) = rayon::join(|| serial(&mut cur), || compute(&mut fill, &mut before));
+            done?;
+        } else {
+            compute(&mut fill, &mut before);
+        }
+        serial(&mut fill)?;
+    } else if have_cur {
+        serial(&mut cur)?;
     }
+    for s in streams.iter_mut().flatten() {
+        s.finish()?;
+    }
+    take_estimates(&mut streams, &mut held, &mut got);
+    release(&mut held, &mut spare, &got, &streams, p, &mut emit)?;
+    debug_assert!(
+        held.is_empty(),
+        "every held step has its estimates at the end"
+    );
     if let Some(pb) = progress {
-        pb.set_position(steps as u64);
+        pb.set_position(k_next as u64);
     }
-    let mut all_skipped = series.scan.skipped.clone();
-    all_skipped.extend(skipped);
+    // A window that holds no joint state is a mistake (a time from another
+    // log, or in the wrong units): said, and counted as skipped (exit 3).
+    for (&(a, b), hit) in s.windows.iter().zip(&window_hit) {
+        if !hit {
+            skipped.push(format!(
+                "{name}: --window {a}:{b} s holds no joint state (they span {:.3} to {:.3} s from the log's start)",
+                t_first.unwrap_or(0.0),
+                t_last
+            ));
+        }
+    }
+    log_skipped.extend(skipped);
     Ok(Outcome {
-        steps: usable.iter().filter(|u| **u).count(),
+        steps: usable_steps,
         estimates,
         in_contact: contacts,
-        skipped: all_skipped,
-        extra_names: series.extra_names.clone(),
+        skipped: log_skipped,
+        extra_names: source.info().extra_names.clone(),
         notes: Vec::new(),
     })
 }
 
+/// Moves the particle filter streams' new estimates into the held steps
+/// (world frame; each link's row gets its point in the link frame too).
+fn take_estimates(
+    streams: &mut [Option<SpatialStream<'_>>],
+    held: &mut VecDeque<HeldStep>,
+    got: &mut [usize],
+) {
+    for (li, stream) in streams.iter_mut().enumerate() {
+        let Some(stream) = stream else { continue };
+        while let Some((k, w)) = stream.pop() {
+            got[li] = k + 1;
+            let front = held.front().map_or(k, |h| h.k);
+            if let Some(h) = held.get_mut(k - front) {
+                let r = &mut h.rows[li];
+                r.row.world = w;
+                r.row.local = w.map(|w| r.pose.inverse_transform_point(&Point3::from(w)).coords);
+            }
+        }
+    }
+}
+
+/// Hands the held steps whose every filtered link has its estimate to the
+/// sink, in order, and keeps their buffers for reuse.
+fn release(
+    held: &mut VecDeque<HeldStep>,
+    spare: &mut Vec<HeldStep>,
+    got: &[usize],
+    streams: &[Option<SpatialStream<'_>>],
+    p: &Prepared,
+    emit: &mut impl FnMut(&Row, &Isometry3<f64>, &StepCandidates) -> Result<()>,
+) -> Result<()> {
+    while let Some(h) = held.front() {
+        let ready = streams
+            .iter()
+            .zip(got)
+            .all(|(s, &g)| s.is_none() || g > h.k);
+        if !ready {
+            break;
+        }
+        let h = held.pop_front().expect("front");
+        for (r, (_, loc)) in h.rows.iter().zip(&p.links) {
+            let cands = StepCandidates {
+                zs: &r.zs,
+                idx: &r.idx,
+                nv: &r.nv,
+                surface: loc.surface(),
+            };
+            emit(&r.row, &r.pose, &cands)?;
+        }
+        spare.push(h);
+    }
+    Ok(())
+}
+
 /// One step's candidate set for one link as its tracker used it, read
-/// only by sinks that want it (the CSV does not).
+/// only by sinks that want it (the CSV does not): the exact zero set's
+/// points, or the candidate samples' indices and their normal velocities;
+/// all empty outside contact.
 pub struct StepCandidates<'a> {
-    cands: &'a Candidates,
+    zs: &'a [Vector3<f64>],
+    idx: &'a [u32],
+    nv: &'a [f64],
     surface: &'a Surface,
-    active: bool,
 }
 
 impl<'a> StepCandidates<'a> {
-    /// The exact zero set's points, or the candidate samples' indices and
-    /// their normal velocities; all empty outside contact.
-    fn parts(&self) -> (&'a [Vector3<f64>], &'a [u32], &'a [f64]) {
-        let c = self.cands;
-        if !self.active {
+    /// The candidate set `c` on `surface`, or none outside contact.
+    fn new(c: &'a Candidates, surface: &'a Surface, active: bool) -> Self {
+        let (zs, idx, nv): (&[Vector3<f64>], &[u32], &[f64]) = if !active {
             (&[], &[], &[])
         } else if !c.zero_set.points.is_empty() {
             (&c.zero_set.points, &[], &[])
         } else {
             (&[], &c.indices, &c.normal_velocity)
+        };
+        Self {
+            zs,
+            idx,
+            nv,
+            surface,
         }
     }
 
     /// The candidate points (link frame, m): the exact zero set's points, or
     /// the candidate samples; none outside contact.
     pub fn points(&self) -> impl Iterator<Item = Vector3<f64>> + 'a {
-        let ((zs, idx, _), surface) = (self.parts(), self.surface);
-        zs.iter()
+        let surface = self.surface;
+        self.zs
+            .iter()
             .copied()
-            .chain(idx.iter().map(move |&i| surface.points()[i as usize]))
+            .chain(self.idx.iter().map(move |&i| surface.points()[i as usize]))
     }
 
     /// The normal velocity `c_n` (m/s) at each of [`StepCandidates::points`],
     /// in the same order: 0 on the exact zero set, the sample's own within
     /// the threshold for sampled candidates.
     pub fn normal_velocity(&self) -> impl Iterator<Item = f64> + 'a {
-        let (zs, _, nv) = self.parts();
-        std::iter::repeat_n(0.0, zs.len()).chain(nv.iter().copied())
+        std::iter::repeat_n(0.0, self.zs.len()).chain(self.nv.iter().copied())
     }
 }
 
-/// One step and link of a batch: its twist, pose and candidate set.
+/// One step and link of a batch: its twist (eq. 5, or the position
+/// method's finite motion), its eq. 5 twist (for the particle filter),
+/// pose and candidate set.
 #[derive(Default)]
 struct Slot {
     twist: Twist,
+    eq5: Twist,
     pose: Isometry3<f64>,
     cands: Candidates,
     err: Option<anyhow::Error>,
 }
 
-/// Kinematics of step `k` for every link: its pose and body twist (eq. 5).
-#[allow(clippy::too_many_arguments)]
+/// Kinematics of one step for every link: its pose and body twist (eq. 5).
 fn step_kinematics(
     m: &Model,
     data: &mut Data,
     p: &Prepared,
-    series: &Series,
+    q: &[f64],
     qd: &[f64],
-    base: &Option<Vec<BaseState>>,
-    k: usize,
+    base: Option<&(Isometry3<f64>, Twist)>,
     slots: &mut [Slot],
 ) -> Result<()> {
-    let nq = m.nq();
-    let b = base.as_ref().and_then(|b| b[k].as_ref().ok().copied());
-    let (qk, qdk) = (&series.q[k * nq..(k + 1) * nq], &qd[k * nq..(k + 1) * nq]);
     for ((id, _), slot) in p.links.iter().zip(slots.iter_mut()) {
-        slot.twist = link_twist(
-            m,
-            data,
-            *id,
-            qk,
-            qdk,
-            b.as_ref().map(|b| &b.0),
-            b.as_ref().map(|b| &b.1),
-        )?;
+        slot.twist = link_twist(m, data, *id, q, qd, base.map(|b| &b.0), base.map(|b| &b.1))?;
+        slot.eq5 = slot.twist;
         slot.pose = data.link_pose(m, *id);
     }
     Ok(())

@@ -10,6 +10,7 @@ use velcontact_core::localize::finite_motion_twist;
 use velcontact_core::model::Model;
 use velcontact_core::spatial::Twist;
 
+use super::joints::{Columns, JointRows, Kept};
 use super::settings::Settings;
 use crate::io::mcap_scan::{self as log, BaseSample, Msg, Topics};
 
@@ -157,17 +158,6 @@ pub fn read_joint_states(path: &Path, topic: &str, joints: Option<&[String]>) ->
     })
 }
 
-/// Which joints the series' columns hold.
-#[derive(Clone, Copy)]
-enum Columns<'a> {
-    /// The model's movable joints, in `q` order.
-    Model(&'a [String]),
-    /// The joints a caller asked for.
-    Given(&'a [String]),
-    /// The first joint state's names.
-    First,
-}
-
 /// Where a log's messages come from.
 #[derive(Clone, Copy)]
 enum LogSource<'a> {
@@ -177,6 +167,17 @@ enum LogSource<'a> {
     Path(&'a Path),
 }
 
+/// The topics the settings decode.
+pub(crate) fn topics_of(s: &Settings) -> Topics<'_> {
+    Topics {
+        joint: &s.joint_topic,
+        contact: s.contact_topic.as_deref(),
+        odom: s.base_odom_topic.as_deref(),
+        pose: s.base_pose_topic.as_deref(),
+        twist: s.base_twist_topic.as_deref(),
+    }
+}
+
 /// [`decode`] on a thread of the pool that runs it.
 fn decode_on_pool(
     source: LogSource<'_>,
@@ -184,103 +185,27 @@ fn decode_on_pool(
     s: &Settings,
     columns: Columns<'_>,
 ) -> Result<Series> {
-    let topics = Topics {
-        joint: &s.joint_topic,
-        contact: s.contact_topic.as_deref(),
-        odom: s.base_odom_topic.as_deref(),
-        pose: s.base_pose_topic.as_deref(),
-        twist: s.base_twist_topic.as_deref(),
-    };
+    let topics = topics_of(s);
     let mut out = Series {
         have_velocity: true,
         have_effort: true,
-        names: match columns {
-            Columns::Model(j) | Columns::Given(j) => j.to_vec(),
-            Columns::First => Vec::new(),
-        },
         ..Default::default()
     };
-    // Without given joints, the first joint state names them.
-    let mut named = !matches!(columns, Columns::First);
-    let mut nq = out.names.len();
-    let mut idx: Vec<usize> = Vec::new();
+    let mut rows = JointRows::new(columns, name, &s.joint_topic);
     let mut skipped = Vec::new();
     // Each kept joint state's message index, for the reorder below.
     let mut indices: Vec<u64> = Vec::new();
-    let mut k = 0usize;
     let handle = |m: Msg<'_>, index: u64| -> Result<()> {
         match m {
-            Msg::Joint(js) => {
-                k += 1;
-                if !named {
-                    named = true;
-                    out.names = js.name.clone();
-                    nq = out.names.len();
-                    idx.clear();
+            Msg::Joint(js) => match rows.push(js, index, &mut out.q, &mut out.qd, &mut out.tau)? {
+                Kept::Row { velocity, effort } => {
+                    indices.push(index);
+                    out.have_velocity &= velocity;
+                    out.have_effort &= effort;
+                    out.stamps.push(js.stamp_ns);
                 }
-                if js.names_changed || idx.is_empty() && nq > 0 {
-                    idx.clear();
-                    let mut missing = Vec::new();
-                    for n in &out.names {
-                        match js.name.iter().position(|m| m == n) {
-                            Some(i) => idx.push(i),
-                            None => missing.push(n.clone()),
-                        }
-                    }
-                    if !missing.is_empty() {
-                        let whose = match columns {
-                            Columns::Model(_) => "model's movable joints",
-                            Columns::Given(_) => "joints asked for",
-                            Columns::First => "first message's joints",
-                        };
-                        bail!(
-                            "{name}: topic {}, message {index}: the joint states lack the {whose} {missing:?} (they have {:?})",
-                            s.joint_topic,
-                            js.name
-                        );
-                    }
-                    for e in js.name.iter().filter(|n| !out.names.contains(n)) {
-                        if !out.extra_names.contains(e) {
-                            out.extra_names.push(e.clone());
-                        }
-                    }
-                }
-                let ok = js.position.len() == js.name.len()
-                    && (js.velocity.is_empty() || js.velocity.len() == js.name.len());
-                let finite = ok
-                    && idx.iter().all(|&i| {
-                        js.position[i].is_finite()
-                            && js.velocity.get(i).is_none_or(|v| v.is_finite())
-                    });
-                if !(ok && finite) {
-                    skipped.push(format!(
-                        "{name}: topic {}, message {index}: {}",
-                        s.joint_topic,
-                        if !ok {
-                            "array lengths differ from the names"
-                        } else {
-                            "non-finite values"
-                        }
-                    ));
-                    return Ok(());
-                }
-                indices.push(index);
-                out.have_velocity &= !js.velocity.is_empty();
-                out.stamps.push(js.stamp_ns);
-                out.q.extend(idx.iter().map(|&i| js.position[i]));
-                out.qd.extend(
-                    idx.iter()
-                        .map(|&i| js.velocity.get(i).copied().unwrap_or(f64::NAN)),
-                );
-                let effort_ok = js.effort.len() == js.name.len()
-                    && idx.iter().all(|&i| js.effort[i].is_finite());
-                out.have_effort &= effort_ok;
-                out.tau.extend(idx.iter().map(
-                    |&i| {
-                        if effort_ok { js.effort[i] } else { f64::NAN }
-                    },
-                ));
-            }
+                Kept::Skipped(why) => skipped.push(why),
+            },
             Msg::Contact(t, b) => out.contact.push((t, b)),
             Msg::Base(b) => out.base.push(b),
         }
@@ -291,22 +216,35 @@ fn decode_on_pool(
         LogSource::Path(path) => crate::io::log::scan_log(path, &topics, handle)?,
     };
     out.scan = scan;
+    (out.names, out.extra_names) = (rows.names, rows.extra_names);
     let nq = out.names.len();
     skipped.extend(sort_by_stamp(&mut out, &indices, nq, name, &s.joint_topic));
     out.contact.sort_by_key(|c| c.0);
     out.base.sort_by_key(|b| b.t_ns);
     out.scan.skipped.extend(skipped);
-    if out.stamps.is_empty() {
-        let topics: Vec<String> = out
-            .scan
+    check_decoded(name, s, &out.scan, !out.stamps.is_empty())?;
+    Ok(out)
+}
+
+/// The checks of a decoded log that need the whole scan: some joint
+/// state was kept (`any_steps`), every named topic is in the log, and
+/// every topic decoded carries the type it is decoded as.
+pub(crate) fn check_decoded(
+    name: &str,
+    s: &Settings,
+    scan: &log::Scan,
+    any_steps: bool,
+) -> Result<()> {
+    if !any_steps {
+        let topics: Vec<String> = scan
             .topics
             .iter()
             .map(|(t, s)| format!("{t} ({})", s.schema))
             .collect();
-        let why = if out.scan.skipped.is_empty() {
+        let why = if scan.skipped.is_empty() {
             String::new()
         } else {
-            format!("; skipped: {}", reasons(&out.scan.skipped, 3))
+            format!("; skipped: {}", reasons(&scan.skipped, 3))
         };
         bail!(
             "{name}: no usable messages on the joint topic '{}'{why}; the log has {topics:?}",
@@ -322,13 +260,12 @@ fn decode_on_pool(
     .into_iter()
     .flatten()
     {
-        if !out.scan.topics.contains_key(t) {
+        if !scan.topics.contains_key(t) {
             bail!("{name}: no topic '{t}' in the log");
         }
     }
-    // Every topic decoded must carry the type it is decoded as: a contact
-    // flag is read from a payload's first byte, so a topic of another type
-    // would give flags from noise, silently.
+    // A contact flag is read from a payload's first byte, so a topic of
+    // another type would give flags from noise, silently.
     for (topic, want) in [
         (Some(&s.joint_topic), "sensor_msgs/msg/JointState"),
         (s.contact_topic.as_ref(), "std_msgs/msg/Bool"),
@@ -340,7 +277,7 @@ fn decode_on_pool(
         ),
     ] {
         let Some(topic) = topic else { continue };
-        let Some(st) = out.scan.topics.get(topic) else {
+        let Some(st) = scan.topics.get(topic) else {
             continue;
         };
         if !schema_matches(&st.schema, want) {
@@ -354,7 +291,7 @@ fn decode_on_pool(
             );
         }
     }
-    Ok(out)
+    Ok(())
 }
 
 /// Whether a schema name is the ROS 2 type `want` (`pkg/msg/Type`),

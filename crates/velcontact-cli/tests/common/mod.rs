@@ -93,3 +93,43 @@ pub fn shift_joint_state_seconds(data: &mut [u8], ds: i32) {
     let sec = i32::from_le_bytes(data[4..8].try_into().unwrap()) + ds;
     data[4..8].copy_from_slice(&sec.to_le_bytes());
 }
+
+/// ROS 2 CDR (little endian) of a `sensor_msgs/msg/JointState` with an
+/// empty frame id and no efforts; alignment counts from after the 4-byte
+/// encapsulation header.
+pub fn encode_joint_state(stamp_ns: i64, names: &[String], pos: &[f64], vel: &[f64]) -> Vec<u8> {
+    let mut b = vec![0u8, 1, 0, 0];
+    let align = |b: &mut Vec<u8>, n: usize| {
+        while !(b.len() - 4).is_multiple_of(n) {
+            b.push(0);
+        }
+    };
+    let string = |b: &mut Vec<u8>, s: &str| {
+        align(b, 4);
+        b.extend_from_slice(&(s.len() as u32 + 1).to_le_bytes());
+        b.extend_from_slice(s.as_bytes());
+        b.push(0);
+    };
+    let floats = |b: &mut Vec<u8>, xs: &[f64]| {
+        align(b, 4);
+        b.extend_from_slice(&(xs.len() as u32).to_le_bytes());
+        if !xs.is_empty() {
+            align(b, 8);
+        }
+        for x in xs {
+            b.extend_from_slice(&x.to_le_bytes());
+        }
+    };
+    b.extend_from_slice(&(stamp_ns.div_euclid(1_000_000_000) as i32).to_le_bytes());
+    b.extend_from_slice(&(stamp_ns.rem_euclid(1_000_000_000) as u32).to_le_bytes());
+    string(&mut b, "");
+    align(&mut b, 4);
+    b.extend_from_slice(&(names.len() as u32).to_le_bytes());
+    for n in names {
+        string(&mut b, n);
+    }
+    floats(&mut b, pos);
+    floats(&mut b, vel);
+    floats(&mut b, &[]);
+    b
+}
