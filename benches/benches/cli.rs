@@ -2,7 +2,9 @@
 //! `sensor_msgs/msg/JointState` messages (CDR, zstd chunks, as `ros2 bag
 //! record -s mcap` writes): decoding alone, and the whole pipeline (decode,
 //! kinematics, Algorithm 1 over a ~2,000-sample surface, the tracker, a CSV
-//! row per step). Goals: 1,000,000 and 250,000 messages per second.
+//! row per step), from memory and from a file (streamed, and with the
+//! series decoded whole first). Goals: 1,000,000 and 250,000 messages per
+//! second; streaming no slower than the series in memory.
 
 use std::collections::BTreeMap;
 use std::hint::black_box;
@@ -11,6 +13,7 @@ use std::io::Cursor;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use velcontact_cli::commands::localize::{self, Args, Settings};
 use velcontact_cli::commands::log::{self, Msg, Topics};
+use velcontact_cli::pipeline::file::{Emit, process, process_in_memory};
 
 const JOINTS: usize = 12;
 
@@ -205,6 +208,35 @@ fn bench(c: &mut Criterion) {
             black_box((out.estimates, csv.len()))
         })
     });
+    // The command's own path from a file on disk: streamed (a survey,
+    // then the steps through bounded buffers) against the whole series
+    // decoded in memory first, the same rows to the bit.
+    let file = dir.join("x.mcap");
+    std::fs::write(&file, &bytes).expect("log file");
+    for (label, streamed) in [
+        ("localize_file_in_memory", false),
+        ("localize_file_streamed", true),
+    ] {
+        g.bench_function(label, |b| {
+            let mut csv = Vec::with_capacity(200 * n);
+            b.iter(|| {
+                csv.clear();
+                let emit = |e: Emit<'_>| {
+                    if let Emit::Track(r, _, _) = e {
+                        localize::write_csv_row(&mut csv, "l12", r)?;
+                    }
+                    Ok(())
+                };
+                let out = if streamed {
+                    process(&s, &p, &file, None, emit)
+                } else {
+                    process_in_memory(&s, &p, &file, None, emit)
+                }
+                .expect("localize");
+                black_box((out.estimates, csv.len()))
+            })
+        });
+    }
     g.finish();
     std::fs::remove_dir_all(&dir).ok();
 }

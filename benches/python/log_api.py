@@ -6,13 +6,14 @@ the contact topic, the default method (the contact tracker), two threads:
 * ``velcontact localize`` (the release binary) to a CSV, and to Parquet;
 * ``velcontact.localize_log`` in process (a ``pyarrow.Table``) against the
   binary to CSV, in interleaved rounds (goal: within 10%);
-* the binary's peak resident memory against the log's length (the
-  in-memory path: it grows with the log);
+* the binary's peak resident memory against the log's length (the log
+  is streamed: it should not grow);
 * ``velcontact.fleet.localize_logs`` over 8 logs with 1 and 2 Ray
   workers: the speed-up, and Ray's overhead per log against the same logs
   run one after the other in process.
 
     .venv/bin/python benches/python/log_api.py [--messages 200000] [--rounds 5]
+        [--only-fleet | --no-fleet]
 """
 
 from __future__ import annotations
@@ -62,6 +63,7 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--fleet-logs", type=int, default=8)
     ap.add_argument("--only-fleet", action="store_true", help="time the fleet runner alone")
+    ap.add_argument("--no-fleet", action="store_true", help="skip the fleet runner")
     a = ap.parse_args()
     b = str(binary())
     with tempfile.TemporaryDirectory() as tmp:
@@ -72,7 +74,8 @@ def main() -> None:
         print(f"log: {n} joint states ({log.stat().st_size / 1e6:.1f} MB)")
         if not a.only_fleet:
             single(b, log, d, a.rounds, n)
-        fleet_runs(log, d, a.fleet_logs)
+        if not a.no_fleet:
+            fleet_runs(log, d, a.fleet_logs)
 
 
 def single(b: str, log: Path, d: Path, rounds: int, n: int) -> None:

@@ -163,6 +163,20 @@ fn localize_reports_truncated_empty_and_mismatched_input() {
         err.contains("empty.mcap") && err.contains("empty file"),
         "{err}"
     );
+    // A pipe (a log is read twice): an error that says to save it first.
+    let out = bin()
+        .args(["localize", "/dev/stdin", "--urdf"])
+        .arg(example("arm.urdf"))
+        .args(["--link", "fore"])
+        .stdin(std::process::Stdio::piped())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("/dev/stdin") && err.contains("save it to a file"),
+        "{err}"
+    );
     // Garbage: not an MCAP.
     let junk = dir.join("junk.mcap");
     std::fs::write(&junk, b"not an mcap file at all").unwrap();

@@ -65,6 +65,16 @@ pub fn process(
     emit: impl FnMut(Emit<'_>) -> Result<()> + Send,
 ) -> Result<Outcome> {
     let name = path.display().to_string();
+    // A pipe or a device cannot be read twice.
+    if let Ok(meta) = std::fs::metadata(path)
+        && !meta.is_file()
+        && !meta.is_dir()
+    {
+        anyhow::bail!(
+            "{name}: not a regular file (a pipe or a device?); a log is read twice, a survey and \
+             then its steps, so save it to a file first"
+        );
+    }
     let joints = p.model.joint_names();
     let survey = velcontact_core::on_pool(|| survey(path, &name, s, joints))?;
     let mut steps = StreamSteps::new(path, &name, s, joints, survey);
