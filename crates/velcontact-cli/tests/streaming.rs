@@ -398,3 +398,96 @@ fn a_floating_base_streams_as_in_memory() {
     }
     std::fs::remove_dir_all(&d).ok();
 }
+
+/// The most joint states the stream held at once over `path`.
+fn peak_held(path: &Path, argv: &[&str]) -> usize {
+    use velcontact_cli::pipeline::steps::StepSource;
+    use velcontact_cli::pipeline::stream::{StreamSteps, survey};
+    let args =
+        parse_args(std::iter::once(path.to_str().unwrap()).chain(argv.iter().copied())).unwrap();
+    let s = Settings::resolve(&args).unwrap();
+    let p = prepare(&s).unwrap();
+    let name = path.display().to_string();
+    let joints = p.model.joint_names();
+    let sv = survey(path, &name, &s, joints).unwrap();
+    let mut steps = StreamSteps::new(path, &name, &s, joints, sv);
+    let mut n = 0usize;
+    steps
+        .run(&mut |_| {
+            n += 1;
+            Ok(())
+        })
+        .unwrap();
+    assert!(n > 0);
+    steps.peak_held()
+}
+
+#[test]
+fn streams_that_go_quiet_do_not_hold_the_log() {
+    let d = dir("quiet");
+    let (mut channels, messages) = read(&example("arm.mcap"));
+    let urdf = arm();
+    // Contact flags published only when they change (a latched topic),
+    // over 10,000 steps; in memory they are the same flags.
+    let mut last = None;
+    let latched: Vec<Message> = cycled(&messages, 20, 1)
+        .into_iter()
+        .filter(|m| {
+            if m.topic != "/contact" {
+                return true;
+            }
+            let changed = last != Some(m.data.clone());
+            last = Some(m.data.clone());
+            changed
+        })
+        .collect();
+    let flags = latched.iter().filter(|m| m.topic == "/contact").count();
+    assert!(flags < 1000, "{flags} flags");
+    let path = d.join("latched.mcap");
+    write(&path, &channels, &latched);
+    let argv = with_arm(&urdf, &["--link", "fore", "--contact-topic", "/contact"]);
+    same(&path, &argv);
+    let held = peak_held(&path, &argv);
+    assert!(held < 10, "{held} joint states held at once");
+    // A base whose odometry stops at a third of the log: the steps after
+    // it are outside the base samples at once, not held to the end.
+    channels.push((
+        "/odom".into(),
+        "nav_msgs/msg/Odometry".into(),
+        "jsonschema".into(),
+        b"{}".to_vec(),
+        "json".into(),
+    ));
+    let mut all = cycled(&messages, 6, 1);
+    let t0 = all.iter().map(|m| m.log_time).min().unwrap();
+    let mut odom: Vec<Message> = (0..1000)
+        .map(|k| {
+            let t = t0 + 2_000_000 * k;
+            Message {
+                topic: "/odom".into(),
+                log_time: t,
+                data: base_message(t as i64, false),
+            }
+        })
+        .collect();
+    all.append(&mut odom);
+    all.sort_by_key(|m| m.log_time);
+    let path = d.join("stops.mcap");
+    write(&path, &channels, &all);
+    let argv = with_arm(
+        &urdf,
+        &[
+            "--link",
+            "fore",
+            "--contact-topic",
+            "/contact",
+            "--floating-base",
+            "--base-odom-topic",
+            "/odom",
+        ],
+    );
+    same(&path, &argv);
+    let held = peak_held(&path, &argv);
+    assert!(held < 10, "{held} joint states held at once");
+    std::fs::remove_dir_all(&d).ok();
+}

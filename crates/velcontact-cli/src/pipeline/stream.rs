@@ -39,22 +39,34 @@ use super::settings::Settings;
 use super::steps::{LogInfo, Step, StepSource};
 use crate::io::mcap_scan::{Msg, Scan};
 
-/// How far a stream's stamps fall behind, as a file presents them.
+/// How far a stream's stamps fall behind, as a file presents them: behind
+/// the stream's own latest stamp, and behind the joint states' latest
+/// (which bounds a stream that goes quiet, such as contact flags
+/// published only when they change).
 #[derive(Clone, Copy, Debug, Default)]
 struct Lateness {
     /// The latest stamp so far.
     max: Option<i64>,
     /// The most any stamp fell behind the latest before it (ns).
     late: i64,
+    /// The most any stamp fell behind the latest joint state's before it
+    /// (ns; `None`: no message came after a joint state).
+    cross: Option<i64>,
 }
 
 impl Lateness {
-    fn see(&mut self, t: i64) {
+    /// A message stamped `t`, after joint states whose latest stamp is
+    /// `joint` (if any).
+    fn see(&mut self, t: i64, joint: Option<i64>) {
         if let Some(m) = self.max {
             self.late = self.late.max(m.saturating_sub(t));
             self.max = Some(m.max(t));
         } else {
             self.max = Some(t);
+        }
+        if let Some(j) = joint {
+            let behind = j.saturating_sub(t);
+            self.cross = Some(self.cross.map_or(behind, |c| c.max(behind)));
         }
     }
 }
@@ -98,20 +110,20 @@ pub fn survey(path: &Path, name: &str, s: &Settings, joints: &[String]) -> Resul
                         kept += 1;
                         have_velocity &= velocity;
                         have_effort &= effort;
-                        late[0].see(js.stamp_ns);
+                        late[0].see(js.stamp_ns, None);
                     }
                     Kept::Skipped(why) => skipped.push(why),
                 }
             }
-            Msg::Contact(t, _) => late[1].see(t),
+            Msg::Contact(t, _) => late[1].see(t, late[0].max),
             Msg::Base(b) => {
                 if b.pose.is_some() {
                     poses += 1;
-                    late[2].see(b.t_ns);
+                    late[2].see(b.t_ns, late[0].max);
                 }
                 if b.twist.is_some() {
                     twists += 1;
-                    late[3].see(b.t_ns);
+                    late[3].see(b.t_ns, late[0].max);
                 }
             }
         }
@@ -163,17 +175,18 @@ impl<T> Ord for Held<T> {
 }
 
 /// One stream put in stamp order: a message is released once the latest
-/// stamp is more than the stream's lateness past it, or at the end.
+/// stamp (the stream's own, or the joint states') is more than the
+/// stream's lateness behind it past it, or at the end.
 struct Reorder<T> {
     heap: BinaryHeap<Held<T>>,
     seq: u64,
     max: Option<i64>,
-    late: i64,
+    late: Lateness,
     ended: bool,
 }
 
 impl<T> Reorder<T> {
-    fn new(late: i64, ended: bool) -> Self {
+    fn new(late: Lateness, ended: bool) -> Self {
         Self {
             heap: BinaryHeap::new(),
             seq: 0,
@@ -194,19 +207,27 @@ impl<T> Reorder<T> {
     }
 
     /// Every message with a stamp below this has been pushed (`None`: all
-    /// have, the stream ended).
-    fn frontier(&self) -> Option<i64> {
+    /// have), the joint states' latest stamp so far being `joint` (`None`
+    /// for the joint states themselves, or before the first).
+    fn frontier(&self, joint: Option<i64>) -> Option<i64> {
         if self.ended {
-            None
-        } else {
-            Some(self.max.map_or(i64::MIN, |m| m.saturating_sub(self.late)))
+            return None;
+        }
+        let own = self
+            .max
+            .map_or(i64::MIN, |m| m.saturating_sub(self.late.late));
+        match (joint, self.late.cross) {
+            (None, _) => Some(own),
+            // No message of the stream came after a joint state: all are in.
+            (Some(_), None) => None,
+            (Some(j), Some(c)) => Some(own.max(j.saturating_sub(c))),
         }
     }
 
     /// The next message in stamp order, if its place is final.
-    fn pop(&mut self) -> Option<(i64, T)> {
+    fn pop(&mut self, joint: Option<i64>) -> Option<(i64, T)> {
         let top = self.heap.peek()?;
-        if self.frontier().is_some_and(|f| top.t >= f) {
+        if self.frontier(joint).is_some_and(|f| top.t >= f) {
             return None;
         }
         self.heap.pop().map(|h| (h.t, h.item))
@@ -214,8 +235,8 @@ impl<T> Reorder<T> {
 
     /// Whether every message stamped at or before `t` has been released
     /// (given the released ones were taken with [`Reorder::pop`]).
-    fn covers(&self, t: i64) -> bool {
-        self.frontier().is_none_or(|f| f > t) && self.heap.peek().is_none_or(|h| h.t > t)
+    fn covers(&self, t: i64, joint: Option<i64>) -> bool {
+        self.frontier(joint).is_none_or(|f| f > t) && self.heap.peek().is_none_or(|h| h.t > t)
     }
 }
 
@@ -227,7 +248,7 @@ struct Samples<T> {
 }
 
 impl<T: Copy> Samples<T> {
-    fn new(late: i64, ended: bool) -> Self {
+    fn new(late: Lateness, ended: bool) -> Self {
         Self {
             reorder: Reorder::new(late, ended),
             held: VecDeque::new(),
@@ -237,8 +258,8 @@ impl<T: Copy> Samples<T> {
 
     /// Moves the released samples into `held`; a repeat of a stamp is
     /// dropped (the first in the file stays, as the series' dedup keeps).
-    fn release(&mut self) {
-        while let Some((t, x)) = self.reorder.pop() {
+    fn release(&mut self, joint: Option<i64>) {
+        while let Some((t, x)) = self.reorder.pop(joint) {
             if self.last != Some(t) {
                 self.last = Some(t);
                 self.held.push_back((t, x));
@@ -247,9 +268,12 @@ impl<T: Copy> Samples<T> {
     }
 
     /// Whether the samples around `t` are final: one at or after it has
-    /// been released, or the stream ended.
-    fn ready(&self, t: i64) -> bool {
-        self.reorder.ended && self.reorder.heap.is_empty() || self.last.is_some_and(|l| l >= t)
+    /// been released, every sample has, or `t` is past the stream's last
+    /// stamp (the survey's), so that none will come after it.
+    fn ready(&self, t: i64, joint: Option<i64>) -> bool {
+        self.reorder.frontier(joint).is_none() && self.reorder.heap.is_empty()
+            || self.last.is_some_and(|l| l >= t)
+            || self.reorder.late.max.is_some_and(|m| t > m)
     }
 
     /// The sample at `t`, interpolated between those on either side
@@ -305,6 +329,7 @@ pub struct StreamSteps<'a> {
     s: &'a Settings,
     joints: &'a [String],
     survey: Survey,
+    peak: usize,
 }
 
 impl<'a> StreamSteps<'a> {
@@ -323,7 +348,15 @@ impl<'a> StreamSteps<'a> {
             s,
             joints,
             survey,
+            peak: 0,
         }
+    }
+
+    /// The most joint states the last [`StepSource::run`] held at once
+    /// (waiting for their place in stamp order, their flags or base
+    /// samples): what its memory grew to.
+    pub fn peak_held(&self) -> usize {
+        self.peak
     }
 }
 
@@ -345,7 +378,7 @@ impl StepSource for StreamSteps<'_> {
         let (tx, rx) = std::sync::mpsc::sync_channel::<Box<Handed>>(QUEUED);
         let (back, spare) = std::sync::mpsc::channel::<Box<Handed>>();
         std::thread::scope(|scope| {
-            let reader = scope.spawn(move || -> Result<Vec<String>> {
+            let reader = scope.spawn(move || -> Result<(Vec<String>, usize)> {
                 let pool = rayon::ThreadPoolBuilder::new()
                     .num_threads(1)
                     .thread_name(|_| "velcontact-log-reader".into())
@@ -392,6 +425,10 @@ impl StepSource for StreamSteps<'_> {
                 Some(e) => Err(e),
                 None => read,
             }
+        })
+        .map(|(skipped, peak)| {
+            self.peak = peak;
+            skipped
         })
     }
 }
@@ -449,7 +486,10 @@ impl StreamSteps<'_> {
     /// The steps pass on the calling thread: the file's messages in stamp
     /// order, each step handed to `f` once formed; returns the log's
     /// skipped messages.
-    fn read_steps(&self, f: &mut dyn FnMut(&Step<'_>) -> Result<()>) -> Result<Vec<String>> {
+    fn read_steps(
+        &self,
+        f: &mut dyn FnMut(&Step<'_>) -> Result<()>,
+    ) -> Result<(Vec<String>, usize)> {
         let (s, name) = (self.s, self.name);
         let sv = &self.survey;
         let nq = self.joints.len();
@@ -461,18 +501,19 @@ impl StreamSteps<'_> {
             have_velocity: sv.have_velocity,
             have_twists: sv.twists > 0,
             origin: sv.scan.start_ns.unwrap_or(0) as i64,
-            joints: Reorder::new(sv.late[0].late, false),
+            joints: Reorder::new(sv.late[0], false),
             last_joint: None,
-            contacts: Reorder::new(sv.late[1].late, s.contact_topic.is_none()),
+            contacts: Reorder::new(sv.late[1], s.contact_topic.is_none()),
             flags: VecDeque::new(),
             flag: false,
-            poses: Samples::new(sv.late[2].late, !s.floating_base || sv.poses == 0),
-            twists: Samples::new(sv.late[3].late, !s.floating_base || sv.twists == 0),
+            poses: Samples::new(sv.late[2], !s.floating_base || sv.poses == 0),
+            twists: Samples::new(sv.late[3], !s.floating_base || sv.twists == 0),
             pending: VecDeque::new(),
             formed: VecDeque::new(),
             prev: None,
             free: Vec::new(),
             duplicates: Vec::new(),
+            peak: 0,
             qd: vec![0.0; nq],
             row: (Vec::new(), Vec::new()),
         };
@@ -515,7 +556,7 @@ impl StreamSteps<'_> {
         st.pump(true, f)?;
         let mut skipped = sv.scan.skipped.clone();
         skipped.append(&mut st.duplicates);
-        Ok(skipped)
+        Ok((skipped, st.peak))
     }
 }
 
@@ -567,6 +608,8 @@ struct Stream<'a> {
     free: Vec<Vec<f64>>,
     /// The duplicates of a stamp dropped, with the reason.
     duplicates: Vec<String>,
+    /// The most joint states held at once.
+    peak: usize,
     /// The handed-on step's velocities when differentiated.
     qd: Vec<f64>,
     /// Scratch for a message's velocities and efforts.
@@ -589,7 +632,7 @@ impl Stream<'_> {
     /// Releases what is final, forms the steps whose surroundings are, and
     /// hands on all but the last formed (all of them at the end).
     fn pump(&mut self, end: bool, f: &mut dyn FnMut(&Step<'_>) -> Result<()>) -> Result<()> {
-        while let Some((t, (index, vals))) = self.joints.pop() {
+        while let Some((t, (index, vals))) = self.joints.pop(None) {
             if self.last_joint == Some(t) {
                 self.duplicates.push(format!(
                     "{}: topic {}, message {index}: duplicate stamp {t} ns",
@@ -601,11 +644,12 @@ impl Stream<'_> {
             self.last_joint = Some(t);
             self.pending.push_back(Pending { t, vals });
         }
-        while let Some(c) = self.contacts.pop() {
+        let joint = self.joints.max;
+        while let Some(c) = self.contacts.pop(joint) {
             self.flags.push_back(c);
         }
-        self.poses.release();
-        self.twists.release();
+        self.poses.release(joint);
+        self.twists.release(joint);
         let lerp_pose = |a: &Isometry3<f64>, b: &Isometry3<f64>, u: f64| a.lerp_slerp(b, u);
         let lerp_tw = |a: &Twist, b: &Twist, u: f64| {
             Twist::new(
@@ -615,9 +659,10 @@ impl Stream<'_> {
         };
         while let Some(p) = self.pending.front() {
             let t = p.t;
-            if !self.contacts.covers(t)
+            if !self.contacts.covers(t, joint)
                 || self.floating
-                    && (!self.poses.ready(t) || self.have_twists && !self.twists.ready(t))
+                    && (!self.poses.ready(t, joint)
+                        || self.have_twists && !self.twists.ready(t, joint))
             {
                 break;
             }
@@ -650,6 +695,8 @@ impl Stream<'_> {
                 twist,
             });
         }
+        let held = self.joints.heap.len() + self.pending.len() + self.formed.len();
+        self.peak = self.peak.max(held);
         let done = end && self.pending.is_empty();
         while self.formed.len() >= 2 || done && !self.formed.is_empty() {
             self.hand_on(f)?;
