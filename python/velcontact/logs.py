@@ -229,6 +229,9 @@ def localize_log(
     Its schema's metadata ``b"velcontact.summary"`` holds the summary as
     JSON. With ``batch_size``, returns a :class:`LogBatches` to iterate
     instead, ``batch_size`` rows at a time, holding one batch at a time.
+    The log is streamed (read twice: a survey, then its steps in stamp
+    order), so with ``batch_size`` the memory stays flat however long the
+    log is; ``path`` must be a file or a rosbag2 folder, not a pipe.
 
     ``progress``: a function called with ``(steps done, steps)``, or a tqdm
     bar when tqdm is installed and standard error is a terminal (None), or
