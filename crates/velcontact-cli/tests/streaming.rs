@@ -491,3 +491,53 @@ fn streams_that_go_quiet_do_not_hold_the_log() {
     assert!(held < 10, "{held} joint states held at once");
     std::fs::remove_dir_all(&d).ok();
 }
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(24))]
+
+    /// Any reordering within a window, repeats, dropped flags and a file
+    /// cut anywhere: the stream gives what the series in memory gives
+    /// (rows, skipped messages, or the same error).
+    #[test]
+    fn any_disorder_streams_as_in_memory(
+        seed in 0u64..u64::MAX,
+        window in 1usize..300,
+        repeats in 0usize..6,
+        drop_flags in 0usize..40,
+        cut in proptest::option::of(0.3f64..1.0),
+        particle in proptest::bool::ANY,
+    ) {
+        let d = dir(&format!("prop-{seed}"));
+        let (channels, messages) = read(&example("arm.mcap"));
+        let mut rng = Lcg(seed);
+        let mut msgs = messages.clone();
+        let n = msgs.len();
+        for i in 0..n {
+            let j = (i + rng.next(window)).min(n - 1);
+            msgs.swap(i, j);
+        }
+        for _ in 0..repeats {
+            let i = rng.next(msgs.len());
+            let m = msgs[i].clone();
+            msgs.insert((i + rng.next(window)).min(msgs.len()), m);
+        }
+        for _ in 0..drop_flags {
+            if let Some(i) = (0..8).map(|_| rng.next(msgs.len())).find(|&i| msgs[i].topic == "/contact") {
+                msgs.remove(i);
+            }
+        }
+        let path = d.join("prop.mcap");
+        write(&path, &channels, &msgs);
+        if let Some(c) = cut {
+            let bytes = std::fs::read(&path).unwrap();
+            std::fs::write(&path, &bytes[..(bytes.len() as f64 * c) as usize]).unwrap();
+        }
+        let urdf = arm();
+        let mut extra = vec!["--link", "fore", "--contact-topic", "/contact"];
+        if particle {
+            extra.extend(["--filter", "particle"]);
+        }
+        same(&path, &with_arm(&urdf, &extra));
+        std::fs::remove_dir_all(&d).ok();
+    }
+}
