@@ -62,6 +62,18 @@ fn same(path: &Path, argv: &[&str]) -> Vec<String> {
     a
 }
 
+/// The bundled link with the contact topic: the tracker (the default for
+/// its planar motion), and the particle filter.
+const TRACKER: &[&str] = &["--link", "fore", "--contact-topic", "/contact"];
+const PARTICLE: &[&str] = &[
+    "--link",
+    "fore",
+    "--contact-topic",
+    "/contact",
+    "--filter",
+    "particle",
+];
+
 fn dir(label: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("velcontact-stream-{label}-{}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
@@ -119,15 +131,8 @@ fn the_bundled_log_streams_as_it_decodes_in_memory() {
     let urdf = arm();
     let log = example("arm.mcap");
     for extra in [
-        &["--link", "fore", "--contact-topic", "/contact"][..],
-        &[
-            "--link",
-            "fore",
-            "--contact-topic",
-            "/contact",
-            "--filter",
-            "particle",
-        ],
+        TRACKER,
+        PARTICLE,
         &[
             "--link",
             "fore",
@@ -157,10 +162,7 @@ fn a_long_log_out_of_order_with_duplicates_streams_as_in_memory() {
     let long = cycled(&messages, 30, 1);
     let path = d.join("long.mcap");
     write(&path, &channels, &long);
-    let tracker = same(
-        &path,
-        &with_arm(&urdf, &["--link", "fore", "--contact-topic", "/contact"]),
-    );
+    let tracker = same(&path, &with_arm(&urdf, TRACKER));
     assert_eq!(tracker.len(), 15_000);
     // Out of order: messages moved up to 40 places (as publishers on
     // several threads give), a few moved hundreds, and repeats.
@@ -184,24 +186,13 @@ fn a_long_log_out_of_order_with_duplicates_streams_as_in_memory() {
     let path = d.join("shuffled.mcap");
     write(&path, &channels, &shuffled);
     for extra in [
-        &["--link", "fore", "--contact-topic", "/contact"][..],
-        &[
-            "--link",
-            "fore",
-            "--contact-topic",
-            "/contact",
-            "--filter",
-            "particle",
-        ],
+        TRACKER,
+        PARTICLE,
         &["--link", "auto", "--contact-topic", "/contact"],
     ] {
         same(&path, &with_arm(&urdf, extra));
     }
-    let (_, summary) = rows(
-        &path,
-        &with_arm(&urdf, &["--link", "fore", "--contact-topic", "/contact"]),
-        true,
-    );
+    let (_, summary) = rows(&path, &with_arm(&urdf, TRACKER), true);
     assert!(summary.contains("duplicate stamp"), "{summary}");
     std::fs::remove_dir_all(&d).ok();
 }
@@ -232,10 +223,7 @@ fn joint_states_without_velocities_stream_as_in_memory() {
     for (label, msgs) in [("none", none), ("one", one)] {
         let path = d.join(format!("{label}.mcap"));
         write(&path, &channels, &msgs);
-        same(
-            &path,
-            &with_arm(&urdf, &["--link", "fore", "--contact-topic", "/contact"]),
-        );
+        same(&path, &with_arm(&urdf, TRACKER));
         same(
             &path,
             &with_arm(
@@ -351,38 +339,11 @@ fn a_floating_base_streams_as_in_memory() {
         } else {
             "--base-odom-topic"
         };
-        for extra in [
-            &[
-                "--link",
-                "fore",
-                "--contact-topic",
-                "/contact",
-                "--floating-base",
-                flag,
-                topic,
-            ][..],
-            &[
-                "--link",
-                "fore",
-                "--contact-topic",
-                "/contact",
-                "--floating-base",
-                flag,
-                topic,
-                "--filter",
-                "particle",
-            ],
-            &[
-                "--link",
-                "auto",
-                "--contact-topic",
-                "/contact",
-                "--floating-base",
-                flag,
-                topic,
-            ],
-        ] {
-            let rows = same(&path, &with_arm(&urdf, extra));
+        let base = ["--floating-base", flag, topic];
+        let auto = ["--link", "auto", "--contact-topic", "/contact"];
+        for method in [TRACKER, PARTICLE, &auto[..]] {
+            let extra: Vec<&str> = method.iter().chain(&base).copied().collect();
+            let rows = same(&path, &with_arm(&urdf, &extra));
             assert!(!rows.is_empty());
         }
         let (_, summary) = rows(
@@ -445,7 +406,7 @@ fn streams_that_go_quiet_do_not_hold_the_log() {
     assert!(flags < 1000, "{flags} flags");
     let path = d.join("latched.mcap");
     write(&path, &channels, &latched);
-    let argv = with_arm(&urdf, &["--link", "fore", "--contact-topic", "/contact"]);
+    let argv = with_arm(&urdf, TRACKER);
     same(&path, &argv);
     let held = peak_held(&path, &argv);
     assert!(held < 10, "{held} joint states held at once");

@@ -302,18 +302,37 @@ fn schema_matches(schema: &str, want: &str) -> bool {
 }
 
 /// The base state at `t` from samples sorted by time: poses interpolated
-/// (translation linearly, rotation by slerp), twists linearly. `None`
-/// outside the samples' time range.
-fn base_at<T: Copy>(samples: &[(i64, T)], t: i64, lerp: impl Fn(&T, &T, f64) -> T) -> Option<T> {
+/// (translation linearly, rotation by slerp, [`lerp_pose`]), twists
+/// linearly ([`lerp_twist`]). `None` outside the samples' time range.
+/// Also returns the index of the first sample at or after `t`.
+pub(crate) fn base_at<T: Copy>(
+    samples: &[(i64, T)],
+    t: i64,
+    lerp: impl Fn(&T, &T, f64) -> T,
+) -> (Option<T>, usize) {
     let i = samples.partition_point(|s| s.0 < t);
     if i < samples.len() && samples[i].0 == t {
-        return Some(samples[i].1);
+        return (Some(samples[i].1), i);
     }
     if i == 0 || i == samples.len() {
-        return None;
+        return (None, i);
     }
     let (a, b) = (&samples[i - 1], &samples[i]);
-    Some(lerp(&a.1, &b.1, (t - a.0) as f64 / (b.0 - a.0) as f64))
+    let u = (t - a.0) as f64 / (b.0 - a.0) as f64;
+    (Some(lerp(&a.1, &b.1, u)), i)
+}
+
+/// A pose a fraction `u` of the way from `a` to `b`.
+pub(crate) fn lerp_pose(a: &Isometry3<f64>, b: &Isometry3<f64>, u: f64) -> Isometry3<f64> {
+    a.lerp_slerp(b, u)
+}
+
+/// A twist a fraction `u` of the way from `a` to `b`.
+pub(crate) fn lerp_twist(a: &Twist, b: &Twist, u: f64) -> Twist {
+    Twist::new(
+        a.linear * (1.0 - u) + b.linear * u,
+        a.angular * (1.0 - u) + b.angular * u,
+    )
 }
 
 /// A step's base pose and body twist, or why there is none.
@@ -379,19 +398,12 @@ pub(crate) fn base_states(series: &Series, t: &[f64]) -> Result<Vec<BaseState>> 
     if poses.is_empty() {
         bail!("no base poses on the base topics");
     }
-    let lerp_pose = |a: &Isometry3<f64>, b: &Isometry3<f64>, u: f64| a.lerp_slerp(b, u);
-    let lerp_tw = |a: &Twist, b: &Twist, u: f64| {
-        Twist::new(
-            a.linear * (1.0 - u) + b.linear * u,
-            a.angular * (1.0 - u) + b.angular * u,
-        )
-    };
     let n = series.stamps.len();
     let mut out = Vec::with_capacity(n);
     let pose_k: Vec<Option<Isometry3<f64>>> = series
         .stamps
         .iter()
-        .map(|&s| base_at(&poses, s, lerp_pose))
+        .map(|&s| base_at(&poses, s, lerp_pose).0)
         .collect();
     for k in 0..n {
         let Some(p) = pose_k[k] else {
@@ -406,7 +418,7 @@ pub(crate) fn base_states(series: &Series, t: &[f64]) -> Result<Vec<BaseState>> 
                 _ => None,
             }
         } else {
-            base_at(&twists, series.stamps[k], lerp_tw)
+            base_at(&twists, series.stamps[k], lerp_twist).0
         };
         out.push(
             tw.map(|w| (p, w))

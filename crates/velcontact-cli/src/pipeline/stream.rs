@@ -34,7 +34,7 @@ use velcontact_core::localize::finite_motion_twist;
 use velcontact_core::spatial::Twist;
 
 use super::joints::{Columns, JointRows, Kept};
-use super::series::{BaseState, check_decoded, topics_of};
+use super::series::{BaseState, base_at, check_decoded, lerp_pose, lerp_twist, topics_of};
 use super::settings::Settings;
 use super::steps::{LogInfo, Step, StepSource};
 use crate::io::mcap_scan::{Msg, Scan};
@@ -277,21 +277,12 @@ impl<T: Copy> Samples<T> {
     }
 
     /// The sample at `t`, interpolated between those on either side
-    /// (`None` outside them), as the series' `base_at`; drops the samples
-    /// no later (larger) `t` can need.
+    /// (`None` outside them), by the series' own `base_at`; drops the
+    /// samples no later (larger) `t` can need.
     fn at(&mut self, t: i64, lerp: impl Fn(&T, &T, f64) -> T) -> Option<T> {
-        let d = &mut self.held;
-        let i = d.partition_point(|s| s.0 < t);
-        let out = if i < d.len() && d[i].0 == t {
-            Some(d[i].1)
-        } else if i == 0 || i == d.len() {
-            None
-        } else {
-            let (a, b) = (&d[i - 1], &d[i]);
-            Some(lerp(&a.1, &b.1, (t - a.0) as f64 / (b.0 - a.0) as f64))
-        };
+        let (out, i) = base_at(self.held.make_contiguous(), t, lerp);
         if i >= 2 {
-            d.drain(..i - 1);
+            self.held.drain(..i - 1);
         }
         out
     }
@@ -650,13 +641,6 @@ impl Stream<'_> {
         }
         self.poses.release(joint);
         self.twists.release(joint);
-        let lerp_pose = |a: &Isometry3<f64>, b: &Isometry3<f64>, u: f64| a.lerp_slerp(b, u);
-        let lerp_tw = |a: &Twist, b: &Twist, u: f64| {
-            Twist::new(
-                a.linear * (1.0 - u) + b.linear * u,
-                a.angular * (1.0 - u) + b.angular * u,
-            )
-        };
         while let Some(p) = self.pending.front() {
             let t = p.t;
             if !self.contacts.covers(t, joint)
@@ -678,7 +662,7 @@ impl Stream<'_> {
                 (
                     self.poses.at(t, lerp_pose),
                     if self.have_twists {
-                        self.twists.at(t, lerp_tw)
+                        self.twists.at(t, lerp_twist)
                     } else {
                         None
                     },
