@@ -57,10 +57,12 @@ fn example_log(dir: &std::path::Path, shown: &str) -> Result<()> {
     let prepared = localize::prepare(&settings)?;
     let name = mcap.display().to_string();
     let bytes = std::fs::read(&mcap).with_context(|| format!("reading {name}"))?;
-    let series = localize::decode(&bytes, &name, &settings, &prepared.model)?;
+    // The command's own path: the log streamed from its file.
     let mut rows = Vec::new();
-    let outcome = localize::localize(&settings, &prepared, &series, &name, None, |r, _, _| {
-        rows.push(r.clone());
+    let outcome = crate::pipeline::file::process(&settings, &prepared, &mcap, None, |e| {
+        if let crate::pipeline::file::Emit::Track(r, _, _) = e {
+            rows.push(r.clone());
+        }
         Ok(())
     })?;
     let truth = crate::io::mcap_scan::read_points(&bytes, "/ground_truth/contact")
