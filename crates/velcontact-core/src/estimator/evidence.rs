@@ -11,7 +11,7 @@
 //!   `P = E G E^T` (3x3): independent of `nv`. `f` ranges over the cone
 //!   `{f : -f . n >= |f_t| / mu}`: the unconstrained optimum `P^-1 b` when
 //!   inside, else the best generator of the cone's surface (a scan of its
-//!   angle refined by golden section).
+//!   angle refined by Newton's method).
 //! * **Velocity** (eq. 8): `c_n = a . V`, `a = [n; c x n]`, is
 //!   `N(0, sigma_v^2)` at a contact, with `sigma_v` a fraction of the
 //!   link's largest point speed plus a floor.
@@ -69,9 +69,9 @@ impl TorqueFit {
         // generator g(th) = -n + mu (cos th t1 + sin th t2), the best
         // magnitude is (b . g)^+ / (g^T P g), leaving t2 - ((b . g)^+)^2 /
         // (g^T P g). Both are quadratics in (1, cos th, sin th), whose
-        // coefficients are taken once; a scan of the angle, then
-        // golden-section refinement with each point's cosine and sine from
-        // its bracket's by angle addition (no trigonometric call).
+        // coefficients are taken once; a scan of the angle, then Newton's
+        // method on the gain from the scan's best, each step's cosine and
+        // sine by series and angle addition (no trigonometric call).
         let (t1, t2v) = crate::spatial::tangent_basis(n);
         let (pn, p1, p2) = (p * n, p * t1, p * t2v);
         let (bn, b1, b2) = (b.dot(n), b.dot(&t1), b.dot(&t2v));
@@ -90,8 +90,6 @@ impl TorqueFit {
             let gpg = g.dot(&(p * g)).max(1e-300);
             g * (bg / gpg)
         };
-        let rot =
-            |(c0, s0): (f64, f64), (ca, sa): (f64, f64)| (c0 * ca - s0 * sa, s0 * ca + c0 * sa);
         let (mut best_i, mut best) = (0, f64::NEG_INFINITY);
         for (i, &cs) in SCAN.iter().enumerate() {
             let v = gain(cs);
@@ -100,38 +98,89 @@ impl TorqueFit {
                 best_i = i;
             }
         }
-        // The bracket [lo, lo + w], w = 2 step: the scan's neighbours of
-        // its best angle; x1 = lo + PHI^2 w, x2 = lo + PHI w.
-        let widths = golden_widths();
-        let inv_step = (SCAN[1].0, -SCAN[1].1);
-        let mut lo = rot(SCAN[best_i], inv_step);
-        let (mut k, mut x1, mut x2) = (0, rot(lo, widths[2]), rot(lo, widths[1]));
-        let (mut v1, mut v2) = (gain(x1), gain(x2));
-        for _ in 0..GOLDEN_STEPS {
-            if v1 < v2 {
-                // [x1, hi]: the old x2 is the new x1.
-                lo = x1;
-                x1 = x2;
-                v1 = v2;
-                x2 = rot(lo, widths[k + 2]);
-                v2 = gain(x2);
-            } else {
-                // [lo, x2]: the old x1 is the new x2.
-                x2 = x1;
-                v2 = v1;
-                x1 = rot(lo, widths[k + 3]);
-                v1 = gain(x1);
-            }
-            k += 1;
+        if best <= 0.0 {
+            // No generator pushes along the torques' force: the apex.
+            return (self.t2.max(0.0), Vector3::zeros());
         }
-        let (v, cs) = if v1 > v2 { (v1, x1) } else { (v2, x2) };
-        let (v, cs) = if v >= best {
-            (v, cs)
-        } else {
-            (best, SCAN[best_i])
+        // The gain N^2 / D, N = mu (b1 c + b2 s) - bn, D = g^T P g, and its
+        // first two derivatives in the angle (c' = -s, s' = c).
+        let newton = |(co, si): (f64, f64)| {
+            let nv = mu * (b1 * co + b2 * si) - bn;
+            let n1v = mu * (b2 * co - b1 * si);
+            let n2v = -(nv + bn);
+            let (cc, ss, cs) = (co * co, si * si, co * si);
+            let dv = nn - 2.0 * mu * (co * n1 + si * n2)
+                + mu * mu * (cc * q11 + 2.0 * cs * q12 + ss * q22);
+            let d1 = 2.0 * mu * (si * n1 - co * n2)
+                + mu * mu * (2.0 * cs * (q22 - q11) + 2.0 * (cc - ss) * q12);
+            let d2 = 2.0 * mu * (co * n1 + si * n2)
+                + mu * mu * (2.0 * (cc - ss) * (q22 - q11) - 8.0 * cs * q12);
+            let g1 = 2.0 * nv * n1v / dv - nv * nv * d1 / (dv * dv);
+            let g2 = 2.0 * (n1v * n1v + nv * n2v) / dv
+                - 4.0 * nv * n1v * d1 / (dv * dv)
+                - nv * nv * d2 / (dv * dv)
+                + 2.0 * nv * nv * d1 * d1 / (dv * dv * dv);
+            (g1, g2)
         };
+        let rot =
+            |(c0, s0): (f64, f64), (ca, sa): (f64, f64)| (c0 * ca - s0 * sa, s0 * ca + c0 * sa);
+        let (mut cs, mut v) = (SCAN[best_i], best);
+        // Steps stay within the scan's bracket: its best is at most half
+        // its spacing (15 degrees) from the optimum.
+        let mut travelled = 0.0f64;
+        for _ in 0..NEWTON_STEPS {
+            let (g1, g2) = newton(cs);
+            // Uphill by Newton where the gain is concave, else a bounded
+            // step along its slope.
+            let mut step = if g2 < 0.0 {
+                -g1 / g2
+            } else {
+                g1.signum() * MAX_STEP
+            };
+            step = step.clamp(-MAX_STEP, MAX_STEP);
+            step = step.clamp(-BRACKET - travelled, BRACKET - travelled);
+            let mut moved = false;
+            for _ in 0..4 {
+                let next = rot(cs, cos_sin_small(step));
+                let vn = gain(next);
+                if vn > v {
+                    (cs, v, moved) = (next, vn, true);
+                    travelled += step;
+                    break;
+                }
+                step *= 0.5;
+            }
+            if !moved || step.abs() < 1e-9 {
+                break;
+            }
+        }
+        // Renormalize the accumulated rotation's rounding.
+        let r = (cs.0 * cs.0 + cs.1 * cs.1).sqrt();
+        let cs = (cs.0 / r, cs.1 / r);
+        let v = v.max(gain(cs)).max(best);
         ((self.t2 - v).max(0.0), force(cs))
     }
+}
+
+/// Newton steps of the cone fit after the scan: quadratic convergence
+/// from within 15 degrees leaves the angle at rounding after four or five.
+const NEWTON_STEPS: usize = 6;
+
+/// The longest Newton step (rad), half the scan's spacing.
+const MAX_STEP: f64 = std::f64::consts::PI / 12.0;
+
+/// How far (rad) the refinement may move from the scan's best: its
+/// spacing, the scan's neighbours of it.
+const BRACKET: f64 = std::f64::consts::PI / 6.0;
+
+/// `(cos x, sin x)` for `|x| <= pi / 12` by their Taylor series to the
+/// ninth order (error below 1e-12 there).
+#[inline]
+fn cos_sin_small(x: f64) -> (f64, f64) {
+    let x2 = x * x;
+    let c = 1.0 - x2 / 2.0 * (1.0 - x2 / 12.0 * (1.0 - x2 / 30.0 * (1.0 - x2 / 56.0)));
+    let s = x * (1.0 - x2 / 6.0 * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0 * (1.0 - x2 / 72.0))));
+    (c, s)
 }
 
 /// The cone fit's scan: the cosine and sine of 12 angles, 30 degrees
@@ -154,24 +203,6 @@ const SCAN: [(f64, f64); 12] = {
     ]
 };
 
-/// Golden-section steps after the scan: the bracket shrinks to
-/// `0.618^16` of its 60 degrees, 0.03 degrees.
-const GOLDEN_STEPS: usize = 16;
-
-/// The cosine and sine of `PHI^k w0`, `w0` the scan's bracket (60
-/// degrees), for `k` up to the last golden-section step's.
-fn golden_widths() -> &'static [(f64, f64); GOLDEN_STEPS + 3] {
-    static W: std::sync::OnceLock<[(f64, f64); GOLDEN_STEPS + 3]> = std::sync::OnceLock::new();
-    W.get_or_init(|| {
-        const PHI: f64 = 0.618_033_988_749_894_8;
-        let w0 = 2.0 * std::f64::consts::TAU / SCAN.len() as f64;
-        std::array::from_fn(|k| {
-            let a = w0 * PHI.powi(k as i32);
-            (a.cos(), a.sin())
-        })
-    })
-}
-
 /// Whether `f` pushes into the surface of outward normal `n` within the
 /// friction cone of `mu`.
 fn in_cone(f: &Vector3<f64>, n: &Vector3<f64>, mu: f64) -> bool {
@@ -183,10 +214,37 @@ fn in_cone(f: &Vector3<f64>, n: &Vector3<f64>, mu: f64) -> bool {
 /// `ln(eps floor + (1 - eps) p)`, computed from `ln p` without underflow.
 #[inline]
 pub(super) fn robust_ln(ln_p: f64, eps: f64, ln_floor: f64) -> f64 {
-    let a = eps.ln() + ln_floor;
-    let b = (1.0 - eps).ln() + ln_p;
-    let (hi, lo) = if a > b { (a, b) } else { (b, a) };
-    hi + (lo - hi).exp().ln_1p()
+    Mixture::new(eps, ln_floor).ln(ln_p)
+}
+
+/// [`robust_ln`] with its logarithms of `eps` and `1 - eps` taken once, for
+/// the per-sample loop.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Mixture {
+    /// `ln(eps) + ln(floor)`.
+    ln_outlier: f64,
+    /// `ln(1 - eps)`.
+    ln_keep: f64,
+}
+
+impl Mixture {
+    pub(super) fn new(eps: f64, ln_floor: f64) -> Self {
+        Self {
+            ln_outlier: eps.ln() + ln_floor,
+            ln_keep: (1.0 - eps).ln(),
+        }
+    }
+
+    /// `ln(eps floor + (1 - eps) p)` from `ln p`.
+    #[inline]
+    pub(super) fn ln(&self, ln_p: f64) -> f64 {
+        let (a, b) = (self.ln_outlier, self.ln_keep + ln_p);
+        let (hi, lo) = if a > b { (a, b) } else { (b, a) };
+        let d = lo - hi;
+        // Below e^-40 the smaller term is under half an ulp of any sum
+        // whose magnitude is over 1e-2: skip its exp and log.
+        if d < -40.0 { hi } else { hi + d.exp().ln_1p() }
+    }
 }
 
 /// `ln Phi(x)`, the standard normal distribution function, for eq. 9's
@@ -312,6 +370,55 @@ mod tests {
                     assert!(resid(&g) >= r2 - 1e-9, "{} < {r2}", resid(&g));
                 }
             }
+        }
+    }
+
+    #[test]
+    fn the_refinement_finds_the_best_generator() {
+        // Random torques, points and normals: the fit is at least as good
+        // as the best of 7,200 generator angles with their best magnitude
+        // (the refinement's optimum is a true one, not the scan's), and
+        // never better than the exact residual of the force it returns.
+        let j = jacobian();
+        let mut x = 0x9E37_79B9_7F4A_7C15u64;
+        let mut rnd = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        };
+        for _ in 0..300 {
+            let tau = nalgebra::DVector::from_fn(7, |_, _| rnd());
+            let fit = fit_for(&j, &tau);
+            let c = Vector3::new(rnd(), rnd(), rnd()) * 0.1;
+            let n = Vector3::new(rnd(), rnd(), rnd()).normalize();
+            let mu = 0.2 + 0.4 * (rnd() + 1.0);
+            let (r2, f) = fit.fit(&c, &n, mu);
+            assert!(in_cone(&f, &n, mu + 1e-9) || f.norm() < 1e-12);
+            let mut e = nalgebra::DMatrix::<f64>::zeros(3, 6);
+            e.view_mut((0, 0), (3, 3)).copy_from(&Matrix3::identity());
+            e.view_mut((0, 3), (3, 3)).copy_from(&(-hat(&c)));
+            let jc = &e * &j;
+            let resid = |g: &Vector3<f64>| {
+                (&tau - jc.transpose() * nalgebra::DVector::from_column_slice(g.as_slice()))
+                    .norm_squared()
+            };
+            assert!((resid(&f) - r2).abs() < 1e-9 * (1.0 + r2));
+            let (t1, t2) = crate::spatial::tangent_basis(&n);
+            let p = &jc * jc.transpose();
+            let b = &jc * &tau;
+            let mut dense = tau.norm_squared();
+            for a in 0..7200 {
+                let th = a as f64 * std::f64::consts::TAU / 7200.0;
+                let g = -n + (t1 * th.cos() + t2 * th.sin()) * mu;
+                let gv = nalgebra::DVector::from_column_slice(g.as_slice());
+                let bg = gv.dot(&b).max(0.0);
+                let gpg = gv.dot(&(&p * &gv));
+                if gpg > 0.0 {
+                    dense = dense.min(resid(&(g * (bg / gpg))));
+                }
+            }
+            assert!(r2 <= dense + 1e-9 * (1.0 + dense), "{r2} > {dense}");
         }
     }
 
