@@ -275,6 +275,7 @@ impl ContactEstimator {
     fn log_weights<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let (ids, parts) = state::with(py, &self.inner, |e| {
             let ids = e.links().to_vec();
+            let lw = e.log_weights();
             let parts: Vec<(Vec<f64>, Vec<f64>)> = (0..ids.len())
                 .map(|k| {
                     let r = e.sample_range(k);
@@ -283,7 +284,7 @@ impl ContactEstimator {
                         .iter()
                         .flat_map(|p| [p.x, p.y, p.z])
                         .collect();
-                    (pts, e.log_weights()[r].to_vec())
+                    (pts, lw[r].to_vec())
                 })
                 .collect();
             (ids, parts)

@@ -4,7 +4,7 @@ use nalgebra::{Matrix6, Matrix6xX, Vector3, Vector6};
 
 use super::belief::Belief;
 use super::detect::Detector;
-use super::evidence::{TorqueFit, ln_normal_cdf, robust_ln};
+use super::evidence::{Mixture, TorqueFit, ln_normal_cdf, robust_ln};
 use super::options::{Detection, EstimatorOptions};
 use super::types::{
     ContactEstimate, EstimateAlternative, EstimateFlag, MAX_ESTIMATE_ALTERNATIVES, StepInput,
@@ -197,9 +197,15 @@ impl ContactEstimator {
         };
         let nl = ids.len();
         let total = points.len();
-        let mut slots = vec![Belief::new(0..nl, 0..total, nv)];
+        let mut slots = vec![Belief::new(0..nl, 0..total, starts.clone(), nv)];
         for k in 0..nl {
-            slots.push(Belief::new(k..k + 1, starts[k]..starts[k + 1], nv));
+            let n = starts[k + 1] - starts[k];
+            slots.push(Belief::new(
+                k..k + 1,
+                starts[k]..starts[k + 1],
+                vec![0, n],
+                nv,
+            ));
         }
         let ws = Workspace {
             jac: vec![Matrix6xX::zeros(nv); nl],
@@ -258,9 +264,13 @@ impl ContactEstimator {
     /// The robot-level contact's log-weights (unnormalized log posterior),
     /// one per face sample of every link, in [`ContactEstimator::links`]
     /// order: link `k`'s are `log_weights()[sample_range(k)]`, at
-    /// `surfaces()[k].points()[..num_faces]`. Stale outside contact.
-    pub fn log_weights(&self) -> &[f64] {
-        &self.slots[0].lw
+    /// `surfaces()[k].points()[..num_faces]`. Stale outside contact. A
+    /// copy, since the filter stores them lazily (for inspection, not the
+    /// control loop: it allocates).
+    pub fn log_weights(&self) -> Vec<f64> {
+        let mut out = vec![0.0; self.points.len()];
+        self.slots[0].values_into(&mut out);
+        out
     }
 
     /// The range of link `k`'s samples in [`ContactEstimator::log_weights`].
@@ -345,7 +355,9 @@ impl ContactEstimator {
             }
             self.update(s, input.t, dt, w, have_tau);
             let est = self.summarize(s, have_tau, dt);
-            self.slots[s].last = Some(est);
+            let slot = &mut self.slots[s];
+            slot.prune(slot.top - ACTIVE_GAP);
+            slot.last = Some(est);
             self.out.push(est);
         }
         self.remember(input.t);
@@ -454,7 +466,7 @@ impl ContactEstimator {
         slot.active = true;
         slot.onset = t;
         slot.last = None;
-        slot.lw.fill(0.0);
+        slot.clear();
         slot.top = 0.0;
         slot.cursor = 0;
         slot.misfit = 0.0;
@@ -520,16 +532,28 @@ impl ContactEstimator {
         }
         let eps = opts.outlier;
         let mu = opts.friction;
+        let (torque_mix, velocity_mix) = (Mixture::new(eps, TORQUE_FLOOR), Mixture::new(eps, 0.0));
         // The active set: hypotheses within ACTIVE_GAP nats of the last
-        // step's best are scored; the others take the lowest step
-        // log-likelihood, and a slice of them is scored in turn so that
-        // each is rescored every REFRESH_TIME.
-        let active_floor = slot.top - ACTIVE_GAP;
+        // step's best (the slot's candidates) are scored; the others take
+        // the lowest step log-likelihood, and a slice of them is scored in
+        // turn so that each is rescored every REFRESH_TIME. At the
+        // approach, and after a gap so long that forgetting could lift a
+        // hypothesis outside the set to within ALTERNATIVE_RANGE of the
+        // best, every hypothesis is scored.
         let ns = slot.samples.len();
         let refresh_len = ((ns as f64 * dt / REFRESH_TIME).ceil() as usize).clamp(1, ns);
+        let every = approach || decay * ACTIVE_GAP < ALTERNATIVE_RANGE;
+        // The refresh slice, in local indices: [r0, r1) and [0, r2).
+        let (r0, r1) = (slot.cursor.min(ns), (slot.cursor + refresh_len).min(ns));
+        let r2 = (slot.cursor + refresh_len).saturating_sub(ns);
+        let base = slot.samples.start;
         for (i, k) in slot.links.clone().enumerate() {
             let (a, b) = (self.starts[k], self.starts[k + 1]);
-            let base = slot.samples.start;
+            if every {
+                for l in a - base..b - base {
+                    slot.add_candidate(i, l);
+                }
+            }
             let tw = self.ws.twists[k];
             let vmax = self.ws.vmax[k];
             let sig_v = opts.velocity_noise * vmax + opts.velocity_floor;
@@ -563,33 +587,45 @@ impl ContactEstimator {
                 ll_floor += eps.ln();
             }
             let frozen_v = w * ll_floor;
-            for gi in a..b {
-                let li = gi - base;
-                let old = slot.lw[li];
-                let refresh = (li >= slot.cursor && li < slot.cursor + refresh_len)
-                    || li + slot.samples.len() < slot.cursor + refresh_len;
-                if old < active_floor && !refresh && !approach {
-                    slot.lw[li] = decay * old + frozen_v;
-                    continue;
-                }
+            let (s0, o0) = slot.params(i);
+            slot.forget(i, decay, frozen_v);
+            // A sample's new log-weight from its old one.
+            let score = |old: f64, gi: usize| {
                 let (c, n) = (&self.points[gi], &self.normals[gi]);
                 let mut ll = link_ll;
                 if per_sample {
                     let (r2, _) = fit.fit(c, n, mu);
-                    ll += robust_ln(-0.5 * r2, eps, TORQUE_FLOOR);
+                    ll += torque_mix.ln(-0.5 * r2);
                 }
                 if opts.evidence.velocity && settled {
                     let cn = n.dot(&tw.point_velocity(c));
                     let z = cn / sig_v;
-                    ll += robust_ln(ln_norm - 0.5 * z * z + ln_range, eps, 0.0);
+                    ll += velocity_mix.ln(ln_norm - 0.5 * z * z + ln_range);
                 }
                 let mut v = decay * old + w * ll;
                 if approach {
                     // Eq. 9: the point was moving into the obstacle.
                     let cb = n.dot(&before.point_velocity(c));
-                    v += robust_ln(ln_normal_cdf(cb / sig_b), eps, 0.0);
+                    v += velocity_mix.ln(ln_normal_cdf(cb / sig_b));
                 }
-                slot.lw[li] = v;
+                v
+            };
+            // The candidates, then the refresh slice's other samples (made
+            // candidates until the next prune).
+            for idx in 0..slot.cand[i].len() {
+                let li = slot.cand[i][idx] as usize;
+                let v = score(s0 * slot.stored(li) + o0, base + li);
+                slot.set(i, li, v);
+            }
+            let range = a - base..b - base;
+            let refresh =
+                (r0.max(range.start)..r1.min(range.end)).chain(range.start..r2.min(range.end));
+            for li in refresh {
+                if !slot.is_candidate(li) {
+                    let v = score(s0 * slot.stored(li) + o0, base + li);
+                    slot.set(i, li, v);
+                    slot.add_candidate(i, li);
+                }
             }
             // Sliding: at most max_slide_speed, one neighbour hop per
             // spacing travelled.
@@ -598,7 +634,7 @@ impl ContactEstimator {
             if slot.reach[i] >= spacing {
                 slot.reach[i] = slot.reach[i].rem_euclid(spacing);
                 let (off, list) = &self.neighbors[k];
-                slot.slide(a - base..b - base, off, list, a - base);
+                slot.slide(i, off, list);
             }
         }
         slot.cursor = (slot.cursor + refresh_len) % ns.max(1);
@@ -609,12 +645,14 @@ impl ContactEstimator {
     fn summarize(&mut self, s: usize, have_tau: bool, dt: f64) -> ContactEstimate {
         let slot = &self.slots[s];
         let base = slot.samples.start;
-        // The best sample per covered link.
+        // The best sample: a candidate (a hypothesis outside the active
+        // set was more than ACTIVE_GAP below the last best, and was given
+        // the lowest step log-likelihood), the lowest index among equals.
         let mut best = (f64::NEG_INFINITY, 0usize, 0usize);
-        for k in slot.links.clone() {
-            for gi in self.starts[k]..self.starts[k + 1] {
-                let v = slot.lw[gi - base];
-                if v > best.0 {
+        for (i, k) in slot.links.clone().enumerate() {
+            for &l in &slot.cand[i] {
+                let (v, gi) = (slot.value(i, l as usize), base + l as usize);
+                if v > best.0 || (v == best.0 && gi < best.2) {
                     best = (v, k, gi);
                 }
             }
@@ -640,24 +678,26 @@ impl ContactEstimator {
         };
         // An alternative is a mode: a local maximum of the log-weights over
         // the neighbour graph (not the slope of the best's peak just past
-        // the ambiguity distance). Modes far below the best do not matter.
+        // the ambiguity distance). Modes far below the best do not matter:
+        // every sample within ALTERNATIVE_RANGE of it is a candidate.
         let relevant = top - ALTERNATIVE_RANGE;
-        for k in slot.links.clone() {
+        for (i, k) in slot.links.clone().enumerate() {
             let mut lb = (f64::NEG_INFINITY, 0usize);
             let (off, list) = &self.neighbors[k];
-            let start = self.starts[k];
-            for gi in start..self.starts[k + 1] {
-                let v = slot.lw[gi - base];
-                if v <= lb.0 || v < relevant {
+            let start = self.starts[k] - base;
+            for &l in &slot.cand[i] {
+                let (l, v) = (l as usize, slot.value(i, l as usize));
+                let gi = base + l;
+                if v < lb.0 || (v == lb.0 && gi > lb.1) || v < relevant {
                     continue;
                 }
                 if k == kb && (self.points[gi] - pb).norm_squared() <= far2 {
                     continue;
                 }
-                let li = gi - start;
+                let li = l - start;
                 let is_mode = list[off[li] as usize..off[li + 1] as usize]
                     .iter()
-                    .all(|&j| slot.lw[start + j as usize - base] <= v);
+                    .all(|&j| slot.value(i, start + j as usize) <= v);
                 if is_mode {
                     lb = (v, gi);
                 }
@@ -674,12 +714,12 @@ impl ContactEstimator {
         }
         // The estimate: the posterior mean of the peak's neighbourhood.
         let radius = 0.5 * self.opts.ambiguity_distance;
-        let local = self.starts[kb] - base..self.starts[kb + 1] - base;
-        let (mean, _) = slot.spread(&self.points[base..], local.clone(), &pb, radius, top);
+        let ib = kb - slot.links.start;
+        let (mean, _) = slot.spread(&self.points[base..], ib, &pb, radius, top);
         // The spread of the whole link's posterior about the estimate: a
         // ridge of equally likely hypotheses (a candidate curve the motion
         // does not cut) has no second mode, but a wide spread.
-        let (_, cov) = slot.spread(&self.points[base..], local, &mean, f64::INFINITY, top);
+        let (_, cov) = slot.spread(&self.points[base..], ib, &mean, f64::INFINITY, top);
         let std = cov.trace().max(0.0).sqrt();
         let pose = self.ws.poses[kb];
         let rot = pose.rotation;
