@@ -139,6 +139,11 @@ impl TorqueFit {
             };
             step = step.clamp(-MAX_STEP, MAX_STEP);
             step = step.clamp(-BRACKET - travelled, BRACKET - travelled);
+            if step.abs() < ANGLE_TOL {
+                // Converged: a step this small changes the gain below
+                // rounding, so trying it would only cost the backtracking.
+                break;
+            }
             let mut moved = false;
             for _ in 0..4 {
                 let next = rot(cs, cos_sin_small(step));
@@ -150,7 +155,7 @@ impl TorqueFit {
                 }
                 step *= 0.5;
             }
-            if !moved || step.abs() < 1e-9 {
+            if !moved || step.abs() < ANGLE_TOL {
                 break;
             }
         }
@@ -165,6 +170,10 @@ impl TorqueFit {
 /// Newton steps of the cone fit after the scan: quadratic convergence
 /// from within 15 degrees leaves the angle at rounding after four or five.
 const NEWTON_STEPS: usize = 6;
+
+/// The refinement stops at a step below this (rad): the gain's change is
+/// then of order its curvature times `1e-16`, below rounding.
+const ANGLE_TOL: f64 = 1e-8;
 
 /// The longest Newton step (rad), half the scan's spacing.
 const MAX_STEP: f64 = std::f64::consts::PI / 12.0;
