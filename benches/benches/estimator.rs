@@ -3,9 +3,10 @@
 //! that `scripts/setup.sh` makes, or under `VELCONTACT_PACKAGE_PATH`), one
 //! contact being tracked: a push on link 6 held still while the arm moves
 //! through the joints that keep it in place, with motor torques from the
-//! model's inverse dynamics, effort detection. Criterion's mean, then a
-//! latency histogram over 100,000 consecutive steps (mean, percentiles,
-//! maximum), since a control loop cares about the tail.
+//! model's inverse dynamics, effort detection. Criterion's mean, then
+//! latency histograms over 100,000 consecutive steps (mean, percentiles,
+//! maximum), since a control loop cares about the tail: with the default
+//! evidence, and with velocities alone.
 
 use std::hint::black_box;
 use std::path::PathBuf;
@@ -14,7 +15,9 @@ use std::time::{Duration, Instant};
 use criterion::{Criterion, criterion_group};
 use nalgebra::{DMatrix, DVector, Matrix3xX};
 use velcontact_core::dynamics::{DynamicsData, GRAVITY, rnea};
-use velcontact_core::estimator::{ContactEstimator, Detection, EstimatorOptions, StepInput};
+use velcontact_core::estimator::{
+    ContactEstimator, Detection, EstimatorOptions, Evidence, StepInput,
+};
 use velcontact_core::geometry::{SamplingOptions, Surface};
 use velcontact_core::kinematics::{Data, ReferenceFrame, forward_kinematics, link_point_jacobian};
 use velcontact_core::model::{LoadOptions, Model};
@@ -116,9 +119,10 @@ fn setup() -> Option<(Model, Log)> {
     Some((model, log))
 }
 
-fn estimator(model: &Model) -> ContactEstimator {
+fn estimator(model: &Model, evidence: Evidence) -> ContactEstimator {
     let opts = EstimatorOptions {
         detect: Detection::Effort,
+        evidence,
         ..Default::default()
     };
     ContactEstimator::new(model, None, opts).expect("estimator")
@@ -130,7 +134,7 @@ fn input(log: &Log, k: usize) -> StepInput<'_> {
 
 fn bench(c: &mut Criterion) {
     let Some((model, log)) = setup() else { return };
-    let mut est = estimator(&model);
+    let mut est = estimator(&model, Evidence::default());
     // Into the tracked contact: detection, acquisition, settling.
     for k in 0..1000 {
         black_box(est.step(&input(&log, k)).expect("step"));
@@ -156,10 +160,11 @@ fn bench(c: &mut Criterion) {
     });
 }
 
-/// 100,000 consecutive steps of the tracked contact, timed one by one.
-fn histogram() {
+/// 100,000 consecutive steps of the tracked contact, timed one by one,
+/// with the given evidence (`name` in the report).
+fn histogram(name: &str, evidence: Evidence) {
     let Some((model, log)) = setup() else { return };
-    let mut est = estimator(&model);
+    let mut est = estimator(&model, evidence);
     for k in 0..1000 {
         black_box(est.step(&input(&log, k)).expect("step"));
     }
@@ -174,7 +179,7 @@ fn histogram() {
     sorted.sort_unstable();
     let pct = |p: f64| sorted[((p * sorted.len() as f64) as usize).min(sorted.len() - 1)];
     println!(
-        "estimator/panda/step latency over {} steps: mean {:.1} us, p50 {:.1}, p99 {:.1}, p99.9 {:.1}, max {:.1} us",
+        "estimator/panda/step ({name}) latency over {} steps: mean {:.1} us, p50 {:.1}, p99 {:.1}, p99.9 {:.1}, max {:.1} us",
         ns.len(),
         mean / 1e3,
         pct(0.5) as f64 / 1e3,
@@ -207,6 +212,16 @@ criterion_group! {
 
 fn main() {
     benches();
-    histogram();
+    histogram("fused", Evidence::default());
+    // Velocities alone: the paper's evidence, with no torques to isolate
+    // the link, so about half of the robot's samples stay within reach.
+    histogram(
+        "velocities only",
+        Evidence {
+            velocity: true,
+            torque: false,
+            support: false,
+        },
+    );
     Criterion::default().configure_from_args().final_summary();
 }
