@@ -311,6 +311,24 @@ mod tests {
         }
     }
 
+    /// The point Jacobian `E J` (3 x 7), `E = [I, -hat(c)]`, the fit's
+    /// definition written out densely.
+    fn point_jacobian(j: &nalgebra::DMatrix<f64>, c: &Vector3<f64>) -> nalgebra::DMatrix<f64> {
+        let mut e = nalgebra::DMatrix::<f64>::zeros(3, 6);
+        e.view_mut((0, 0), (3, 3)).copy_from(&Matrix3::identity());
+        e.view_mut((0, 3), (3, 3)).copy_from(&(-hat(c)));
+        &e * j
+    }
+
+    /// `|tau - J_c^T f|^2`, densely.
+    fn residual(
+        jc: &nalgebra::DMatrix<f64>,
+        tau: &nalgebra::DVector<f64>,
+        f: &Vector3<f64>,
+    ) -> f64 {
+        (tau - jc.transpose() * nalgebra::DVector::from_column_slice(f.as_slice())).norm_squared()
+    }
+
     #[test]
     fn exact_force_in_the_cone_is_recovered() {
         // A random 6 x 7 Jacobian; the force pushes into n within the cone.
@@ -318,10 +336,7 @@ mod tests {
         let c = Vector3::new(0.05, -0.02, 0.1);
         let n = Vector3::new(0.0, 1.0, 0.0);
         let f = Vector3::new(0.3, -2.0, 0.4);
-        let mut e = nalgebra::DMatrix::<f64>::zeros(3, 6);
-        e.view_mut((0, 0), (3, 3)).copy_from(&Matrix3::identity());
-        e.view_mut((0, 3), (3, 3)).copy_from(&(-hat(&c)));
-        let jc = &e * &j;
+        let jc = point_jacobian(&j, &c);
         let tau = jc.transpose() * nalgebra::DVector::from_column_slice(f.as_slice());
         let fit = fit_for(&j, &tau);
         let (r2, got) = fit.fit(&c, &n, 0.5);
@@ -335,10 +350,8 @@ mod tests {
         let c = Vector3::new(0.05, -0.02, 0.1);
         let n = Vector3::new(0.0, 1.0, 0.0);
         let f = Vector3::new(0.0, 2.0, 0.0); // pulls: outside the cone
-        let mut e = nalgebra::DMatrix::<f64>::zeros(3, 6);
-        e.view_mut((0, 0), (3, 3)).copy_from(&Matrix3::identity());
-        e.view_mut((0, 3), (3, 3)).copy_from(&(-hat(&c)));
-        let tau = (&e * &j).transpose() * nalgebra::DVector::from_column_slice(f.as_slice());
+        let tau =
+            point_jacobian(&j, &c).transpose() * nalgebra::DVector::from_column_slice(f.as_slice());
         let fit = fit_for(&j, &tau);
         let (r2, got) = fit.fit(&c, &n, 0.5);
         assert!(in_cone(&got, &n, 0.5 + 1e-9) || got.norm() < 1e-12);
@@ -359,14 +372,8 @@ mod tests {
         let n = Vector3::new(0.6, 0.0, 0.8);
         let (r2, f) = fit.fit(&c, &n, 0.4);
         assert!(in_cone(&f, &n, 0.4 + 1e-9) || f.norm() < 1e-12);
-        let mut e = nalgebra::DMatrix::<f64>::zeros(3, 6);
-        e.view_mut((0, 0), (3, 3)).copy_from(&Matrix3::identity());
-        e.view_mut((0, 3), (3, 3)).copy_from(&(-hat(&c)));
-        let jc = &e * &j;
-        let resid = |g: &Vector3<f64>| {
-            (&tau - jc.transpose() * nalgebra::DVector::from_column_slice(g.as_slice()))
-                .norm_squared()
-        };
+        let jc = point_jacobian(&j, &c);
+        let resid = |g: &Vector3<f64>| residual(&jc, &tau, g);
         assert!((resid(&f) - r2).abs() < 1e-9 * (1.0 + r2));
         let t1 = n.cross(&Vector3::y()).normalize();
         let t2 = n.cross(&t1);
@@ -404,14 +411,8 @@ mod tests {
             let mu = 0.2 + 0.4 * (rnd() + 1.0);
             let (r2, f) = fit.fit(&c, &n, mu);
             assert!(in_cone(&f, &n, mu + 1e-9) || f.norm() < 1e-12);
-            let mut e = nalgebra::DMatrix::<f64>::zeros(3, 6);
-            e.view_mut((0, 0), (3, 3)).copy_from(&Matrix3::identity());
-            e.view_mut((0, 3), (3, 3)).copy_from(&(-hat(&c)));
-            let jc = &e * &j;
-            let resid = |g: &Vector3<f64>| {
-                (&tau - jc.transpose() * nalgebra::DVector::from_column_slice(g.as_slice()))
-                    .norm_squared()
-            };
+            let jc = point_jacobian(&j, &c);
+            let resid = |g: &Vector3<f64>| residual(&jc, &tau, g);
             assert!((resid(&f) - r2).abs() < 1e-9 * (1.0 + r2));
             let (t1, t2) = crate::spatial::tangent_basis(&n);
             let p = &jc * jc.transpose();
