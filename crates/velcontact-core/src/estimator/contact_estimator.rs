@@ -4,7 +4,7 @@ use nalgebra::{Matrix6, Matrix6xX, Vector3, Vector6};
 
 use super::belief::Belief;
 use super::detect::Detector;
-use super::evidence::{Mixture, TorqueFit, ln_normal_cdf, robust_ln};
+use super::evidence::{Mixture, TorqueFit, ln_normal_cdf};
 use super::options::{Detection, EstimatorOptions};
 use super::types::{
     ContactEstimate, EstimateAlternative, EstimateFlag, MAX_ESTIMATE_ALTERNATIVES, StepInput,
@@ -563,7 +563,7 @@ impl ContactEstimator {
             let vb = before.linear.norm() + before.angular.norm() * self.surfaces[k].radius();
             let sig_b = opts.velocity_noise * vb + opts.velocity_floor;
             let link_ll = if use_tau && opts.evidence.support {
-                robust_ln(-0.5 * self.ws.beyond[k], eps, TORQUE_FLOOR)
+                torque_mix.ln(-0.5 * self.ws.beyond[k])
             } else {
                 0.0
             };
@@ -573,7 +573,7 @@ impl ContactEstimator {
             let floor_r2 = self.ws.wrench_floor[k];
             let per_sample = use_tau && opts.evidence.torque && floor_r2 <= TORQUE_SKIP;
             let link_ll = if use_tau && opts.evidence.torque && !per_sample {
-                link_ll + robust_ln(-0.5 * floor_r2, eps, TORQUE_FLOOR)
+                link_ll + torque_mix.ln(-0.5 * floor_r2)
             } else {
                 link_ll
             };
@@ -581,10 +581,10 @@ impl ContactEstimator {
             // samples outside the active set are given.
             let mut ll_floor = link_ll;
             if per_sample {
-                ll_floor += eps.ln() + TORQUE_FLOOR;
+                ll_floor += torque_mix.floor();
             }
             if opts.evidence.velocity && settled {
-                ll_floor += eps.ln();
+                ll_floor += velocity_mix.floor();
             }
             let frozen_v = w * ll_floor;
             let (s0, o0) = slot.params(i);

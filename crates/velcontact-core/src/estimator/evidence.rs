@@ -162,7 +162,8 @@ impl TorqueFit {
         // Renormalize the accumulated rotation's rounding.
         let r = (cs.0 * cs.0 + cs.1 * cs.1).sqrt();
         let cs = (cs.0 / r, cs.1 / r);
-        let v = v.max(gain(cs)).max(best);
+        // The scan's best only ever improved: v >= best.
+        let v = v.max(gain(cs));
         ((self.t2 - v).max(0.0), force(cs))
     }
 }
@@ -219,15 +220,10 @@ fn in_cone(f: &Vector3<f64>, n: &Vector3<f64>, mu: f64) -> bool {
     fnorm >= 0.0 && (f + n * fnorm).norm() <= mu * fnorm
 }
 
-/// The log of a density `p` mixed with the outlier density `floor`:
-/// `ln(eps floor + (1 - eps) p)`, computed from `ln p` without underflow.
-#[inline]
-pub(super) fn robust_ln(ln_p: f64, eps: f64, ln_floor: f64) -> f64 {
-    Mixture::new(eps, ln_floor).ln(ln_p)
-}
-
-/// [`robust_ln`] with its logarithms of `eps` and `1 - eps` taken once, for
-/// the per-sample loop.
+/// A density `p` mixed with the outlier density `floor` of weight `eps`,
+/// in logs: `ln(eps floor + (1 - eps) p)` from `ln p` without underflow,
+/// with the logarithms of `eps` and `1 - eps` taken once for the
+/// per-sample loop.
 #[derive(Clone, Copy, Debug)]
 pub(super) struct Mixture {
     /// `ln(eps) + ln(floor)`.
@@ -242,6 +238,13 @@ impl Mixture {
             ln_outlier: eps.ln() + ln_floor,
             ln_keep: (1.0 - eps).ln(),
         }
+    }
+
+    /// The mixture's lowest log-density, `ln(eps floor)`: its limit as
+    /// `p -> 0`, what a hypothesis that is not scored is given.
+    #[inline]
+    pub(super) fn floor(&self) -> f64 {
+        self.ln_outlier
     }
 
     /// `ln(eps floor + (1 - eps) p)` from `ln p`.
@@ -441,11 +444,11 @@ mod tests {
     }
 
     #[test]
-    fn robust_ln_is_the_mixture() {
+    fn the_mixture_is_its_definition() {
         let (eps, lf) = (0.05, -2.0f64);
         for lp in [-100.0, -3.0, 0.0, 2.0] {
             let want = (eps * lf.exp() + (1.0 - eps) * f64::exp(lp)).ln();
-            assert!((robust_ln(lp, eps, lf) - want).abs() < 1e-12);
+            assert!((Mixture::new(eps, lf).ln(lp) - want).abs() < 1e-12);
         }
     }
 }
