@@ -47,6 +47,9 @@ pub(super) struct Belief {
     /// Per covered link.
     scale: Vec<f64>,
     offset: Vec<f64>,
+    /// `1 / scale`, so that setting a value multiplies (a division per
+    /// scored sample was a tenth of a step).
+    inv_scale: Vec<f64>,
     /// Per covered link: the samples whose log-weight is known to be
     /// within reach of the best (scored at the next step), local indices.
     pub cand: Vec<Vec<u32>>,
@@ -102,6 +105,7 @@ impl Belief {
             u: vec![0.0; ns],
             scale: vec![1.0; nl],
             offset: vec![0.0; nl],
+            inv_scale: vec![1.0; nl],
             mark: vec![false; ns],
             frozen_max: vec![f64::NEG_INFINITY; nl],
             sources: Vec::with_capacity(largest),
@@ -127,6 +131,7 @@ impl Belief {
     pub(super) fn clear(&mut self) {
         self.u.fill(0.0);
         self.scale.fill(1.0);
+        self.inv_scale.fill(1.0);
         self.offset.fill(0.0);
         self.frozen_max.fill(f64::NEG_INFINITY);
         for i in 0..self.cand.len() {
@@ -144,19 +149,6 @@ impl Belief {
         self.scale[i] * self.u[l] + self.offset[i]
     }
 
-    /// Covered link `i`'s map from stored values to log-weights, `(scale,
-    /// offset)`, for reading old values across [`Belief::forget`].
-    #[inline]
-    pub(super) fn params(&self, i: usize) -> (f64, f64) {
-        (self.scale[i], self.offset[i])
-    }
-
-    /// The stored value of local sample `l`.
-    #[inline]
-    pub(super) fn stored(&self, l: usize) -> f64 {
-        self.u[l]
-    }
-
     /// Every covered sample's log-weight, in order.
     pub(super) fn values_into(&self, out: &mut [f64]) {
         for i in 0..self.cand.len() {
@@ -170,13 +162,14 @@ impl Belief {
     /// [`Belief::set`] takes `decay lw + frozen`.
     pub(super) fn forget(&mut self, i: usize, decay: f64, frozen: f64) {
         self.scale[i] *= decay;
+        self.inv_scale[i] = 1.0 / self.scale[i];
         self.offset[i] = decay * self.offset[i] + frozen;
     }
 
     /// Sets the log-weight of local sample `l` of covered link `i`.
     #[inline]
     pub(super) fn set(&mut self, i: usize, l: usize, v: f64) {
-        self.u[l] = (v - self.offset[i]) / self.scale[i];
+        self.u[l] = (v - self.offset[i]) * self.inv_scale[i];
     }
 
     /// Makes local sample `l` of covered link `i` a candidate.
@@ -246,6 +239,7 @@ impl Belief {
         // The affine map is increasing, so the bound maps exactly.
         self.frozen_max[i] = s * self.frozen_max[i] + o;
         self.scale[i] = 1.0;
+        self.inv_scale[i] = 1.0;
         self.offset[i] = 0.0;
     }
 
