@@ -48,30 +48,81 @@ struct Log {
     tau: Vec<Vec<f64>>,
     /// Whether the force acts at the step.
     on: Vec<bool>,
+    /// Which contact acts at the step (an index of `contacts`).
+    phase: Vec<Option<usize>>,
+    /// Each contact, in turn.
+    contacts: Vec<Contact>,
     c: Vector3<f64>,
     f_link: Vector3<f64>,
+}
+
+/// One contact of a log: the link, the point and its outward normal, and
+/// the force (link frame).
+struct Contact {
+    link: String,
+    c: Vector3<f64>,
+    n: Vector3<f64>,
+    f: Vector3<f64>,
 }
 
 /// Free motion, an approach along the contact's outward normal, then a
 /// force `f` at `c` (link frame) on `link` while the arm moves through the
 /// joints that keep `c` still, then release.
 fn simulate(model: &Model, link: &str, sample: usize) -> Log {
-    let id = model.link_id(link).unwrap();
-    let s = Surface::from_link(model, id, &SamplingOptions::default()).unwrap();
-    let (c, n) = (s.points()[sample], s.normals()[sample]);
-    let f_link = -n * 12.0 + n.cross(&Vector3::new(0.3, 0.5, 0.8)).normalize() * 2.0;
+    simulate_phases(model, &[(link, sample, 700)])
+}
+
+/// As [`simulate`], with the contact at each `(link, sample, steps)` in
+/// turn: it jumps from one to the next with no release between.
+fn simulate_phases(model: &Model, phases: &[(&str, usize, usize)]) -> Log {
+    let contacts: Vec<Contact> = phases
+        .iter()
+        .map(|&(link, sample, _)| {
+            let id = model.link_id(link).unwrap();
+            let s = Surface::from_link(model, id, &SamplingOptions::default()).unwrap();
+            let (c, n) = (s.points()[sample], s.normals()[sample]);
+            let f = -n * 12.0 + n.cross(&Vector3::new(0.3, 0.5, 0.8)).normalize() * 2.0;
+            Contact {
+                link: link.to_string(),
+                c,
+                n,
+                f,
+            }
+        })
+        .collect();
     let nv = model.nv();
     let mut data = Data::new(model);
     let mut dd = DynamicsData::new(model);
-    let (free, approach, contact, release) = (300, 20, 700, 100);
+    let (free, approach, release) = (300, 20, 100);
+    let contact: usize = phases.iter().map(|p| p.2).sum();
     let total = free + approach + contact + release;
+    // The contact of step k, or the first before and the last after.
+    let which = |k: usize| {
+        let mut end = free + approach;
+        for (p, ph) in phases.iter().enumerate() {
+            end += ph.2;
+            if k < end {
+                return p;
+            }
+        }
+        phases.len() - 1
+    };
+    let phase: Vec<Option<usize>> = (0..total)
+        .map(|k| {
+            (free + approach..free + approach + contact)
+                .contains(&k)
+                .then(|| which(k))
+        })
+        .collect();
     let mut q = vec![0.2, -0.5, 0.3, 1.2, -0.4, 0.9, 0.1];
     let mut jp = nalgebra::Matrix3xX::zeros(nv);
-    let (mut qs, mut qds, mut on) = (vec![], vec![], vec![]);
+    let (mut qs, mut qds) = (vec![], vec![]);
     for k in 0..total {
         let t = k as f64 * DT;
+        let Contact { link, c, n, .. } = &contacts[which(k)];
+        let id = model.link_id(link).unwrap();
         forward_kinematics(model, &mut data, &q, None).unwrap();
-        link_point_jacobian(model, &mut data, id, &c, ReferenceFrame::Local, &mut jp).unwrap();
+        link_point_jacobian(model, &mut data, id, c, ReferenceFrame::Local, &mut jp).unwrap();
         let j = DMatrix::from_column_slice(3, nv, jp.as_slice());
         let svd = j.clone().svd(true, true);
         let pinv = svd.pseudo_inverse(1e-9).unwrap();
@@ -88,7 +139,6 @@ fn simulate(model: &Model, link: &str, sample: usize) -> Log {
         }
         qs.push(q.clone());
         qds.push(qd.as_slice().to_vec());
-        on.push((free + approach..free + approach + contact).contains(&k));
         for i in 0..nv {
             q[i] += qd[i] * DT;
         }
@@ -105,10 +155,12 @@ fn simulate(model: &Model, link: &str, sample: usize) -> Log {
         let mut tm = rnea(model, &mut dd, &qs[k], &qds[k], &qdd, None, &GRAVITY)
             .unwrap()
             .to_vec();
-        if on[k] {
+        if let Some(p) = phase[k] {
+            let Contact { link, c, f, .. } = &contacts[p];
+            let id = model.link_id(link).unwrap();
             forward_kinematics(model, &mut data, &qs[k], None).unwrap();
-            link_point_jacobian(model, &mut data, id, &c, ReferenceFrame::Local, &mut jp).unwrap();
-            let ext = jp.transpose() * f_link;
+            link_point_jacobian(model, &mut data, id, c, ReferenceFrame::Local, &mut jp).unwrap();
+            let ext = jp.transpose() * f;
             for i in 0..nv {
                 tm[i] -= ext[i];
             }
@@ -120,9 +172,11 @@ fn simulate(model: &Model, link: &str, sample: usize) -> Log {
         q: qs,
         qd: qds,
         tau,
-        on,
-        c,
-        f_link,
+        on: phase.iter().map(Option::is_some).collect(),
+        phase,
+        c: contacts[0].c,
+        f_link: contacts[0].f,
+        contacts,
     }
 }
 
@@ -317,4 +371,59 @@ fn bad_input_is_named() {
         .unwrap_err()
         .to_string();
     assert!(err.contains("memory"), "{err}");
+}
+
+#[test]
+fn a_contact_that_jumps_far_is_found_again() {
+    // The contact leaves one place on l6 for one on the opposite face, 10
+    // cm away, with no release between (a slide faster than
+    // max_slide_speed, or a release shorter than the detector's): the
+    // hypotheses there were out of the candidates, and must be found
+    // again within a few observations, not only as fast as sliding goes.
+    let model = arm();
+    let log = simulate_phases(&model, &[("l6", 40, 500), ("l6", 700, 800)]);
+    let (c1, c2) = (log.contacts[0].c, log.contacts[1].c);
+    assert!((c1 - c2).norm() > 0.05, "{c1} {c2}");
+    let opts = EstimatorOptions {
+        detect: Detection::Effort,
+        ..Default::default()
+    };
+    let mut est = ContactEstimator::new(&model, None, opts).unwrap();
+    let l6 = model.link_id("l6").unwrap();
+    let jump = log.phase.iter().position(|&p| p == Some(1)).unwrap();
+    // The first step within 1 cm of the new place, the last that is not
+    // (or is not sure), the last sure answer over 2 cm off.
+    let (mut found, mut unsettled, mut sure_wrong) = (None, 0, 0);
+    for (k, input) in inputs(&log, true).iter().enumerate() {
+        let out = est.step(input).unwrap();
+        if log.phase[k] != Some(1) {
+            continue;
+        }
+        let e = out.first().expect("an estimate in contact");
+        let err = if e.link == l6 {
+            (e.point - c2).norm()
+        } else {
+            f64::INFINITY
+        };
+        if found.is_none() && err < 0.01 {
+            found = Some(k - jump);
+        }
+        if err >= 0.01 || e.flag != EstimateFlag::Tracked {
+            unsettled = k - jump;
+        }
+        if err >= 0.02 && e.flag != EstimateFlag::Ambiguous {
+            sure_wrong = k - jump;
+        }
+    }
+    // Sliding alone (0.5 m/s over 10 cm) found it after 129 ms, and the
+    // estimate settled after 311 ms; readmission does it in 82 and 94.
+    let found = found.expect("the new place is found");
+    assert!(found <= 100, "found {found} ms after the jump");
+    assert!(unsettled <= 150, "settled {unsettled} ms after the jump");
+    // The old answer is sure for as long as one observation takes to
+    // contradict it, no longer.
+    assert!(
+        sure_wrong <= 5,
+        "sure and wrong {sure_wrong} ms after the jump"
+    );
 }

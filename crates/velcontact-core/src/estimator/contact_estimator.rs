@@ -4,7 +4,7 @@ use nalgebra::{Matrix6, Matrix6xX, Vector3, Vector6};
 
 use super::belief::Belief;
 use super::detect::Detector;
-use super::evidence::{Mixture, TorqueFit, ln_normal_cdf};
+use super::evidence::{LinkEvidence, Mixture, Mixtures, TorqueFit};
 use super::options::{Detection, EstimatorOptions};
 use super::types::{
     ContactEstimate, EstimateAlternative, EstimateFlag, MAX_ESTIMATE_ALTERNATIVES, StepInput,
@@ -33,9 +33,14 @@ const ACTIVE_GAP: f64 = 15.0;
 /// e^-12) are not reported as alternatives.
 const ALTERNATIVE_RANGE: f64 = 12.0;
 
-/// Every hypothesis outside the active set is scored again at least this
-/// often (s), so a contact that moves far is found again.
+/// Every hypothesis outside the active set is looked at again at least
+/// this often (s), so a contact that moves far is found again.
 const REFRESH_TIME: f64 = 0.2;
+
+/// A hypothesis readmitted to the active set starts this many nats below
+/// the best: inside the active gap by 1.5 nats (some steps of worse
+/// evidence before it drops out again), outside the alternatives' range.
+const READMIT_GAP: f64 = 0.5 * (ACTIVE_GAP + ALTERNATIVE_RANGE);
 
 /// Which links may be touched, where, and how hard, one control tick at a
 /// time (see the [module docs](super)).
@@ -81,6 +86,9 @@ struct Workspace {
     beyond: Vec<f64>,
     /// Per link, the smallest whitened squared residual of any wrench.
     wrench_floor: Vec<f64>,
+    /// The step's scoring constants of each of a slot's links (by the
+    /// link's index in the slot).
+    evidence: Vec<LinkEvidence>,
     /// Twist history for eq. 9: times, and `links` twists per time.
     hist_t: std::collections::VecDeque<f64>,
     hist_v: std::collections::VecDeque<Twist>,
@@ -217,6 +225,7 @@ impl ContactEstimator {
             fits: vec![TorqueFit::default(); nl],
             beyond: vec![0.0; nl],
             wrench_floor: vec![0.0; nl],
+            evidence: vec![LinkEvidence::default(); nl],
             hist_t: Default::default(),
             hist_v: Default::default(),
             flags: vec![false; nl + 1],
@@ -532,21 +541,25 @@ impl ContactEstimator {
         }
         let eps = opts.outlier;
         let mu = opts.friction;
-        let (torque_mix, velocity_mix) = (Mixture::new(eps, TORQUE_FLOOR), Mixture::new(eps, 0.0));
+        let mix = Mixtures {
+            torque: Mixture::new(eps, TORQUE_FLOOR),
+            velocity: Mixture::new(eps, 0.0),
+        };
         // The active set: hypotheses within ACTIVE_GAP nats of the last
         // step's best (the slot's candidates) are scored; the others take
-        // the lowest step log-likelihood, and a slice of them is scored in
-        // turn so that each is rescored every REFRESH_TIME. At the
-        // approach, and after a gap so long that forgetting could lift a
-        // hypothesis outside the set to within ALTERNATIVE_RANGE of the
-        // best, every hypothesis is scored.
+        // the lowest step log-likelihood. A slice of them is looked at in
+        // turn, each every REFRESH_TIME, and one whose step log-likelihood
+        // is at least the best candidate's is readmitted. At the approach,
+        // and after a gap so long that forgetting could lift a hypothesis
+        // outside the set to within ALTERNATIVE_RANGE of the best, every
+        // hypothesis is scored.
         let ns = slot.samples.len();
         let refresh_len = ((ns as f64 * dt / REFRESH_TIME).ceil() as usize).clamp(1, ns);
         let every = approach || decay * ACTIVE_GAP < ALTERNATIVE_RANGE;
-        // The refresh slice, in local indices: [r0, r1) and [0, r2).
-        let (r0, r1) = (slot.cursor.min(ns), (slot.cursor + refresh_len).min(ns));
-        let r2 = (slot.cursor + refresh_len).saturating_sub(ns);
         let base = slot.samples.start;
+        // The candidates, link by link; the best's log-weight and step
+        // log-likelihood.
+        let mut best = (f64::NEG_INFINITY, f64::NEG_INFINITY);
         for (i, k) in slot.links.clone().enumerate() {
             let (a, b) = (self.starts[k], self.starts[k + 1]);
             if every {
@@ -554,77 +567,88 @@ impl ContactEstimator {
                     slot.add_candidate(i, l);
                 }
             }
-            let tw = self.ws.twists[k];
             let vmax = self.ws.vmax[k];
             let sig_v = opts.velocity_noise * vmax + opts.velocity_floor;
-            let ln_range = (2.0 * vmax.max(sig_v)).ln();
-            let ln_norm = -sig_v.ln() - 0.5 * (2.0 * std::f64::consts::PI).ln();
             let before = slot.before[i];
             let vb = before.linear.norm() + before.angular.norm() * self.surfaces[k].radius();
-            let sig_b = opts.velocity_noise * vb + opts.velocity_floor;
-            let link_ll = if use_tau && opts.evidence.support {
-                torque_mix.ln(-0.5 * self.ws.beyond[k])
+            let support = if use_tau && opts.evidence.support {
+                mix.torque.ln(-0.5 * self.ws.beyond[k])
             } else {
                 0.0
             };
-            let fit = &self.ws.fits[k];
             // A link no wrench explains is at the torque density's floor
             // everywhere: its samples' fits are skipped.
             let floor_r2 = self.ws.wrench_floor[k];
-            let per_sample = use_tau && opts.evidence.torque && floor_r2 <= TORQUE_SKIP;
-            let link_ll = if use_tau && opts.evidence.torque && !per_sample {
-                link_ll + torque_mix.ln(-0.5 * floor_r2)
-            } else {
-                link_ll
+            let torque_max = mix.torque.ln(-0.5 * floor_r2);
+            let torque = use_tau && opts.evidence.torque && floor_r2 <= TORQUE_SKIP;
+            let ev = LinkEvidence {
+                twist: self.ws.twists[k],
+                before,
+                sig_v,
+                sig_b: opts.velocity_noise * vb + opts.velocity_floor,
+                ln_peak: -sig_v.ln() - 0.5 * (2.0 * std::f64::consts::PI).ln()
+                    + (2.0 * vmax.max(sig_v)).ln(),
+                shared: if use_tau && opts.evidence.torque && !torque {
+                    support + torque_max
+                } else {
+                    support
+                },
+                torque,
+                velocity: opts.evidence.velocity && settled,
+                torque_max,
             };
-            // The lowest log-likelihood a sample's step can have: what the
-            // samples outside the active set are given.
-            let mut ll_floor = link_ll;
-            if per_sample {
-                ll_floor += torque_mix.floor();
-            }
-            if opts.evidence.velocity && settled {
-                ll_floor += velocity_mix.floor();
-            }
-            let frozen_v = w * ll_floor;
-            let (s0, o0) = slot.params(i);
-            slot.forget(i, decay, frozen_v);
-            // A sample's new log-weight from its old one.
-            let score = |old: f64, gi: usize| {
-                let (c, n) = (&self.points[gi], &self.normals[gi]);
-                let mut ll = link_ll;
-                if per_sample {
-                    let (r2, _) = fit.fit(c, n, mu);
-                    ll += torque_mix.ln(-0.5 * r2);
-                }
-                if opts.evidence.velocity && settled {
-                    let cn = n.dot(&tw.point_velocity(c));
-                    let z = cn / sig_v;
-                    ll += velocity_mix.ln(ln_norm - 0.5 * z * z + ln_range);
-                }
-                let mut v = decay * old + w * ll;
-                if approach {
-                    // Eq. 9: the point was moving into the obstacle.
-                    let cb = n.dot(&before.point_velocity(c));
-                    v += velocity_mix.ln(ln_normal_cdf(cb / sig_b));
-                }
-                v
-            };
-            // The candidates, then the refresh slice's other samples (made
-            // candidates until the next prune).
+            self.ws.evidence[i] = ev;
+            let fit = &self.ws.fits[k];
+            slot.forget(i, decay, w * ev.ll_floor(&mix));
             for idx in 0..slot.cand[i].len() {
                 let li = slot.cand[i][idx] as usize;
-                let v = score(s0 * slot.stored(li) + o0, base + li);
+                let (c, n) = (&self.points[base + li], &self.normals[base + li]);
+                let ll = ev.ll(fit, mu, &mix, c, n);
+                // The stored value is the lazy one: decay old + w ll_floor.
+                let mut v = slot.value(i, li) + w * (ll - ev.ll_floor(&mix));
+                if approach {
+                    v += ev.approach_ll(&mix, c, n);
+                }
                 slot.set(i, li, v);
+                if v > best.0 {
+                    best = (v, ll);
+                }
             }
-            let range = a - base..b - base;
-            let refresh =
-                (r0.max(range.start)..r1.min(range.end)).chain(range.start..r2.min(range.end));
-            for li in refresh {
-                if !slot.is_candidate(li) {
-                    let v = score(s0 * slot.stored(li) + o0, base + li);
-                    slot.set(i, li, v);
-                    slot.add_candidate(i, li);
+        }
+        // The refresh slice, in local indices: [r0, r1) and [0, r2). A
+        // hypothesis outside the active set is readmitted when its step
+        // log-likelihood reaches the best candidate's (the contact may
+        // have moved there), at READMIT_GAP below the best: its odds stay
+        // under e^-13, so it changes no estimate until its own evidence
+        // lifts it, while forgetting alone would take the memory's time
+        // constant to bring it back. The cheap bounds come first: the
+        // link's, then the sample's velocity term with the torque's bound.
+        let (r0, r1) = (slot.cursor.min(ns), (slot.cursor + refresh_len).min(ns));
+        let r2 = (slot.cursor + refresh_len).saturating_sub(ns);
+        let (top, ll_ref) = best;
+        for (i, k) in slot.links.clone().enumerate() {
+            let (a, b) = (self.starts[k], self.starts[k + 1]);
+            let ev = self.ws.evidence[i];
+            if !every && ev.ll_max(&mix) >= ll_ref {
+                let fit = &self.ws.fits[k];
+                let z2_limit = ev.z2_limit(&mix, ll_ref);
+                let range = a - base..b - base;
+                let refresh =
+                    (r0.max(range.start)..r1.min(range.end)).chain(range.start..r2.min(range.end));
+                for li in refresh {
+                    if slot.is_candidate(li) {
+                        continue;
+                    }
+                    let (c, n) = (&self.points[base + li], &self.normals[base + li]);
+                    if ev.z2(c, n) > z2_limit {
+                        continue;
+                    }
+                    let ll = ev.ll(fit, mu, &mix, c, n);
+                    if ll >= ll_ref {
+                        let v = slot.value(i, li) + w * (ll - ev.ll_floor(&mix));
+                        slot.set(i, li, v.max(top - READMIT_GAP));
+                        slot.add_candidate(i, li);
+                    }
                 }
             }
             // Sliding: at most max_slide_speed, one neighbour hop per

@@ -21,7 +21,7 @@
 
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 
-use crate::spatial::hat;
+use crate::spatial::Twist;
 
 /// Past this squared residual the torque likelihood is at its outlier
 /// floor to within `e^-10` of it for any `eps >= 1e-3`, so the cone
@@ -44,19 +44,9 @@ impl TorqueFit {
         let sv = Vector3::new(self.s[0], self.s[1], self.s[2]);
         let sw = Vector3::new(self.s[3], self.s[4], self.s[5]);
         let b = sv - c.cross(&sw);
-        let a = self.g.fixed_view::<3, 3>(0, 0).into_owned();
-        let bb = self.g.fixed_view::<3, 3>(0, 3).into_owned();
-        let d = self.g.fixed_view::<3, 3>(3, 3).into_owned();
-        let ch = hat(c);
-        // E G E^T with E = [I, -C], C^T = -C.
-        let p: Matrix3<f64> = a + bb * ch - ch * bb.transpose() - ch * d * ch;
+        let p = self.point_block(c);
         let resid = |f: &Vector3<f64>| self.t2 - 2.0 * f.dot(&b) + f.dot(&(p * f));
-        let tr = p.trace().max(1e-300);
-        let reg = p + Matrix3::identity() * (1e-9 * tr);
-        let f0 = reg
-            .cholesky()
-            .map(|ch| ch.solve(&b))
-            .unwrap_or_else(Vector3::zeros);
+        let f0 = solve_spd(&p, &b);
         if in_cone(&f0, n, mu) {
             return (resid(&f0).max(0.0), f0);
         }
@@ -168,6 +158,98 @@ impl TorqueFit {
     }
 }
 
+impl TorqueFit {
+    /// `P = E G E^T` with `E = [I, -C]`, `C = hat(c)`: with `G`'s blocks
+    /// `[A, B; B^T, D]`, `P = A + M + M^T + S`, where row `r` of `M = B C`
+    /// is `B_r x c` and `S_ij = (e_i x c)^T D (e_j x c)` (symmetric), term
+    /// by term so the zeros of `C` cost nothing.
+    #[inline]
+    fn point_block(&self, c: &Vector3<f64>) -> Matrix3<f64> {
+        let g = &self.g;
+        let (cx, cy, cz) = (c.x, c.y, c.z);
+        let mut m = Matrix3::zeros();
+        for r in 0..3 {
+            let (b0, b1, b2) = (g[(r, 3)], g[(r, 4)], g[(r, 5)]);
+            m[(r, 0)] = b1 * cz - b2 * cy;
+            m[(r, 1)] = b2 * cx - b0 * cz;
+            m[(r, 2)] = b0 * cy - b1 * cx;
+        }
+        // D u_j for u_0 = (0, -cz, cy), u_1 = (cz, 0, -cx), u_2 = (-cy, cx, 0).
+        let d = |i: usize, j: usize| g[(3 + i, 3 + j)];
+        let du0 = Vector3::new(
+            -d(0, 1) * cz + d(0, 2) * cy,
+            -d(1, 1) * cz + d(1, 2) * cy,
+            -d(2, 1) * cz + d(2, 2) * cy,
+        );
+        let du1 = Vector3::new(
+            d(0, 0) * cz - d(0, 2) * cx,
+            d(1, 0) * cz - d(1, 2) * cx,
+            d(2, 0) * cz - d(2, 2) * cx,
+        );
+        let du2 = Vector3::new(
+            -d(0, 0) * cy + d(0, 1) * cx,
+            -d(1, 0) * cy + d(1, 1) * cx,
+            -d(2, 0) * cy + d(2, 1) * cx,
+        );
+        let s00 = -cz * du0.y + cy * du0.z;
+        let s11 = cz * du1.x - cx * du1.z;
+        let s22 = -cy * du2.x + cx * du2.y;
+        let s01 = -cz * du1.y + cy * du1.z;
+        let s02 = -cz * du2.y + cy * du2.z;
+        let s12 = cz * du2.x - cx * du2.z;
+        let mut p = Matrix3::zeros();
+        for i in 0..3 {
+            for j in 0..3 {
+                p[(i, j)] = g[(i, j)] + m[(i, j)] + m[(j, i)];
+            }
+        }
+        p[(0, 0)] += s00;
+        p[(1, 1)] += s11;
+        p[(2, 2)] += s22;
+        p[(0, 1)] += s01;
+        p[(1, 0)] += s01;
+        p[(0, 2)] += s02;
+        p[(2, 0)] += s02;
+        p[(1, 2)] += s12;
+        p[(2, 1)] += s12;
+        p
+    }
+}
+
+/// `P^-1 b` for a symmetric positive semi-definite `P`, regularized by
+/// `1e-9 tr(P)` on the diagonal, by `L D L^T` (no square roots); zero when
+/// `P` vanishes or a pivot is not positive (no force is determined).
+#[inline]
+fn solve_spd(p: &Matrix3<f64>, b: &Vector3<f64>) -> Vector3<f64> {
+    let tr = p.trace();
+    if tr.is_nan() || tr <= 1e-300 {
+        return Vector3::zeros();
+    }
+    let reg = 1e-9 * tr;
+    let (p00, p11, p22) = (p[(0, 0)] + reg, p[(1, 1)] + reg, p[(2, 2)] + reg);
+    let (p10, p20, p21) = (p[(1, 0)], p[(2, 0)], p[(2, 1)]);
+    let d0 = p00;
+    if d0 <= 0.0 {
+        return Vector3::zeros();
+    }
+    let (l10, l20) = (p10 / d0, p20 / d0);
+    let d1 = p11 - l10 * p10;
+    if d1 <= 0.0 {
+        return Vector3::zeros();
+    }
+    let l21 = (p21 - l20 * p10) / d1;
+    let d2 = p22 - l20 * p20 - l21 * l21 * d1;
+    if d2 <= 0.0 {
+        return Vector3::zeros();
+    }
+    let y1 = b.y - l10 * b.x;
+    let y2 = b.z - l20 * b.x - l21 * y1;
+    let x2 = y2 / d2;
+    let x1 = y1 / d1 - l21 * x2;
+    let x0 = b.x / d0 - l10 * x1 - l20 * x2;
+    Vector3::new(x0, x1, x2)
+}
+
 /// Newton steps of the cone fit after the scan: quadratic convergence
 /// from within 15 degrees leaves the angle at rounding after four or five.
 const NEWTON_STEPS: usize = 6;
@@ -257,6 +339,18 @@ impl Mixture {
         // whose magnitude is over 1e-2: skip its exp and log.
         if d < -40.0 { hi } else { hi + d.exp().ln_1p() }
     }
+
+    /// The least `ln p` whose mixture reaches `y`: `-inf` when every `p`
+    /// does (`y` at or below the floor), so that `ln(..) < y` is `ln p <
+    /// inverse(y)`, tested without an exponential or a logarithm.
+    pub(super) fn inverse(&self, y: f64) -> f64 {
+        if y <= self.ln_outlier {
+            f64::NEG_INFINITY
+        } else {
+            // ln(e^y - e^a) - ln(1 - eps), with a = ln(eps floor).
+            y + (-(self.ln_outlier - y).exp()).ln_1p() - self.ln_keep
+        }
+    }
 }
 
 /// `ln Phi(x)`, the standard normal distribution function, for eq. 9's
@@ -289,9 +383,130 @@ fn erfc(x: f64) -> f64 {
     if x >= 0.0 { r } else { 2.0 - r }
 }
 
+/// One link's constants for scoring its samples at one step, and the
+/// bounds of any sample's step log-likelihood there.
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) struct LinkEvidence {
+    /// The link's body twist `[v; w]` now, and before the impact (eq. 9).
+    pub twist: Twist,
+    pub before: Twist,
+    /// `c_n`'s standard deviation now and before the impact (m/s).
+    pub sig_v: f64,
+    pub sig_b: f64,
+    /// `ln` of the velocity density at `c_n = 0` over the outlier's:
+    /// `-ln(sig_v sqrt(2 pi)) + ln(range)`.
+    pub ln_peak: f64,
+    /// The share of every sample: the support's term, and the torque's at
+    /// the wrench floor when the link's samples are not fitted one by one.
+    pub shared: f64,
+    /// Whether each sample's force is fitted (`torque`), whether `c_n` is
+    /// scored (`velocity`).
+    pub torque: bool,
+    pub velocity: bool,
+    /// The torque term's upper bound: its value at the wrench floor.
+    pub torque_max: f64,
+}
+
+impl LinkEvidence {
+    /// The step log-likelihood of the sample at `c` with outward normal
+    /// `n` (link frame), without the approach's term.
+    #[inline]
+    pub(super) fn ll(
+        &self,
+        fit: &TorqueFit,
+        mu: f64,
+        mix: &Mixtures,
+        c: &Vector3<f64>,
+        n: &Vector3<f64>,
+    ) -> f64 {
+        let mut ll = self.shared;
+        if self.torque {
+            let (r2, _) = fit.fit(c, n, mu);
+            ll += mix.torque.ln(-0.5 * r2);
+        }
+        if self.velocity {
+            ll += self.velocity_ll(mix, c, n);
+        }
+        ll
+    }
+
+    /// The velocity term (eq. 8): `c_n = n . (v + w x c)` against
+    /// `N(0, sig_v^2)`, mixed with the outlier.
+    #[inline]
+    pub(super) fn velocity_ll(&self, mix: &Mixtures, c: &Vector3<f64>, n: &Vector3<f64>) -> f64 {
+        mix.velocity.ln(self.ln_peak - 0.5 * self.z2(c, n))
+    }
+
+    /// `z^2 = (c_n / sig_v)^2` of the sample at `(c, n)`.
+    #[inline]
+    pub(super) fn z2(&self, c: &Vector3<f64>, n: &Vector3<f64>) -> f64 {
+        let z = n.dot(&self.twist.point_velocity(c)) / self.sig_v;
+        z * z
+    }
+
+    /// The largest [`LinkEvidence::z2`] at which a sample's
+    /// [`LinkEvidence::ll`] may reach `y`, its torque term at its bound:
+    /// past it, the torque fit cannot matter. Infinite when `c_n` is not
+    /// scored or any `z` may reach it.
+    pub(super) fn z2_limit(&self, mix: &Mixtures, y: f64) -> f64 {
+        if !self.velocity {
+            return f64::INFINITY;
+        }
+        let mut rest = y - self.shared;
+        if self.torque {
+            rest -= self.torque_max;
+        }
+        // ln_peak - z^2 / 2 >= inverse(rest), with a margin for rounding
+        // (the bound only skips work, the exact test follows).
+        let x = mix.velocity.inverse(rest);
+        2.0 * (self.ln_peak - x) + 1e-9
+    }
+
+    /// An upper bound of [`LinkEvidence::ll`] over the link.
+    pub(super) fn ll_max(&self, mix: &Mixtures) -> f64 {
+        let mut ll = self.shared;
+        if self.torque {
+            ll += self.torque_max;
+        }
+        if self.velocity {
+            ll += mix.velocity.ln(self.ln_peak);
+        }
+        ll
+    }
+
+    /// The lowest [`LinkEvidence::ll`] can be: what a sample that is not
+    /// scored is given.
+    pub(super) fn ll_floor(&self, mix: &Mixtures) -> f64 {
+        let mut ll = self.shared;
+        if self.torque {
+            ll += mix.torque.floor();
+        }
+        if self.velocity {
+            ll += mix.velocity.floor();
+        }
+        ll
+    }
+
+    /// Eq. 9's term: the point was moving into the obstacle before the
+    /// impact.
+    #[inline]
+    pub(super) fn approach_ll(&self, mix: &Mixtures, c: &Vector3<f64>, n: &Vector3<f64>) -> f64 {
+        let cb = n.dot(&self.before.point_velocity(c));
+        mix.velocity.ln(ln_normal_cdf(cb / self.sig_b))
+    }
+}
+
+/// The step's two outlier mixtures.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Mixtures {
+    pub torque: Mixture,
+    pub velocity: Mixture,
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::spatial::hat;
 
     /// A full-rank 6 x 7 matrix of pseudo-random entries in [-1, 1).
     fn jacobian() -> nalgebra::DMatrix<f64> {
@@ -436,6 +651,31 @@ mod tests {
     }
 
     #[test]
+    fn the_point_block_and_its_solve_are_their_definitions() {
+        let j = jacobian();
+        let fit = fit_for(&j, &nalgebra::DVector::zeros(7));
+        for k in 0..50 {
+            let a = k as f64 * 0.37;
+            let c = Vector3::new(0.2 * a.cos(), -0.1 * a.sin(), 0.05 * (k as f64 - 25.0));
+            let jc = point_jacobian(&j, &c);
+            let dense = &jc * jc.transpose();
+            let p = fit.point_block(&c);
+            for (x, y) in p.iter().zip(dense.iter()) {
+                assert!((x - y).abs() < 1e-12 * (1.0 + y.abs()), "{p} {dense}");
+            }
+            let b = Vector3::new(a.sin(), 1.0, -a.cos());
+            let want = p.cholesky().unwrap().solve(&b);
+            let got = solve_spd(&p, &b);
+            assert!((got - want).norm() < 1e-6 * want.norm(), "{got} {want}");
+        }
+        // Singular: no force is determined.
+        assert_eq!(
+            solve_spd(&Matrix3::zeros(), &Vector3::x()),
+            Vector3::zeros()
+        );
+    }
+
+    #[test]
     fn normal_cdf_matches_known_values() {
         assert!((ln_normal_cdf(0.0) - 0.5f64.ln()).abs() < 1e-6);
         assert!((ln_normal_cdf(1.0) - 0.841_344_746f64.ln()).abs() < 1e-6);
@@ -449,6 +689,60 @@ mod tests {
         for lp in [-100.0, -3.0, 0.0, 2.0] {
             let want = (eps * lf.exp() + (1.0 - eps) * f64::exp(lp)).ln();
             assert!((Mixture::new(eps, lf).ln(lp) - want).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn the_mixture_inverse_undoes_it() {
+        let m = Mixture::new(0.05, -12.5);
+        for lp in [-30.0, -10.0, -3.0, 0.0, 1.5] {
+            let y = m.ln(lp);
+            assert!((m.inverse(y) - lp).abs() < 1e-9 * (1.0 + lp.abs()), "{lp}");
+        }
+        // At or below the floor every density reaches it.
+        assert_eq!(m.inverse(m.floor()), f64::NEG_INFINITY);
+        assert_eq!(m.inverse(m.floor() - 1.0), f64::NEG_INFINITY);
+    }
+
+    #[test]
+    fn past_the_velocity_limit_no_sample_reaches_the_level() {
+        // A link turning about z with a lateral velocity, with and without
+        // a torque bound: every sample whose z^2 is past the limit for a
+        // level is below it whatever its torque fit.
+        let mix = Mixtures {
+            torque: Mixture::new(0.05, -12.5),
+            velocity: Mixture::new(0.05, 0.0),
+        };
+        for torque in [false, true] {
+            let ev = LinkEvidence {
+                twist: Twist::new(Vector3::new(0.1, 0.0, 0.02), Vector3::new(0.0, 0.0, 0.8)),
+                sig_v: 0.004,
+                sig_b: 0.004,
+                ln_peak: 3.2,
+                shared: -1.0,
+                torque,
+                velocity: true,
+                torque_max: -0.3,
+                ..Default::default()
+            };
+            for y in [-30.0, -5.0, -1.5, 0.5, 5.0] {
+                let limit = ev.z2_limit(&mix, y);
+                for k in 0..200 {
+                    let a = k as f64 * 0.1;
+                    let c = Vector3::new(0.1 * a.cos(), 0.1 * a.sin(), 0.01 * k as f64);
+                    let n = Vector3::new(a.cos(), a.sin(), 0.0);
+                    // The bound: the torque term at its largest.
+                    let mut ll = ev.shared + ev.velocity_ll(&mix, &c, &n);
+                    if torque {
+                        ll += ev.torque_max;
+                    }
+                    if ev.z2(&c, &n) > limit {
+                        assert!(ll < y, "{torque} {y} {k}: {ll}");
+                    } else {
+                        assert!(ll >= y - 1e-6, "{torque} {y} {k}: {ll}");
+                    }
+                }
+            }
         }
     }
 }
