@@ -139,6 +139,28 @@ def test_panda_in_mujoco(presses, case) -> None:
         assert np.median(both["force_err"]) < 1.0, "force within 1 N"
 
 
+@pytest.mark.parametrize("case", [("panda_link6", 0.3, None), ("panda_link7", 0.3, 0.1)], ids=lambda c: c[0])
+def test_the_answer_does_not_depend_on_the_sample_spacing(scene, case) -> None:
+    """The surface's sample spacing is incidental: at 4 mm and at 10 mm the
+    same link, the point within the coarser spacing, never sure and wrong,
+    and on link 7 the same share of steps flagged ambiguous (at a fixed
+    sliding cost per hop it read 0% at 4 mm and 32% at 10 mm). Link 6's
+    share still moves with the spacing (45% and 13%; docs/ESTIMATOR.md)."""
+    link, frac, max_flag_change = case
+    run = scene.simulate_sample(link, frac)
+    q, qd, tau = noisy(run)
+    r = {}
+    for spacing in (0.004, 0.010):
+        est = vc.ContactEstimator(scene.model, detect="effort", spacing=spacing)
+        r[spacing] = sustained_metrics(scene.model, run, est.run(run.t, q, qd, tau=tau), link)
+        assert r[spacing]["right"] >= 0.99, (spacing, r[spacing]["right"])
+        assert r[spacing]["sure_wrong"] == 0.0
+        assert r[spacing]["median"] <= 0.006, (spacing, r[spacing]["median"])
+    if max_flag_change is not None:
+        change = abs(r[0.004]["ambiguous"] - r[0.010]["ambiguous"])
+        assert change <= max_flag_change, {s: r[s]["ambiguous"] for s in r}
+
+
 def test_two_contacts_are_never_a_confident_single_answer(scene) -> None:
     """Presses on links 5 and 7 at once: the estimator tracks one contact
     (two without per-link flags are not built), and says it is unsure:

@@ -415,8 +415,8 @@ fn a_contact_that_jumps_far_is_found_again() {
             sure_wrong = k - jump;
         }
     }
-    // Sliding alone (0.5 m/s over 10 cm) found it after 129 ms, and the
-    // estimate settled after 311 ms; readmission does it in 82 and 94.
+    // Sliding alone (0.5 m/s over 10 cm) found it after 130 ms, and the
+    // estimate settled after 315 ms; readmission does it in 82 and 94.
     let found = found.expect("the new place is found");
     assert!(found <= 100, "found {found} ms after the jump");
     assert!(unsettled <= 150, "settled {unsettled} ms after the jump");

@@ -22,11 +22,6 @@ use nalgebra::{Matrix3, Vector3};
 use super::types::{ContactEstimate, EstimateFlag};
 use crate::spatial::Twist;
 
-/// The moving cost (nats) of a hypothesis that slides to a neighbouring
-/// sample: the prior odds of sliding against staying at one spacing of
-/// travel.
-pub(super) const SLIDE_COST: f64 = std::f64::consts::LN_2;
-
 /// `scale` is folded into the stored values below this: one pass over the
 /// samples every `ln(1e3) / ln(1 / decay)` steps (3,450 at 1 kHz with the
 /// default memory) keeps `u` within a factor 1e3 of the log-weights.
@@ -279,19 +274,20 @@ impl Belief {
 
     /// One max-product step of the sliding motion model on covered link
     /// `i`: each neighbour of a candidate takes the candidate's log-weight
-    /// less [`SLIDE_COST`] when that is larger, and becomes a candidate.
+    /// less `cost` (nats, the link's prior cost of one hop) when that is
+    /// larger, and becomes a candidate.
     /// Neighbour lists are local to the link (offset by its start). The
     /// sources are the candidates only: a hypothesis below the active gap
     /// cannot lift one within it, and lifting others below it would only
     /// change odds under `e^-15`.
-    pub(super) fn slide(&mut self, i: usize, offsets: &[u32], list: &[u32]) {
+    pub(super) fn slide(&mut self, i: usize, offsets: &[u32], list: &[u32], cost: f64) {
         let base = self.bounds[i];
         let mut src = std::mem::take(&mut self.sources);
         src.clear();
         src.extend(
             self.cand[i]
                 .iter()
-                .map(|&l| (l, self.value(i, l as usize) - SLIDE_COST)),
+                .map(|&l| (l, self.value(i, l as usize) - cost)),
         );
         for &(l, v) in &src {
             let li = l as usize - base;

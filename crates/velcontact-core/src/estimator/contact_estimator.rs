@@ -58,6 +58,8 @@ pub struct ContactEstimator {
     normals: Vec<Vector3<f64>>,
     /// Face-only neighbour lists per link (CSR, local indices).
     neighbors: Vec<(Vec<u32>, Vec<u32>)>,
+    /// Per link, the sliding cost (nats) of one hop (see [`slide_cost`]).
+    slide_cost: Vec<f64>,
     /// `support[k * nv + j]`: joint `j` lies between link `k` and the root.
     support: Vec<bool>,
     data: Data,
@@ -150,6 +152,7 @@ impl ContactEstimator {
         let mut surfaces = Vec::with_capacity(links.len());
         let (mut starts, mut points, mut normals, mut neighbors) =
             (vec![0usize], Vec::new(), Vec::new(), Vec::new());
+        let mut slide_costs = Vec::with_capacity(links.len());
         for (l, s) in links {
             if l.index() >= model.links().len() {
                 return Err(Error::invalid("links", "links of the model", l.index()));
@@ -182,6 +185,7 @@ impl ContactEstimator {
                 o2.push(l2.len() as u32);
             }
             neighbors.push((o2, l2));
+            slide_costs.push(slide_cost(&s));
             starts.push(points.len());
             ids.push(l);
             surfaces.push(s);
@@ -240,6 +244,7 @@ impl ContactEstimator {
             points,
             normals,
             neighbors,
+            slide_cost: slide_costs,
             support,
             data,
             observer,
@@ -658,7 +663,7 @@ impl ContactEstimator {
             if slot.reach[i] >= spacing {
                 slot.reach[i] = slot.reach[i].rem_euclid(spacing);
                 let (off, list) = &self.neighbors[k];
-                slot.slide(i, off, list);
+                slot.slide(i, off, list, self.slide_cost[k]);
             }
         }
         slot.cursor = (slot.cursor + refresh_len) % ns.max(1);
@@ -815,5 +820,25 @@ impl ContactEstimator {
             probability: 1.0 / z,
             alternatives,
         }
+    }
+}
+
+/// The sliding prior's cost (nats) of one hop on `surface`: `ln 2` per
+/// reference spacing travelled, the reference being the spacing of the
+/// default sampling (`sqrt(face area / 2000)`), so the prior is per metre,
+/// scaled to the link's size: a finer or coarser sampling of the same link
+/// leaves the posterior's width, and the flags read from it, as they are
+/// (at a fixed `ln 2` per hop, link 6 of the Panda in MuJoCo read 1%
+/// ambiguous at 4 mm and 73% at 10 mm). A per-metre prior the same on
+/// every link was tried: at 6 mm it read a link-4 ridge as sure and
+/// wrong, at 10 mm it flagged well-localized link-7 contacts ambiguous.
+/// Surfaces of bare samples (no areas) keep `ln 2` per hop.
+fn slide_cost(surface: &Surface) -> f64 {
+    let area: f64 = surface.weights()[..surface.num_faces()].iter().sum();
+    let reference = (area / 2000.0).sqrt();
+    if reference > 0.0 && reference.is_finite() {
+        std::f64::consts::LN_2 * surface.spacing() / reference
+    } else {
+        std::f64::consts::LN_2
     }
 }
