@@ -5,7 +5,9 @@ pressed while the arm moves through the joints that keep the point still),
 flags, each with velocities only, torques only and both.
 
 Run after ``scripts/setup.sh``: ``.venv/bin/python benches/python/estimator_mujoco.py``
-(about five minutes); prints a Markdown table.
+(about five minutes); prints a Markdown table. With ``--pybullet``, the
+same scenes in PyBullet (``python/tests/pybullet_panda.py``): a second
+simulator's contact model and a torque-controlled arm.
 """
 
 from __future__ import annotations
@@ -43,7 +45,12 @@ EVIDENCE = {
 
 
 def main() -> None:
-    scene = PandaScene(example_robot_data_dir())
+    if "--pybullet" in sys.argv[1:]:
+        from pybullet_panda import BulletPandaScene
+
+        scene = BulletPandaScene(example_robot_data_dir())
+    else:
+        scene = PandaScene(example_robot_data_dir())
     print(
         "| link (sample) | evidence | delay (ms) | right link | error median / p95 (mm) "
         "| force error (N) | ambiguous | sure and wrong | us/step |"
