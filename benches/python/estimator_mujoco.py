@@ -20,23 +20,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "python" / "tests")
 
 import velcontact as vc  # noqa: E402
 from conftest import example_robot_data_dir  # noqa: E402
-from mujoco_panda import PandaScene, noisy, sustained_metrics  # noqa: E402
+from mujoco_panda import TABLE_CASES, PandaScene, noisy, sustained_metrics  # noqa: E402
 
-# Points whose obstacle is clear of the arm at the start and whose MuJoCo
-# contact (on the mesh's convex hull) lies on the mesh: (link, fraction of
-# the link's samples).
-CASES = [
-    ("panda_link3", 0.5),
-    ("panda_link3", 0.2),
-    ("panda_link4", 0.7),
-    ("panda_link4", 0.4),
-    ("panda_link5", 0.3),
-    ("panda_link5", 0.5),
-    ("panda_link6", 0.3),
-    ("panda_link6", 0.6),
-    ("panda_link7", 0.3),
-    ("panda_link7", 0.9),
-]
 EVIDENCE = {
     "velocities": ("velocity",),
     "torques": ("torque", "support"),
@@ -56,7 +41,7 @@ def main() -> None:
         "| force error (N) | ambiguous | sure and wrong | us/step |"
     )
     print("|---|---|---|---|---|---|---|---|---|")
-    for link, frac in CASES:
+    for link, frac in TABLE_CASES:
         run = scene.simulate_sample(link, frac)
         q, qd, tau = noisy(run, seed=0)
         for name, ev in EVIDENCE.items():

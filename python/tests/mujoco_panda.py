@@ -18,6 +18,21 @@ import numpy as np
 import velcontact as vc
 
 DT = 1e-3
+# The table's cases (docs/ESTIMATOR.md): points whose obstacle is clear of
+# the arm at the start and whose contact (on the mesh's convex hull) lies
+# on the mesh: (link, fraction of the link's samples).
+TABLE_CASES = [
+    ("panda_link3", 0.5),
+    ("panda_link3", 0.2),
+    ("panda_link4", 0.7),
+    ("panda_link4", 0.4),
+    ("panda_link5", 0.3),
+    ("panda_link5", 0.5),
+    ("panda_link6", 0.3),
+    ("panda_link6", 0.6),
+    ("panda_link7", 0.3),
+    ("panda_link7", 0.9),
+]
 Q0 = np.array([0.0, -0.3, 0.0, -2.0, 0.0, 1.9, 0.8, 0.02])
 # Joint position servos (kp N m/rad, kv N m s/rad): arm, then both fingers.
 GAINS = [(300, 30)] * 4 + [(100, 8), (60, 5), (30, 2)] + [(200, 5)] * 2
@@ -141,6 +156,28 @@ class PandaScene:
             q = q + qd * DT
         return Q, QD
 
+    def plan(
+        self,
+        targets: list[tuple[str, np.ndarray, np.ndarray]],
+        q0: np.ndarray,
+        seed: int,
+        duration: float,
+        gap: float,
+        push: float,
+        radius: float,
+        retract: float | None,
+    ) -> tuple[list[Obstacle], np.ndarray, np.ndarray]:
+        """The obstacles (``gap`` off each target point along its normal
+        at ``q0``) and the joint references of :meth:`reference`."""
+        rng = np.random.default_rng(seed)
+        obstacles = []
+        for link, c, n_link in targets:
+            h = self.model.link_pose(link, q0)
+            p, n_w = h[:3, :3] @ c + h[:3, 3], h[:3, :3] @ n_link
+            obstacles.append(Obstacle(p + n_w * (radius + gap), radius))
+        q_ref, qd_ref = self.reference(targets, q0, rng, duration, (0.3, 0.5), gap + push, retract)
+        return obstacles, q_ref, qd_ref
+
     def simulate(
         self,
         targets: list[tuple[str, np.ndarray, np.ndarray]],
@@ -153,14 +190,19 @@ class PandaScene:
         radius: float = 0.03,
         retract: float | None = 2.4,
     ) -> Run:
-        rng = np.random.default_rng(seed)
+        obstacles, Q_ref, QD_ref = self.plan(targets, q0, seed, duration, gap, push, radius, retract)
+        return self._simulate(targets, obstacles, q0, Q_ref, QD_ref)
+
+    def _simulate(
+        self,
+        targets: list[tuple[str, np.ndarray, np.ndarray]],
+        obstacles: list[Obstacle],
+        q0: np.ndarray,
+        Q_ref: np.ndarray,
+        QD_ref: np.ndarray,
+    ) -> Run:
+        """The references played in MuJoCo (a subclass's simulator here)."""
         m = self.model
-        obstacles = []
-        for link, c, n_link in targets:
-            h = m.link_pose(link, q0)
-            p, n_w = h[:3, :3] @ c + h[:3, 3], h[:3, :3] @ n_link
-            obstacles.append(Obstacle(p + n_w * (radius + gap), radius))
-        Q_ref, QD_ref = self.reference(targets, q0, rng, duration, (0.3, 0.5), gap + push, retract)
         # MuJoCo ignores the URDF's mimic tag: its second finger joint is
         # held like the first, and its torque enters the leader's.
         Q_ref = np.c_[Q_ref, Q_ref[:, -1]]

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pybullet as pb
-from mujoco_panda import ARM, DT, GAINS, Q0, PandaScene, Run
+from mujoco_panda import ARM, DT, GAINS, Q0, Obstacle, PandaScene, Run
 
 
 def _urdf_for_pybullet(erd: Path) -> str:
@@ -32,33 +32,21 @@ def _urdf_for_pybullet(erd: Path) -> str:
 class BulletPandaScene(PandaScene):
     """The Panda in PyBullet and its velcontact twin, from the same URDF."""
 
-    def simulate(
+    def _simulate(
         self,
         targets: list[tuple[str, np.ndarray, np.ndarray]],
+        obstacles: list[Obstacle],
         q0: np.ndarray,
-        *,
-        seed: int = 0,
-        duration: float = 2.6,
-        gap: float = 0.004,
-        push: float = 0.012,
-        radius: float = 0.03,
-        retract: float | None = 2.4,
+        q_ref: np.ndarray,
+        qd_ref: np.ndarray,
     ) -> Run:
-        rng = np.random.default_rng(seed)
-        m = self.model
-        centers = []
-        for link, c, n_link in targets:
-            h = m.link_pose(link, q0)
-            p, n_w = h[:3, :3] @ c + h[:3, 3], h[:3, :3] @ n_link
-            centers.append(p + n_w * (radius + gap))
-        q_ref, qd_ref = self.reference(targets, q0, rng, duration, (0.3, 0.5), gap + push, retract)
         client = pb.connect(pb.DIRECT)
         try:
-            return self._run(client, targets, centers, radius, q0, q_ref, qd_ref)
+            return self._run(client, targets, obstacles, q0, q_ref, qd_ref)
         finally:
             pb.disconnect(client)
 
-    def _run(self, client, targets, centers, radius, q0, q_ref, qd_ref) -> Run:
+    def _run(self, client, targets, obstacles, q0, q_ref, qd_ref) -> Run:
         m = self.model
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / "panda.urdf"
@@ -71,8 +59,15 @@ class BulletPandaScene(PandaScene):
             )
         pb.setGravity(0, 0, -9.81, physicsClientId=client)
         pb.setTimeStep(DT, physicsClientId=client)
-        shape = pb.createCollisionShape(pb.GEOM_SPHERE, radius=radius, physicsClientId=client)
-        obstacles = [pb.createMultiBody(0, shape, basePosition=list(c), physicsClientId=client) for c in centers]
+        bodies = [
+            pb.createMultiBody(
+                0,
+                pb.createCollisionShape(pb.GEOM_SPHERE, radius=ob.radius, physicsClientId=client),
+                basePosition=list(ob.center),
+                physicsClientId=client,
+            )
+            for ob in obstacles
+        ]
         # Movable joints in URDF order (the arm's seven, then both fingers),
         # and every link's name by PyBullet index.
         movable, names = [], {-1: pb.getBodyInfo(robot, physicsClientId=client)[0].decode()}
@@ -112,7 +107,7 @@ class BulletPandaScene(PandaScene):
             TAU[k, -1] += tau[-1]
             pb.stepSimulation(physicsClientId=client)
             touched = []
-            for slot, ob in enumerate(obstacles):
+            for slot, ob in enumerate(bodies):
                 for cp in pb.getContactPoints(robot, ob, physicsClientId=client):
                     if cp[9] <= 0.0:
                         # Within the collision margin but not pushing.

@@ -8,21 +8,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import velcontact as vc
-from mujoco_panda import noisy, sustained_metrics
+from mujoco_panda import TABLE_CASES, noisy, sustained_metrics
 from pybullet_panda import BulletPandaScene
 
-CASES = [
-    ("panda_link3", 0.5),
-    ("panda_link3", 0.2),
-    ("panda_link4", 0.7),
-    ("panda_link4", 0.4),
-    ("panda_link5", 0.3),
-    ("panda_link5", 0.5),
-    ("panda_link6", 0.3),
-    ("panda_link6", 0.6),
-    ("panda_link7", 0.3),
-    ("panda_link7", 0.9),
-]
+CASES = TABLE_CASES
 EVIDENCE = {"velocity": ("velocity",), "torque": ("torque", "support"), "both": ("velocity", "torque", "support")}
 
 
