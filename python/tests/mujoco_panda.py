@@ -120,10 +120,13 @@ class PandaScene:
         approach: tuple[float, float],
         push: float,
         retract: float | None,
+        slide: bool = False,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Joint references: the targets' points (link frame) fixed, except
         along their world normals during the approach (``push`` m in) and
-        the retraction; the rest of the motion in the points' null space."""
+        the retraction; the rest of the motion in the points' null space.
+        With ``slide``, after the approach only the normal velocity is
+        held (zero): the link slides and rolls over the obstacle."""
         steps = int(round(duration / DT))
         m = self.model
         q = q0.copy()
@@ -142,8 +145,12 @@ class PandaScene:
                     speed = push / (approach[1] - approach[0])
                 elif retract is not None and retract <= t < retract + 0.1:
                     speed = -2 * push / 0.1
-                rows.append(J)
-                rhs.append(speed * n_w)
+                if slide and t >= approach[1] and speed == 0.0:
+                    rows.append(n_w[None, :] @ J)
+                    rhs.append(np.zeros(1))
+                else:
+                    rows.append(J)
+                    rhs.append(speed * n_w)
             A = np.vstack(rows)
             b = np.concatenate(rhs)
             pinv = np.linalg.pinv(A)
@@ -166,6 +173,7 @@ class PandaScene:
         push: float,
         radius: float,
         retract: float | None,
+        slide: bool = False,
     ) -> tuple[list[Obstacle], np.ndarray, np.ndarray]:
         """The obstacles (``gap`` off each target point along its normal
         at ``q0``) and the joint references of :meth:`reference`."""
@@ -175,7 +183,7 @@ class PandaScene:
             h = self.model.link_pose(link, q0)
             p, n_w = h[:3, :3] @ c + h[:3, 3], h[:3, :3] @ n_link
             obstacles.append(Obstacle(p + n_w * (radius + gap), radius))
-        q_ref, qd_ref = self.reference(targets, q0, rng, duration, (0.3, 0.5), gap + push, retract)
+        q_ref, qd_ref = self.reference(targets, q0, rng, duration, (0.3, 0.5), gap + push, retract, slide)
         return obstacles, q_ref, qd_ref
 
     def simulate(
@@ -189,8 +197,9 @@ class PandaScene:
         push: float = 0.012,
         radius: float = 0.03,
         retract: float | None = 2.4,
+        slide: bool = False,
     ) -> Run:
-        obstacles, Q_ref, QD_ref = self.plan(targets, q0, seed, duration, gap, push, radius, retract)
+        obstacles, Q_ref, QD_ref = self.plan(targets, q0, seed, duration, gap, push, radius, retract, slide)
         return self._simulate(targets, obstacles, q0, Q_ref, QD_ref)
 
     def _simulate(
@@ -270,6 +279,48 @@ def noisy(run: Run, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     qd = run.qd + rng.normal(size=run.qd.shape) * 1e-3
     tau = run.tau + rng.normal(size=run.tau.shape) * 0.01 * np.abs(run.tau).max(axis=0)
     return q, qd, tau
+
+
+def stepwise_metrics(model: vc.RobotModel, run: Run, out: dict, after: float = 0.15) -> dict:
+    """Over the steps of sustained contact on one link at a time (from
+    ``after`` s past the impact; the link may change as the contact slides
+    from one to the next), against that step's link and point: the share
+    on the right link, the point errors there, the share not detected (and
+    the largest force among those), the ambiguous share of the detected,
+    and the share reported and not flagged ambiguous yet wrong (other
+    link, or over 2 cm)."""
+    truth = np.array([lk != "" for lk in run.link])
+    onset = int(np.argmax(truth))
+    single = [
+        k
+        for k in range(len(run.link))
+        if truth[k] and "+" not in run.link[k] and k > onset + after / DT and not np.isnan(run.point[k, 0, 0])
+    ]
+    rows = np.array([np.where(out["step"] == k)[0][0] for k in single])
+    names = out["link"][rows]
+    pairs = {(n, run.link[k]) for n, k in zip(names, single) if n}
+    bodies = {p: same_body(model, *p) for p in pairs}
+    right = np.array([bool(n) and bodies[n, run.link[k]] for n, k in zip(names, single)])
+    truth_w = np.array([model.link_pose(run.link[k], run.q[k]) @ np.r_[run.point[k, 0], 1.0] for k in single])[:, :3]
+    err = np.linalg.norm(out["point_world"][rows] - truth_w, axis=1)
+    # A "lost" row reports the end of a contact, not where it is.
+    found = (names != "") & (out["flag"][rows] != "lost")
+    sure = found & (out["flag"][rows] != "ambiguous")
+    wrong = ~right | (err > 0.02)
+    force = np.linalg.norm(run.force[single, 0], axis=1)
+    return {
+        "steps": len(single),
+        "links": sorted({run.link[k] for k in single}),
+        "right": right.mean(),
+        "median": float(np.median(err[right])) if right.any() else np.nan,
+        "p95": float(np.percentile(err[right], 95)) if right.any() else np.nan,
+        "ambiguous": 1 - sure[found].mean(),
+        # Not detected (no contact reported), and the largest force then.
+        "missed": 1 - found.mean(),
+        "missed_force": float(force[~found].max()) if (~found).any() else 0.0,
+        "sure_wrong": (sure & wrong).mean(),
+        "sure_wrong_steps": [k for k, b in zip(single, sure & wrong) if b],
+    }
 
 
 def same_body(model: vc.RobotModel, a: str, b: str) -> bool:

@@ -9,7 +9,8 @@ each step's motor torque is a joint PD on the reference plus PyBullet's
 own inverse dynamics for gravity, and that torque is what the log holds
 (no joint damping or link damping is left on, so the motor torque and the
 contact are all that act besides gravity). PyBullet's contact points are
-the truth."""
+the truth, in the frame of the link they are on (``Run.point`` is NaN at a
+step where one obstacle touches two links)."""
 
 from __future__ import annotations
 
@@ -108,6 +109,7 @@ class BulletPandaScene(PandaScene):
             pb.stepSimulation(physicsClientId=client)
             touched = []
             for slot, ob in enumerate(bodies):
+                found: list[tuple[str, np.ndarray, np.ndarray]] = []
                 for cp in pb.getContactPoints(robot, ob, physicsClientId=client):
                     if cp[9] <= 0.0:
                         # Within the collision margin but not pushing.
@@ -124,18 +126,14 @@ class BulletPandaScene(PandaScene):
                     else:
                         x, quat = np.zeros(3), (0, 0, 0, 1)
                     R = np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)
-                    pt = R.T @ (pos - x)
+                    found.append((link, R.T @ (pos - x), f))
                     touched.append(link)
-                    if link != targets[slot][0]:
-                        # Another link on the same obstacle: a second
-                        # contact, named in the step's links, not averaged
-                        # into the target's point (another frame).
-                        continue
-                    if np.isnan(P[k, slot, 0]):
-                        P[k, slot], F[k, slot] = pt, f
-                    else:
-                        P[k, slot] = 0.5 * (P[k, slot] + pt)
-                        F[k, slot] += f
+                # The obstacle's point in its link's frame (the contact may
+                # slide onto another link), the mean of the pair's points,
+                # their summed force; none when it touches two links at once.
+                if found and len({lk for lk, _, _ in found}) == 1:
+                    P[k, slot] = np.mean([pt for _, pt, _ in found], axis=0)
+                    F[k, slot] = np.sum([f for _, _, f in found], axis=0)
             links.append("+".join(sorted(set(touched))))
         return Run(t, Q, QD, TAU, links, P, F, [tl[0] for tl in targets], np.zeros((steps, m.nv)))
 

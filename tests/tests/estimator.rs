@@ -416,7 +416,7 @@ fn a_contact_that_jumps_far_is_found_again() {
         }
     }
     // Sliding alone (0.5 m/s over 10 cm) found it after 130 ms, and the
-    // estimate settled after 315 ms; readmission does it in 82 and 94.
+    // estimate settled after 315 ms; readmission does it in 57 and 76.
     let found = found.expect("the new place is found");
     assert!(found <= 100, "found {found} ms after the jump");
     assert!(unsettled <= 150, "settled {unsettled} ms after the jump");

@@ -37,11 +37,6 @@ const ALTERNATIVE_RANGE: f64 = 12.0;
 /// this often (s), so a contact that moves far is found again.
 const REFRESH_TIME: f64 = 0.2;
 
-/// A hypothesis readmitted to the active set starts this many nats below
-/// the best: inside the active gap by 1.5 nats (some steps of worse
-/// evidence before it drops out again), outside the alternatives' range.
-const READMIT_GAP: f64 = 0.5 * (ACTIVE_GAP + ALTERNATIVE_RANGE);
-
 /// Which links may be touched, where, and how hard, one control tick at a
 /// time (see the [module docs](super)).
 #[derive(Clone, Debug)]
@@ -622,15 +617,18 @@ impl ContactEstimator {
         }
         // The refresh slice, in local indices: [r0, r1) and [0, r2). A
         // hypothesis outside the active set is readmitted when its step
-        // log-likelihood reaches the best candidate's (the contact may
-        // have moved there), at READMIT_GAP below the best: its odds stay
-        // under e^-13, so it changes no estimate until its own evidence
-        // lifts it, while forgetting alone would take the memory's time
-        // constant to bring it back. The cheap bounds come first: the
-        // link's, then the sample's velocity term with the torque's bound.
+        // log-likelihood reaches the best candidate's: the contact may have
+        // moved there (slid across a joint onto the next link, or jumped).
+        // Its history is unknown (it was not scored), so it comes back as
+        // a rival, ln(ambiguity_ratio) below the best: the estimate is
+        // ambiguous until the evidence tells them apart, and forgetting
+        // alone would have taken the memory's time constant to bring it
+        // back. The cheap bounds come first: the link's, then the sample's
+        // velocity term with the torque's bound.
         let (r0, r1) = (slot.cursor.min(ns), (slot.cursor + refresh_len).min(ns));
         let r2 = (slot.cursor + refresh_len).saturating_sub(ns);
         let (top, ll_ref) = best;
+        let readmit_gap = opts.ambiguity_ratio.ln();
         for (i, k) in slot.links.clone().enumerate() {
             let (a, b) = (self.starts[k], self.starts[k + 1]);
             let ev = self.ws.evidence[i];
@@ -651,7 +649,7 @@ impl ContactEstimator {
                     let ll = ev.ll(fit, mu, &mix, c, n);
                     if ll >= ll_ref {
                         let v = slot.value(i, li) + w * (ll - ev.ll_floor(&mix));
-                        slot.set(i, li, v.max(top - READMIT_GAP));
+                        slot.set(i, li, v.max(top - readmit_gap));
                         slot.add_candidate(i, li);
                     }
                 }
