@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pybullet as pb
-from mujoco_panda import ARM, DT, GAINS, Q0, Obstacle, PandaScene, Run
+from mujoco_panda import ARM, DT, GAINS, Obstacle, PandaScene, Run
 
 
 def _urdf_for_pybullet(erd: Path) -> str:
@@ -137,5 +137,3 @@ class BulletPandaScene(PandaScene):
             links.append("+".join(sorted(set(touched))))
         return Run(t, Q, QD, TAU, links, P, F, [tl[0] for tl in targets], np.zeros((steps, m.nv)))
 
-
-__all__ = ["BulletPandaScene", "Q0"]

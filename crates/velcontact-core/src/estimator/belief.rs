@@ -42,8 +42,8 @@ pub(super) struct Belief {
     /// Per covered link.
     scale: Vec<f64>,
     offset: Vec<f64>,
-    /// `1 / scale`, so that setting a value multiplies (a division per
-    /// scored sample was a tenth of a step).
+    /// `1 / scale`, so that setting a scored sample's value multiplies
+    /// rather than divides (it is on the hot path).
     inv_scale: Vec<f64>,
     /// Per covered link: the samples whose log-weight is known to be
     /// within reach of the best (scored at the next step), local indices.

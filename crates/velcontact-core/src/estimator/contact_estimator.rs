@@ -599,13 +599,14 @@ impl ContactEstimator {
             };
             self.ws.evidence[i] = ev;
             let fit = &self.ws.fits[k];
-            slot.forget(i, decay, w * ev.ll_floor(&mix));
+            let ll_floor = ev.ll_floor(&mix);
+            slot.forget(i, decay, w * ll_floor);
             for idx in 0..slot.cand[i].len() {
                 let li = slot.cand[i][idx] as usize;
                 let (c, n) = (&self.points[base + li], &self.normals[base + li]);
                 let ll = ev.ll(fit, mu, &mix, c, n);
                 // The stored value is the lazy one: decay old + w ll_floor.
-                let mut v = slot.value(i, li) + w * (ll - ev.ll_floor(&mix));
+                let mut v = slot.value(i, li) + w * (ll - ll_floor);
                 if approach {
                     v += ev.approach_ll(&mix, c, n);
                 }
@@ -635,6 +636,7 @@ impl ContactEstimator {
             if !every && ev.ll_max(&mix) >= ll_ref {
                 let fit = &self.ws.fits[k];
                 let z2_limit = ev.z2_limit(&mix, ll_ref);
+                let ll_floor = ev.ll_floor(&mix);
                 let range = a - base..b - base;
                 let refresh =
                     (r0.max(range.start)..r1.min(range.end)).chain(range.start..r2.min(range.end));
@@ -648,7 +650,7 @@ impl ContactEstimator {
                     }
                     let ll = ev.ll(fit, mu, &mix, c, n);
                     if ll >= ll_ref {
-                        let v = slot.value(i, li) + w * (ll - ev.ll_floor(&mix));
+                        let v = slot.value(i, li) + w * (ll - ll_floor);
                         slot.set(i, li, v.max(top - readmit_gap));
                         slot.add_candidate(i, li);
                     }
@@ -822,18 +824,14 @@ impl ContactEstimator {
 }
 
 /// The sliding prior's cost (nats) of one hop on `surface`: `ln 2` per
-/// reference spacing travelled, the reference being the spacing of the
-/// default sampling (`sqrt(face area / 2000)`), so the prior is per metre,
-/// scaled to the link's size: a finer or coarser sampling of the same link
-/// leaves the posterior's width, and the flags read from it, as they are
-/// (at a fixed `ln 2` per hop, link 6 of the Panda in MuJoCo read 1%
-/// ambiguous at 4 mm and 73% at 10 mm). A per-metre prior the same on
-/// every link was tried: at 6 mm it read a link-4 ridge as sure and
-/// wrong, at 10 mm it flagged well-localized link-7 contacts ambiguous.
-/// Surfaces of bare samples (no areas) keep `ln 2` per hop.
+/// spacing of the link's default sampling travelled, so the prior is per
+/// metre, scaled to the link's size, and a finer or coarser sampling of the
+/// same link leaves the posterior's width, and the flags read from it, as
+/// they are (docs/ESTIMATOR.md, "The sample spacing"). Surfaces of bare
+/// samples (no areas) keep `ln 2` per hop.
 fn slide_cost(surface: &Surface) -> f64 {
     let area: f64 = surface.weights()[..surface.num_faces()].iter().sum();
-    let reference = (area / 2000.0).sqrt();
+    let reference = SamplingOptions::default().resolve_spacing(area);
     if reference > 0.0 && reference.is_finite() {
         std::f64::consts::LN_2 * surface.spacing() / reference
     } else {

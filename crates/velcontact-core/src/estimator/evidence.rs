@@ -156,9 +156,7 @@ impl TorqueFit {
         let v = v.max(gain(cs));
         ((self.t2 - v).max(0.0), force(cs))
     }
-}
 
-impl TorqueFit {
     /// `P = E G E^T` with `E = [I, -C]`, `C = hat(c)`: with `G`'s blocks
     /// `[A, B; B^T, D]`, `P = A + M + M^T + S`, where row `r` of `M = B C`
     /// is `B_r x c` and `S_ij = (e_i x c)^T D (e_j x c)` (symmetric), term
@@ -197,22 +195,8 @@ impl TorqueFit {
         let s01 = -cz * du1.y + cy * du1.z;
         let s02 = -cz * du2.y + cy * du2.z;
         let s12 = cz * du2.x - cx * du2.z;
-        let mut p = Matrix3::zeros();
-        for i in 0..3 {
-            for j in 0..3 {
-                p[(i, j)] = g[(i, j)] + m[(i, j)] + m[(j, i)];
-            }
-        }
-        p[(0, 0)] += s00;
-        p[(1, 1)] += s11;
-        p[(2, 2)] += s22;
-        p[(0, 1)] += s01;
-        p[(1, 0)] += s01;
-        p[(0, 2)] += s02;
-        p[(2, 0)] += s02;
-        p[(1, 2)] += s12;
-        p[(2, 1)] += s12;
-        p
+        let s = Matrix3::new(s00, s01, s02, s01, s11, s12, s02, s12, s22);
+        g.fixed_view::<3, 3>(0, 0) + m + m.transpose() + s
     }
 }
 
@@ -226,9 +210,8 @@ fn solve_spd(p: &Matrix3<f64>, b: &Vector3<f64>) -> Vector3<f64> {
         return Vector3::zeros();
     }
     let reg = 1e-9 * tr;
-    let (p00, p11, p22) = (p[(0, 0)] + reg, p[(1, 1)] + reg, p[(2, 2)] + reg);
+    let (d0, p11, p22) = (p[(0, 0)] + reg, p[(1, 1)] + reg, p[(2, 2)] + reg);
     let (p10, p20, p21) = (p[(1, 0)], p[(2, 0)], p[(2, 1)]);
-    let d0 = p00;
     if d0 <= 0.0 {
         return Vector3::zeros();
     }
@@ -452,10 +435,7 @@ impl LinkEvidence {
         if !self.velocity {
             return f64::INFINITY;
         }
-        let mut rest = y - self.shared;
-        if self.torque {
-            rest -= self.torque_max;
-        }
+        let rest = y - self.with_terms(self.torque_max, 0.0);
         // ln_peak - z^2 / 2 >= inverse(rest), with a margin for rounding
         // (the bound only skips work, the exact test follows).
         let x = mix.velocity.inverse(rest);
@@ -464,25 +444,25 @@ impl LinkEvidence {
 
     /// An upper bound of [`LinkEvidence::ll`] over the link.
     pub(super) fn ll_max(&self, mix: &Mixtures) -> f64 {
-        let mut ll = self.shared;
-        if self.torque {
-            ll += self.torque_max;
-        }
-        if self.velocity {
-            ll += mix.velocity.ln(self.ln_peak);
-        }
-        ll
+        self.with_terms(self.torque_max, mix.velocity.ln(self.ln_peak))
     }
 
     /// The lowest [`LinkEvidence::ll`] can be: what a sample that is not
     /// scored is given.
     pub(super) fn ll_floor(&self, mix: &Mixtures) -> f64 {
+        self.with_terms(mix.torque.floor(), mix.velocity.floor())
+    }
+
+    /// The shared term plus the given torque and velocity terms, each
+    /// where it is scored.
+    #[inline]
+    fn with_terms(&self, torque: f64, velocity: f64) -> f64 {
         let mut ll = self.shared;
         if self.torque {
-            ll += mix.torque.floor();
+            ll += torque;
         }
         if self.velocity {
-            ll += mix.velocity.floor();
+            ll += velocity;
         }
         ll
     }
