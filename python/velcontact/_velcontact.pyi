@@ -442,7 +442,8 @@ class ContactEstimator:
     ``release_time``, ``torque_relative``, ``velocity_noise``,
     ``velocity_floor``, ``lookback``, ``settle_time``, ``correlation_time``,
     ``memory``, ``max_slide_speed``, ``outlier``, ``ambiguity_ratio``,
-    ``ambiguity_distance``, ``ambiguity_std``, ``max_unexplained``)."""
+    ``ambiguity_distance``, ``ambiguity_std``, ``max_unexplained``,
+    ``max_contacts``)."""
 
     def __new__(
         cls,

@@ -21,7 +21,7 @@ use crate::state;
 const OPTION_NAMES: &str = "spacing, evidence, observer_gain, calibration_time, threshold_sigma, \
     effort_thresholds, torque_floor, release_fraction, release_time, torque_relative, \
     velocity_noise, velocity_floor, lookback, settle_time, correlation_time, memory, \
-    max_slide_speed, outlier, ambiguity_ratio, ambiguity_distance, ambiguity_std or max_unexplained";
+    max_slide_speed, outlier, ambiguity_ratio, ambiguity_distance, ambiguity_std, max_unexplained or max_contacts";
 
 /// One contact at one step.
 #[pyclass(module = "velcontact", frozen)]
@@ -226,6 +226,7 @@ impl ContactEstimator {
                     "ambiguity_distance" => o.ambiguity_distance = v.extract()?,
                     "ambiguity_std" => o.ambiguity_std = v.extract()?,
                     "max_unexplained" => o.max_unexplained = v.extract()?,
+                    "max_contacts" => o.max_contacts = v.extract()?,
                     other => {
                         return Err(invalid("options", OPTION_NAMES, format!("'{other}'")));
                     }

@@ -67,13 +67,21 @@ pub(super) struct Belief {
     pub top: f64,
     /// Start of the slice of inactive hypotheses scored at the next step.
     pub cursor: usize,
-    /// Share of the external torque the estimate leaves unexplained,
-    /// averaged over the memory.
-    pub misfit: f64,
     pub last: Option<ContactEstimate>,
-    /// The torque the slot's last estimate explains, `J_c^T f` (nv), which
-    /// the other slots' torque fits subtract.
+    /// The best hypothesis of the step (estimator link index, global
+    /// sample index): the point whose force the other slots' torque fits
+    /// leave free.
+    pub best: Option<(usize, usize)>,
+    /// Whether the step's estimate is ambiguous by its posterior alone
+    /// (a rival mode, a ridge), before the joint torque fit.
+    pub ambiguous: bool,
+    /// The torque the slot's last estimate explains, `J_c^T f` (nv, N m),
+    /// in the joint fit of every active slot.
     pub explained: Vec<f64>,
+    /// Since when that torque has been within the detection's release
+    /// band (a robot-level slot beside another closes after
+    /// `release_time` of it).
+    pub quiet_since: Option<f64>,
 }
 
 impl Belief {
@@ -111,9 +119,11 @@ impl Belief {
             approach_pending: false,
             top: 0.0,
             cursor: 0,
-            misfit: 0.0,
             last: None,
+            best: None,
+            ambiguous: false,
             explained: vec![0.0; nv],
+            quiet_since: None,
         }
     }
 

@@ -33,6 +33,14 @@ const ACTIVE_GAP: f64 = 15.0;
 /// e^-12) are not reported as alternatives.
 const ALTERNATIVE_RANGE: f64 = 12.0;
 
+/// At most this many passes of the joint force fit of several contacts,
+/// which stops earlier when no force moves by more than
+/// [`JOINT_TOLERANCE`] of the largest.
+const JOINT_PASSES: usize = 50;
+
+/// The joint force fit's relative tolerance.
+const JOINT_TOLERANCE: f64 = 1e-6;
+
 /// Every hypothesis outside the active set is looked at again at least
 /// this often (s), so a contact that moves far is found again.
 const REFRESH_TIME: f64 = 0.2;
@@ -61,8 +69,17 @@ pub struct ContactEstimator {
     observer: Option<MomentumObserver>,
     detector: Detector,
     ws: Workspace,
-    /// Slot 0: the robot-level contact; slot `1 + k`: link `k`'s own flag.
+    /// Slots `0..pool`: the robot-level contacts (one or more, see
+    /// [`EstimatorOptions::max_contacts`]); slot `pool + k`: link `k`'s
+    /// own flag.
     slots: Vec<Belief>,
+    pool: usize,
+    /// The share of the external torque the active slots' joint fit
+    /// leaves unexplained, averaged over the memory (0 when contact
+    /// begins).
+    misfit: f64,
+    /// When the last robot-level contact beside another was opened.
+    last_open: f64,
     out: Vec<ContactEstimate>,
     last_t: Option<f64>,
 }
@@ -76,8 +93,21 @@ struct Workspace {
     poses: Vec<nalgebra::Isometry3<f64>>,
     /// The observer's residual less its calibrated offset (N m).
     residual: Vec<f64>,
-    /// A slot's target torque (the residual less the other slots' share).
-    target: Vec<f64>,
+    /// Per joint, `1 / sigma_j`: the whitening of torques and Jacobian
+    /// columns (noise floor and model error together).
+    scale: Vec<f64>,
+    /// The whitened residual, and a slot's: less the other slots' share.
+    tw: Vec<f64>,
+    ptw: Vec<f64>,
+    /// The joint fit: per reported contact, its whitened point-force
+    /// columns (`nv` each), its link's Gram matrix, force and residual.
+    cols: Vec<Vector3<f64>>,
+    gram: Vec<Matrix6<f64>>,
+    forces: Vec<Vector3<f64>>,
+    /// The torque the joint fit leaves (N m).
+    left: Vec<f64>,
+    /// The step's estimates from active slots: (slot, index in `out`).
+    reported: Vec<(usize, usize)>,
     fits: Vec<TorqueFit>,
     /// Whitened squared torque beyond each link's support.
     beyond: Vec<f64>,
@@ -204,7 +234,10 @@ impl ContactEstimator {
         };
         let nl = ids.len();
         let total = points.len();
-        let mut slots = vec![Belief::new(0..nl, 0..total, starts.clone(), nv)];
+        let pool = opts.max_contacts;
+        let mut slots: Vec<Belief> = (0..pool)
+            .map(|_| Belief::new(0..nl, 0..total, starts.clone(), nv))
+            .collect();
         for k in 0..nl {
             let n = starts[k + 1] - starts[k];
             slots.push(Belief::new(
@@ -220,14 +253,21 @@ impl ContactEstimator {
             vmax: vec![0.0; nl],
             poses: vec![nalgebra::Isometry3::identity(); nl],
             residual: vec![0.0; nv],
-            target: vec![0.0; nv],
+            scale: vec![1.0; nv],
+            tw: vec![0.0; nv],
+            ptw: vec![0.0; nv],
+            cols: vec![Vector3::zeros(); (pool + nl) * nv],
+            gram: vec![Matrix6::zeros(); pool + nl],
+            forces: vec![Vector3::zeros(); pool + nl],
+            left: vec![0.0; nv],
+            reported: Vec::with_capacity(pool + nl),
             fits: vec![TorqueFit::default(); nl],
             beyond: vec![0.0; nl],
             wrench_floor: vec![0.0; nl],
             evidence: vec![LinkEvidence::default(); nl],
             hist_t: Default::default(),
             hist_v: Default::default(),
-            flags: vec![false; nl + 1],
+            flags: vec![false; nl + pool],
         };
         Ok(Self {
             detector: Detector::new(nv, &opts)?,
@@ -245,7 +285,10 @@ impl ContactEstimator {
             observer,
             ws,
             slots,
-            out: Vec::with_capacity(nl + 1),
+            pool,
+            misfit: 0.0,
+            last_open: f64::NEG_INFINITY,
+            out: Vec::with_capacity(nl + pool),
             last_t: None,
         })
     }
@@ -301,8 +344,13 @@ impl ContactEstimator {
         for s in &mut self.slots {
             s.active = false;
             s.last = None;
+            s.best = None;
+            s.quiet_since = None;
             s.explained.fill(0.0);
         }
+        self.misfit = 0.0;
+        self.last_open = f64::NEG_INFINITY;
+        self.ws.left.fill(0.0);
         self.ws.hist_t.clear();
         self.ws.hist_v.clear();
         self.out.clear();
@@ -337,13 +385,19 @@ impl ContactEstimator {
             have_tau.then_some(&self.ws.residual[..]),
             robot_flag,
         )?;
-        self.ws.flags[0] = on && !(per_link && self.opts.detect == Detection::Flags);
+        let robot = on && !(per_link && self.opts.detect == Detection::Flags);
+        self.pool_flags(robot, input.t, have_tau);
+        let pool = self.pool;
         for k in 0..nl {
-            self.ws.flags[1 + k] = per_link
+            self.ws.flags[pool + k] = per_link
                 && self.opts.detect == Detection::Flags
                 && input.in_contact.is_some_and(|f| f[k]);
         }
         self.out.clear();
+        self.ws.reported.clear();
+        if have_tau {
+            self.whiten();
+        }
         let w = (dt / self.opts.correlation_time).min(1.0);
         for s in 0..self.slots.len() {
             let active = self.ws.flags[s];
@@ -351,6 +405,8 @@ impl ContactEstimator {
                 let slot = &mut self.slots[s];
                 if slot.active {
                     slot.active = false;
+                    slot.best = None;
+                    slot.quiet_since = None;
                     slot.explained.fill(0.0);
                     if let Some(mut last) = slot.last.take() {
                         last.flag = EstimateFlag::Lost;
@@ -363,12 +419,13 @@ impl ContactEstimator {
                 self.start(s, input.t);
             }
             self.update(s, input.t, dt, w, have_tau);
-            let est = self.summarize(s, have_tau, dt);
+            let est = self.summarize(s);
             let slot = &mut self.slots[s];
             slot.prune(slot.top - ACTIVE_GAP);
-            slot.last = Some(est);
+            self.ws.reported.push((s, self.out.len()));
             self.out.push(est);
         }
+        self.joint_fit(have_tau, dt);
         self.remember(input.t);
         self.last_t = Some(input.t);
         Ok(&self.out)
@@ -471,16 +528,25 @@ impl ContactEstimator {
     }
 
     fn start(&mut self, s: usize, t: f64) {
+        // A contact that opens beside others (a second robot-level one
+        // found from the torque the first leaves) began at an unknown
+        // time: it has no approach to test, and the torque's misfit so far
+        // still counts.
+        let alone = !self.slots.iter().any(|o| o.active && o.onset < t);
+        if alone {
+            self.misfit = 0.0;
+        }
         let slot = &mut self.slots[s];
         slot.active = true;
         slot.onset = t;
         slot.last = None;
+        slot.best = None;
+        slot.quiet_since = None;
         slot.clear();
         slot.top = 0.0;
         slot.cursor = 0;
-        slot.misfit = 0.0;
         slot.reach.fill(0.0);
-        slot.approach_pending = self.opts.evidence.velocity && !self.ws.hist_t.is_empty();
+        slot.approach_pending = alone && self.opts.evidence.velocity && !self.ws.hist_t.is_empty();
         for (i, k) in slot.links.clone().enumerate() {
             // The oldest twists kept (link k's is the k-th): the step at or
             // before t - lookback.
@@ -490,44 +556,44 @@ impl ContactEstimator {
 
     /// Adds the step's evidence to slot `s` and lets its contact slide.
     fn update(&mut self, s: usize, t: f64, dt: f64, w: f64, have_tau: bool) {
-        let opts = &self.opts;
         let nv = self.model.nv();
+        let opts = &self.opts;
         let use_tau = have_tau && (opts.evidence.torque || opts.evidence.support);
         if use_tau {
-            // The slot's torque: the residual less the other slots' share.
-            self.ws.target.copy_from_slice(&self.ws.residual);
+            // The slot's torque: the residual less what the other active
+            // slots' contacts explain in the last joint fit (each force
+            // in its cone, so a contact the others misplace cannot take
+            // a pulling force's share).
+            let ws = &mut self.ws;
+            ws.ptw.copy_from_slice(&ws.tw);
             for (o, other) in self.slots.iter().enumerate() {
                 if o != s && other.active {
                     for j in 0..nv {
-                        self.ws.target[j] -= other.explained[j];
+                        ws.ptw[j] -= other.explained[j] * ws.scale[j];
                     }
                 }
             }
-            let norm = self.ws.target.iter().map(|x| x * x).sum::<f64>().sqrt();
-            let rel = opts.torque_relative * norm / (nv.max(1) as f64).sqrt();
-            let sigma = &self.detector.sigma;
             for k in self.slots[s].links.clone() {
                 let (mut sv, mut g) = (Vector6::zeros(), Matrix6::zeros());
                 let (mut t2, mut beyond) = (0.0, 0.0);
-                let jac = &self.ws.jac[k];
+                let jac = &ws.jac[k];
                 for j in 0..nv {
-                    let sj = sigma[j].hypot(rel);
-                    let tw = self.ws.target[j] / sj;
+                    let tw = ws.ptw[j];
                     if !self.support[k * nv + j] {
                         beyond += tw * tw;
                         continue;
                     }
                     t2 += tw * tw;
-                    let col: Vector6<f64> = jac.column(j) / sj;
+                    let col: Vector6<f64> = jac.column(j) * ws.scale[j];
                     sv += col * tw;
                     g += col * col.transpose();
                 }
-                self.ws.fits[k] = TorqueFit { s: sv, g, t2 };
-                self.ws.beyond[k] = beyond;
+                ws.fits[k] = TorqueFit { s: sv, g, t2 };
+                ws.beyond[k] = beyond;
                 // The best any wrench on the link can do, a lower bound on
                 // every point force's residual: t2 - s^T G^-1 s.
                 let reg = g + Matrix6::identity() * (1e-9 * g.trace().max(1e-300));
-                self.ws.wrench_floor[k] = reg
+                ws.wrench_floor[k] = reg
                     .cholesky()
                     .map_or(0.0, |c| (t2 - sv.dot(&c.solve(&sv))).max(0.0));
             }
@@ -669,9 +735,10 @@ impl ContactEstimator {
         slot.cursor = (slot.cursor + refresh_len) % ns.max(1);
     }
 
-    /// The slot's estimate: the best hypothesis, its spread, force, and
-    /// the best hypotheses elsewhere.
-    fn summarize(&mut self, s: usize, have_tau: bool, dt: f64) -> ContactEstimate {
+    /// The slot's estimate: the best hypothesis, its spread, and the best
+    /// hypotheses elsewhere; its force and flag are the joint fit's
+    /// ([`ContactEstimator::joint_fit`]).
+    fn summarize(&mut self, s: usize) -> ContactEstimate {
         let slot = &self.slots[s];
         let base = slot.samples.start;
         // The best sample: a candidate (a hypothesis outside the active
@@ -771,42 +838,9 @@ impl ContactEstimator {
             });
         }
         let normal = self.normals[gb];
-        let force = if have_tau && self.opts.evidence.torque {
-            let (r2, f) = self.ws.fits[kb].fit(&pb, &normal, self.opts.friction);
-            // One contact there does not explain the torques (another
-            // contact, or a model that is wrong): no place is sure.
-            ambiguous |= r2 + self.ws.beyond[kb] > TORQUE_SKIP;
-            // The torque this contact explains, for the other slots.
-            let nv = self.model.nv();
-            let jac = &self.ws.jac[kb];
-            let slot = &mut self.slots[s];
-            let (mut left, mut total) = (0.0, 0.0);
-            for j in 0..nv {
-                let c = jac.column(j);
-                let v = Vector3::new(c[0], c[1], c[2]);
-                let wv = Vector3::new(c[3], c[4], c[5]);
-                slot.explained[j] = (v + wv.cross(&pb)).dot(&f);
-                let target = self.ws.target[j];
-                left += (target - slot.explained[j]).powi(2);
-                total += target * target;
-            }
-            // The share of the external torque the contact leaves
-            // unexplained, averaged over the memory: a second contact
-            // leaves a quarter to three quarters of it, a single one a
-            // few percent (the Panda in MuJoCo).
-            let fraction = if total > 0.0 {
-                (left / total).sqrt().min(1.0)
-            } else {
-                0.0
-            };
-            let a = (-dt / self.opts.memory).exp();
-            slot.misfit = a * slot.misfit + (1.0 - a) * fraction;
-            ambiguous |= slot.misfit > self.opts.max_unexplained;
-            Some(rot * f)
-        } else {
-            None
-        };
-        let slot = &self.slots[s];
+        let slot = &mut self.slots[s];
+        slot.best = Some((kb, gb));
+        slot.ambiguous = ambiguous;
         ContactEstimate {
             link: self.links[kb],
             point: mean,
@@ -815,10 +849,225 @@ impl ContactEstimator {
             normal_world: rot * normal,
             covariance: cov,
             std,
-            force,
-            flag: slot.flag(ambiguous),
+            force: None,
+            flag: EstimateFlag::Ambiguous,
             probability: 1.0 / z,
             alternatives,
+        }
+    }
+
+    /// `1 / sigma_j` per joint and the whitened residual: each joint's
+    /// calibrated noise combined with the model's error, a fraction of
+    /// the external torque's size.
+    fn whiten(&mut self) {
+        let nv = self.model.nv();
+        let ws = &mut self.ws;
+        let norm = ws.residual.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let rel = self.opts.torque_relative * norm / (nv.max(1) as f64).sqrt();
+        for j in 0..nv {
+            ws.scale[j] = 1.0 / self.detector.sigma[j].hypot(rel);
+            ws.tw[j] = ws.residual[j] * ws.scale[j];
+        }
+    }
+
+    /// Which robot-level slots are active this step. The first opens with
+    /// the detection; another opens when those active have settled, leave
+    /// more than `max_unexplained` of the torque unexplained (averaged
+    /// over the memory) and what they leave exceeds some joint's detection
+    /// threshold; one beside another closes when the torque it explains
+    /// has stayed within the release band for `release_time`. All close
+    /// with the detection.
+    fn pool_flags(&mut self, robot: bool, t: f64, have_tau: bool) {
+        let pool = self.pool;
+        if !robot {
+            self.ws.flags[..pool].fill(false);
+            return;
+        }
+        let mut count = 0;
+        for s in 0..pool {
+            self.ws.flags[s] = self.slots[s].active;
+            count += usize::from(self.slots[s].active);
+        }
+        if count == 0 {
+            self.ws.flags[0] = true;
+            return;
+        }
+        let th = self.detector.thresholds();
+        let floor = self.opts.torque_floor;
+        let release = self.opts.release_fraction;
+        if count >= 2 {
+            for s in 0..pool {
+                let slot = &mut self.slots[s];
+                if !slot.active {
+                    continue;
+                }
+                let quiet = slot
+                    .explained
+                    .iter()
+                    .zip(th)
+                    .all(|(e, h)| e.abs() < release * h.max(floor));
+                if !quiet {
+                    slot.quiet_since = None;
+                    continue;
+                }
+                let since = *slot.quiet_since.get_or_insert(t);
+                if t - since >= self.opts.release_time && count >= 2 {
+                    self.ws.flags[s] = false;
+                    count -= 1;
+                }
+            }
+        }
+        let torque = have_tau && self.opts.evidence.torque;
+        if count < pool && torque && t - self.last_open >= self.opts.memory {
+            let settled = self.slots[..pool]
+                .iter()
+                .filter(|s| s.active)
+                .all(|s| t - s.onset >= self.opts.settle_time);
+            let significant = self
+                .ws
+                .left
+                .iter()
+                .zip(th)
+                .any(|(l, h)| l.abs() > h.max(floor));
+            if settled && significant && self.misfit > self.opts.max_unexplained {
+                if let Some(s) = (0..pool).find(|&s| !self.ws.flags[s]) {
+                    self.ws.flags[s] = true;
+                    self.last_open = t;
+                }
+            }
+        }
+    }
+
+    /// The forces of the step's contacts, fitted jointly (each in its
+    /// friction cone, at its estimate's sample), the torque they leave,
+    /// and each estimate's flag. The fit minimizes the whitened
+    /// `|tau - sum_i J_ci^T f_i|^2`, a convex problem with one cone per
+    /// contact, by block coordinate descent: each force is the cone fit
+    /// against the torque the others leave, in turn, which converges to
+    /// the joint optimum; one contact takes one pass (the single fit).
+    fn joint_fit(&mut self, have_tau: bool, dt: f64) {
+        let m = self.ws.reported.len();
+        let torque = have_tau && self.opts.evidence.torque;
+        let nv = self.model.nv();
+        let mu = self.opts.friction;
+        if torque && m > 0 {
+            let ws = &mut self.ws;
+            for (i, &(s, _)) in ws.reported.iter().enumerate() {
+                let (k, gi) = self.slots[s]
+                    .best
+                    .expect("a reported slot has a best sample");
+                let p = self.points[gi];
+                let jac = &ws.jac[k];
+                let mut g = Matrix6::zeros();
+                for j in 0..nv {
+                    let col: Vector6<f64> = jac.column(j) * ws.scale[j];
+                    g += col * col.transpose();
+                    let v = Vector3::new(col[0], col[1], col[2]);
+                    let wv = Vector3::new(col[3], col[4], col[5]);
+                    ws.cols[i * nv + j] = v + wv.cross(&p);
+                }
+                ws.gram[i] = g;
+                ws.forces[i] = Vector3::zeros();
+            }
+            let passes = if m == 1 { 1 } else { JOINT_PASSES };
+            for _ in 0..passes {
+                let mut change: f64 = 0.0;
+                let mut size: f64 = 0.0;
+                for i in 0..m {
+                    let (s, _) = ws.reported[i];
+                    let (k, gi) = self.slots[s]
+                        .best
+                        .expect("a reported slot has a best sample");
+                    let jac = &ws.jac[k];
+                    let (mut sv, mut t2) = (Vector6::zeros(), 0.0);
+                    for j in 0..nv {
+                        let mut r = ws.tw[j];
+                        for l in (0..m).filter(|&l| l != i) {
+                            r -= ws.cols[l * nv + j].dot(&ws.forces[l]);
+                        }
+                        t2 += r * r;
+                        sv += jac.column(j) * (ws.scale[j] * r);
+                    }
+                    let fit = TorqueFit {
+                        s: sv,
+                        g: ws.gram[i],
+                        t2,
+                    };
+                    let (_, f) = fit.fit_exact(&self.points[gi], &self.normals[gi], mu);
+                    change = change.max((f - ws.forces[i]).norm());
+                    size = size.max(f.norm());
+                    ws.forces[i] = f;
+                }
+                if change <= JOINT_TOLERANCE * size {
+                    break;
+                }
+            }
+            // What the contacts explain, and leave (N m, and whitened).
+            let (mut left2, mut total2, mut r2) = (0.0, 0.0, 0.0);
+            for j in 0..nv {
+                let mut l = ws.residual[j];
+                for (i, &(s, _)) in ws.reported.iter().enumerate() {
+                    let e = ws.cols[i * nv + j].dot(&ws.forces[i]) / ws.scale[j];
+                    self.slots[s].explained[j] = e;
+                    l -= e;
+                }
+                ws.left[j] = l;
+                left2 += l * l;
+                total2 += ws.residual[j] * ws.residual[j];
+                r2 += (l * ws.scale[j]).powi(2);
+            }
+            // The share of the external torque the contacts leave
+            // unexplained, averaged over the memory: a contact missed
+            // leaves a quarter to three quarters of it, the right ones a
+            // few percent (the Panda in MuJoCo).
+            let fraction = if total2 > 0.0 {
+                (left2 / total2).sqrt().min(1.0)
+            } else {
+                0.0
+            };
+            let a = (-dt / self.opts.memory).exp();
+            self.misfit = a * self.misfit + (1.0 - a) * fraction;
+            // The contacts do not explain the torques (another contact, or
+            // a model that is wrong): no place is sure.
+            let unexplained = r2 > TORQUE_SKIP || self.misfit > self.opts.max_unexplained;
+            // Robot-level contacts found from the torque alone (no flag
+            // names their links) are sure only while the torques can
+            // determine them: five unknowns each (a point on the surface,
+            // a force) against the joints they load. Two on a seven-joint
+            // arm are ten against seven, and the velocity constraint,
+            // whose motions must keep both points still, leaves the arm
+            // one degree of freedom: a fit that explains the torque then
+            // says little about where the contacts are.
+            let pool = self.pool;
+            let robot = ws.reported.iter().filter(|&&(s, _)| s < pool).count();
+            let underdetermined = robot >= 2 && {
+                let loaded = (0..nv)
+                    .filter(|&j| {
+                        ws.reported.iter().any(|&(s, _)| {
+                            s < pool
+                                && self.slots[s]
+                                    .best
+                                    .is_some_and(|(k, _)| self.support[k * nv + j])
+                        })
+                    })
+                    .count();
+                5 * robot > loaded
+            };
+            for (i, &(s, oi)) in ws.reported.iter().enumerate() {
+                let (k, _) = self.slots[s]
+                    .best
+                    .expect("a reported slot has a best sample");
+                let slot = &mut self.slots[s];
+                slot.ambiguous |= unexplained || (s < pool && underdetermined);
+                self.out[oi].force = Some(ws.poses[k].rotation * ws.forces[i]);
+            }
+        } else if !have_tau {
+            self.ws.left.fill(0.0);
+        }
+        for &(s, oi) in &self.ws.reported {
+            let slot = &mut self.slots[s];
+            self.out[oi].flag = slot.flag(slot.ambiguous);
+            slot.last = Some(self.out[oi]);
         }
     }
 }

@@ -71,6 +71,12 @@ impl Detector {
         &self.mean
     }
 
+    /// Each joint's detection threshold (N m): calibrated or given, and
+    /// before the calibration ends the given ones or zero.
+    pub(super) fn thresholds(&self) -> &[f64] {
+        &self.thresholds
+    }
+
     /// Whether the calibration is over.
     pub(super) fn calibrated(&self) -> bool {
         self.calibrated

@@ -39,8 +39,34 @@ pub(super) struct TorqueFit {
 
 impl TorqueFit {
     /// The best force at `(c, n)` in the cone of `mu` and its squared
-    /// residual. The force is in the link frame (N).
+    /// residual, except that a fit whose unconstrained optimum leaves the
+    /// cone and already has a residual past `TORQUE_CUT` (where the
+    /// likelihood is at its floor whatever the force) returns that residual
+    /// and no force. The force is in the link frame (N).
     pub(super) fn fit(&self, c: &Vector3<f64>, n: &Vector3<f64>, mu: f64) -> (f64, Vector3<f64>) {
+        self.fit_within(c, n, mu, TORQUE_CUT)
+    }
+
+    /// The best force at `(c, n)` in the cone of `mu` and its squared
+    /// residual, however poor the fit (the forces that are reported, and
+    /// the joint fit of several contacts, need the force itself).
+    pub(super) fn fit_exact(
+        &self,
+        c: &Vector3<f64>,
+        n: &Vector3<f64>,
+        mu: f64,
+    ) -> (f64, Vector3<f64>) {
+        self.fit_within(c, n, mu, f64::INFINITY)
+    }
+
+    #[inline(always)]
+    fn fit_within(
+        &self,
+        c: &Vector3<f64>,
+        n: &Vector3<f64>,
+        mu: f64,
+        cut: f64,
+    ) -> (f64, Vector3<f64>) {
         let sv = Vector3::new(self.s[0], self.s[1], self.s[2]);
         let sw = Vector3::new(self.s[3], self.s[4], self.s[5]);
         let b = sv - c.cross(&sw);
@@ -51,7 +77,7 @@ impl TorqueFit {
             return (resid(&f0).max(0.0), f0);
         }
         let r0 = resid(&f0);
-        if r0 > TORQUE_CUT {
+        if r0 > cut {
             // Far outside the fit either way: the floor of the likelihood.
             return (r0.max(0.0), Vector3::zeros());
         }

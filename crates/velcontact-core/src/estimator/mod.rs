@@ -34,7 +34,13 @@
 //! per link, which opens one contact per flagged link: simultaneous
 //! contacts on different links, each fitting the torque the others leave),
 //! the momentum observer against per-joint bands calibrated on a
-//! contact-free start (fixed base only), or always.
+//! contact-free start (fixed base only), or always. Without per-link flags
+//! a second contact opens when the first leaves too much of the external
+//! torque unexplained ([`EstimatorOptions::max_contacts`]); the contacts'
+//! forces are fitted jointly, each in its cone, and each contact's
+//! hypotheses are scored against the torque the others leave. Contacts
+//! found this way are flagged ambiguous while they are more unknowns (five
+//! each: a point on the surface, a force) than the joints they load.
 //!
 //! Which evidence for which robot: velocities alone localize a contact on
 //! links whose motion during the contact varies (the candidate curves

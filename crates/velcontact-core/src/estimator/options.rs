@@ -152,6 +152,15 @@ pub struct EstimatorOptions {
     /// (90th percentile 4-10%), two contacts read as one leave 27% (75%).
     /// Default 0.15.
     pub max_unexplained: f64,
+    /// How many contacts robot-level detection (a single flag, effort, or
+    /// always) may report at once. A further contact opens when those
+    /// tracked leave more than [`EstimatorOptions::max_unexplained`] of the
+    /// external torque unexplained, averaged over the memory, and what
+    /// they leave exceeds a joint's detection threshold; it closes when
+    /// its own share of the torque stays within the release band for
+    /// [`EstimatorOptions::release_time`]. Needs torques. Per-link flags
+    /// give one contact per flagged link instead. Default 2.
+    pub max_contacts: usize,
 }
 
 impl Default for EstimatorOptions {
@@ -180,6 +189,7 @@ impl Default for EstimatorOptions {
             ambiguity_distance: 0.03,
             ambiguity_std: 0.016,
             max_unexplained: 0.15,
+            max_contacts: 2,
         }
     }
 }
@@ -218,6 +228,13 @@ impl EstimatorOptions {
         pos("ambiguity_distance", self.ambiguity_distance)?;
         pos("ambiguity_std", self.ambiguity_std)?;
         pos("max_unexplained", self.max_unexplained)?;
+        if self.max_contacts == 0 {
+            return Err(Error::invalid(
+                "max_contacts",
+                "at least 1 contact",
+                self.max_contacts,
+            ));
+        }
         if !(self.velocity_noise > 0.0 || self.velocity_floor > 0.0) {
             return Err(Error::invalid(
                 "velocity_noise",
