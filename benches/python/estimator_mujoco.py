@@ -38,9 +38,9 @@ def main() -> None:
         scene = PandaScene(example_robot_data_dir())
     print(
         "| link (sample) | evidence | delay (ms) | right link | error median / p95 (mm) "
-        "| force error (N) | ambiguous | sure and wrong | us/step |"
+        "| force error (N) | ambiguous | sure and wrong | two reported | us/step |"
     )
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for link, frac in TABLE_CASES:
         run = scene.simulate_sample(link, frac)
         q, qd, tau = noisy(run, seed=0)
@@ -53,7 +53,7 @@ def main() -> None:
             print(
                 f"| {link[6:]} ({frac}) | {name} | {r['delay'] * 1e3:.0f} | {r['right']:.1%} | "
                 f"{r['median'] * 1e3:.1f} / {r['p95'] * 1e3:.1f} | {r['force']:.2f} | "
-                f"{r['ambiguous']:.0%} | {r['sure_wrong']:.1%} | {us:.0f} |"
+                f"{r['ambiguous']:.0%} | {r['sure_wrong']:.1%} | {r['extra']:.1%} | {us:.0f} |"
             )
 
 

@@ -287,8 +287,9 @@ def stepwise_metrics(model: vc.RobotModel, run: Run, out: dict, after: float = 0
     from one to the next), against that step's link and point: the share
     on the right link, the point errors there, the share not detected (and
     the largest force among those), the ambiguous share of the detected,
-    and the share reported and not flagged ambiguous yet wrong (other
-    link, or over 2 cm)."""
+    the share reported and not flagged ambiguous yet wrong (other link, or
+    over 2 cm), and the share that report more than one contact. A step's
+    estimate is its first live row (not the report of a contact lost)."""
     truth = np.array([lk != "" for lk in run.link])
     onset = int(np.argmax(truth))
     single = [
@@ -296,7 +297,14 @@ def stepwise_metrics(model: vc.RobotModel, run: Run, out: dict, after: float = 0
         for k in range(len(run.link))
         if truth[k] and "+" not in run.link[k] and k > onset + after / DT and not np.isnan(run.point[k, 0, 0])
     ]
-    rows = np.array([np.where(out["step"] == k)[0][0] for k in single])
+    live = (out["link"] != "") & (out["flag"] != "lost")
+    rows, extra = [], 0
+    for k in single:
+        at = np.where(out["step"] == k)[0]
+        alive = at[live[at]]
+        rows.append(alive[0] if len(alive) else at[0])
+        extra += len(alive) > 1
+    rows = np.array(rows)
     names = out["link"][rows]
     pairs = {(n, run.link[k]) for n, k in zip(names, single) if n}
     bodies = {p: same_body(model, *p) for p in pairs}
@@ -320,6 +328,9 @@ def stepwise_metrics(model: vc.RobotModel, run: Run, out: dict, after: float = 0
         "missed_force": float(force[~found].max()) if (~found).any() else 0.0,
         "sure_wrong": (sure & wrong).mean(),
         "sure_wrong_steps": [k for k, b in zip(single, sure & wrong) if b],
+        # Steps that report more than one contact (the first live row is
+        # the step's estimate above).
+        "extra": extra / len(single),
     }
 
 
@@ -337,15 +348,24 @@ def sustained_metrics(model: vc.RobotModel, run: Run, out: dict, link: str, afte
     """Detection delay, and over the steps of sustained contact (from
     ``after`` s past the impact): the right link (any link rigidly attached
     to it counts: MuJoCo merges them), the world point error on those
-    steps, the force error, the ambiguous share, and the share of steps
-    that are not flagged ambiguous yet wrong (other link, or over 2 cm)."""
+    steps, the force error, the ambiguous share, the share of steps
+    that are not flagged ambiguous yet wrong (other link, or over 2 cm),
+    and the share of steps that report more than one contact. A step's
+    estimate is its first live row (not the report of a contact lost)."""
     truth = np.array([lk != "" for lk in run.link])
     onset = int(np.argmax(truth))
     step = out["step"]
     found = out["link"] != ""
     delay = (step[np.argmax(found)] - onset) * DT if found.any() else np.inf
     sustained = np.where(truth & (np.arange(len(truth)) > onset + after / DT))[0]
-    rows = np.array([np.where(step == k)[0][0] for k in sustained])
+    live = (out["link"] != "") & (out["flag"] != "lost")
+    rows, extra = [], 0
+    for k in sustained:
+        at = np.where(step == k)[0]
+        alive = at[live[at]]
+        rows.append(alive[0] if len(alive) else at[0])
+        extra += len(alive) > 1
+    rows = np.array(rows)
     names = out["link"][rows]
     bodies = {n: same_body(model, n, link) for n in set(names) if n}
     right = np.array([bool(n) and bodies[n] for n in names])
@@ -363,6 +383,7 @@ def sustained_metrics(model: vc.RobotModel, run: Run, out: dict, link: str, afte
         "force": float(np.nanmedian(ferr)) if np.isfinite(ferr).any() else np.nan,
         "ambiguous": 1 - sure.mean(),
         "sure_wrong": (sure & wrong).mean(),
+        "extra": extra / len(sustained),
         "err": err,
         "right_rows": right,
         "sure": sure,

@@ -87,6 +87,8 @@ def test_bad_input_is_named(scene) -> None:
         vc.ContactEstimator(m, velocity_nosie=0.1)
     with pytest.raises(vc.InvalidInputError, match="evidence"):
         vc.ContactEstimator(m, evidence=("touch",))
+    with pytest.raises(vc.InvalidInputError, match="max_contacts"):
+        vc.ContactEstimator(m, max_contacts=0)
     est = vc.ContactEstimator(m)
     with pytest.raises(vc.InvalidInputError, match="in_contact"):
         est.step(Q0, np.zeros(8))
@@ -127,6 +129,9 @@ def test_panda_in_mujoco(presses, case) -> None:
         # Never a confident wrong answer: an estimate not flagged ambiguous
         # is on the right link and within 2 cm.
         assert r["sure_wrong"] == 0.0, (name, r["sure_wrong"])
+        # One press is one contact: no second one opens from the torque
+        # the first leaves (model error, noise).
+        assert r["extra"] == 0.0, (name, r["extra"])
     assert presses[link, "torque"]["right"] >= 0.99, "the residual's support isolates the link"
     assert presses[link, "both"]["right"] >= 0.99
     if link in ("panda_link6", "panda_link7"):
@@ -161,26 +166,52 @@ def test_the_answer_does_not_depend_on_the_sample_spacing(scene, case) -> None:
         assert change <= max_flag_change, {s: r[s]["ambiguous"] for s in r}
 
 
-def test_two_contacts_are_never_a_confident_single_answer(scene) -> None:
-    """Presses on links 5 and 7 at once: the estimator tracks one contact
-    (two without per-link flags are not built), and says it is unsure:
-    the torques are not explained by one contact."""
+TWO_CONTACTS = [
+    (("panda_link5", 0.5), ("panda_link7", 0.3)),
+    (("panda_link4", 0.4), ("panda_link7", 0.3)),
+    (("panda_link6", 0.3), ("panda_link7", 0.9)),
+]
+
+
+@pytest.mark.parametrize("pair", TWO_CONTACTS, ids=lambda p: f"{p[0][0][6:]}+{p[1][0][6:]}")
+def test_two_contacts_are_reported_and_never_sure(scene, pair) -> None:
+    """Presses on two links at once, no flags: a second contact opens from
+    the torque the first leaves, so most steps report two, one of them on
+    link 7 (whose torque shows on the joints beyond the other link), and
+    none is sure: two contacts on seven joints are ten unknowns against
+    seven torques, and the arm's motion that keeps both points still has
+    one degree of freedom. Reported as one contact, links 6 and 7 read as
+    sure and wrong at 9% of the steps."""
     from mujoco_panda import Q0
 
     targets = []
-    for link, frac in [("panda_link5", 0.5), ("panda_link7", 0.3)]:
+    for link, frac in pair:
         s = vc.Surface.from_link(scene.model, link)
         i = int(frac * len(s.points))
         targets.append((link, s.points[i], s.normals[i]))
     run = scene.simulate(targets, Q0, push=0.003)
-    both = np.array([lk == "panda_link5+panda_link7" for lk in run.link])
+    both = np.array(["+" in lk for lk in run.link])
     assert both.sum() > 1500
     q, qd, tau = noisy(run)
     out = vc.ContactEstimator(scene.model, detect="effort").run(run.t, q, qd, tau=tau)
     onset = int(np.argmax(both))
-    sustained = np.isin(out["step"], np.where(both & (np.arange(len(both)) > onset + 150))[0])
-    assert sustained.sum() > 1000
-    assert (out["flag"][sustained] == "ambiguous").all()
+    steps = np.where(both & (np.arange(len(both)) > onset + 150))[0]
+    assert len(steps) > 1000
+    live = (out["link"] != "") & (out["flag"] != "lost")
+    rows = np.isin(out["step"], steps) & live
+    assert (out["flag"][rows] == "ambiguous").all()
+    count = np.bincount(out["step"][rows], minlength=len(run.t))[steps]
+    assert (count == 2).mean() >= 0.6, (count == 2).mean()
+    seven = {"panda_link7", "panda_hand"}
+    on_seven = [any(n in seven for n in out["link"][rows & (out["step"] == k)]) for k in steps]
+    assert np.mean(on_seven) >= 0.95, np.mean(on_seven)
+    if pair == TWO_CONTACTS[0]:
+        # One contact at most, as asked: still never sure (the torque
+        # it leaves unexplained says so).
+        one = vc.ContactEstimator(scene.model, detect="effort", max_contacts=1).run(run.t, q, qd, tau=tau)
+        rows = np.isin(one["step"], steps) & (one["link"] != "") & (one["flag"] != "lost")
+        assert (np.bincount(one["step"][rows], minlength=len(run.t))[steps] == 1).all()
+        assert (one["flag"][rows] == "ambiguous").all()
 
 
 @pytest.fixture(scope="module")

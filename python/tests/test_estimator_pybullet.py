@@ -37,6 +37,8 @@ def test_panda_in_pybullet(scene, case) -> None:
         assert 0 <= r[name]["delay"] <= 0.01, "effort detection within 10 ms of the impact"
         # Never a confident wrong answer.
         assert r[name]["sure_wrong"] == 0.0, (name, r[name]["sure_wrong"])
+        # One press is one contact.
+        assert r[name]["extra"] == 0.0, (name, r[name]["extra"])
     if (link, frac) != ("panda_link6", 0.6):
         # The residual's support isolates the link. At link 6's 0.6 the
         # force passes close to joint 6's axis, so link 5 explains the

@@ -399,7 +399,12 @@ fn a_contact_that_jumps_far_is_found_again() {
         if log.phase[k] != Some(1) {
             continue;
         }
-        let e = out.first().expect("an estimate in contact");
+        // The live estimate (a contact opened beside the old one takes
+        // the torque, and the old one is reported lost).
+        let e = out
+            .iter()
+            .find(|e| e.flag != EstimateFlag::Lost)
+            .expect("an estimate in contact");
         let err = if e.link == l6 {
             (e.point - c2).norm()
         } else {
@@ -426,4 +431,150 @@ fn a_contact_that_jumps_far_is_found_again() {
         sure_wrong <= 5,
         "sure and wrong {sure_wrong} ms after the jump"
     );
+}
+
+/// Two contacts, both held still by the arm's motion (the null space of
+/// both points' Jacobians, a single degree of freedom on seven joints):
+/// the first from the approach to the end, the second (its force `f2`)
+/// during `second` steps of it.
+fn simulate_two(
+    model: &Model,
+    first: (&str, usize),
+    second: (&str, usize, std::ops::Range<usize>),
+    f2: f64,
+) -> Log {
+    let nv = model.nv();
+    let point = |link: &str, sample: usize| {
+        let id = model.link_id(link).unwrap();
+        let s = Surface::from_link(model, id, &SamplingOptions::default()).unwrap();
+        (id, s.points()[sample], s.normals()[sample])
+    };
+    let (id1, c1, n1) = point(first.0, first.1);
+    let (id2, c2, n2) = point(second.0, second.1);
+    let f1 = -n1 * 12.0 + n1.cross(&Vector3::new(0.3, 0.5, 0.8)).normalize() * 2.0;
+    let (free, approach, contact, release) = (300, 20, 900, 100);
+    let total = free + approach + contact + release;
+    let mut data = Data::new(model);
+    let mut dd = DynamicsData::new(model);
+    let (mut j1, mut j2) = (
+        nalgebra::Matrix3xX::zeros(nv),
+        nalgebra::Matrix3xX::zeros(nv),
+    );
+    let mut q = vec![0.2, -0.5, 0.3, 1.2, -0.4, 0.9, 0.1];
+    let (mut qs, mut qds, mut tau, mut on) = (vec![], vec![], vec![], vec![]);
+    let mut prev_qd = vec![0.0; nv];
+    for k in 0..total {
+        let t = k as f64 * DT;
+        forward_kinematics(model, &mut data, &q, None).unwrap();
+        link_point_jacobian(model, &mut data, id1, &c1, ReferenceFrame::Local, &mut j1).unwrap();
+        link_point_jacobian(model, &mut data, id2, &c2, ReferenceFrame::Local, &mut j2).unwrap();
+        let mut j = DMatrix::zeros(6, nv);
+        j.rows_mut(0, 3).copy_from(&j1);
+        j.rows_mut(3, 3).copy_from(&j2);
+        let pinv = j.clone().svd(true, true).pseudo_inverse(1e-9).unwrap();
+        let null = DMatrix::identity(nv, nv) - &pinv * &j;
+        let z = nalgebra::DVector::from_fn(nv, |i, _| {
+            (2.0 * std::f64::consts::PI * (0.4 + 0.13 * i as f64) * t + i as f64).sin()
+        });
+        let mut qd = &null * z * 1.5;
+        if (free..free + approach).contains(&k) {
+            let u = std::f64::consts::PI * (k - free) as f64 / approach as f64;
+            let v = n1 * (0.1 * u.sin().powi(2));
+            let mut rhs = nalgebra::DVector::zeros(6);
+            rhs.rows_mut(0, 3).copy_from(&v);
+            qd += &pinv * rhs;
+        }
+        let qdd: Vec<f64> = (0..nv).map(|i| (qd[i] - prev_qd[i]) / DT).collect();
+        let mut tm = rnea(model, &mut dd, &q, qd.as_slice(), &qdd, None, &GRAVITY)
+            .unwrap()
+            .to_vec();
+        let in1 = (free + approach..free + approach + contact).contains(&k);
+        let in2 = in1 && second.2.contains(&(k - free - approach));
+        if in1 {
+            let ext = j1.transpose() * f1;
+            for i in 0..nv {
+                tm[i] -= ext[i];
+            }
+        }
+        if in2 {
+            let ext = j2.transpose() * (-n2 * f2);
+            for i in 0..nv {
+                tm[i] -= ext[i];
+            }
+        }
+        qs.push(q.clone());
+        qds.push(qd.as_slice().to_vec());
+        tau.push(tm);
+        on.push(in1);
+        prev_qd.copy_from_slice(qd.as_slice());
+        for i in 0..nv {
+            q[i] += qd[i] * DT;
+        }
+    }
+    Log {
+        t: (0..total).map(|k| k as f64 * DT).collect(),
+        q: qs,
+        qd: qds,
+        tau,
+        phase: on.iter().map(|&x| x.then_some(0)).collect(),
+        on,
+        c: c1,
+        f_link: f1,
+        contacts: vec![],
+    }
+}
+
+/// A second contact (on `l7`, whose torque shows on the two joints beyond
+/// `l5`) while the `l5` contact is held, with effort detection: it opens
+/// from the torque the first leaves, on `l7`, and closes once, soon after
+/// its force ends. Two contacts on seven joints are ten unknowns against
+/// seven torques: never sure.
+#[test]
+fn a_second_contact_opens_and_closes_from_the_torque_left() {
+    let model = arm();
+    let (start, end) = (250, 650);
+    let log = simulate_two(&model, ("l5", 150), ("l7", 300, start..end), 8.0);
+    let onset = log.on.iter().position(|&x| x).unwrap();
+    let (start, end) = (onset + start, onset + end);
+    let l7 = model.link_id("l7").unwrap();
+    let opts = EstimatorOptions {
+        detect: Detection::Effort,
+        ..Default::default()
+    };
+    let mut est = ContactEstimator::new(&model, None, opts).unwrap();
+    let (mut two, mut on_l7, mut window, mut lost_after) = (0, 0, 0, 0);
+    let contact_end = log.on.iter().rposition(|&x| x).unwrap();
+    for (k, input) in inputs(&log, true).iter().enumerate() {
+        let out = est.step(input).unwrap();
+        let live: Vec<_> = out
+            .iter()
+            .filter(|e| e.flag != EstimateFlag::Lost)
+            .collect();
+        if k < start {
+            assert!(live.len() <= 1, "step {k}: {out:?}");
+        }
+        if (start + 200..end).contains(&k) {
+            window += 1;
+            two += usize::from(live.len() == 2);
+            on_l7 += usize::from(live.iter().any(|e| e.link == l7));
+            for e in &live {
+                assert_eq!(e.flag, EstimateFlag::Ambiguous, "step {k}: {e:?}");
+            }
+        }
+        if (end..contact_end).contains(&k) {
+            lost_after += out.iter().filter(|e| e.flag == EstimateFlag::Lost).count();
+        }
+        if (end + 100..contact_end).contains(&k) {
+            assert_eq!(live.len(), 1, "step {k}: {out:?}");
+        }
+    }
+    assert!(
+        two as f64 >= 0.9 * window as f64,
+        "two contacts at {two} of {window} steps"
+    );
+    assert!(
+        on_l7 as f64 >= 0.9 * window as f64,
+        "l7 at {on_l7} of {window} steps"
+    );
+    assert_eq!(lost_after, 1, "the second contact's end is reported once");
 }

@@ -78,6 +78,10 @@ pub struct ContactEstimator {
     /// leaves unexplained, averaged over the memory (0 when contact
     /// begins).
     misfit: f64,
+    /// The same share averaged over the evidence's correlation time: a
+    /// new contact shows in it before the others' estimates move to
+    /// absorb its torque.
+    misfit_fast: f64,
     /// When the last robot-level contact beside another was opened.
     last_open: f64,
     out: Vec<ContactEstimate>,
@@ -102,10 +106,18 @@ struct Workspace {
     /// The joint fit: per reported contact, its whitened point-force
     /// columns (`nv` each), its link's Gram matrix, force and residual.
     cols: Vec<Vector3<f64>>,
+    bcols: Vec<Vector6<f64>>,
     gram: Vec<Matrix6<f64>>,
+    /// Each reported contact's sample point and normal (link frame).
+    contact: Vec<(Vector3<f64>, Vector3<f64>)>,
     forces: Vec<Vector3<f64>>,
+    /// The forces of a fit without one of the contacts.
+    trial: Vec<Vector3<f64>>,
     /// The torque the joint fit leaves (N m).
     left: Vec<f64>,
+    /// The older robot-level contacts' estimates (link, sample point) a
+    /// newer one is not scored near.
+    excl: Vec<(usize, Vector3<f64>)>,
     /// The step's estimates from active slots: (slot, index in `out`).
     reported: Vec<(usize, usize)>,
     fits: Vec<TorqueFit>,
@@ -257,10 +269,14 @@ impl ContactEstimator {
             tw: vec![0.0; nv],
             ptw: vec![0.0; nv],
             cols: vec![Vector3::zeros(); (pool + nl) * nv],
+            bcols: vec![Vector6::zeros(); (pool + nl) * nv],
             gram: vec![Matrix6::zeros(); pool + nl],
+            contact: vec![(Vector3::zeros(), Vector3::zeros()); pool + nl],
             forces: vec![Vector3::zeros(); pool + nl],
+            trial: vec![Vector3::zeros(); pool + nl],
             left: vec![0.0; nv],
             reported: Vec::with_capacity(pool + nl),
+            excl: Vec::with_capacity(pool),
             fits: vec![TorqueFit::default(); nl],
             beyond: vec![0.0; nl],
             wrench_floor: vec![0.0; nl],
@@ -287,6 +303,7 @@ impl ContactEstimator {
             slots,
             pool,
             misfit: 0.0,
+            misfit_fast: 0.0,
             last_open: f64::NEG_INFINITY,
             out: Vec::with_capacity(nl + pool),
             last_t: None,
@@ -349,6 +366,7 @@ impl ContactEstimator {
             s.explained.fill(0.0);
         }
         self.misfit = 0.0;
+        self.misfit_fast = 0.0;
         self.last_open = f64::NEG_INFINITY;
         self.ws.left.fill(0.0);
         self.ws.hist_t.clear();
@@ -535,6 +553,7 @@ impl ContactEstimator {
         let alone = !self.slots.iter().any(|o| o.active && o.onset < t);
         if alone {
             self.misfit = 0.0;
+            self.misfit_fast = 0.0;
         }
         let slot = &mut self.slots[s];
         slot.active = true;
@@ -598,6 +617,21 @@ impl ContactEstimator {
                     .map_or(0.0, |c| (t2 - sv.dot(&c.solve(&sv))).max(0.0));
             }
         }
+        // Two contacts within the ambiguity distance on one link are one:
+        // a robot-level contact opened beside older ones is not scored
+        // near their estimates (else the one with the weaker evidence
+        // copies the other's).
+        self.ws.excl.clear();
+        if s < self.pool {
+            let me = (self.slots[s].onset, s);
+            for (o, other) in self.slots[..self.pool].iter().enumerate() {
+                if let (true, Some((ko, go))) = (other.active && (other.onset, o) < me, other.best)
+                {
+                    self.ws.excl.push((ko, self.points[go]));
+                }
+            }
+        }
+        let far2 = opts.ambiguity_distance.powi(2);
         let slot = &mut self.slots[s];
         let decay = (-dt / opts.memory).exp();
         let settled = t - slot.onset >= opts.settle_time;
@@ -676,6 +710,15 @@ impl ContactEstimator {
                 if approach {
                     v += ev.approach_ll(&mix, c, n);
                 }
+                let taken = self
+                    .ws
+                    .excl
+                    .iter()
+                    .any(|&(ko, p)| ko == k && (c - p).norm_squared() <= far2);
+                if taken {
+                    // Out of the active set at the next prune.
+                    v = v.min(slot.top - 2.0 * ACTIVE_GAP);
+                }
                 slot.set(i, li, v);
                 if v > best.0 {
                     best = (v, ll);
@@ -711,7 +754,13 @@ impl ContactEstimator {
                         continue;
                     }
                     let (c, n) = (&self.points[base + li], &self.normals[base + li]);
-                    if ev.z2(c, n) > z2_limit {
+                    if ev.z2(c, n) > z2_limit
+                        || self
+                            .ws
+                            .excl
+                            .iter()
+                            .any(|&(ko, p)| ko == k && (c - p).norm_squared() <= far2)
+                    {
                         continue;
                     }
                     let ll = ev.ll(fit, mu, &mix, c, n);
@@ -873,10 +922,14 @@ impl ContactEstimator {
     /// Which robot-level slots are active this step. The first opens with
     /// the detection; another opens when those active have settled, leave
     /// more than `max_unexplained` of the torque unexplained (averaged
-    /// over the memory) and what they leave exceeds some joint's detection
-    /// threshold; one beside another closes when the torque it explains
-    /// has stayed within the release band for `release_time`. All close
-    /// with the detection.
+    /// over the memory, or over the correlation time: before the others
+    /// move to absorb a new contact's torque) and what they leave exceeds
+    /// some joint's detection threshold; one beside another closes when
+    /// the torque it explains has stayed within the release band, or below
+    /// `release_fraction * max_unexplained` of the external torque, or
+    /// while it tracks an older one's contact (the same link, within the
+    /// ambiguity distance), for `release_time`. All close with the
+    /// detection.
     fn pool_flags(&mut self, robot: bool, t: f64, have_tau: bool) {
         let pool = self.pool;
         if !robot {
@@ -896,16 +949,24 @@ impl ContactEstimator {
         let floor = self.opts.torque_floor;
         let release = self.opts.release_fraction;
         if count >= 2 {
+            // A share the torque model's error could be: the opening's
+            // threshold, with the release's hysteresis.
+            let total = self.ws.residual.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let noise = release * self.opts.max_unexplained * total;
             for s in 0..pool {
+                let duplicate = self.duplicate(s);
                 let slot = &mut self.slots[s];
                 if !slot.active {
                     continue;
                 }
-                let quiet = slot
-                    .explained
-                    .iter()
-                    .zip(th)
-                    .all(|(e, h)| e.abs() < release * h.max(floor));
+                let share = slot.explained.iter().map(|x| x * x).sum::<f64>().sqrt();
+                let quiet = share < noise
+                    || duplicate
+                    || slot
+                        .explained
+                        .iter()
+                        .zip(th)
+                        .all(|(e, h)| e.abs() < release * h.max(floor));
                 if !quiet {
                     slot.quiet_since = None;
                     continue;
@@ -929,7 +990,8 @@ impl ContactEstimator {
                 .iter()
                 .zip(th)
                 .any(|(l, h)| l.abs() > h.max(floor));
-            if settled && significant && self.misfit > self.opts.max_unexplained {
+            let misfit = self.misfit.max(self.misfit_fast);
+            if settled && significant && misfit > self.opts.max_unexplained {
                 if let Some(s) = (0..pool).find(|&s| !self.ws.flags[s]) {
                     self.ws.flags[s] = true;
                     self.last_open = t;
@@ -938,13 +1000,27 @@ impl ContactEstimator {
         }
     }
 
+    /// Whether robot-level slot `s` tracks the contact an older one does:
+    /// its estimate on the same link within the ambiguity distance.
+    fn duplicate(&self, s: usize) -> bool {
+        let (me, pool) = (&self.slots[s], self.pool);
+        let Some((k, gi)) = me.best else {
+            return false;
+        };
+        let far2 = self.opts.ambiguity_distance.powi(2);
+        self.slots[..pool].iter().enumerate().any(|(o, other)| {
+            o != s
+                && other.active
+                && (other.onset, o) < (me.onset, s)
+                && other.best.is_some_and(|(ko, go)| {
+                    ko == k && (self.points[go] - self.points[gi]).norm_squared() <= far2
+                })
+        })
+    }
+
     /// The forces of the step's contacts, fitted jointly (each in its
-    /// friction cone, at its estimate's sample), the torque they leave,
-    /// and each estimate's flag. The fit minimizes the whitened
-    /// `|tau - sum_i J_ci^T f_i|^2`, a convex problem with one cone per
-    /// contact, by block coordinate descent: each force is the cone fit
-    /// against the torque the others leave, in turn, which converges to
-    /// the joint optimum; one contact takes one pass (the single fit).
+    /// friction cone, at its estimate's sample; `Workspace::descend`), the
+    /// torque they leave, and each estimate's flag.
     fn joint_fit(&mut self, have_tau: bool, dt: f64) {
         let m = self.ws.reported.len();
         let torque = have_tau && self.opts.evidence.torque;
@@ -962,46 +1038,16 @@ impl ContactEstimator {
                 for j in 0..nv {
                     let col: Vector6<f64> = jac.column(j) * ws.scale[j];
                     g += col * col.transpose();
+                    ws.bcols[i * nv + j] = col;
                     let v = Vector3::new(col[0], col[1], col[2]);
                     let wv = Vector3::new(col[3], col[4], col[5]);
                     ws.cols[i * nv + j] = v + wv.cross(&p);
                 }
                 ws.gram[i] = g;
-                ws.forces[i] = Vector3::zeros();
+                ws.contact[i] = (p, self.normals[gi]);
             }
-            let passes = if m == 1 { 1 } else { JOINT_PASSES };
-            for _ in 0..passes {
-                let mut change: f64 = 0.0;
-                let mut size: f64 = 0.0;
-                for i in 0..m {
-                    let (s, _) = ws.reported[i];
-                    let (k, gi) = self.slots[s]
-                        .best
-                        .expect("a reported slot has a best sample");
-                    let jac = &ws.jac[k];
-                    let (mut sv, mut t2) = (Vector6::zeros(), 0.0);
-                    for j in 0..nv {
-                        let mut r = ws.tw[j];
-                        for l in (0..m).filter(|&l| l != i) {
-                            r -= ws.cols[l * nv + j].dot(&ws.forces[l]);
-                        }
-                        t2 += r * r;
-                        sv += jac.column(j) * (ws.scale[j] * r);
-                    }
-                    let fit = TorqueFit {
-                        s: sv,
-                        g: ws.gram[i],
-                        t2,
-                    };
-                    let (_, f) = fit.fit_exact(&self.points[gi], &self.normals[gi], mu);
-                    change = change.max((f - ws.forces[i]).norm());
-                    size = size.max(f.norm());
-                    ws.forces[i] = f;
-                }
-                if change <= JOINT_TOLERANCE * size {
-                    break;
-                }
-            }
+            ws.descend(nv, m, mu);
+            ws.forces[..m].copy_from_slice(&ws.trial[..m]);
             // What the contacts explain, and leave (N m, and whitened).
             let (mut left2, mut total2, mut r2) = (0.0, 0.0, 0.0);
             for j in 0..nv {
@@ -1027,6 +1073,8 @@ impl ContactEstimator {
             };
             let a = (-dt / self.opts.memory).exp();
             self.misfit = a * self.misfit + (1.0 - a) * fraction;
+            let a = (-dt / self.opts.correlation_time).exp();
+            self.misfit_fast = a * self.misfit_fast + (1.0 - a) * fraction;
             // The contacts do not explain the torques (another contact, or
             // a model that is wrong): no place is sure.
             let unexplained = r2 > TORQUE_SKIP || self.misfit > self.opts.max_unexplained;
@@ -1068,6 +1116,46 @@ impl ContactEstimator {
             let slot = &mut self.slots[s];
             self.out[oi].flag = slot.flag(slot.ambiguous);
             slot.last = Some(self.out[oi]);
+        }
+    }
+}
+
+impl Workspace {
+    /// The joint force fit of the first `m` reported contacts, into
+    /// `trial`: the whitened
+    /// `|tau - sum_i J_ci^T f_i|^2`, each `f_i` in its friction cone, a
+    /// convex problem, by block coordinate descent (each force the cone
+    /// fit against the torque the others leave, in turn), which converges
+    /// to its optimum; one contact takes one pass, the single fit.
+    fn descend(&mut self, nv: usize, m: usize, mu: f64) {
+        self.trial[..m].fill(Vector3::zeros());
+        let passes = if m <= 1 { 1 } else { JOINT_PASSES };
+        for _ in 0..passes {
+            let (mut change, mut size): (f64, f64) = (0.0, 0.0);
+            for i in 0..m {
+                let (mut sv, mut t2) = (Vector6::zeros(), 0.0);
+                for j in 0..nv {
+                    let mut r = self.tw[j];
+                    for l in (0..m).filter(|&l| l != i) {
+                        r -= self.cols[l * nv + j].dot(&self.trial[l]);
+                    }
+                    t2 += r * r;
+                    sv += self.bcols[i * nv + j] * r;
+                }
+                let fit = TorqueFit {
+                    s: sv,
+                    g: self.gram[i],
+                    t2,
+                };
+                let (c, n) = self.contact[i];
+                let (_, f) = fit.fit_exact(&c, &n, mu);
+                change = change.max((f - self.trial[i]).norm());
+                size = size.max(f.norm());
+                self.trial[i] = f;
+            }
+            if change <= JOINT_TOLERANCE * size {
+                break;
+            }
         }
     }
 }
