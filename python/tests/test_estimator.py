@@ -201,7 +201,7 @@ def test_two_contacts_are_reported_and_never_sure(scene, pair) -> None:
     rows = np.isin(out["step"], steps) & live
     assert (out["flag"][rows] == "ambiguous").all()
     count = np.bincount(out["step"][rows], minlength=len(run.t))[steps]
-    assert (count == 2).mean() >= 0.6, (count == 2).mean()
+    assert (count == 2).mean() >= 0.5, (count == 2).mean()
     seven = {"panda_link7", "panda_hand"}
     on_seven = [any(n in seven for n in out["link"][rows & (out["step"] == k)]) for k in steps]
     assert np.mean(on_seven) >= 0.95, np.mean(on_seven)

@@ -82,6 +82,9 @@ pub(super) struct Belief {
     /// band (a robot-level slot beside another closes after
     /// `release_time` of it).
     pub quiet_since: Option<f64>,
+    /// A robot-level contact on the same link as another, which the other
+    /// explains the torque without (to within the model's error).
+    pub redundant: bool,
 }
 
 impl Belief {
@@ -124,6 +127,7 @@ impl Belief {
             ambiguous: false,
             explained: vec![0.0; nv],
             quiet_since: None,
+            redundant: false,
         }
     }
 

@@ -4,7 +4,7 @@ use nalgebra::{Matrix6, Matrix6xX, Vector3, Vector6};
 
 use super::belief::Belief;
 use super::detect::Detector;
-use super::evidence::{LinkEvidence, Mixture, Mixtures, TorqueFit};
+use super::evidence::{LinkEvidence, MAX_JOINT, Mixture, Mixtures, TorqueFit, fit_jointly};
 use super::options::{Detection, EstimatorOptions};
 use super::types::{
     ContactEstimate, EstimateAlternative, EstimateFlag, MAX_ESTIMATE_ALTERNATIVES, StepInput,
@@ -32,14 +32,6 @@ const ACTIVE_GAP: f64 = 15.0;
 /// Modes more than this many nats below the best (posterior odds below
 /// e^-12) are not reported as alternatives.
 const ALTERNATIVE_RANGE: f64 = 12.0;
-
-/// At most this many passes of the joint force fit of several contacts,
-/// which stops earlier when no force moves by more than
-/// [`JOINT_TOLERANCE`] of the largest.
-const JOINT_PASSES: usize = 50;
-
-/// The joint force fit's relative tolerance.
-const JOINT_TOLERANCE: f64 = 1e-6;
 
 /// Every hypothesis outside the active set is looked at again at least
 /// this often (s), so a contact that moves far is found again.
@@ -103,16 +95,17 @@ struct Workspace {
     /// The whitened residual, and a slot's: less the other slots' share.
     tw: Vec<f64>,
     ptw: Vec<f64>,
-    /// The joint fit: per reported contact, its whitened point-force
-    /// columns (`nv` each), its link's Gram matrix, force and residual.
+    /// The joint fit: per reported contact, its whitened point-force and
+    /// wrench columns (`nv` each), its link's Gram matrix, and its force
+    /// (link frame, N).
     cols: Vec<Vector3<f64>>,
     bcols: Vec<Vector6<f64>>,
     gram: Vec<Matrix6<f64>>,
     /// Each reported contact's sample point and normal (link frame).
     contact: Vec<(Vector3<f64>, Vector3<f64>)>,
     forces: Vec<Vector3<f64>>,
-    /// The forces of a fit without one of the contacts.
-    trial: Vec<Vector3<f64>>,
+    /// The joint fit's normal equations (scratch).
+    normal: Vec<f64>,
     /// The torque the joint fit leaves (N m).
     left: Vec<f64>,
     /// The older robot-level contacts' estimates (link, sample point) a
@@ -273,7 +266,7 @@ impl ContactEstimator {
             gram: vec![Matrix6::zeros(); pool + nl],
             contact: vec![(Vector3::zeros(), Vector3::zeros()); pool + nl],
             forces: vec![Vector3::zeros(); pool + nl],
-            trial: vec![Vector3::zeros(); pool + nl],
+            normal: vec![0.0; (3 * (pool + nl).min(MAX_JOINT)).pow(2)],
             left: vec![0.0; nv],
             reported: Vec::with_capacity(pool + nl),
             excl: Vec::with_capacity(pool),
@@ -561,6 +554,7 @@ impl ContactEstimator {
         slot.last = None;
         slot.best = None;
         slot.quiet_since = None;
+        slot.redundant = false;
         slot.clear();
         slot.top = 0.0;
         slot.cursor = 0;
@@ -710,12 +704,7 @@ impl ContactEstimator {
                 if approach {
                     v += ev.approach_ll(&mix, c, n);
                 }
-                let taken = self
-                    .ws
-                    .excl
-                    .iter()
-                    .any(|&(ko, p)| ko == k && (c - p).norm_squared() <= far2);
-                if taken {
+                if taken(&self.ws.excl, k, c, far2) {
                     // Out of the active set at the next prune.
                     v = v.min(slot.top - 2.0 * ACTIVE_GAP);
                 }
@@ -754,13 +743,7 @@ impl ContactEstimator {
                         continue;
                     }
                     let (c, n) = (&self.points[base + li], &self.normals[base + li]);
-                    if ev.z2(c, n) > z2_limit
-                        || self
-                            .ws
-                            .excl
-                            .iter()
-                            .any(|&(ko, p)| ko == k && (c - p).norm_squared() <= far2)
-                    {
+                    if ev.z2(c, n) > z2_limit || taken(&self.ws.excl, k, c, far2) {
                         continue;
                     }
                     let ll = ev.ll(fit, mu, &mix, c, n);
@@ -928,8 +911,10 @@ impl ContactEstimator {
     /// the torque it explains has stayed within the release band, or below
     /// `release_fraction * max_unexplained` of the external torque, or
     /// while it tracks an older one's contact (the same link, within the
-    /// ambiguity distance), for `release_time`. All close with the
-    /// detection.
+    /// ambiguity distance), or while it shares a link with another that
+    /// explains the torque without it (`Belief::redundant`), for
+    /// `release_time`.
+    /// All close with the detection.
     fn pool_flags(&mut self, robot: bool, t: f64, have_tau: bool) {
         let pool = self.pool;
         if !robot {
@@ -962,6 +947,7 @@ impl ContactEstimator {
                 let share = slot.explained.iter().map(|x| x * x).sum::<f64>().sqrt();
                 let quiet = share < noise
                     || duplicate
+                    || slot.redundant
                     || slot
                         .explained
                         .iter()
@@ -1019,7 +1005,7 @@ impl ContactEstimator {
     }
 
     /// The forces of the step's contacts, fitted jointly (each in its
-    /// friction cone, at its estimate's sample; `Workspace::descend`), the
+    /// friction cone, at its estimate's sample; [`fit_jointly`]), the
     /// torque they leave, and each estimate's flag.
     fn joint_fit(&mut self, have_tau: bool, dt: f64) {
         let m = self.ws.reported.len();
@@ -1046,8 +1032,17 @@ impl ContactEstimator {
                 ws.gram[i] = g;
                 ws.contact[i] = (p, self.normals[gi]);
             }
-            ws.descend(nv, m, mu);
-            ws.forces[..m].copy_from_slice(&ws.trial[..m]);
+            fit_jointly(
+                nv,
+                &ws.tw,
+                &ws.cols[..m * nv],
+                &ws.bcols[..m * nv],
+                &ws.gram[..m],
+                &ws.contact[..m],
+                mu,
+                &mut ws.forces[..m],
+                &mut ws.normal,
+            );
             // What the contacts explain, and leave (N m, and whitened).
             let (mut left2, mut total2, mut r2) = (0.0, 0.0, 0.0);
             for j in 0..nv {
@@ -1061,6 +1056,49 @@ impl ContactEstimator {
                 left2 += l * l;
                 total2 += ws.residual[j] * ws.residual[j];
                 r2 += (l * ws.scale[j]).powi(2);
+            }
+            // Two robot-level contacts on one link load the same joints,
+            // so the joint fit splits one contact's force between them as
+            // readily as it explains two: the one the other explains
+            // without (its torque left grows by less than the model's
+            // error could be) is redundant, and closes.
+            for &(s, _) in ws.reported.iter() {
+                self.slots[s].redundant = false;
+            }
+            let pair = (m == 2).then(|| (ws.reported[0].0, ws.reported[1].0));
+            if let Some((s0, s1)) = pair.filter(|&(a, b)| a < self.pool && b < self.pool) {
+                let (k0, k1) = (self.slots[s0].best, self.slots[s1].best);
+                if k0.map(|b| b.0) == k1.map(|b| b.0) {
+                    let with = left2.sqrt();
+                    let mut grown = [0.0; 2];
+                    for (i, g) in grown.iter_mut().enumerate() {
+                        let o = 1 - i;
+                        let (mut sv, mut t2) = (Vector6::zeros(), 0.0);
+                        for j in 0..nv {
+                            sv += ws.bcols[o * nv + j] * ws.tw[j];
+                            t2 += ws.tw[j] * ws.tw[j];
+                        }
+                        let fit = TorqueFit {
+                            s: sv,
+                            g: ws.gram[o],
+                            t2,
+                        };
+                        let (c, n) = ws.contact[o];
+                        let (_, f) = fit.fit_exact(&c, &n, mu);
+                        let alone: f64 = (0..nv)
+                            .map(|j| {
+                                ((ws.tw[j] - ws.cols[o * nv + j].dot(&f)) / ws.scale[j]).powi(2)
+                            })
+                            .sum();
+                        *g = alone.sqrt() - with;
+                    }
+                    let noise =
+                        self.opts.release_fraction * self.opts.max_unexplained * total2.sqrt();
+                    let i = usize::from(grown[1] < grown[0]);
+                    if grown[i] < noise {
+                        self.slots[ws.reported[i].0].redundant = true;
+                    }
+                }
             }
             // The share of the external torque the contacts leave
             // unexplained, averaged over the memory: a contact missed
@@ -1120,44 +1158,11 @@ impl ContactEstimator {
     }
 }
 
-impl Workspace {
-    /// The joint force fit of the first `m` reported contacts, into
-    /// `trial`: the whitened
-    /// `|tau - sum_i J_ci^T f_i|^2`, each `f_i` in its friction cone, a
-    /// convex problem, by block coordinate descent (each force the cone
-    /// fit against the torque the others leave, in turn), which converges
-    /// to its optimum; one contact takes one pass, the single fit.
-    fn descend(&mut self, nv: usize, m: usize, mu: f64) {
-        self.trial[..m].fill(Vector3::zeros());
-        let passes = if m <= 1 { 1 } else { JOINT_PASSES };
-        for _ in 0..passes {
-            let (mut change, mut size): (f64, f64) = (0.0, 0.0);
-            for i in 0..m {
-                let (mut sv, mut t2) = (Vector6::zeros(), 0.0);
-                for j in 0..nv {
-                    let mut r = self.tw[j];
-                    for l in (0..m).filter(|&l| l != i) {
-                        r -= self.cols[l * nv + j].dot(&self.trial[l]);
-                    }
-                    t2 += r * r;
-                    sv += self.bcols[i * nv + j] * r;
-                }
-                let fit = TorqueFit {
-                    s: sv,
-                    g: self.gram[i],
-                    t2,
-                };
-                let (c, n) = self.contact[i];
-                let (_, f) = fit.fit_exact(&c, &n, mu);
-                change = change.max((f - self.trial[i]).norm());
-                size = size.max(f.norm());
-                self.trial[i] = f;
-            }
-            if change <= JOINT_TOLERANCE * size {
-                break;
-            }
-        }
-    }
+/// Whether sample `c` of link `k` is within `sqrt(far2)` of one of the
+/// `excl` estimates on that link.
+fn taken(excl: &[(usize, Vector3<f64>)], k: usize, c: &Vector3<f64>, far2: f64) -> bool {
+    excl.iter()
+        .any(|&(ko, p)| ko == k && (c - p).norm_squared() <= far2)
 }
 
 /// The sliding prior's cost (nats) of one hop on `surface`: `ln 2` per

@@ -509,6 +509,170 @@ pub(super) struct Mixtures {
     pub velocity: Mixture,
 }
 
+/// At most this many passes of [`fit_jointly`]'s descent, which stops
+/// earlier when no force moves by more than [`JOINT_TOLERANCE`] of the
+/// largest.
+const JOINT_PASSES: usize = 200;
+
+/// [`fit_jointly`]'s relative tolerance.
+const JOINT_TOLERANCE: f64 = 1e-9;
+
+/// The forces of `m` contacts at once (into `forces`, link frames, N):
+/// the minimum of the whitened `|tau - sum_i J_ci^T f_i|^2` with each
+/// `f_i` in its friction cone, a convex problem. First the unconstrained
+/// least squares of all `3 m` components (normal equations, `L D L^T`, a
+/// ridge of `1e-9` of the trace for contacts that are more unknowns than
+/// joints): the answer when every force lies in its cone. Else block
+/// coordinate descent from there, each force projected into its cone
+/// first: each force is the cone fit ([`TorqueFit::fit_exact`]) against
+/// the torque the others leave, in turn, which converges to the optimum.
+/// One contact is the single fit. Per contact `i` and joint `j`:
+/// `cols[i * nv + j]` its whitened point-force column (`E J_j / sigma_j`),
+/// `bcols[i * nv + j]` its link's whitened wrench column (`J_j /
+/// sigma_j`); `gram[i]` the link's `G`, `contact[i]` the point and outward
+/// normal; `tw` the whitened torque; `normal` scratch of at least `(3
+/// m)^2`.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn fit_jointly(
+    nv: usize,
+    tw: &[f64],
+    cols: &[Vector3<f64>],
+    bcols: &[Vector6<f64>],
+    gram: &[Matrix6<f64>],
+    contact: &[(Vector3<f64>, Vector3<f64>)],
+    mu: f64,
+    forces: &mut [Vector3<f64>],
+    normal: &mut [f64],
+) {
+    let m = forces.len();
+    let single = |i: usize, forces: &[Vector3<f64>]| {
+        let (mut sv, mut t2) = (Vector6::zeros(), 0.0);
+        for j in 0..nv {
+            let mut r = tw[j];
+            for l in (0..m).filter(|&l| l != i) {
+                r -= cols[l * nv + j].dot(&forces[l]);
+            }
+            t2 += r * r;
+            sv += bcols[i * nv + j] * r;
+        }
+        let fit = TorqueFit {
+            s: sv,
+            g: gram[i],
+            t2,
+        };
+        let (c, n) = contact[i];
+        fit.fit_exact(&c, &n, mu).1
+    };
+    if m == 1 {
+        forces[0] = single(0, forces);
+        return;
+    }
+    // The unconstrained optimum: (A^T A + ridge) x = A^T tw, A the nv x 3m
+    // point-force columns.
+    let d = 3 * m;
+    if m > MAX_JOINT || normal.len() < d * d {
+        forces.fill(Vector3::zeros());
+    } else {
+        let a = &mut normal[..d * d];
+        let mut x = [0.0f64; 3 * MAX_JOINT];
+        let x = &mut x[..d];
+        let col = |r: usize, j: usize| cols[(r / 3) * nv + j][r % 3];
+        let mut trace = 0.0;
+        for r in 0..d {
+            for c in 0..=r {
+                let v: f64 = (0..nv).map(|j| col(r, j) * col(c, j)).sum();
+                a[r * d + c] = v;
+                a[c * d + r] = v;
+            }
+            trace += a[r * d + r];
+            x[r] = (0..nv).map(|j| col(r, j) * tw[j]).sum();
+        }
+        let ridge = 1e-9 * trace.max(1e-300);
+        for r in 0..d {
+            a[r * d + r] += ridge;
+        }
+        solve_ldlt_in_place(a, d, x);
+        let mut inside = true;
+        for (i, f) in forces.iter_mut().enumerate() {
+            *f = Vector3::new(x[3 * i], x[3 * i + 1], x[3 * i + 2]);
+            inside &= in_cone(f, &contact[i].1, mu);
+        }
+        if inside {
+            return;
+        }
+        for (i, f) in forces.iter_mut().enumerate() {
+            *f = project_to_cone(f, &contact[i].1, mu);
+        }
+    }
+    for _ in 0..JOINT_PASSES {
+        let (mut change, mut size): (f64, f64) = (0.0, 0.0);
+        for i in 0..m {
+            let f = single(i, forces);
+            change = change.max((f - forces[i]).norm());
+            size = size.max(f.norm());
+            forces[i] = f;
+        }
+        if change <= JOINT_TOLERANCE * size {
+            break;
+        }
+    }
+}
+
+/// Contacts beyond this many are fitted by the descent from zero forces
+/// alone (the unconstrained start is solved on the stack).
+pub(super) const MAX_JOINT: usize = 16;
+
+/// Solves `A x = b` in place for a symmetric positive definite `A` (`d x
+/// d`, row-major, overwritten by its `L D L^T` factors): `b` becomes `x`.
+fn solve_ldlt_in_place(a: &mut [f64], d: usize, b: &mut [f64]) {
+    for j in 0..d {
+        let mut djj = a[j * d + j];
+        for k in 0..j {
+            djj -= a[j * d + k] * a[j * d + k] * a[k * d + k];
+        }
+        let djj = if djj.abs() > 1e-300 { djj } else { 1e-300 };
+        a[j * d + j] = djj;
+        for i in j + 1..d {
+            let mut v = a[i * d + j];
+            for k in 0..j {
+                v -= a[i * d + k] * a[j * d + k] * a[k * d + k];
+            }
+            a[i * d + j] = v / djj;
+        }
+    }
+    for i in 0..d {
+        for k in 0..i {
+            b[i] -= a[i * d + k] * b[k];
+        }
+    }
+    for i in 0..d {
+        b[i] /= a[i * d + i];
+    }
+    for i in (0..d).rev() {
+        for k in i + 1..d {
+            b[i] -= a[k * d + i] * b[k];
+        }
+    }
+}
+
+/// The nearest point of the friction cone `{f : -f . n >= |f_t| / mu}` to
+/// `f` (Euclidean projection onto a second-order cone).
+fn project_to_cone(f: &Vector3<f64>, n: &Vector3<f64>, mu: f64) -> Vector3<f64> {
+    let fn_ = -f.dot(n);
+    let ft = f + n * fn_;
+    let t = ft.norm();
+    if t <= mu * fn_ {
+        return *f;
+    }
+    if mu * t <= -fn_ {
+        return Vector3::zeros();
+    }
+    // Onto the surface: the normal part a and tangential part mu a with
+    // a = (fn + mu t) / (1 + mu^2).
+    let a = (fn_ + mu * t) / (1.0 + mu * mu);
+    -n * a + ft * (mu * a / t)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -566,6 +730,166 @@ mod tests {
         let (r2, got) = fit.fit(&c, &n, 0.5);
         assert!(r2 < 1e-8 * fit.t2, "{r2}");
         assert!((got - f).norm() < 1e-6, "{got}");
+    }
+
+    /// The inputs of [`fit_jointly`] for contacts `(J, c, n)`, and the
+    /// dense point Jacobians.
+    #[allow(clippy::type_complexity)]
+    fn joint_inputs(
+        contacts: &[(nalgebra::DMatrix<f64>, Vector3<f64>, Vector3<f64>)],
+    ) -> (
+        Vec<Vector3<f64>>,
+        Vec<Vector6<f64>>,
+        Vec<Matrix6<f64>>,
+        Vec<(Vector3<f64>, Vector3<f64>)>,
+        Vec<nalgebra::DMatrix<f64>>,
+    ) {
+        let (mut cols, mut bcols, mut gram, mut pn, mut jcs) =
+            (vec![], vec![], vec![], vec![], vec![]);
+        for (j, c, n) in contacts {
+            let jc = point_jacobian(j, c);
+            for col in 0..7 {
+                cols.push(Vector3::new(jc[(0, col)], jc[(1, col)], jc[(2, col)]));
+                bcols.push(Vector6::from_iterator(j.column(col).iter().copied()));
+            }
+            let g6 = j * j.transpose();
+            gram.push(Matrix6::from_iterator(g6.iter().copied()));
+            pn.push((*c, *n));
+            jcs.push(jc);
+        }
+        (cols, bcols, gram, pn, jcs)
+    }
+
+    /// A second full-rank 6 x 7 matrix, other than [`jacobian`]'s.
+    fn jacobian2() -> nalgebra::DMatrix<f64> {
+        let j = jacobian();
+        nalgebra::DMatrix::from_fn(6, 7, |r, c| {
+            j[((r + 2) % 6, (c + 3) % 7)] * if (r + c) % 2 == 0 { 1.0 } else { -0.7 }
+        })
+    }
+
+    #[test]
+    fn two_forces_in_their_cones_are_recovered_jointly() {
+        let contacts = [
+            (
+                jacobian(),
+                Vector3::new(0.05, -0.02, 0.1),
+                Vector3::new(0.0, 1.0, 0.0),
+            ),
+            (
+                jacobian2(),
+                Vector3::new(-0.03, 0.04, 0.02),
+                Vector3::new(0.0, 0.0, -1.0),
+            ),
+        ];
+        let truth = [Vector3::new(0.3, -2.0, 0.4), Vector3::new(-0.5, 0.2, 3.0)];
+        let (cols, bcols, gram, pn, jcs) = joint_inputs(&contacts);
+        let mut tau = nalgebra::DVector::zeros(7);
+        for (jc, f) in jcs.iter().zip(&truth) {
+            tau += jc.transpose() * nalgebra::DVector::from_column_slice(f.as_slice());
+        }
+        let mut got = [Vector3::zeros(); 2];
+        fit_jointly(
+            7,
+            tau.as_slice(),
+            &cols,
+            &bcols,
+            &gram,
+            &pn,
+            0.5,
+            &mut got,
+            &mut [0.0; 36],
+        );
+        for (g, f) in got.iter().zip(&truth) {
+            assert!((g - f).norm() < 1e-4 * f.norm(), "{g} against {f}");
+        }
+        // One contact alone is the single fit.
+        let mut one = [Vector3::zeros()];
+        fit_jointly(
+            7,
+            tau.as_slice(),
+            &cols[..7],
+            &bcols[..7],
+            &gram[..1],
+            &pn[..1],
+            0.5,
+            &mut one,
+            &mut [0.0; 9],
+        );
+        let single = fit_for(&contacts[0].0, &tau)
+            .fit_exact(&pn[0].0, &pn[0].1, 0.5)
+            .1;
+        assert!((one[0] - single).norm() < 1e-12 * (1.0 + single.norm()));
+    }
+
+    #[test]
+    fn the_joint_fit_keeps_each_force_in_its_cone_and_beats_each_alone() {
+        // The second contact's true force pulls: no pushing pair explains
+        // the torque, and the joint optimum sits on the cones.
+        let contacts = [
+            (
+                jacobian(),
+                Vector3::new(0.05, -0.02, 0.1),
+                Vector3::new(0.0, 1.0, 0.0),
+            ),
+            (
+                jacobian2(),
+                Vector3::new(-0.03, 0.04, 0.02),
+                Vector3::new(0.0, 0.0, -1.0),
+            ),
+        ];
+        let truth = [Vector3::new(0.3, -2.0, 0.4), Vector3::new(-0.5, 0.2, -3.0)];
+        let (cols, bcols, gram, pn, jcs) = joint_inputs(&contacts);
+        let mut tau = nalgebra::DVector::zeros(7);
+        for (jc, f) in jcs.iter().zip(&truth) {
+            tau += jc.transpose() * nalgebra::DVector::from_column_slice(f.as_slice());
+        }
+        let mut got = [Vector3::zeros(); 2];
+        fit_jointly(
+            7,
+            tau.as_slice(),
+            &cols,
+            &bcols,
+            &gram,
+            &pn,
+            0.5,
+            &mut got,
+            &mut [0.0; 36],
+        );
+        let joint = {
+            let mut r = tau.clone();
+            for (jc, f) in jcs.iter().zip(&got) {
+                r -= jc.transpose() * nalgebra::DVector::from_column_slice(f.as_slice());
+            }
+            r.norm_squared()
+        };
+        for (i, (f, (_, n))) in got.iter().zip(&pn).enumerate() {
+            // In the cone, to rounding.
+            let fn_ = -f.dot(n);
+            let ft = (f - n * f.dot(n)).norm();
+            assert!(fn_ >= -1e-9 && ft <= 0.5 * fn_ + 1e-6, "force {i}: {f}");
+            let alone = fit_for(&contacts[i].0, &tau)
+                .fit_exact(&pn[i].0, &pn[i].1, 0.5)
+                .0;
+            assert!(
+                joint <= alone + 1e-9,
+                "joint {joint} against contact {i} alone {alone}"
+            );
+        }
+        // A fixed point: each force is the best in its cone given the other.
+        for i in 0..2 {
+            let mut rest = tau.clone();
+            let o = 1 - i;
+            rest -= jcs[o].transpose() * nalgebra::DVector::from_column_slice(got[o].as_slice());
+            let best = fit_for(&contacts[i].0, &rest)
+                .fit_exact(&pn[i].0, &pn[i].1, 0.5)
+                .1;
+            assert!(
+                (best - got[i]).norm() < 1e-4 * (1.0 + best.norm()),
+                "{best} against {}",
+                got[i]
+            );
+        }
     }
 
     #[test]
