@@ -768,8 +768,20 @@ mod tests {
         })
     }
 
-    #[test]
-    fn two_forces_in_their_cones_are_recovered_jointly() {
+    /// Two contacts (on [`jacobian`]'s and [`jacobian2`]'s links) with
+    /// forces `truth`, their torque, and [`fit_jointly`]'s forces for it.
+    struct TwoContacts {
+        contacts: [(nalgebra::DMatrix<f64>, Vector3<f64>, Vector3<f64>); 2],
+        cols: Vec<Vector3<f64>>,
+        bcols: Vec<Vector6<f64>>,
+        gram: Vec<Matrix6<f64>>,
+        pn: Vec<(Vector3<f64>, Vector3<f64>)>,
+        jcs: Vec<nalgebra::DMatrix<f64>>,
+        tau: nalgebra::DVector<f64>,
+        got: [Vector3<f64>; 2],
+    }
+
+    fn two_contacts(truth: &[Vector3<f64>; 2]) -> TwoContacts {
         let contacts = [
             (
                 jacobian(),
@@ -782,10 +794,9 @@ mod tests {
                 Vector3::new(0.0, 0.0, -1.0),
             ),
         ];
-        let truth = [Vector3::new(0.3, -2.0, 0.4), Vector3::new(-0.5, 0.2, 3.0)];
         let (cols, bcols, gram, pn, jcs) = joint_inputs(&contacts);
         let mut tau = nalgebra::DVector::zeros(7);
-        for (jc, f) in jcs.iter().zip(&truth) {
+        for (jc, f) in jcs.iter().zip(truth) {
             tau += jc.transpose() * nalgebra::DVector::from_column_slice(f.as_slice());
         }
         let mut got = [Vector3::zeros(); 2];
@@ -800,6 +811,31 @@ mod tests {
             &mut got,
             &mut [0.0; 36],
         );
+        TwoContacts {
+            contacts,
+            cols,
+            bcols,
+            gram,
+            pn,
+            jcs,
+            tau,
+            got,
+        }
+    }
+
+    #[test]
+    fn two_forces_in_their_cones_are_recovered_jointly() {
+        let truth = [Vector3::new(0.3, -2.0, 0.4), Vector3::new(-0.5, 0.2, 3.0)];
+        let TwoContacts {
+            contacts,
+            cols,
+            bcols,
+            gram,
+            pn,
+            tau,
+            got,
+            ..
+        } = two_contacts(&truth);
         for (g, f) in got.iter().zip(&truth) {
             assert!((g - f).norm() < 1e-4 * f.norm(), "{g} against {f}");
         }
@@ -826,36 +862,15 @@ mod tests {
     fn the_joint_fit_keeps_each_force_in_its_cone_and_beats_each_alone() {
         // The second contact's true force pulls: no pushing pair explains
         // the torque, and the joint optimum sits on the cones.
-        let contacts = [
-            (
-                jacobian(),
-                Vector3::new(0.05, -0.02, 0.1),
-                Vector3::new(0.0, 1.0, 0.0),
-            ),
-            (
-                jacobian2(),
-                Vector3::new(-0.03, 0.04, 0.02),
-                Vector3::new(0.0, 0.0, -1.0),
-            ),
-        ];
         let truth = [Vector3::new(0.3, -2.0, 0.4), Vector3::new(-0.5, 0.2, -3.0)];
-        let (cols, bcols, gram, pn, jcs) = joint_inputs(&contacts);
-        let mut tau = nalgebra::DVector::zeros(7);
-        for (jc, f) in jcs.iter().zip(&truth) {
-            tau += jc.transpose() * nalgebra::DVector::from_column_slice(f.as_slice());
-        }
-        let mut got = [Vector3::zeros(); 2];
-        fit_jointly(
-            7,
-            tau.as_slice(),
-            &cols,
-            &bcols,
-            &gram,
-            &pn,
-            0.5,
-            &mut got,
-            &mut [0.0; 36],
-        );
+        let TwoContacts {
+            contacts,
+            pn,
+            jcs,
+            tau,
+            got,
+            ..
+        } = two_contacts(&truth);
         let joint = {
             let mut r = tau.clone();
             for (jc, f) in jcs.iter().zip(&got) {
