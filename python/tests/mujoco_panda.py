@@ -281,6 +281,20 @@ def noisy(run: Run, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return q, qd, tau
 
 
+def step_rows(out: dict, steps) -> tuple[np.ndarray, int]:
+    """Each step's estimate, as a row of ``out``: its first live row (not
+    the report of a contact lost), else its first row; and how many of the
+    steps report more than one live contact."""
+    live = (out["link"] != "") & (out["flag"] != "lost")
+    rows, extra = [], 0
+    for k in steps:
+        at = np.where(out["step"] == k)[0]
+        alive = at[live[at]]
+        rows.append(alive[0] if len(alive) else at[0])
+        extra += len(alive) > 1
+    return np.array(rows), extra
+
+
 def stepwise_metrics(model: vc.RobotModel, run: Run, out: dict, after: float = 0.15) -> dict:
     """Over the steps of sustained contact on one link at a time (from
     ``after`` s past the impact; the link may change as the contact slides
@@ -297,14 +311,7 @@ def stepwise_metrics(model: vc.RobotModel, run: Run, out: dict, after: float = 0
         for k in range(len(run.link))
         if truth[k] and "+" not in run.link[k] and k > onset + after / DT and not np.isnan(run.point[k, 0, 0])
     ]
-    live = (out["link"] != "") & (out["flag"] != "lost")
-    rows, extra = [], 0
-    for k in single:
-        at = np.where(out["step"] == k)[0]
-        alive = at[live[at]]
-        rows.append(alive[0] if len(alive) else at[0])
-        extra += len(alive) > 1
-    rows = np.array(rows)
+    rows, extra = step_rows(out, single)
     names = out["link"][rows]
     pairs = {(n, run.link[k]) for n, k in zip(names, single) if n}
     bodies = {p: same_body(model, *p) for p in pairs}
@@ -358,14 +365,7 @@ def sustained_metrics(model: vc.RobotModel, run: Run, out: dict, link: str, afte
     found = out["link"] != ""
     delay = (step[np.argmax(found)] - onset) * DT if found.any() else np.inf
     sustained = np.where(truth & (np.arange(len(truth)) > onset + after / DT))[0]
-    live = (out["link"] != "") & (out["flag"] != "lost")
-    rows, extra = [], 0
-    for k in sustained:
-        at = np.where(step == k)[0]
-        alive = at[live[at]]
-        rows.append(alive[0] if len(alive) else at[0])
-        extra += len(alive) > 1
-    rows = np.array(rows)
+    rows, extra = step_rows(out, sustained)
     names = out["link"][rows]
     bodies = {n: same_body(model, n, link) for n in set(names) if n}
     right = np.array([bool(n) and bodies[n] for n in names])

@@ -111,8 +111,9 @@ struct Workspace {
     /// The older robot-level contacts' estimates (link, sample point) a
     /// newer one is not scored near.
     excl: Vec<(usize, Vector3<f64>)>,
-    /// The step's estimates from active slots: (slot, index in `out`).
-    reported: Vec<(usize, usize)>,
+    /// The step's estimates from active slots: (slot, index in `out`,
+    /// link, sample of its best hypothesis).
+    reported: Vec<(usize, usize, usize, usize)>,
     fits: Vec<TorqueFit>,
     /// Whitened squared torque beyond each link's support.
     beyond: Vec<f64>,
@@ -430,10 +431,10 @@ impl ContactEstimator {
                 self.start(s, input.t);
             }
             self.update(s, input.t, dt, w, have_tau);
-            let est = self.summarize(s);
+            let (est, k, gi) = self.summarize(s);
             let slot = &mut self.slots[s];
             slot.prune(slot.top - ACTIVE_GAP);
-            self.ws.reported.push((s, self.out.len()));
+            self.ws.reported.push((s, self.out.len(), k, gi));
             self.out.push(est);
         }
         self.joint_fit(have_tau, dt);
@@ -616,14 +617,8 @@ impl ContactEstimator {
         // near their estimates (else the one with the weaker evidence
         // copies the other's).
         self.ws.excl.clear();
-        if s < self.pool {
-            let me = (self.slots[s].onset, s);
-            for (o, other) in self.slots[..self.pool].iter().enumerate() {
-                if let (true, Some((ko, go))) = (other.active && (other.onset, o) < me, other.best)
-                {
-                    self.ws.excl.push((ko, self.points[go]));
-                }
-            }
+        for e in older_estimates(&self.slots, self.pool, s, &self.points) {
+            self.ws.excl.push(e);
         }
         let far2 = opts.ambiguity_distance.powi(2);
         let slot = &mut self.slots[s];
@@ -704,7 +699,7 @@ impl ContactEstimator {
                 if approach {
                     v += ev.approach_ll(&mix, c, n);
                 }
-                if taken(&self.ws.excl, k, c, far2) {
+                if taken(self.ws.excl.iter().copied(), k, c, far2) {
                     // Out of the active set at the next prune.
                     v = v.min(slot.top - 2.0 * ACTIVE_GAP);
                 }
@@ -743,7 +738,7 @@ impl ContactEstimator {
                         continue;
                     }
                     let (c, n) = (&self.points[base + li], &self.normals[base + li]);
-                    if ev.z2(c, n) > z2_limit || taken(&self.ws.excl, k, c, far2) {
+                    if ev.z2(c, n) > z2_limit || taken(self.ws.excl.iter().copied(), k, c, far2) {
                         continue;
                     }
                     let ll = ev.ll(fit, mu, &mix, c, n);
@@ -770,7 +765,7 @@ impl ContactEstimator {
     /// The slot's estimate: the best hypothesis, its spread, and the best
     /// hypotheses elsewhere; its force and flag are the joint fit's
     /// ([`ContactEstimator::joint_fit`]).
-    fn summarize(&mut self, s: usize) -> ContactEstimate {
+    fn summarize(&mut self, s: usize) -> (ContactEstimate, usize, usize) {
         let slot = &self.slots[s];
         let base = slot.samples.start;
         // The best sample: a candidate (a hypothesis outside the active
@@ -873,7 +868,7 @@ impl ContactEstimator {
         let slot = &mut self.slots[s];
         slot.best = Some((kb, gb));
         slot.ambiguous = ambiguous;
-        ContactEstimate {
+        let est = ContactEstimate {
             link: self.links[kb],
             point: mean,
             point_world: (pose * nalgebra::Point3::from(mean)).coords,
@@ -885,7 +880,8 @@ impl ContactEstimator {
             flag: EstimateFlag::Ambiguous,
             probability: 1.0 / z,
             alternatives,
-        }
+        };
+        (est, kb, gb)
     }
 
     /// `1 / sigma_j` per joint and the whitened residual: each joint's
@@ -989,19 +985,15 @@ impl ContactEstimator {
     /// Whether robot-level slot `s` tracks the contact an older one does:
     /// its estimate on the same link within the ambiguity distance.
     fn duplicate(&self, s: usize) -> bool {
-        let (me, pool) = (&self.slots[s], self.pool);
-        let Some((k, gi)) = me.best else {
+        let Some((k, gi)) = self.slots[s].best else {
             return false;
         };
-        let far2 = self.opts.ambiguity_distance.powi(2);
-        self.slots[..pool].iter().enumerate().any(|(o, other)| {
-            o != s
-                && other.active
-                && (other.onset, o) < (me.onset, s)
-                && other.best.is_some_and(|(ko, go)| {
-                    ko == k && (self.points[go] - self.points[gi]).norm_squared() <= far2
-                })
-        })
+        taken(
+            older_estimates(&self.slots, self.pool, s, &self.points),
+            k,
+            &self.points[gi],
+            self.opts.ambiguity_distance.powi(2),
+        )
     }
 
     /// The forces of the step's contacts, fitted jointly (each in its
@@ -1014,10 +1006,7 @@ impl ContactEstimator {
         let mu = self.opts.friction;
         if torque && m > 0 {
             let ws = &mut self.ws;
-            for (i, &(s, _)) in ws.reported.iter().enumerate() {
-                let (k, gi) = self.slots[s]
-                    .best
-                    .expect("a reported slot has a best sample");
+            for (i, &(_, _, k, gi)) in ws.reported.iter().enumerate() {
                 let p = self.points[gi];
                 let jac = &ws.jac[k];
                 let mut g = Matrix6::zeros();
@@ -1047,7 +1036,7 @@ impl ContactEstimator {
             let (mut left2, mut total2, mut r2) = (0.0, 0.0, 0.0);
             for j in 0..nv {
                 let mut l = ws.residual[j];
-                for (i, &(s, _)) in ws.reported.iter().enumerate() {
+                for (i, &(s, ..)) in ws.reported.iter().enumerate() {
                     let e = ws.cols[i * nv + j].dot(&ws.forces[i]) / ws.scale[j];
                     self.slots[s].explained[j] = e;
                     l -= e;
@@ -1062,32 +1051,32 @@ impl ContactEstimator {
             // readily as it explains two: the one the other explains
             // without (its torque left grows by less than the model's
             // error could be) is redundant, and closes.
-            for &(s, _) in ws.reported.iter() {
+            for &(s, ..) in ws.reported.iter() {
                 self.slots[s].redundant = false;
             }
-            let pair = (m == 2).then(|| (ws.reported[0].0, ws.reported[1].0));
-            if let Some((s0, s1)) = pair.filter(|&(a, b)| a < self.pool && b < self.pool) {
-                let (k0, k1) = (self.slots[s0].best, self.slots[s1].best);
-                if k0.map(|b| b.0) == k1.map(|b| b.0) {
+            let pool = self.pool;
+            if let [(s0, _, k0, _), (s1, _, k1, _)] = ws.reported[..] {
+                if s0 < pool && s1 < pool && k0 == k1 {
                     let with = left2.sqrt();
                     let mut grown = [0.0; 2];
                     for (i, g) in grown.iter_mut().enumerate() {
+                        // The other contact alone, refitted.
                         let o = 1 - i;
-                        let (mut sv, mut t2) = (Vector6::zeros(), 0.0);
-                        for j in 0..nv {
-                            sv += ws.bcols[o * nv + j] * ws.tw[j];
-                            t2 += ws.tw[j] * ws.tw[j];
-                        }
-                        let fit = TorqueFit {
-                            s: sv,
-                            g: ws.gram[o],
-                            t2,
-                        };
-                        let (c, n) = ws.contact[o];
-                        let (_, f) = fit.fit_exact(&c, &n, mu);
+                        let mut f = [Vector3::zeros()];
+                        fit_jointly(
+                            nv,
+                            &ws.tw,
+                            &ws.cols[o * nv..(o + 1) * nv],
+                            &ws.bcols[o * nv..(o + 1) * nv],
+                            &ws.gram[o..o + 1],
+                            &ws.contact[o..o + 1],
+                            mu,
+                            &mut f,
+                            &mut [],
+                        );
                         let alone: f64 = (0..nv)
                             .map(|j| {
-                                ((ws.tw[j] - ws.cols[o * nv + j].dot(&f)) / ws.scale[j]).powi(2)
+                                ((ws.tw[j] - ws.cols[o * nv + j].dot(&f[0])) / ws.scale[j]).powi(2)
                             })
                             .sum();
                         *g = alone.sqrt() - with;
@@ -1124,25 +1113,18 @@ impl ContactEstimator {
             // whose motions must keep both points still, leaves the arm
             // one degree of freedom: a fit that explains the torque then
             // says little about where the contacts are.
-            let pool = self.pool;
-            let robot = ws.reported.iter().filter(|&&(s, _)| s < pool).count();
+            let robot = ws.reported.iter().filter(|r| r.0 < pool).count();
             let underdetermined = robot >= 2 && {
                 let loaded = (0..nv)
                     .filter(|&j| {
-                        ws.reported.iter().any(|&(s, _)| {
-                            s < pool
-                                && self.slots[s]
-                                    .best
-                                    .is_some_and(|(k, _)| self.support[k * nv + j])
-                        })
+                        ws.reported
+                            .iter()
+                            .any(|&(s, _, k, _)| s < pool && self.support[k * nv + j])
                     })
                     .count();
                 5 * robot > loaded
             };
-            for (i, &(s, oi)) in ws.reported.iter().enumerate() {
-                let (k, _) = self.slots[s]
-                    .best
-                    .expect("a reported slot has a best sample");
+            for (i, &(s, oi, k, _)) in ws.reported.iter().enumerate() {
                 let slot = &mut self.slots[s];
                 slot.ambiguous |= unexplained || (s < pool && underdetermined);
                 self.out[oi].force = Some(ws.poses[k].rotation * ws.forces[i]);
@@ -1150,7 +1132,7 @@ impl ContactEstimator {
         } else if !have_tau {
             self.ws.left.fill(0.0);
         }
-        for &(s, oi) in &self.ws.reported {
+        for &(s, oi, ..) in &self.ws.reported {
             let slot = &mut self.slots[s];
             self.out[oi].flag = slot.flag(slot.ambiguous);
             slot.last = Some(self.out[oi]);
@@ -1158,11 +1140,33 @@ impl ContactEstimator {
     }
 }
 
+/// The estimates (link, sample point) of the active robot-level slots
+/// older than slot `s` (by onset, then index); none when `s` is not
+/// robot-level.
+fn older_estimates<'a>(
+    slots: &'a [Belief],
+    pool: usize,
+    s: usize,
+    points: &'a [Vector3<f64>],
+) -> impl Iterator<Item = (usize, Vector3<f64>)> + 'a {
+    let me = slots.get(s).map_or((f64::INFINITY, s), |b| (b.onset, s));
+    slots[..if s < pool { pool } else { 0 }]
+        .iter()
+        .enumerate()
+        .filter(move |&(o, other)| o != s && other.active && (other.onset, o) < me)
+        .filter_map(move |(_, other)| other.best.map(|(ko, go)| (ko, points[go])))
+}
+
 /// Whether sample `c` of link `k` is within `sqrt(far2)` of one of the
 /// `excl` estimates on that link.
-fn taken(excl: &[(usize, Vector3<f64>)], k: usize, c: &Vector3<f64>, far2: f64) -> bool {
-    excl.iter()
-        .any(|&(ko, p)| ko == k && (c - p).norm_squared() <= far2)
+fn taken(
+    excl: impl IntoIterator<Item = (usize, Vector3<f64>)>,
+    k: usize,
+    c: &Vector3<f64>,
+    far2: f64,
+) -> bool {
+    excl.into_iter()
+        .any(|(ko, p)| ko == k && (c - p).norm_squared() <= far2)
 }
 
 /// The sliding prior's cost (nats) of one hop on `surface`: `ln 2` per
