@@ -1,0 +1,331 @@
+"""The scene generator's truth against the robot's dynamics, and the
+scorer against hand-made estimates of known error.
+
+Scenes here are generated in PyBullet from example-robot-data's Panda (a
+URDF with meshes, fingers and a mimic joint): the truth is checked against
+velcontact's dynamics (itself checked against Pinocchio in
+``test_pinocchio.py``) and its collision surface; the scorer's figures are
+checked on estimates built from that truth with errors put in by hand."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import velcontact as vc
+from velcontact import scenes
+from velcontact.scenes.generator import touchable_links
+from velcontact.scenes.plan import DT, joints_of
+
+pytest.importorskip("pybullet")
+pytest.importorskip("scipy")
+
+LINK = "panda_link5"
+
+
+@pytest.fixture(scope="module")
+def panda(erd: Path) -> tuple[Path, vc.RobotModel]:
+    urdf = erd / "panda_description" / "urdf" / "panda.urdf"
+    return urdf, vc.RobotModel.from_urdf(urdf)
+
+
+@pytest.fixture(scope="module")
+def files(panda, tmp_path_factory) -> dict[str, Path]:
+    """A slide (press, then slide with friction), a tap and free motion on
+    the Panda, exact and with model error: each scene's ``.npz``."""
+    urdf, _ = panda
+    out = tmp_path_factory.mktemp("scenes")
+    paths = scenes.generate(urdf, out, links=[LINK], kinds=["slide", "tap", "free"], conditions=["exact", "model"])
+    assert not paths.skipped, paths.skipped
+    return {f"{s.kind}/{s.condition.name}": p for p, s in ((p, scenes.load(p)) for p in paths)}
+
+
+@pytest.fixture(scope="module")
+def made(files) -> dict[str, scenes.Scene]:
+    """The scenes of ``files``, loaded back."""
+    return {k: scenes.load(p) for k, p in files.items()}
+
+
+def _residual(model: vc.RobotModel, sc: scenes.Scene) -> tuple[np.ndarray, np.ndarray]:
+    """``tau_logged - rnea(q, qd, qdd)`` (the simulated semi-implicit step's
+    acceleration) and ``J_c^T f`` of the truth, per step (T-1, nv)."""
+    q, qd, tau = sc.q_true[:-1], sc.qd[:-1], sc.tau[:-1]
+    qdd = np.diff(sc.qd, axis=0) / DT
+    res = np.array([model.rnea(q[i], qd[i], qdd[i]) for i in range(len(q))]) - tau
+    jtf = np.zeros_like(res)
+    for k in range(sc.truth_link.shape[1]):
+        for i in np.where(sc.truth_link[:-1, k] != "")[0]:
+            lk = str(sc.truth_link[i, k])
+            J = model.point_jacobian(lk, sc.truth_point[i, k], q[i], frame="world")
+            jtf[i] += J.T @ sc.truth_force[i, k]
+    return res, jtf
+
+
+def test_truth_is_the_dynamics_residual(panda, made) -> None:
+    """With no model error and exact sensors, the logged effort minus the
+    model's torque is ``J_c^T f`` of the truth within 1% of its size, at
+    every contact step from 10 ms after a touch begins (the impact's first
+    steps, while PyBullet's solver settles, are off by up to 0.03 N m at
+    0.5-4 N), within 0.2% over the whole contact; in free motion it is
+    zero. On the arm's joints: the fingers are two servoed joints in the
+    simulator, whose mimic coupling (the model's one finger coordinate)
+    gives way by up to 0.7 N for the millisecond of a tap's impact."""
+    urdf, model = panda
+    arm = joints_of(model, urdf.read_text()).movable
+    assert arm.sum() == 7
+    for key in ("slide/exact", "tap/exact", "free/exact"):
+        sc = made[key]
+        res, jtf = _residual(model, sc)
+        res, jtf = res[:, arm], jtf[:, arm]
+        touch = sc.in_contact[:-1]
+        if key == "tap/exact":
+            assert 80 <= touch.sum() < 200  # a tap: under 200 ms
+        elif key == "slide/exact":
+            assert touch.sum() > 1500
+        size = np.linalg.norm(jtf, axis=1)
+        err = np.linalg.norm(res - jtf, axis=1)
+        settled = touch & (np.convolve(touch, np.ones(10), "full")[: len(touch)] >= 10)
+        worst = float(np.max(err[settled] - 0.01 * size[settled], initial=0.0))
+        assert worst <= 5e-3, (key, worst)  # N m: at lift-off the force itself goes to zero
+        if touch.any():
+            assert err[touch].sum() <= 0.002 * size[touch].sum(), (key, err[touch].sum() / size[touch].sum())
+        assert np.all(err[~touch] <= 1e-3), (key, float(err[~touch].max()))
+
+
+def test_model_error_is_in_the_simulation(panda, made) -> None:
+    """With model error (masses, COMs, a payload, joint friction) the free
+    motion's residual against the URDF's model is far from zero: the
+    estimator is given a model that is off."""
+    _, model = panda
+    res, _ = _residual(model, made["free/model"])
+    assert np.median(np.abs(res).max(axis=1)) > 0.5  # N m
+
+
+def test_truth_points_lie_on_the_collision_surface(panda, made) -> None:
+    """Every contact point is within 0.5 mm of the link's collision hull
+    (what the simulator collides)."""
+    from scipy.spatial import ConvexHull
+
+    _, model = panda
+    sc = made["slide/exact"]
+    for lk in set(sc.truth_link[sc.truth_link != ""].tolist()):
+        s = vc.Surface.from_link(model, lk, spacing=0.002)
+        pts, el = np.asarray(s.points), np.asarray(s.elements)
+        sel = sc.truth_link[:, 0] == lk
+        p = sc.truth_point[sel, 0]
+        best = np.full(len(p), np.inf)
+        for e in np.unique(el):
+            hull = ConvexHull(pts[el == e])
+            d = p @ hull.equations[:, :3].T + hull.equations[:, 3]
+            best = np.minimum(best, np.abs(d.max(axis=1)))
+        assert best.max() <= 5e-4, (lk, float(best.max()))
+        n = sc.truth_normal[sel, 0]
+        assert np.allclose(np.linalg.norm(n, axis=1), 1.0, atol=1e-6)
+
+
+def test_friction_opposes_the_slip(panda, made) -> None:
+    """In the slide the tangential force on the link opposes the contact
+    point's tangential velocity, within the friction cone."""
+    _, model = panda
+    sc = made["slide/exact"]
+    checked = 0
+    for i in np.where(sc.truth_link[:, 0] == LINK)[0]:
+        q, qd = sc.q_true[i], sc.qd[i]
+        h = model.link_pose(LINK, q)
+        n = h[:3, :3] @ sc.truth_normal[i, 0]
+        v = model.point_jacobian(LINK, sc.truth_point[i, 0], q, frame="world") @ qd
+        vt = v - (v @ n) * n
+        f = sc.truth_force[i, 0]
+        ft = f - (f @ n) * n
+        assert f @ n < 0  # pushes into the link, against its outward normal
+        if np.linalg.norm(vt) > 2e-3 and np.linalg.norm(ft) > 0.05:
+            checked += 1
+            assert ft @ vt < 0, (i, ft, vt)
+            assert np.linalg.norm(ft) <= 1.01 * abs(f @ n)
+    assert checked > 200
+
+
+def test_generation_is_deterministic(panda, made, tmp_path) -> None:
+    urdf, _ = panda
+    again = scenes.load(scenes.generate(urdf, tmp_path, links=[LINK], kinds=["tap"], conditions=["exact"])[0])
+    first = made["tap/exact"]
+    for name in ("q", "qd", "tau", "truth_point", "truth_force"):
+        np.testing.assert_array_equal(getattr(again, name), getattr(first, name), err_msg=name)
+    assert (again.truth_link == first.truth_link).all()
+
+
+def test_mcap_holds_the_log_and_the_truth(files, made) -> None:
+    """The MCAP is a robot's log: every simulated joint by name with
+    positions, velocities and efforts; the truth on its own topics."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    sc = made["tap/exact"]
+    npz = files["tap/exact"]
+    topics: dict[str, int] = {}
+    names: list[str] = []
+    with open(npz.with_suffix(".mcap"), "rb") as f:
+        for _, channel, _, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            topics[channel.topic] = topics.get(channel.topic, 0) + 1
+            if channel.topic == "/joint_states" and not names:
+                names = list(msg.name)
+                assert len(msg.effort) == len(msg.name) == len(msg.velocity) == len(msg.position)
+    assert topics["/joint_states"] == len(sc.t)
+    assert topics["/truth/in_contact"] == len(sc.t)
+    assert topics["/truth/contact_0/point"] == int((sc.truth_link[:, 0] != "").sum())
+    assert set(sc.joint_names) <= set(names)
+
+
+# ---------------------------------------------------------------- scorer
+
+
+def _truth_rows(sc: scenes.Scene, model: vc.RobotModel, shift=None, flag="tracked", link=None, lag=0.0):
+    """An estimate that reports the truth (slot 0) at each contact step:
+    moved by ``shift`` (m, world, at the true pose), under another link's
+    name, flagged, or starting ``lag`` s late."""
+    t, lk, pt, fl, fo = [], [], [], [], []
+    start = None
+    for i in range(len(sc.t)):
+        name = str(sc.truth_link[i, 0])
+        if not name:
+            start = None
+            continue
+        start = sc.t[i] if start is None else start
+        if sc.t[i] < start + lag - 1e-9:
+            continue
+        p = sc.truth_point[i, 0].copy()
+        use = name
+        if shift is not None:
+            h = model.link_pose(name, sc.q_true[i])
+            p = p + h[:3, :3].T @ shift
+        if link is not None:
+            use = link
+            h0, h1 = model.link_pose(name, sc.q_true[i]), model.link_pose(link, sc.q_true[i])
+            pw = h0[:3, :3] @ sc.truth_point[i, 0] + h0[:3, 3]
+            p = h1[:3, :3].T @ (pw - h1[:3, 3])  # the same world point, named on another link
+        t.append(sc.t[i])
+        lk.append(use)
+        pt.append(p)
+        fl.append(flag)
+        fo.append(sc.truth_force[i, 0])
+    return {"t": np.array(t), "link": lk, "point": np.array(pt), "flag": fl, "force": np.array(fo)}
+
+
+def test_score_of_the_truth_is_perfect(panda, made) -> None:
+    _, model = panda
+    sc = made["slide/exact"]
+    r = scenes.score(_truth_rows(sc, model), sc, model=model)
+    assert r["right_link"] == 1.0 and r["missed"] == 0.0
+    assert r["median_mm"] < 1e-6 and r["p95_mm"] < 1e-6
+    assert r["sure_wrong"] == 0.0 and r["ambiguous"] == 0.0
+    assert r["detection_delay"] == 0.0 and r["release_delay"] == 0.0
+    assert r["force_error"] < 1e-9
+    assert r["false_contacts"] == 0 and r["free_seconds"] > 0.5
+
+
+def test_score_measures_an_offset(panda, made) -> None:
+    """1 cm off: the right link, 10 mm, not wrong; 5 cm off and sure:
+    every step sure and wrong; the same flagged ambiguous: none."""
+    _, model = panda
+    sc = made["slide/exact"]
+    r = scenes.score(_truth_rows(sc, model, shift=np.array([0.01, 0, 0])), sc, model=model)
+    assert r["right_link"] == 1.0
+    assert r["median_mm"] == pytest.approx(10.0, abs=1e-6) and r["p95_mm"] == pytest.approx(10.0, abs=1e-6)
+    assert r["sure_wrong"] == 0.0
+    far = _truth_rows(sc, model, shift=np.array([0, 0.05, 0]))
+    r = scenes.score(far, sc, model=model)
+    assert r["sure_wrong"] == 1.0 and r["median_mm"] == pytest.approx(50.0, abs=1e-6)
+    far["flag"] = ["ambiguous"] * len(far["flag"])
+    r = scenes.score(far, sc, model=model)
+    assert r["sure_wrong"] == 0.0 and r["ambiguous"] == 1.0
+
+
+def test_score_counts_another_link_as_wrong(panda, made) -> None:
+    _, model = panda
+    sc = made["slide/exact"]
+    r = scenes.score(_truth_rows(sc, model, link="panda_link2"), sc, model=model)
+    assert r["right_link"] == 0.0 and r["sure_wrong"] == 1.0 and math.isnan(r["median_mm"])
+    assert r["missed"] == 0.0  # reported, on the wrong link
+
+
+def test_score_measures_delays_and_phantoms(panda, made) -> None:
+    """Reports 30 ms late: a 30 ms detection delay; a report held 0.2 s
+    past lift-off: a 200 ms release delay; a report in free motion: a
+    false contact per its minutes of free time."""
+    _, model = panda
+    sc = made["tap/exact"]
+    r = scenes.score(_truth_rows(sc, model, lag=0.03), sc, model=model)
+    assert r["detection_delay"] == pytest.approx(0.03, abs=1.5 * DT)
+    est = _truth_rows(sc, model)
+    last = float(est["t"][-1])
+    extra = np.arange(1, 201) * DT + last
+    est2 = {
+        "t": np.r_[est["t"], extra],
+        "link": est["link"] + [LINK] * 200,
+        "point": np.r_[est["point"], np.repeat(est["point"][-1:], 200, axis=0)],
+        "flag": est["flag"] + ["tracked"] * 200,
+        "force": np.r_[est["force"], np.repeat(est["force"][-1:], 200, axis=0)],
+    }
+    r = scenes.score(est2, sc, model=model)
+    assert r["release_delay"] == pytest.approx(0.2 + DT, abs=1.5 * DT)
+    free = made["free/exact"]
+    phantom = {"t": free.t[1000:1100], "link": [LINK] * 100, "point": np.zeros((100, 3)), "flag": ["tracked"] * 100}
+    r = scenes.score(phantom, free, model=model)
+    assert r["false_contacts"] == 1
+    assert r["false_per_minute"] == pytest.approx(60.0 / r["free_seconds"])
+    assert r["sure_wrong"] == 1.0
+    r = scenes.score({"t": [], "link": [], "point": np.zeros((0, 3))}, free, model=model)
+    assert r["false_contacts"] == 0 and r["sure_wrong"] == 0.0
+
+
+def test_score_reads_csv_and_parquet_alike(panda, made, tmp_path) -> None:
+    """The command's CSV (x, y, z, fx, fy, fz columns, absolute stamps) and
+    a Parquet file score as the dict does."""
+    pa = pytest.importorskip("pyarrow")
+    import pyarrow.parquet as pq
+
+    _, model = panda
+    sc = made["slide/exact"]
+    est = _truth_rows(sc, model, shift=np.array([0, 0, 0.004]))
+    want = scenes.score(est, sc, model=model)
+    path = tmp_path / "est.csv"
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["t", "link", "flag", "x", "y", "z", "fx", "fy", "fz"])
+        for i in range(len(est["t"])):
+            w.writerow([repr(float(est["t"][i]) + sc.t0_ns * 1e-9), est["link"][i], est["flag"][i],
+                        *(repr(float(x)) for x in est["point"][i]), *(repr(float(x)) for x in est["force"][i])])
+    got = scenes.score(path, sc, model=model)
+    pq.write_table(pa.table({"t": est["t"], "link": est["link"], "flag": est["flag"], "x": est["point"][:, 0],
+                             "y": est["point"][:, 1], "z": est["point"][:, 2]}), tmp_path / "est.parquet")
+    got_pq = scenes.score(tmp_path / "est.parquet", sc, model=model)
+    for k in ("right_link", "median_mm", "p95_mm", "sure_wrong", "missed", "detection_delay", "release_delay"):
+        assert got[k] == pytest.approx(want[k], abs=1e-6), k
+        assert got_pq[k] == pytest.approx(want[k], abs=1e-6), k
+    assert got["force_error"] == pytest.approx(want["force_error"], abs=1e-6)
+
+
+def test_score_rejects_bad_estimates(panda, made, tmp_path) -> None:
+    _, model = panda
+    sc = made["tap/exact"]
+    with pytest.raises(FileNotFoundError, match="no such estimate"):
+        scenes.score(tmp_path / "missing.csv", sc, model=model)
+    (tmp_path / "bad.csv").write_text("time,where\n1,2\n")
+    with pytest.raises(ValueError, match="bad.csv: no 't' column"):
+        scenes.score(tmp_path / "bad.csv", sc, model=model)
+
+
+def test_generate_rejects_bad_arguments(panda, tmp_path) -> None:
+    urdf, model = panda
+    assert LINK in touchable_links(model)
+    with pytest.raises(ValueError, match="link 'nope' cannot be touched"):
+        scenes.generate(urdf, tmp_path, links=["nope"])
+    with pytest.raises(ValueError, match="unknown scene kind 'poke'"):
+        scenes.generate(urdf, tmp_path, links=[LINK], kinds=["poke"])
+    with pytest.raises(ValueError, match="unknown condition 'wet'"):
+        scenes.generate(urdf, tmp_path, links=[LINK], conditions=["wet"])
+    with pytest.raises(ValueError, match="simulator 'gazebo'"):
+        scenes.generate(urdf, tmp_path, simulator="gazebo")

@@ -1,0 +1,223 @@
+"""``generate``: scenes with truth for any fixed-base URDF that PyBullet
+loads, one ``.npz`` and one ``.mcap`` per scene (:mod:`.files`)."""
+
+from __future__ import annotations
+
+import os
+import zlib
+from collections.abc import Callable, Iterable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from .._velcontact import RobotModel
+from . import kinds as _kinds
+from .files import T0_NS, save
+from .plan import DT, joints_of
+from .sensors import sense
+from .simulate import Raw, Script, World, same_body_map
+from .spec import KINDS, SHAPES, Condition, Scene, condition
+
+#: Kinds that touch through an obstacle (they take a shape).
+OBSTACLE_KINDS = ("press", "slide", "gentle", "tap", "start_in_contact", "two")
+
+
+def _key(*parts: object) -> int:
+    return zlib.crc32("/".join(map(str, parts)).encode())
+
+
+def touchable_links(model: RobotModel) -> list[str]:
+    """Links with collision geometry that a joint moves, in model order."""
+    out = []
+    q = np.zeros(model.nq) + 0.1
+    for lk in model.link_names:
+        if not model.collisions(lk):
+            continue
+        if np.abs(model.link_jacobian(lk, q)).max() > 0:
+            out.append(lk)
+    return out
+
+
+def _other_link(model: RobotModel, link: str, links: Sequence[str], body: dict[str, int]) -> str | None:
+    """The second link of a two-contact scene: the nearest touchable link
+    in the chain at least two bodies from ``link`` (a press each, on links
+    that do not share a joint)."""
+    order = [lk for lk in links if body[lk] != body[link]]
+    if not order:
+        return None
+    i = list(model.link_names).index(link)
+    far = [lk for lk in order if abs(list(model.link_names).index(lk) - i) >= 2] or order
+    return min(far, key=lambda lk: abs(list(model.link_names).index(lk) - i))
+
+
+#: Attempts (a new pose and point each) at a scene whose simulated
+#: contact does not hold where the plan put it.
+ATTEMPTS = 4
+#: Share of the planned contact span that the truth must show on the
+#: target's body for a scene to be kept.
+COVERAGE = 0.8
+
+
+class Written(list):
+    """The ``.npz`` paths written, and ``skipped``: (scene, reason) for each
+    scene that could not be made (no attempt's contact held)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.skipped: list[tuple[str, str]] = []
+
+
+def coverage(raw: Raw, script: Script, same: Callable[[str, str], bool]) -> float:
+    """The least share, over the script's targets, of the planned contact
+    span (less 20 ms at each end, the press's ramps) in which the truth has
+    the target's body in contact."""
+    t = np.arange(len(raw.q)) * DT
+    worst = 1.0
+    for i, (a, b) in enumerate(script.windows):
+        sel = (t >= a + 0.02) & (t <= b - 0.02)
+        if not sel.any():
+            continue
+        link = script.targets[i].link
+        on = [bool(x) and same(str(x), link) for x in raw.truth_link[sel, i]]
+        worst = min(worst, float(np.mean(on)))
+    return worst
+
+
+def _play_checked(kd, model, nominal, worlds, j, lk, sh, force, rng, same, other) -> dict | str:
+    """Each world's simulation of one scene whose contact holds in all of
+    them (:func:`coverage` at least :data:`COVERAGE`), trying up to
+    :data:`ATTEMPTS` poses and points; else the reason it failed."""
+    why = ""
+    for _ in range(ATTEMPTS):
+        try:
+            sc = _kinds.script(kd, model, nominal, j, lk, sh if sh != "none" else "sphere", force, rng, same, other)
+        except ValueError as e:
+            return str(e)
+        played = {me: w.play(sc) for me, w in worlds.items()}
+        cov = min(coverage(r, sc, same) for r in played.values())
+        if cov >= COVERAGE:
+            return played
+        why = f"the simulated contact held for {100 * cov:.0f}% of the planned span in the best of {ATTEMPTS} attempts"
+    return why
+
+
+def generate(
+    urdf: str | os.PathLike[str],
+    out_dir: str | os.PathLike[str],
+    *,
+    links: Iterable[str] | None = None,
+    kinds: Iterable[str] = KINDS,
+    conditions: Iterable[str | Condition] = ("exact", "noisy"),
+    shapes: Iterable[str] = ("sphere",),
+    seed: int = 0,
+    simulator: str = "pybullet",
+    force: float = 10.0,
+    robot: str | None = None,
+    package_dirs: Sequence[str | os.PathLike[str]] = (),
+    mcap: bool = True,
+    progress: bool = False,
+) -> Written:
+    """Writes one scene per link x kind x shape x condition into
+    ``out_dir`` and returns their ``.npz`` paths (the ``.mcap`` beside
+    each). ``links`` default: every link with collision geometry that a
+    joint moves. ``shapes`` apply to the kinds that touch an obstacle
+    (:data:`OBSTACLE_KINDS`); the pusher and free motion have none.
+    ``force`` is the press or push in N. Conditions that differ only in
+    their sensors share one simulation. A scene is kept only if its
+    simulated contact holds on the target link where the plan put it
+    (:func:`coverage`); one that no attempt makes is left out and listed in
+    the result's ``skipped``. Deterministic for a seed: the same
+    arguments write the same arrays."""
+    if simulator != "pybullet":
+        raise ValueError(f"simulator {simulator!r}: scenes are generated in 'pybullet' (MuJoCo is not yet supported)")
+    path = Path(urdf)
+    model = RobotModel.from_urdf(path, package_dirs=list(package_dirs))
+    if model.floating_base:
+        raise ValueError(f"{path}: floating-base robots are not supported by the scene generator yet")
+    text = path.read_text()
+    j = joints_of(model, text)
+    all_links = touchable_links(model)
+    chosen = list(all_links if links is None else links)
+    for lk in chosen:
+        if lk not in all_links:
+            raise ValueError(
+                f"{path}: link {lk!r} cannot be touched (no collision geometry, or no joint moves it); "
+                f"expected one of {', '.join(all_links)}"
+            )
+    kinds = list(kinds)
+    for kd in kinds:
+        if kd not in KINDS:
+            raise ValueError(f"unknown scene kind {kd!r}: expected one of {', '.join(KINDS)}")
+    shapes = list(shapes)
+    for sh in shapes:
+        if sh not in SHAPES:
+            raise ValueError(f"unknown obstacle shape {sh!r}: expected one of {', '.join(SHAPES)}")
+    conds = [condition(c) for c in conditions]
+    name = robot or model.name
+    body = same_body_map(model)
+
+    def same(a: str, b: str) -> bool:
+        return a in body and b in body and body[a] == body[b]
+
+    # One world per distinct model error (None: the URDF's own robot).
+    errors = {c.model_error for c in conds}
+    worlds = {me: World(model, path, me, np.random.default_rng([seed, _key("model error")])) for me in errors}
+    nominal = worlds.get(None) or next(iter(worlds.values()))
+    out = Path(out_dir)
+    written = Written()
+    try:
+        for lk in chosen:
+            for kd in kinds:
+                for sh in shapes if kd in OBSTACLE_KINDS else ["none"]:
+                    if kd == "free" and lk != chosen[0]:
+                        continue  # free motion touches no link: once per robot
+                    rng = np.random.default_rng([seed, _key(lk, kd, sh)])
+                    other = _other_link(model, lk, all_links, body) if kd == "two" else None
+                    if kd == "two" and other is None:
+                        written.skipped.append((f"{name}/{lk}/{kd}-{sh}", "no second touchable link on another body"))
+                        continue
+                    played = _play_checked(kd, model, nominal, worlds, j, lk, sh, force, rng, same, other)
+                    if isinstance(played, str):
+                        written.skipped.append((f"{name}/{lk}/{kd}-{sh}", played))
+                        if progress:
+                            print(f"skipped {lk} {kd}-{sh}: {played}", flush=True)
+                        continue
+                    for me, world in worlds.items():
+                        raw = played[me]
+                        prismatic = np.array(world.prismatic)
+                        for c in conds:
+                            if c.model_error != me:
+                                continue
+                            noise = np.random.default_rng([seed, _key(lk, kd, sh, c.name)])
+                            s = sense(raw, c, prismatic, noise)
+                            scene = Scene(
+                                urdf=str(path.resolve()),
+                                robot=name,
+                                kind=kd,
+                                link=lk if kd != "free" else "",
+                                shape=sh,
+                                condition=c,
+                                seed=seed,
+                                force_level=0.0 if kd == "free" else (3.0 if kd == "gentle" else force),
+                                t=s["t"],
+                                joint_names=list(model.joint_names),
+                                q=world.from_sim(s["q"]),
+                                qd=world.from_sim(s["qd"]),
+                                tau=world.fold_torque(s["tau"]),
+                                q_true=world.from_sim(s["q_true"]),
+                                truth_link=s["truth_link"],
+                                truth_point=s["truth_point"],
+                                truth_normal=s["truth_normal"],
+                                truth_force=s["truth_force"],
+                                moving_object=kd.startswith("push"),
+                                t0_ns=T0_NS,
+                                notes={**raw.notes, "other_link": other},
+                            )
+                            log = {"names": raw.sim_names, "q": s["q"], "qd": s["qd"], "tau": s["tau"]}
+                            written.append(save(scene, out, log if mcap else None))
+                            if progress:
+                                print(f"wrote {written[-1].name}", flush=True)
+    finally:
+        for w in worlds.values():
+            w.close()
+    return written

@@ -1,0 +1,324 @@
+"""The benchmark table: scenes generated for each robot, every method run
+on each with its defaults, each scored, and the goals each row misses.
+
+    python -m velcontact.scenes.table                    # the shipped robots
+    python -m velcontact.scenes.table --urdf my.urdf     # any fixed-base URDF
+    python -m velcontact.scenes.table --robots panda --kinds press,free --conditions exact --quick
+
+Each (robot, link) is one job: it generates that link's scenes, runs the
+methods and scores them. Jobs run in ``--workers`` processes, or on Ray
+with ``--ray`` (``--address`` for a cluster). Methods:
+
+* ``fused``: ``ContactEstimator(model, detect="effort")`` (velocity,
+  torque and support evidence), Python ``run`` on the scene's arrays;
+* ``velocity`` / ``torque``: the same with ``evidence=("velocity",)`` or
+  ``("torque", "support")``;
+* ``command``: ``velcontact localize LOG --link auto`` on the scene's
+  MCAP, in process (``velcontact.localize_log``): the command's
+  defaults on the log as a robot's driver wrote it, every joint by name.
+
+Writes a Markdown table (``--out``, default ``docs/BENCHMARK.md``) and
+every row as JSON (``--json``)."""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+METHODS = ("fused", "velocity", "torque", "command")
+EVIDENCE = {"fused": None, "velocity": ("velocity",), "torque": ("torque", "support")}
+
+
+def example_robot_data() -> Path:
+    """The ``robots`` folder of the ``example-robot-data`` wheel."""
+    for entry in sys.path:
+        d = Path(entry) / "cmeel.prefix" / "share" / "example-robot-data" / "robots"
+        if d.is_dir():
+            return d
+    raise FileNotFoundError("example-robot-data is not installed (pip install example-robot-data)")
+
+
+def robot_urdf(name: str) -> Path:
+    """A shipped robot's URDF: ``panda``, ``ur5`` (example-robot-data),
+    ``iiwa`` (pybullet_data's KUKA iiwa)."""
+    if name == "panda":
+        return example_robot_data() / "panda_description" / "urdf" / "panda.urdf"
+    if name == "ur5":
+        return example_robot_data() / "ur_description" / "urdf" / "ur5_robot.urdf"
+    if name == "iiwa":
+        import pybullet_data
+
+        return Path(pybullet_data.getDataPath()) / "kuka_iiwa" / "model.urdf"
+    raise ValueError(f"unknown robot {name!r}: expected panda, ur5 or iiwa, or give --urdf")
+
+
+ROBOTS = ("panda", "iiwa", "ur5")
+
+
+def run_job(job: dict[str, Any]) -> list[dict[str, Any]]:
+    """One robot link's scenes: generated, estimated by each method, scored."""
+    import numpy as np
+
+    import velcontact as vc
+
+    from .files import load
+    from .generator import generate
+    from .goals import joints_moving, misses
+    from .score import score
+
+    urdf = Path(job["urdf"])
+    model = vc.RobotModel.from_urdf(urdf)
+    out_dir = Path(job["workdir"]) / job["robot"]
+    rows: list[dict[str, Any]] = []
+    paths: list[Path] = []
+    for seed in job["seeds"]:
+        try:
+            made = generate(
+                urdf,
+                out_dir,
+                links=[job["link"]],
+                kinds=job["kinds"],
+                conditions=job["conditions"],
+                shapes=job["shapes"],
+                seed=seed,
+                robot=job["robot"],
+            )
+            paths += made
+            for what, why in made.skipped:
+                rows.append({"robot": job["robot"], "link": job["link"], "seed": seed, "scene": what,
+                             "error": f"not generated: {why}"})
+        except ValueError as e:
+            rows.append({"robot": job["robot"], "link": job["link"], "seed": seed, "error": str(e)})
+    joints = joints_moving(model, job["link"])
+    for p in paths:
+        sc = load(p)
+        for method in job["methods"]:
+            t0 = time.perf_counter()
+            try:
+                if method == "command":
+                    est: Any = vc.localize_log(p.with_suffix(".mcap"), urdf, "auto")
+                else:
+                    evidence = EVIDENCE[method]
+                    if evidence is None:
+                        e = vc.ContactEstimator(model, detect="effort")
+                    else:
+                        e = vc.ContactEstimator(model, detect="effort", evidence=evidence)
+                    est = e.run(sc.t, sc.q, sc.qd, tau=sc.tau)
+                seconds = (time.perf_counter() - t0) / len(sc.t)
+                r = score(est, sc, model=model, seconds_per_step=seconds)
+            except Exception as e:  # a method's failure is a row of the table
+                r = {"scene": sc.name, "robot": sc.robot, "link": sc.link, "kind": sc.kind, "shape": sc.shape,
+                     "condition": sc.condition.name, "seed": sc.seed, "error": f"{type(e).__name__}: {e}"}
+            r["method"] = method
+            r["joints"] = joints
+            if "error" not in r:
+                r["misses"] = misses(r, joints if sc.kind != "free" else None)
+            r.pop("sure_wrong_steps", None)
+            rows.append(r)
+        if not job.get("keep"):
+            p.unlink(missing_ok=True)
+            p.with_suffix(".mcap").unlink(missing_ok=True)
+    del np
+    return rows
+
+
+def _jobs(args: argparse.Namespace) -> list[dict[str, Any]]:
+    import velcontact as vc
+
+    from .generator import touchable_links
+
+    robots: list[tuple[str, Path]] = [(r, robot_urdf(r)) for r in args.robots]
+    for i, u in enumerate(args.urdf or []):
+        robots.append((args.name[i] if args.name and i < len(args.name) else Path(u).stem, Path(u)))
+    jobs = []
+    for name, urdf in robots:
+        model = vc.RobotModel.from_urdf(urdf)
+        links = args.links or touchable_links(model)
+        for lk in links:
+            kinds = list(args.kinds)
+            if lk != links[0] and "free" in kinds:
+                kinds.remove("free")  # free motion once per robot
+            jobs.append(
+                {
+                    "robot": name,
+                    "urdf": str(urdf),
+                    "link": lk,
+                    "kinds": kinds,
+                    "conditions": list(args.conditions),
+                    "shapes": list(args.shapes),
+                    "seeds": list(args.seeds),
+                    "methods": list(args.methods),
+                    "workdir": str(args.workdir),
+                    "keep": args.keep,
+                }
+            )
+    return jobs
+
+
+def _fmt(v: Any, scale: float = 1.0, digits: int = 1, pct: bool = False) -> str:
+    if v is None or (isinstance(v, float) and (math.isnan(v))):
+        return "-"
+    if isinstance(v, float) and math.isinf(v):
+        return "never"
+    x = v * (100 if pct else scale)
+    return f"{x:.{digits}f}"
+
+
+def markdown(rows: list[dict[str, Any]], header: str) -> str:
+    """The table as Markdown: a summary of the goals missed, then every row."""
+    lines = [header, ""]
+    scored = [r for r in rows if "error" not in r]
+    failed = [r for r in rows if "error" in r]
+    missing = [r for r in scored if r["misses"]]
+    lines += [
+        f"{len(scored)} rows scored, {len(missing)} miss at least one goal, {len(failed)} failed.",
+        "",
+        "## Goals missed, per robot and method",
+        "",
+        "| robot | method | rows | sure & wrong > 0.5% | false contacts > 1/min | detection late | release late "
+        "| localization (right, median, p95, sure) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for r in scored:
+        groups.setdefault((r["robot"], r["method"]), []).append(r)
+    for (robot, method), rs in sorted(groups.items()):
+        def n(prefixes: tuple[str, ...], rs: list[dict[str, Any]] = rs) -> int:
+            return sum(any(m.startswith(prefixes) for m in r["misses"]) for r in rs)
+
+        lines.append(
+            f"| {robot} | {method} | {len(rs)} | {n(('sure&wrong',))} | {n(('false/min',))} | {n(('detect',))} "
+            f"| {n(('release',))} | {n(('right', 'median', 'p95', 'sure '))} |"
+        )
+    lines += [
+        "",
+        "## Every row",
+        "",
+        "Shares in %; `sure&wrong` of the reported steps; `right`, `median`, `p95`, `missed` over the sustained "
+        "steps (contact for 0.1 s); delays in ms (`never`: not within the log); `free s`: seconds free of contact; "
+        "`us/step`: the method's whole run over the scene's steps.",
+        "",
+        "| robot | link (joints) | kind | condition | method | right | median mm | p95 mm | sure | sure&wrong "
+        "| missed | detect ms | release ms | false/min (free s) | force err N | us/step | misses |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in sorted(scored, key=lambda r: (r["robot"], r["link"], r["kind"], r["shape"], r["condition"], r["method"])):
+        kind = r["kind"] + ("" if r["shape"] == "none" else f"-{r['shape']}")
+        sure = None if r["ambiguous"] is None or math.isnan(r["ambiguous"]) else 1 - r["ambiguous"]
+        lines.append(
+            f"| {r['robot']} | {r['link'] or '-'} ({r['joints']}) | {kind} | {r['condition']} | {r['method']} "
+            f"| {_fmt(r['right_link'], pct=True, digits=0)} | {_fmt(r['median_mm'])} | {_fmt(r['p95_mm'])} "
+            f"| {_fmt(sure, pct=True, digits=0)} | {_fmt(r['sure_wrong'], pct=True, digits=2)} "
+            f"| {_fmt(r['missed'], pct=True, digits=0)} | {_fmt(r['detection_delay'], 1e3, 0)} "
+            f"| {_fmt(r['release_delay'], 1e3, 0)} | {_fmt(r['false_per_minute'])} ({_fmt(r['free_seconds'])}) "
+            f"| {_fmt(r['force_error'])} | {_fmt(r['seconds_per_step'], 1e6, 0)} | {'; '.join(r['misses'])} |"
+        )
+    if failed:
+        lines += ["", "## Failed", ""]
+        for r in failed:
+            lines.append(f"* {r.get('scene') or r['robot'] + ' ' + r['link']} {r.get('method', '')}: {r['error']}")
+    return "\n".join(lines) + "\n"
+
+
+def _build() -> str:
+    import velcontact as vc
+
+    try:
+        rev = subprocess.run(
+            ["git", "describe", "--always", "--dirty"],
+            capture_output=True,
+            text=True,
+            cwd=Path(__file__).resolve().parent,
+            check=False,
+        ).stdout.strip()
+    except OSError:
+        rev = ""
+    return f"velcontact {getattr(vc, '__version__', '?')}" + (f", commit {rev}" if rev else "")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from .spec import CONDITIONS, KINDS
+
+    def listed(s: str) -> list[str]:
+        return [x for x in s.split(",") if x]
+
+    ap = argparse.ArgumentParser(
+        prog="python -m velcontact.scenes.table",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    ap.add_argument(
+        "--robots", type=listed, default=list(ROBOTS), help=f"shipped robots ({', '.join(ROBOTS)}); '' for none"
+    )
+    ap.add_argument("--urdf", action="append", help="another robot's URDF (repeatable)")
+    ap.add_argument("--name", action="append", help="the name of each --urdf's robot in the table")
+    ap.add_argument("--links", type=listed, help="links (default: every link that can be touched)")
+    ap.add_argument("--kinds", type=listed, default=list(KINDS), help=f"scene kinds ({', '.join(KINDS)})")
+    ap.add_argument("--conditions", type=listed, default=list(CONDITIONS), help=f"({', '.join(CONDITIONS)})")
+    ap.add_argument("--shapes", type=listed, default=["sphere"], help="obstacle shapes (sphere, edge, face, cylinder)")
+    ap.add_argument("--seeds", type=lambda s: [int(x) for x in listed(s)], default=[0])
+    ap.add_argument("--methods", type=listed, default=list(METHODS), help=f"({', '.join(METHODS)})")
+    ap.add_argument("--workdir", type=Path, default=Path("target/scenes"), help="where scenes are written")
+    ap.add_argument("--keep", action="store_true", help="keep the scene files")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--ray", action="store_true", help="run the jobs on Ray")
+    ap.add_argument("--address", help="a Ray cluster's address (with --ray)")
+    ap.add_argument("--out", type=Path, default=Path("docs/BENCHMARK.md"))
+    ap.add_argument("--json", type=Path, help="every row as JSON")
+    args = ap.parse_args(argv)
+    for m in args.methods:
+        if m not in METHODS:
+            ap.error(f"--methods: unknown method {m!r} (expected {', '.join(METHODS)})")
+    jobs = _jobs(args)
+    start = time.time()
+    rows: list[dict[str, Any]] = []
+    if args.ray:
+        import ray
+
+        if not ray.is_initialized():
+            ray.init(address=args.address)
+        remote = ray.remote(num_cpus=1)(run_job)
+        for part in ray.get([remote.remote(j) for j in jobs]):
+            rows += part
+    elif args.workers > 1 and len(jobs) > 1:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        # Spawned, not forked: the parent holds rayon's threads.
+        with ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn")) as ex:
+            for part in ex.map(run_job, jobs):
+                rows += part
+                print(f"{len(rows)} rows, {time.time() - start:.0f} s", file=sys.stderr, flush=True)
+    else:
+        for j in jobs:
+            rows += run_job(j)
+            print(f"{len(rows)} rows, {time.time() - start:.0f} s", file=sys.stderr, flush=True)
+    elapsed = time.time() - start
+    cmd = "python -m velcontact.scenes.table " + " ".join(sys.argv[1:] if argv is None else argv)
+    header = (
+        f"# The scene benchmark\n\n{_dt.date.today().isoformat()}, {_build()}, `{cmd.strip()}`: "
+        f"{len(jobs)} jobs in {elapsed / 60:.1f} min on {args.workers if not args.ray else 'Ray'} workers "
+        f"(seeds {', '.join(map(str, args.seeds))}). Generated by `velcontact.scenes.table`; see "
+        "docs/SCENES.md for what each kind, condition and column means."
+    )
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = args.out.with_name(f".{args.out.name}.tmp")
+    tmp.write_text(markdown(rows, header))
+    os.replace(tmp, args.out)
+    if args.json:
+        args.json.write_text(json.dumps(rows, indent=1, default=float))
+    print(f"wrote {args.out}: {len(rows)} rows in {elapsed:.0f} s", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
