@@ -4,7 +4,9 @@
 calls :func:`main`: the same Rust command as the binary that cargo builds
 (``velcontact localize``, ``info``, ``demo``, ``inspect``), with the same
 arguments, outputs and exit codes, and no cargo needed; and ``velcontact
-fleet``, many logs on Ray (:mod:`velcontact.fleet`).
+fleet``, many logs on Ray (:mod:`velcontact.fleet`); and the scene
+benchmark's ``velcontact scenes``, ``score`` and ``benchmark``
+(:mod:`velcontact.scenes.cli`).
 """
 
 from __future__ import annotations
@@ -31,6 +33,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         from . import fleet
 
         return fleet.main(args[1:])
+    if args[:1] in (["scenes"], ["score"], ["benchmark"]):
+        # The scene benchmark runs in Python (PyBullet, the scorer).
+        from .scenes import cli as scenes_cli
+
+        run = {"scenes": scenes_cli.scenes_main, "score": scenes_cli.score_main, "benchmark": scenes_cli.benchmark_main}
+        return run[args[0]](args[1:])
     # Python's own SIGINT handler only runs between bytecodes, never while
     # the command holds the thread: give the signal back its default action
     # (the command installs its own handler where it writes files).
