@@ -329,3 +329,35 @@ def test_generate_rejects_bad_arguments(panda, tmp_path) -> None:
         scenes.generate(urdf, tmp_path, links=[LINK], conditions=["wet"])
     with pytest.raises(ValueError, match="simulator 'gazebo'"):
         scenes.generate(urdf, tmp_path, simulator="gazebo")
+
+
+def test_commands_generate_localize_and_score(panda, files, tmp_path, capsys) -> None:
+    """``velcontact localize --csv`` on a scene's MCAP, then ``velcontact
+    score`` on its CSV: the figures as JSON, the same as the Python call's;
+    a missing file is exit code 1 with its name, a bad argument 2."""
+    import json
+
+    from velcontact.cli import main
+
+    urdf, model = panda
+    npz = files["tap/exact"]
+    est = tmp_path / "est.csv"
+    assert main(["localize", str(npz.with_suffix(".mcap")), "--urdf", str(urdf), "--link", "auto",
+                 "--csv", str(est)]) == 0
+    capsys.readouterr()
+    assert main(["score", str(est), str(npz), "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    want = scenes.score(est, scenes.load(npz), model=model)
+    assert got["scene"] == want["scene"] and got["sustained_steps"] == want["sustained_steps"]
+    for k in ("right_link", "sure_wrong", "missed"):
+        assert got[k] == pytest.approx(want[k]), k
+    assert isinstance(got["misses"], list)
+    assert main(["score", str(tmp_path / "none.csv"), str(npz)]) == 1
+    assert "none.csv: no such estimate file" in capsys.readouterr().err
+    assert main(["score", str(npz.with_suffix(".mcap")), str(npz)]) == 1
+    assert "an MCAP file" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:
+        main(["scenes", str(urdf)])
+    assert e.value.code == 2
+    assert main(["scenes", str(tmp_path / "no.urdf"), str(tmp_path)]) == 1
+    assert "no.urdf: no such URDF file" in capsys.readouterr().err
