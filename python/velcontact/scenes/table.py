@@ -215,7 +215,8 @@ def markdown(rows: list[dict[str, Any]], header: str) -> str:
         kind = r["kind"] + ("" if r["shape"] == "none" else f"-{r['shape']}")
         sure = None if r["ambiguous"] is None or math.isnan(r["ambiguous"]) else 1 - r["ambiguous"]
         lines.append(
-            f"| {r['robot']} | {r['link'] or '-'} ({r['joints']}) | {kind} | {r['condition']} | {r['method']} "
+            f"| {r['robot']} | {r['link'] + ' (' + str(r['joints']) + ')' if r['link'] else '-'} | {kind} "
+            f"| {r['condition']} | {r['method']} "
             f"| {_fmt(r['right_link'], pct=True, digits=0)} | {_fmt(r['median_mm'])} | {_fmt(r['p95_mm'])} "
             f"| {_fmt(sure, pct=True, digits=0)} | {_fmt(r['sure_wrong'], pct=True, digits=2)} "
             f"| {_fmt(r['missed'], pct=True, digits=0)} | {_fmt(r['detection_delay'], 1e3, 0)} "
