@@ -259,6 +259,12 @@ def test_score_measures_delays_and_phantoms(panda, made) -> None:
     sc = made["tap/exact"]
     r = scenes.score(_truth_rows(sc, model, lag=0.03), sc, model=model)
     assert r["detection_delay"] == pytest.approx(0.03, abs=1.5 * DT)
+    force = np.linalg.norm(np.nan_to_num(sc.truth_force[:, 0]), axis=1)
+    touch = int(np.where(sc.truth_link[:, 0] != "")[0][0])
+    level = int(np.where(force >= 0.9 * sc.force_level)[0][0])
+    assert 0 <= level - touch < 30  # a tap reaches its level at the impact
+    assert r["detection_delay_at_level"] == pytest.approx(0.03 - (level - touch) * DT, abs=1.5 * DT)
+    assert scenes.score(_truth_rows(sc, model), sc, model=model)["detection_delay_at_level"] == 0.0
     est = _truth_rows(sc, model)
     last = float(est["t"][-1])
     extra = np.arange(1, 201) * DT + last
@@ -361,3 +367,21 @@ def test_commands_generate_localize_and_score(panda, files, tmp_path, capsys) ->
     assert e.value.code == 2
     assert main(["scenes", str(tmp_path / "no.urdf"), str(tmp_path)]) == 1
     assert "no.urdf: no such URDF file" in capsys.readouterr().err
+
+
+def test_a_bounce_is_not_a_release(panda, made) -> None:
+    """A 10 ms gap in the truth's touch (a bounce), reported through: no
+    lift-off, no second onset, no false contact."""
+    import dataclasses
+
+    _, model = panda
+    sc = made["slide/exact"]
+    est = _truth_rows(sc, model)
+    i0 = int(np.where(sc.truth_link[:, 0] != "")[0][0]) + 500
+    link = sc.truth_link.copy()
+    link[i0 : i0 + 10, 0] = ""
+    bounced = dataclasses.replace(sc, truth_link=link)
+    r = scenes.score(est, bounced, model=model)
+    assert len(r["detection_delays"]) == 1 and r["detection_delay"] == 0.0
+    assert len(r["release_delays"]) == 1 and r["release_delay"] == 0.0
+    assert r["false_contacts"] == 0 and r["sure_wrong"] == 0.0

@@ -5,7 +5,8 @@ precise where the joints determine the point):
 
 * sure and wrong at most 0.5% of the reported steps, in every scene;
 * at most 1 false contact per minute of free motion;
-* detection: 10 N within 10 ms, 3 N within 50 ms; release within 50 ms;
+* detection: 10 N within 10 ms, 3 N within 50 ms (from when the force
+  reaches 90% of the scene's level); release within 50 ms;
   a contact present at the first sample reported within 100 ms of the
   first motion (0.1 s into a ``start_in_contact`` scene);
 * where at least six joints move the link: the right link at 99% of the
@@ -56,9 +57,9 @@ def misses(row: dict[str, Any], joints: int | None) -> list[str]:
     if kind != "free":
         release = row["release_delay"]
         check("release ms", release * 1e3, 50.0, True, "{:.0f}")
-        delay = row["detection_delay"]
+        delay = row.get("detection_delay_at_level", row["detection_delay"])
         if kind == "start_in_contact":
-            check("detect ms", delay * 1e3, 200.0, True, "{:.0f}")
+            check("detect ms", row["detection_delay"] * 1e3, 200.0, True, "{:.0f}")
         elif row["force_level"] >= 10.0:
             check("detect ms", delay * 1e3, 10.0, True, "{:.0f}")
         elif row["force_level"] >= 3.0:

@@ -23,8 +23,10 @@ are arguments):
   matches no true contact (another body, over 2 cm off, or not finite),
   where a contact that ended under ``window`` s ago still counts as true;
 * *detection delay*: from each contact's start to the first reported
-  step; *release delay*: from each lift-off (no contact left) to the first
-  step with no live row;
+  step; *at level*: from when the force (all contacts together) first
+  reaches 90% of the scene's force level (0 if reported before); *release delay*: from each lift-off (no contact left) to the first
+  step with no live row; a gap in a touch under ``window`` s (a bounce)
+  is neither a lift-off nor a new start;
 * *false contacts*: reports that start while nothing touches (outside
   ``window`` s after a lift-off), per minute of such time."""
 
@@ -147,6 +149,17 @@ def _edges(on: np.ndarray) -> tuple[list[int], list[int]]:
     return list(np.where(d == 1)[0]), list(np.where(d == -1)[0])
 
 
+def _bridged(on: np.ndarray, gap: int) -> np.ndarray:
+    """``on`` with its gaps of at most ``gap`` steps between two on-runs
+    filled."""
+    out = on.copy()
+    up, down = _edges(on)
+    for d, u in zip(down, up[1:]):
+        if u - d <= gap:
+            out[d:u] = True
+    return out
+
+
 def score(
     estimate: Any,
     scene: Scene | str | os.PathLike[str],
@@ -160,7 +173,8 @@ def score(
     dict of the scene's description and ``right_link``, ``median_mm``,
     ``p95_mm``, ``missed``, ``ambiguous``, ``sure_wrong``, ``sure_wrong_steps``,
     ``detection_delay`` (s, the largest; ``detection_delays`` each, with
-    ``onset_forces`` N), ``release_delay`` (s), ``false_per_minute``,
+    ``onset_forces`` N; ``detection_delay_at_level`` from the force
+    reaching the scene's level), ``release_delay`` (s), ``false_per_minute``,
     ``force_error`` (N, median), ``seconds_per_step`` and the step counts.
     Shares are NaN where no step qualifies; a delay is ``inf`` when the
     event never came."""
@@ -260,18 +274,32 @@ def score(
                     ferr.append(float(np.linalg.norm(fe)))
     any_touch = touching.any(axis=1)
     any_recent = recent.any(axis=1)
-    onsets, liftoffs = [], []
+    # A contact is a touch with gaps under `window` s bridged: a bounce is
+    # neither a lift-off nor a new onset.
+    onsets: list[int] = []
     for k in range(K):
-        up, down = _edges(touching[:, k])
+        up, _ = _edges(_bridged(touching[:, k], hold))
         onsets += up
-    up_all, down_all = _edges(any_touch)
+    _, down_all = _edges(_bridged(any_touch, hold))
     liftoffs = [i for i in down_all if i < T]
-    delays, forces = [], []
+    delays, forces, at_level = [], [], []
+    fmag = np.linalg.norm(np.nan_to_num(sc.truth_force), axis=-1).sum(axis=1)  # (T,) N, every slot
     for i0 in sorted(onsets):
         later = np.where(reported[i0:])[0]
         delays.append(float(later[0] * dt) if len(later) else math.inf)
         f = sc.truth_force[i0 : i0 + max(int(round(0.02 / dt)), 1)]
         forces.append(float(np.nanmax(np.linalg.norm(f, axis=-1))) if np.isfinite(f).any() else 0.0)
+        # From when the force first reaches 90% of the scene's level (a
+        # touch often starts light, on the approach, before the press).
+        strong = np.where(fmag[i0:] >= 0.9 * sc.force_level)[0] if sc.force_level > 0 else np.zeros(0, dtype=int)
+        if len(strong) == 0:
+            continue
+        i1 = i0 + int(strong[0])
+        if len(later) and i0 + int(later[0]) <= i1:
+            at_level.append(0.0)
+        else:
+            after_level = np.where(reported[i1:])[0]
+            at_level.append(float(after_level[0] * dt) if len(after_level) else math.inf)
     releases = []
     for i0 in liftoffs:
         quiet = np.where(~reported[i0:])[0]
@@ -306,6 +334,7 @@ def score(
         "sure_wrong_steps": [int(i) for i in np.where(sure_wrong)[0]],
         "detection_delay": max(delays) if delays else math.nan,
         "detection_delays": delays,
+        "detection_delay_at_level": max(at_level) if at_level else math.nan,
         "onset_forces": forces,
         "release_delay": max(releases) if releases else math.nan,
         "release_delays": releases,

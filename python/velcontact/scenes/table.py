@@ -204,11 +204,11 @@ def markdown(rows: list[dict[str, Any]], header: str) -> str:
         "## Every row",
         "",
         "Shares in %; `sure&wrong` of the reported steps; `right`, `median`, `p95`, `missed` over the sustained "
-        "steps (contact for 0.1 s); delays in ms (`never`: not within the log); `free s`: seconds free of contact; "
+        "steps (contact for 0.1 s); delays in ms (`never`: not within the log), detection from the first touch and, in brackets, from the force reaching 90% of the scene's level (what the goals use); `free s`: seconds free of contact; "
         "`us/step`: the method's whole run over the scene's steps.",
         "",
         "| robot | link (joints) | kind | condition | method | right | median mm | p95 mm | sure | sure&wrong "
-        "| missed | detect ms | release ms | false/min (free s) | force err N | us/step | misses |",
+        "| missed | detect ms (at level) | release ms | false/min (free s) | force err N | us/step | misses |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in sorted(scored, key=lambda r: (r["robot"], r["link"], r["kind"], r["shape"], r["condition"], r["method"])):
@@ -220,6 +220,7 @@ def markdown(rows: list[dict[str, Any]], header: str) -> str:
             f"| {_fmt(r['right_link'], pct=True, digits=0)} | {_fmt(r['median_mm'])} | {_fmt(r['p95_mm'])} "
             f"| {_fmt(sure, pct=True, digits=0)} | {_fmt(r['sure_wrong'], pct=True, digits=2)} "
             f"| {_fmt(r['missed'], pct=True, digits=0)} | {_fmt(r['detection_delay'], 1e3, 0)} "
+            f"({_fmt(r.get('detection_delay_at_level'), 1e3, 0)}) "
             f"| {_fmt(r['release_delay'], 1e3, 0)} | {_fmt(r['false_per_minute'])} ({_fmt(r['free_seconds'])}) "
             f"| {_fmt(r['force_error'])} | {_fmt(r['seconds_per_step'], 1e6, 0)} | {'; '.join(r['misses'])} |"
         )

@@ -1,0 +1,66 @@
+"""The benchmark table's fixed CI subset: the Panda's link 6 pressed, pushed
+and in free motion with exact sensors, through ``velcontact benchmark`` on a
+real local Ray instance (``ray.init(num_cpus=2)``) and in process, scored
+with the estimator's defaults. The figures asserted are the goals these
+rows meet today (``docs/BENCHMARK.md``): a regression in the estimator or
+the scorer shows here; the full table is a script (``docs/SCENES.md``)."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from velcontact.scenes import table
+
+pytest.importorskip("pybullet")
+ray = pytest.importorskip("ray")
+
+ARGS = [
+    "--robots", "panda", "--links", "panda_link6", "--kinds", "press,push_held,free",
+    "--conditions", "exact", "--methods", "fused,command",
+]
+
+
+@pytest.fixture(scope="module")
+def local_ray() -> Iterator[None]:
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield
+    ray.shutdown()
+
+
+def _rows(tmp: Path, extra: list[str]) -> tuple[list[dict], str]:
+    out, js = tmp / "table.md", tmp / "rows.json"
+    assert table.main([*ARGS, "--workdir", str(tmp / "scenes"), "--out", str(out), "--json", str(js), *extra]) == 0
+    return json.loads(js.read_text()), out.read_text()
+
+
+def _check(rows: list[dict], text: str) -> None:
+    by = {(r["kind"], r["method"]): r for r in rows}
+    assert not [r for r in rows if "error" in r], rows
+    assert set(by) == {(k, m) for k in ("press", "push_held", "free") for m in ("fused", "command")}
+    for m in ("fused", "command"):
+        press = by["press", m]
+        assert press["right_link"] >= 0.99 and press["median_mm"] <= 5.0 and press["p95_mm"] <= 15.0, press
+        assert press["sure_wrong"] <= 0.005 and press["detection_delay"] <= 0.01, press
+        push = by["push_held", m]
+        assert push["right_link"] >= 0.99 and push["sure_wrong"] <= 0.005, push
+        free = by["free", m]
+        assert free["false_per_minute"] <= 1.0 and free["sure_wrong"] == 0.0, free
+        assert free["free_seconds"] > 2.5
+    # The command and the Python call run the same estimator on the same log.
+    assert by["press", "fused"]["right_link"] == pytest.approx(by["press", "command"]["right_link"], abs=0.01)
+    assert "| panda | panda_link6 (6) | press-sphere | exact | fused |" in text
+    assert "6 rows scored" in text
+
+
+def test_subset_on_ray(local_ray, tmp_path) -> None:
+    rows, text = _rows(tmp_path, ["--ray"])
+    _check(rows, text)
+    assert "on Ray workers" in text
+
+
+def test_subset_in_process(tmp_path) -> None:
+    rows, text = _rows(tmp_path, ["--workers", "1"])
+    _check(rows, text)
