@@ -24,7 +24,8 @@ are arguments):
   where a contact that ended under ``window`` s ago still counts as true;
 * *detection delay*: from each contact's start to the first reported
   step; *at level*: from when the force (all contacts together) first
-  reaches 90% of the scene's force level (0 if reported before); *release delay*: from each lift-off (no contact left) to the first
+  reaches 90% of the scene's force level (0 if reported before);
+  *release delay*: from each lift-off (no contact left) to the first
   step with no live row; a gap in a touch under ``window`` s (a bounce)
   is neither a lift-off nor a new start;
 * *false contacts*: reports that start while nothing touches (outside

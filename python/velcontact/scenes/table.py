@@ -204,8 +204,9 @@ def markdown(rows: list[dict[str, Any]], header: str) -> str:
         "## Every row",
         "",
         "Shares in %; `sure&wrong` of the reported steps; `right`, `median`, `p95`, `missed` over the sustained "
-        "steps (contact for 0.1 s); delays in ms (`never`: not within the log), detection from the first touch and, in brackets, from the force reaching 90% of the scene's level (what the goals use); `free s`: seconds free of contact; "
-        "`us/step`: the method's whole run over the scene's steps.",
+        "steps (contact for 0.1 s); delays in ms (`never`: not within the log), detection from the first touch and, in "
+        "brackets, from the force reaching 90% of the scene's level (what the goals use); `free s`: seconds free "
+        "of contact; `us/step`: the method's whole run over the scene's steps.",
         "",
         "| robot | link (joints) | kind | condition | method | right | median mm | p95 mm | sure | sure&wrong "
         "| missed | detect ms (at level) | release ms | false/min (free s) | force err N | us/step | misses |",
