@@ -3,7 +3,7 @@ on each with its defaults, each scored, and the goals each row misses.
 
     python -m velcontact.scenes.table                    # the shipped robots
     python -m velcontact.scenes.table --urdf my.urdf     # any fixed-base URDF
-    python -m velcontact.scenes.table --robots panda --kinds press,free --conditions exact --quick
+    python -m velcontact.scenes.table --robots panda --kinds press,free --conditions exact --shapes sphere
 
 Each (robot, link) is one job: it generates that link's scenes, runs the
 methods and scores them. Jobs run in ``--workers`` processes, or on Ray
@@ -81,23 +81,28 @@ def run_job(job: dict[str, Any]) -> list[dict[str, Any]]:
     rows: list[dict[str, Any]] = []
     paths: list[Path] = []
     for seed in job["seeds"]:
-        try:
-            made = generate(
-                urdf,
-                out_dir,
-                links=[job["link"]],
-                kinds=job["kinds"],
-                conditions=job["conditions"],
-                shapes=job["shapes"],
-                seed=seed,
-                robot=job["robot"],
-            )
+        for kind in job["kinds"]:
+            # Every shape for the kinds that exercise the contact modes,
+            # the first for the others.
+            shapes = job["shapes"] if kind in job.get("shape_kinds", job["kinds"]) else job["shapes"][:1]
+            try:
+                made = generate(
+                    urdf,
+                    out_dir,
+                    links=[job["link"]],
+                    kinds=[kind],
+                    conditions=job["conditions"],
+                    shapes=shapes,
+                    seed=seed,
+                    robot=job["robot"],
+                )
+            except (ValueError, RuntimeError) as e:  # one kind's failure is a row; the others go on
+                rows.append({"robot": job["robot"], "link": job["link"], "seed": seed, "scene": kind, "error": str(e)})
+                continue
             paths += made
             for what, why in made.skipped:
                 rows.append({"robot": job["robot"], "link": job["link"], "seed": seed, "scene": what,
                              "error": f"not generated: {why}"})
-        except ValueError as e:
-            rows.append({"robot": job["robot"], "link": job["link"], "seed": seed, "error": str(e)})
     joints = joints_moving(model, job["link"])
     for p in paths:
         sc = load(p)
@@ -155,6 +160,7 @@ def _jobs(args: argparse.Namespace) -> list[dict[str, Any]]:
                     "kinds": kinds,
                     "conditions": list(args.conditions),
                     "shapes": list(args.shapes),
+                    "shape_kinds": list(args.shape_kinds),
                     "seeds": list(args.seeds),
                     "methods": list(args.methods),
                     "workdir": str(args.workdir),
@@ -249,7 +255,7 @@ def _build() -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from .spec import CONDITIONS, KINDS
+    from .spec import CONDITIONS, KINDS, SHAPES
 
     def listed(s: str) -> list[str]:
         return [x for x in s.split(",") if x]
@@ -267,7 +273,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--links", type=listed, help="links (default: every link that can be touched)")
     ap.add_argument("--kinds", type=listed, default=list(KINDS), help=f"scene kinds ({', '.join(KINDS)})")
     ap.add_argument("--conditions", type=listed, default=list(CONDITIONS), help=f"({', '.join(CONDITIONS)})")
-    ap.add_argument("--shapes", type=listed, default=["sphere"], help="obstacle shapes (sphere, edge, face, cylinder)")
+    ap.add_argument(
+        "--shapes",
+        type=listed,
+        default=list(SHAPES),
+        help="obstacle shapes (sphere, edge, face, cylinder): all for --shape-kinds, the first for the other kinds",
+    )
+    ap.add_argument(
+        "--shape-kinds",
+        type=listed,
+        default=["press", "slide"],
+        help="the kinds that get every shape (the contact modes: a face on an edge, an edge or corner on a face, "
+        "rolling on a cylinder)",
+    )
     ap.add_argument("--seeds", type=lambda s: [int(x) for x in listed(s)], default=[0])
     ap.add_argument("--methods", type=listed, default=list(METHODS), help=f"({', '.join(METHODS)})")
     ap.add_argument("--workdir", type=Path, default=Path("target/scenes"), help="where scenes are written")
