@@ -5,8 +5,9 @@ on each with its defaults, each scored, and the goals each row misses.
     python -m velcontact.scenes.table --urdf my.urdf     # any fixed-base URDF
     python -m velcontact.scenes.table --robots panda --kinds press,free --conditions exact --shapes sphere
 
-Each (robot, link) is one job: it generates that link's scenes, runs the
-methods and scores them. Jobs run in ``--workers`` processes, or on Ray
+Each (robot, link) is one job: it generates that link's scenes (every
+obstacle shape for ``--shape-kinds``, press and slide by default; the
+first shape for the other kinds), runs the methods and scores them. Jobs run in ``--workers`` processes, or on Ray
 with ``--ray`` (``--address`` for a cluster). Methods:
 
 * ``fused``: ``ContactEstimator(model, detect="effort")`` (velocity,
