@@ -385,3 +385,21 @@ def test_a_bounce_is_not_a_release(panda, made) -> None:
     assert len(r["detection_delays"]) == 1 and r["detection_delay"] == 0.0
     assert len(r["release_delays"]) == 1 and r["release_delay"] == 0.0
     assert r["false_contacts"] == 0 and r["sure_wrong"] == 0.0
+
+
+@pytest.mark.parametrize("shape", ["edge", "face", "cylinder"])
+def test_every_obstacle_shape_touches(panda, shape, tmp_path) -> None:
+    """Each contact mode makes a press whose contact holds (a box's edge
+    across the link, a box's face against it, a cylinder's side), in a
+    right-handed obstacle frame."""
+    from velcontact.scenes.plan import Target, obstacle_for
+
+    urdf, model = panda
+    ob = obstacle_for(model, Target(LINK, np.zeros(3), np.array([0.0, 0.0, 1.0])), np.zeros(model.nq), shape, 0.005,
+                      np.random.default_rng(0))
+    assert np.linalg.det(ob.axes) == pytest.approx(1.0)
+    made = scenes.generate(urdf, tmp_path, links=[LINK], kinds=["press"], shapes=[shape], conditions=["exact"],
+                           mcap=False)
+    assert not made.skipped, made.skipped
+    sc = scenes.load(made[0])
+    assert sc.shape == shape and (sc.truth_link[:, 0] == LINK).sum() > 1500

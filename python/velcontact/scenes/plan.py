@@ -32,7 +32,8 @@ class Target:
 @dataclass
 class Obstacle:
     """A fixed body against a target at the scene's pose: ``shape`` one of
-    ``SHAPES``, its pose (world, m; ``axes`` columns are its x, y, z) and
+    ``SHAPES``, its pose (world, m; ``axes`` columns are its x, y, z, a
+    right-handed frame) and
     its half extents (sphere/cylinder: radius, and half length)."""
 
     shape: str
@@ -140,12 +141,12 @@ def obstacle_for(model: RobotModel, target: Target, q0: np.ndarray, shape: str, 
         return Obstacle(shape, p + n * (r + gap), np.c_[-n, np.cross(e, -n), e], np.array([r, r, 0.15]))
     if shape == "face":
         t = 0.02
-        return Obstacle(shape, p + n * (t + gap), np.c_[e, f, -n], np.array([0.12, 0.12, t]))
+        return Obstacle(shape, p + n * (t + gap), np.c_[f, e, -n], np.array([0.12, 0.12, t]))
     if shape == "edge":
         t = 0.02
         # A box turned 45 degrees about e so that one edge faces the link.
         a, b = (f - n) / np.sqrt(2), (-f - n) / np.sqrt(2)
-        return Obstacle(shape, p + n * (gap + t * np.sqrt(2)), np.c_[a, b, e], np.array([t, t, 0.15]))
+        return Obstacle(shape, p + n * (gap + t * np.sqrt(2)), np.c_[b, a, e], np.array([t, t, 0.15]))
     raise ValueError(f"unknown obstacle shape {shape!r}")
 
 
