@@ -70,7 +70,7 @@ class Written(list):
 def coverage(raw: Raw, script: Script, same: Callable[[str, str], bool]) -> float:
     """The least share, over the script's targets, of the planned contact
     span (less 20 ms at each end, the press's ramps) in which the truth has
-    the target's body in contact."""
+    the target's body in contact in one patch."""
     t = np.arange(len(raw.q)) * DT
     worst = 1.0
     for i, (a, b) in enumerate(script.windows):
@@ -78,7 +78,8 @@ def coverage(raw: Raw, script: Script, same: Callable[[str, str], bool]) -> floa
         if not sel.any():
             continue
         link = script.targets[i].link
-        on = [bool(x) and same(str(x), link) for x in raw.truth_link[sel, i]]
+        whole = ~raw.split[sel, i] if raw.split is not None else np.ones(int(sel.sum()), dtype=bool)
+        on = [bool(x) and same(str(x), link) and ok for x, ok in zip(raw.truth_link[sel, i], whole)]
         worst = min(worst, float(np.mean(on)))
     return worst
 

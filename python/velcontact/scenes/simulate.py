@@ -72,6 +72,9 @@ class Raw:
     truth_normal: np.ndarray
     truth_force: np.ndarray
     notes: dict = field(default_factory=dict)
+    #: (T, K) steps where an obstacle touched the link in separate patches
+    #: (the point is the strongest patch's; the force is the whole's).
+    split: np.ndarray | None = None
 
 
 def _quat(axes: np.ndarray) -> list[float]:
@@ -145,6 +148,7 @@ class World:
         self.kp = np.where(pr, 100 * KP, KP)
         self.kd = np.where(pr, 10 * KD, KD)
         self.obstacles: list[int] = []
+        self._hulls: dict[str, list[np.ndarray]] = {}
         self._check_frames()
         self.margin = self._margins()
 
@@ -270,6 +274,7 @@ class World:
         tp = np.full((steps, K, 3), np.nan)
         tn = np.full((steps, K, 3), np.nan)
         tf = np.full((steps, K, 3), np.nan)
+        split = np.zeros((steps, K), dtype=bool)
         self.reset(script.q_ref[0], script.qd_ref[0])
         bodies = [self.add_obstacle(ob) for ob in script.obstacles]
         pre = int(round(script.preroll / DT))
@@ -329,12 +334,37 @@ class World:
             if k < 0:
                 continue
             for slot, body in enumerate(bodies):
-                self._contact_truth(body, qm, k, slot, tl, tp, tn, tf)
+                if self._contact_truth(body, qm, k, slot, tl, tp, tn, tf):
+                    split[k, slot] = True
         self.remove_obstacles()
-        notes = {"flange": self.flange}
-        return Raw(list(self.names), Q, QD, TAU, tl, tp, tn, tf, notes)
+        notes = {"flange": self.flange, "split_steps": int(split.sum())}
+        return Raw(list(self.names), Q, QD, TAU, tl, tp, tn, tf, notes, split)
 
-    def _contact_truth(self, body, qm, k, slot, tl, tp, tn, tf) -> None:
+    def _off_hull(self, link: str, p: np.ndarray) -> float:
+        """How far the link-frame point ``p`` is from the link's collision
+        hull (m; the nearest element's), from the model's surface samples."""
+        if link not in self._hulls:
+            from scipy.spatial import ConvexHull, QhullError
+
+            from .._velcontact import Surface
+
+            s = Surface.from_link(self.model, link)
+            pts, el = np.asarray(s.points), np.asarray(s.elements)
+            eqs = []
+            for e in np.unique(el):
+                try:
+                    eqs.append(ConvexHull(pts[el == e]).equations)
+                except (QhullError, ValueError):
+                    continue  # flat: its points are on it
+            self._hulls[link] = eqs
+        eqs = self._hulls[link]
+        if not eqs:
+            return 0.0
+        return float(min(abs(float((eq[:, :3] @ p + eq[:, 3]).max())) for eq in eqs))
+
+    def _contact_truth(self, body, qm, k, slot, tl, tp, tn, tf) -> bool:
+        """Writes step ``k``'s truth of one obstacle; returns whether its
+        contact was split into patches (see ``Raw.split``)."""
         pb, m = self.pb, self.model
         per: dict[str, list] = {}
         for cp in pb.getContactPoints(self.robot, body, physicsClientId=self.c):
@@ -342,25 +372,35 @@ class World:
                 continue  # within the collision margin but not pushing
             per.setdefault(self.link_name[cp[3]], []).append(cp)
         if not per:
-            return
+            return False
         link = max(per, key=lambda lk: sum(cp[9] for cp in per[lk]))
         cps = per[link]
-        w = np.array([cp[9] for cp in cps])
-        pos = np.array([cp[5] for cp in cps])
-        nb = np.array([cp[7] for cp in cps])
         f = sum(
             np.array(cp[7]) * cp[9] + np.array(cp[11]) * cp[10] + np.array(cp[13]) * cp[12] for cp in cps
         )
         name = link
         h = m.link_pose(name, qm)
         R, x = h[:3, :3], h[:3, 3]
-        nrm = -(w[:, None] * nb).sum(axis=0)
-        nrm /= max(float(np.linalg.norm(nrm)), 1e-12)
-        p = (w[:, None] * pos).sum(axis=0) / w.sum() - self.margin.get(name, 0.0) * nrm
+        split = False
+        for attempt in range(2):
+            w = np.array([cp[9] for cp in cps])
+            pos = np.array([cp[5] for cp in cps])
+            nb = np.array([cp[7] for cp in cps])
+            nrm = -(w[:, None] * nb).sum(axis=0)
+            nrm /= max(float(np.linalg.norm(nrm)), 1e-12)
+            p = (w[:, None] * pos).sum(axis=0) / w.sum() - self.margin.get(name, 0.0) * nrm
+            if attempt or len(cps) < 2 or self._off_hull(name, R.T @ (p - x)) <= 1e-3:
+                break
+            # Two patches: their mean is inside the link. Keep the patch
+            # of the strongest point (the force stays the whole contact's).
+            top = np.array(cps[int(np.argmax(w))][5])
+            cps = [cp for cp in cps if np.linalg.norm(np.array(cp[5]) - top) <= 0.01]
+            split = True
         tl[k, slot] = name
         tp[k, slot] = R.T @ (p - x)
         tn[k, slot] = R.T @ nrm
         tf[k, slot] = f
+        return split
 
 
 def same_body_map(model: RobotModel) -> dict[str, int]:
