@@ -64,3 +64,12 @@ def test_subset_on_ray(local_ray, tmp_path) -> None:
 def test_subset_in_process(tmp_path) -> None:
     rows, text = _rows(tmp_path, ["--workers", "1"])
     _check(rows, text)
+    # Two runs' rows in one table, with each run's command.
+    merged = tmp_path / "merged.md"
+    js = str(tmp_path / "rows.json")
+    assert table.main(["--from-json", js, js, "--out", str(merged)]) == 0
+    text2 = merged.read_text()
+    assert "12 rows scored" in text2 and text2.count("--kinds press,push_held,free") == 2
+    (tmp_path / "bad.json").write_text("[]")
+    with pytest.raises(SystemExit):
+        table.main(["--from-json", str(tmp_path / "bad.json"), "--out", str(merged)])
