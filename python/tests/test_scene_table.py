@@ -19,7 +19,7 @@ ray = pytest.importorskip("ray")
 
 ARGS = [
     "--robots", "panda", "--links", "panda_link6", "--kinds", "press,push_held,free",
-    "--conditions", "exact", "--methods", "fused,command",
+    "--conditions", "exact", "--shapes", "sphere", "--methods", "fused,command",
 ]
 
 
@@ -33,24 +33,43 @@ def local_ray() -> Iterator[None]:
 def _rows(tmp: Path, extra: list[str]) -> tuple[list[dict], str]:
     out, js = tmp / "table.md", tmp / "rows.json"
     assert table.main([*ARGS, "--workdir", str(tmp / "scenes"), "--out", str(out), "--json", str(js), *extra]) == 0
-    return json.loads(js.read_text()), out.read_text()
+    data = json.loads(js.read_text())
+    assert [r["command"] for r in data["runs"]] == ["python -m velcontact.scenes.table " + " ".join([*ARGS, "--workdir", str(tmp / "scenes"), "--out", str(out), "--json", str(js), *extra])]
+    return data["rows"], out.read_text()
+
+
+# The goals these rows miss today, by goal name (``goals.misses``): the
+# estimator holds a press's contact 0.2 s past lift-off, and then reports a
+# short contact in the free motion that follows. A row missing any other
+# goal is a regression; a known miss that goes away is not a failure.
+KNOWN_MISSES = {("press", m): {"release ms", "false/min", "sure"} for m in ("fused", "command")}
 
 
 def _check(rows: list[dict], text: str) -> None:
     by = {(r["kind"], r["method"]): r for r in rows}
     assert not [r for r in rows if "error" in r], rows
     assert set(by) == {(k, m) for k in ("press", "push_held", "free") for m in ("fused", "command")}
+    for key, r in by.items():
+        missed = {m.split(" (")[0].rsplit(" ", 1)[0] for m in r["misses"]}
+        assert missed <= KNOWN_MISSES.get(key, set()), (key, r["misses"])
     for m in ("fused", "command"):
         press = by["press", m]
         assert press["right_link"] >= 0.99 and press["median_mm"] <= 5.0 and press["p95_mm"] <= 15.0, press
-        assert press["sure_wrong"] <= 0.005 and press["detection_delay"] <= 0.01, press
+        assert press["sure_wrong"] <= 0.005 and press["detection_delay_at_level"] <= 0.01, press
+        assert press["free_seconds"] > 0.9 and press["false_per_minute"] < 100, press
         push = by["push_held", m]
-        assert push["right_link"] >= 0.99 and push["sure_wrong"] <= 0.005, push
+        assert push["right_link"] >= 0.99 and push["sure_wrong"] <= 0.005 and push["release_delay"] <= 0.05, push
         free = by["free", m]
-        assert free["false_per_minute"] <= 1.0 and free["sure_wrong"] == 0.0, free
+        assert free["false_per_minute"] == 0.0 and free["sure_wrong"] == 0.0, free
         assert free["free_seconds"] > 2.5
-    # The command and the Python call run the same estimator on the same log.
-    assert by["press", "fused"]["right_link"] == pytest.approx(by["press", "command"]["right_link"], abs=0.01)
+    # The command and the Python call run the same estimator on the same
+    # log: the command's reading of it (every joint by name, the mimic
+    # finger's effort folded into its leader's) changes nothing.
+    for k in ("press", "push_held"):
+        a, b = by[k, "fused"], by[k, "command"]
+        for f in ("right_link", "sure_wrong", "ambiguous", "detection_delay", "release_delay"):
+            assert a[f] == pytest.approx(b[f], abs=1e-3), (k, f)
+        assert a["median_mm"] == pytest.approx(b["median_mm"], abs=0.01), k
     assert "| panda | panda_link6 (6) | press-sphere | exact | fused |" in text
     assert "6 rows scored" in text
 

@@ -636,7 +636,7 @@ fn the_summary_says_why_a_logged_joint_is_not_read() {
     assert_eq!(
         velcontact_cli::pipeline::unused_joint_notes(&model, &names),
         [
-            "finger_2 (mimic, computed from finger_1)",
+            "finger_2 (mimic: its position computed from finger_1, its effort added to finger_1's)",
             "elbow_mount (a fixed joint of the model)",
             "gripper (not in the model)",
         ]

@@ -347,6 +347,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if m not in METHODS:
             ap.error(f"--methods: unknown method {m!r} (expected {', '.join(METHODS)})")
     jobs = _jobs(args)
+    build = _build()  # before the run: files edited while it runs are not its build
     start = time.time()
     rows: list[dict[str, Any]] = []
     if args.ray:
@@ -374,7 +375,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     cmd = "python -m velcontact.scenes.table " + " ".join(sys.argv[1:] if argv is None else argv)
     run = {
         "date": _dt.date.today().isoformat(),
-        "build": _build(),
+        "build": build,
         "command": cmd.strip(),
         "jobs": len(jobs),
         "minutes": round(elapsed / 60, 1),

@@ -11,6 +11,7 @@ use nalgebra::Isometry3;
 use velcontact_core::estimator::{ContactEstimate, StepInput};
 
 use super::estimate::{choose_detection, estimate};
+use super::joints::ModelJoints;
 use super::run::{Outcome, Prepared, Row, StepCandidates, localize_steps};
 use super::series::decode_path;
 use super::settings::Settings;
@@ -75,9 +76,9 @@ pub fn process(
              then its steps, so save it to a file first"
         );
     }
-    let joints = p.model.joint_names();
-    let survey = velcontact_core::on_pool(|| survey(path, &name, s, joints))?;
-    let mut steps = StreamSteps::new(path, &name, s, joints, survey);
+    let joints = ModelJoints::of(&p.model);
+    let survey = velcontact_core::on_pool(|| survey(path, &name, s, &joints))?;
+    let mut steps = StreamSteps::new(path, &name, s, &joints, survey);
     process_steps(s, p, &mut steps, &name, progress, emit)
 }
 

@@ -16,6 +16,7 @@ pub mod settings;
 pub mod steps;
 pub mod stream;
 
+pub use joints::ModelJoints;
 pub use run::{Outcome, Prepared, Row, Sink, StepCandidates, localize, prepare, prepare_model};
 pub use series::{Series, decode, decode_path, read_joint_states, reasons, unused_joint_notes};
 pub use settings::Settings;

@@ -10,7 +10,7 @@ use velcontact_core::localize::finite_motion_twist;
 use velcontact_core::model::Model;
 use velcontact_core::spatial::Twist;
 
-use super::joints::{Columns, JointRows, Kept};
+use super::joints::{Columns, JointRows, Kept, ModelJoints};
 use super::settings::Settings;
 use crate::io::mcap_scan::{self as log, BaseSample, Msg, Topics};
 
@@ -120,9 +120,9 @@ pub fn reasons(skipped: &[String], max: usize) -> String {
 /// current rayon pool ([`velcontact_core::on_pool`]: from a thread outside
 /// any, moved onto the global pool at once, as the command runs each file).
 pub fn decode(bytes: &[u8], name: &str, s: &Settings, model: &Model) -> Result<Series> {
-    let joints = model.joint_names();
+    let joints = ModelJoints::of(model);
     velcontact_core::on_pool(|| {
-        decode_on_pool(LogSource::Bytes(bytes), name, s, Columns::Model(joints))
+        decode_on_pool(LogSource::Bytes(bytes), name, s, Columns::Model(&joints))
     })
 }
 
@@ -130,9 +130,9 @@ pub fn decode(bytes: &[u8], name: &str, s: &Settings, model: &Model) -> Result<S
 /// `.db3` file ([`crate::io::log::scan_log`]).
 pub fn decode_path(path: &Path, s: &Settings, model: &Model) -> Result<Series> {
     let name = path.display().to_string();
-    let joints = model.joint_names();
+    let joints = ModelJoints::of(model);
     velcontact_core::on_pool(|| {
-        decode_on_pool(LogSource::Path(path), &name, s, Columns::Model(joints))
+        decode_on_pool(LogSource::Path(path), &name, s, Columns::Model(&joints))
     })
 }
 
@@ -438,7 +438,7 @@ pub fn unused_joint_notes(model: &Model, names: &[String]) -> Vec<String> {
         .map(|n| match model.joint(n) {
             Ok(j) => match &j.coordinate {
                 JointCoordinate::Mimic { leader, .. } => {
-                    format!("{n} (mimic, computed from {leader})")
+                    format!("{n} (mimic: its position computed from {leader}, its effort added to {leader}'s)")
                 }
                 JointCoordinate::Independent { .. } => format!("{n} (in the model)"),
             },

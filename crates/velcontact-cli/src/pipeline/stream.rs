@@ -33,7 +33,7 @@ use nalgebra::Isometry3;
 use velcontact_core::localize::finite_motion_twist;
 use velcontact_core::spatial::Twist;
 
-use super::joints::{Columns, JointRows, Kept};
+use super::joints::{Columns, JointRows, Kept, ModelJoints};
 use super::series::{BaseState, base_at, check_decoded, lerp_pose, lerp_twist, topics_of};
 use super::settings::Settings;
 use super::steps::{LogInfo, Step, StepSource};
@@ -91,7 +91,7 @@ pub struct Survey {
 /// `joints`: what [`StreamSteps`] needs before the first step, and every
 /// check the in-memory decoding makes of the whole log, with its errors.
 /// Runs on the current rayon pool.
-pub fn survey(path: &Path, name: &str, s: &Settings, joints: &[String]) -> Result<Survey> {
+pub fn survey(path: &Path, name: &str, s: &Settings, joints: &ModelJoints) -> Result<Survey> {
     let topics = topics_of(s);
     let mut rows = JointRows::new(Columns::Model(joints), name, &s.joint_topic);
     let (mut q, mut qd, mut tau) = (Vec::new(), Vec::new(), Vec::new());
@@ -318,7 +318,7 @@ pub struct StreamSteps<'a> {
     path: &'a Path,
     name: &'a str,
     s: &'a Settings,
-    joints: &'a [String],
+    joints: &'a ModelJoints,
     survey: Survey,
     peak: usize,
 }
@@ -330,7 +330,7 @@ impl<'a> StreamSteps<'a> {
         path: &'a Path,
         name: &'a str,
         s: &'a Settings,
-        joints: &'a [String],
+        joints: &'a ModelJoints,
         survey: Survey,
     ) -> Self {
         Self {
