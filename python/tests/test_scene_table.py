@@ -32,9 +32,10 @@ def local_ray() -> Iterator[None]:
 
 def _rows(tmp: Path, extra: list[str]) -> tuple[list[dict], str]:
     out, js = tmp / "table.md", tmp / "rows.json"
-    assert table.main([*ARGS, "--workdir", str(tmp / "scenes"), "--out", str(out), "--json", str(js), *extra]) == 0
+    given = [*ARGS, "--workdir", str(tmp / "scenes"), "--out", str(out), "--json", str(js), *extra]
+    assert table.main(given) == 0
     data = json.loads(js.read_text())
-    assert [r["command"] for r in data["runs"]] == ["python -m velcontact.scenes.table " + " ".join([*ARGS, "--workdir", str(tmp / "scenes"), "--out", str(out), "--json", str(js), *extra])]
+    assert [r["command"] for r in data["runs"]] == ["python -m velcontact.scenes.table " + " ".join(given)]
     return data["rows"], out.read_text()
 
 

@@ -35,10 +35,13 @@ def panda(erd: Path) -> tuple[Path, vc.RobotModel]:
 @pytest.fixture(scope="module")
 def files(panda, tmp_path_factory) -> dict[str, Path]:
     """A slide (press, then slide with friction), a tap and free motion on
-    the Panda, exact and with model error: each scene's ``.npz``."""
+    the Panda, exact, with model error and on a soft obstacle: each
+    scene's ``.npz``."""
     urdf, _ = panda
     out = tmp_path_factory.mktemp("scenes")
-    paths = scenes.generate(urdf, out, links=[LINK], kinds=["slide", "tap", "free"], conditions=["exact", "model"])
+    paths = scenes.generate(
+        urdf, out, links=[LINK], kinds=["slide", "tap", "free"], conditions=["exact", "model", "soft"]
+    )
     assert not paths.skipped, paths.skipped
     return {f"{s.kind}/{s.condition.name}": p for p, s in ((p, scenes.load(p)) for p in paths)}
 
@@ -76,7 +79,7 @@ def test_truth_is_the_dynamics_residual(panda, made) -> None:
     urdf, model = panda
     arm = joints_of(model, urdf.read_text()).movable
     assert arm.sum() == 7
-    for key in ("slide/exact", "tap/exact", "free/exact"):
+    for key in ("slide/exact", "tap/exact", "free/exact", "slide/soft", "tap/soft"):
         sc = made[key]
         res, jtf = _residual(model, sc)
         res, jtf = res[:, arm], jtf[:, arm]
@@ -92,7 +95,27 @@ def test_truth_is_the_dynamics_residual(panda, made) -> None:
         assert worst <= 5e-3, (key, worst)  # N m: at lift-off the force itself goes to zero
         if touch.any():
             assert err[touch].sum() <= 0.002 * size[touch].sum(), (key, err[touch].sum() / size[touch].sum())
-        assert np.all(err[~touch] <= 1e-3), (key, float(err[~touch].max()))
+        # Free steps: zero, but for the one just after a lift-off (a soft
+        # contact's last push, under PyBullet's reporting threshold).
+        after = np.r_[False, touch[:-1]] & ~touch
+        assert np.all(err[~touch & ~after] <= 1e-3), (key, float(err[~touch & ~after].max()))
+        assert np.all(err[after] <= 5e-3), (key, float(err[after].max(initial=0.0)))
+
+
+def test_a_soft_obstacle_gives_way(made) -> None:
+    """On the ``soft`` condition's obstacle (5 kN/m) a press sinks about
+    ``f / k`` into the link's surface, and the impact's force peak is gone;
+    on a rigid one it sinks by less than 0.3 mm."""
+    k = scenes.CONDITIONS["soft"].contact_stiffness
+    assert k is not None
+    for kind in ("slide", "tap"):
+        soft, rigid = made[f"{kind}/soft"], made[f"{kind}/exact"]
+        f = np.linalg.norm(soft.truth_force[:, 0], axis=1)
+        level = float(np.nanmedian(f))
+        assert 0.5 * level / k <= soft.notes["depth_m"] <= 1.5 * np.nanmax(f) / k, (kind, soft.notes["depth_m"])
+        assert rigid.notes["depth_m"] <= 3e-4, (kind, rigid.notes["depth_m"])
+        peak = np.nanmax(np.linalg.norm(rigid.truth_force[:, 0], axis=1))
+        assert np.nanmax(f) < 0.5 * peak, (kind, np.nanmax(f), peak)
 
 
 def test_model_error_is_in_the_simulation(panda, made) -> None:

@@ -160,10 +160,20 @@ def generate(
     def same(a: str, b: str) -> bool:
         return a in body and b in body and body[a] == body[b]
 
-    # One world per distinct model error (None: the URDF's own robot).
-    errors = {c.model_error for c in conds}
-    worlds = {me: World(model, path, me, np.random.default_rng([seed, _key("model error")])) for me in errors}
-    nominal = worlds.get(None) or next(iter(worlds.values()))
+    # One world per distinct physics (model error, contact softness); the
+    # nominal one (the URDF's own robot, rigid contact) plans the scripts.
+    physics = {c.physics for c in conds}
+    worlds = {
+        ph: World(
+            model,
+            path,
+            ph[0],
+            np.random.default_rng([seed, _key("model error")]),
+            soft=None if ph[1] is None else (ph[1], ph[2] if ph[2] is not None else 0.0),
+        )
+        for ph in physics
+    }
+    nominal = worlds.get((None, None, None)) or next(iter(worlds.values()))
     out = Path(out_dir)
     written = Written()
     try:
@@ -187,7 +197,7 @@ def generate(
                         raw = played[me]
                         prismatic = np.array(world.prismatic)
                         for c in conds:
-                            if c.model_error != me:
+                            if c.physics != me:
                                 continue
                             noise = np.random.default_rng([seed, _key(lk, kd, sh, c.name)])
                             s = sense(raw, c, prismatic, noise)

@@ -87,12 +87,21 @@ class World:
     """The robot loaded in a PyBullet client, with the joint maps between
     the simulator and the velcontact model."""
 
-    def __init__(self, model: RobotModel, urdf_path: Path, model_error: ModelError | None, rng) -> None:
+    def __init__(
+        self,
+        model: RobotModel,
+        urdf_path: Path,
+        model_error: ModelError | None,
+        rng,
+        soft: tuple[float, float] | None = None,
+    ) -> None:
         import pybullet as pb
 
         self.pb = pb
         self.model = model
         self.model_error = model_error
+        self.soft = soft  # the obstacles' contact (stiffness N/m, damping N s/m); None: rigid
+        self.depth = 0.0  # the deepest contact point of the last play, m
         sim = simulator_urdf(model, urdf_path, model_error, rng)
         self.flange = sim.flange
         self.c = pb.connect(pb.DIRECT)
@@ -242,6 +251,9 @@ class World:
             0, shape, basePosition=list(ob.center), baseOrientation=_quat(ob.axes), physicsClientId=self.c
         )
         pb.changeDynamics(body, -1, lateralFriction=0.5, physicsClientId=self.c)
+        if self.soft is not None:
+            k, d = self.soft
+            pb.changeDynamics(body, -1, contactStiffness=k, contactDamping=d, physicsClientId=self.c)
         self.obstacles.append(body)
         return body
 
@@ -276,6 +288,7 @@ class World:
         tf = np.full((steps, K, 3), np.nan)
         split = np.zeros((steps, K), dtype=bool)
         self.reset(script.q_ref[0], script.qd_ref[0])
+        self.depth = 0.0
         bodies = [self.add_obstacle(ob) for ob in script.obstacles]
         pre = int(round(script.preroll / DT))
         removed = False
@@ -337,7 +350,7 @@ class World:
                 if self._contact_truth(body, qm, k, slot, tl, tp, tn, tf):
                     split[k, slot] = True
         self.remove_obstacles()
-        notes = {"flange": self.flange, "split_steps": int(split.sum())}
+        notes = {"flange": self.flange, "split_steps": int(split.sum()), "depth_m": self.depth}
         return Raw(list(self.names), Q, QD, TAU, tl, tp, tn, tf, notes, split)
 
     def _off_hull(self, link: str, p: np.ndarray) -> float:
@@ -375,6 +388,9 @@ class World:
             return False
         link = max(per, key=lambda lk: sum(cp[9] for cp in per[lk]))
         cps = per[link]
+        # How far the obstacle sinks into the link's true surface (the
+        # contact distance less the link's collision margin).
+        self.depth = max(self.depth, -min(cp[8] for cp in cps) - self.margin.get(link, 0.0))
         f = sum(
             np.array(cp[7]) * cp[9] + np.array(cp[11]) * cp[10] + np.array(cp[13]) * cp[12] for cp in cps
         )

@@ -63,7 +63,10 @@ class Condition:
     (``velocity_noise`` rad/s or m/s), torque noise (``torque_noise`` of
     each joint's largest torque in the log, plus a constant bias of
     ``torque_bias`` of it per joint, random sign), the torque ``delay`` s
-    late, sampled at ``rate`` Hz. ``None`` leaves a signal exact."""
+    late, sampled at ``rate`` Hz. ``None`` leaves a signal exact.
+    ``contact_stiffness`` (N/m) and ``contact_damping`` (N s/m) make the
+    obstacles soft (PyBullet's compliant contact: a 10 N press sinks
+    ``10 / stiffness`` m in); ``None``, rigid."""
 
     name: str
     encoder_bits: int | None = None
@@ -73,6 +76,14 @@ class Condition:
     delay: float = 0.0
     rate: float = 1000.0
     model_error: ModelError | None = None
+    contact_stiffness: float | None = None
+    contact_damping: float | None = None
+
+    @property
+    def physics(self) -> tuple[ModelError | None, float | None, float | None]:
+        """What the simulation depends on (the rest is sensors): conditions
+        with the same physics share one simulation."""
+        return (self.model_error, self.contact_stiffness, self.contact_damping)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -93,6 +104,9 @@ CONDITIONS: dict[str, Condition] = {
     "rate250": Condition("rate250", rate=250.0),
     "delay": Condition("delay", delay=0.003),
     "model": Condition("model", model_error=ModelError()),
+    # A soft object (foam, a padded fixture, a hand): 5 kN/m sinks 2 mm at
+    # 10 N; damped near critically for the arm's ~1 kg at the contact.
+    "soft": Condition("soft", contact_stiffness=5e3, contact_damping=100.0),
     "all": Condition("all", **_NOISY, rate=500.0, delay=0.002, model_error=ModelError()),  # type: ignore[arg-type]
 }
 
