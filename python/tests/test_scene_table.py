@@ -1,6 +1,7 @@
 """The benchmark table's fixed CI subset: the Panda's link 6 pressed, pushed
 and in free motion with exact sensors, through ``velcontact benchmark`` on a
-real local Ray instance (``ray.init(num_cpus=2)``) and in process, scored
+real local Ray instance (``ray.init(num_cpus=2)``; the command's rows
+through the fleet runner) and in process, scored
 with the estimator's defaults. The figures asserted are the goals these
 rows meet today (``docs/BENCHMARK.md``): a regression in the estimator or
 the scorer shows here; the full table is a script (``docs/SCENES.md``)."""
@@ -79,6 +80,10 @@ def test_subset_on_ray(local_ray, tmp_path) -> None:
     rows, text = _rows(tmp_path, ["--ray"])
     _check(rows, text)
     assert "on Ray workers" in text
+    # The command's rows came through the fleet runner, a task per log.
+    summary = json.loads((tmp_path / "scenes" / "fleet" / "panda" / "_summary.json").read_text())
+    assert sorted(s["status"] for s in summary) == ["ok"] * 3, summary
+    assert {Path(s["log"]).stem.split("__")[2] for s in summary} == {"press-sphere", "push_held-none", "free-none"}
 
 
 def test_subset_in_process(tmp_path) -> None:

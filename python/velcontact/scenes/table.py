@@ -8,15 +8,19 @@ on each with its defaults, each scored, and the goals each row misses.
 Each (robot, link) is one job: it generates that link's scenes (every
 obstacle shape for ``--shape-kinds``, press and slide by default; the
 first shape for the other kinds), runs the methods and scores them. Jobs run in ``--workers`` processes, or on Ray
-with ``--ray`` (``--address`` for a cluster). Methods:
+with ``--ray`` (``--address`` for a cluster; ``--workdir`` then on
+storage every node reaches, as for the fleet runner). Methods:
 
 * ``fused``: ``ContactEstimator(model, detect="effort")`` (velocity,
   torque and support evidence), Python ``run`` on the scene's arrays;
 * ``velocity`` / ``torque``: the same with ``evidence=("velocity",)`` or
   ``("torque", "support")``;
 * ``command``: ``velcontact localize LOG --link auto`` on the scene's
-  MCAP, in process (``velcontact.localize_log``): the command's
-  defaults on the log as a robot's driver wrote it, every joint by name.
+  MCAP, in process (``velcontact.localize_log``), or with ``--ray``
+  through the fleet runner (``velcontact.fleet.localize_logs``, one Ray
+  task per scene's log, each scored from its Parquet partition): the
+  command's defaults on the log as a robot's driver wrote it, every joint
+  by name.
 
 Writes a Markdown table (``--out``, default ``docs/BENCHMARK.md``) and
 every row as JSON (``--json``)."""
@@ -102,12 +106,26 @@ def run_job(job: dict[str, Any]) -> list[dict[str, Any]]:
                 continue
             paths += made
             for what, why in made.skipped:
-                rows.append({"robot": job["robot"], "link": job["link"], "seed": seed, "scene": what,
-                             "error": f"not generated: {why}"})
+                rows.append(
+                    {
+                        "robot": job["robot"],
+                        "link": job["link"],
+                        "seed": seed,
+                        "scene": what,
+                        "error": f"not generated: {why}",
+                    }
+                )
     joints = joints_moving(model, job["link"])
+    # On Ray the command's rows come from the fleet runner over every
+    # job's logs at once (`_command_on_fleet`): the scenes stay for it.
+    on_fleet = bool(job.get("command_on_fleet"))
     for p in paths:
         sc = load(p)
+        if on_fleet and "command" in job["methods"]:
+            rows.append({"pending": str(p), "robot": job["robot"], "urdf": str(urdf), "joints": joints})
         for method in job["methods"]:
+            if method == "command" and on_fleet:
+                continue
             t0 = time.perf_counter()
             try:
                 if method == "command":
@@ -122,18 +140,85 @@ def run_job(job: dict[str, Any]) -> list[dict[str, Any]]:
                 seconds = (time.perf_counter() - t0) / len(sc.t)
                 r = score(est, sc, model=model, seconds_per_step=seconds)
             except Exception as e:  # a method's failure is a row of the table
-                r = {"scene": sc.name, "robot": sc.robot, "link": sc.link, "kind": sc.kind, "shape": sc.shape,
-                     "condition": sc.condition.name, "seed": sc.seed, "error": f"{type(e).__name__}: {e}"}
+                r = {
+                    "scene": sc.name,
+                    "robot": sc.robot,
+                    "link": sc.link,
+                    "kind": sc.kind,
+                    "shape": sc.shape,
+                    "condition": sc.condition.name,
+                    "seed": sc.seed,
+                    "error": f"{type(e).__name__}: {e}",
+                }
             r["method"] = method
             r["joints"] = joints
             if "error" not in r:
                 r["misses"] = misses(r, joints if sc.kind != "free" else None)
             r.pop("sure_wrong_steps", None)
             rows.append(r)
-        if not job.get("keep"):
+        if not job.get("keep") and not (on_fleet and "command" in job["methods"]):
             p.unlink(missing_ok=True)
             p.with_suffix(".mcap").unlink(missing_ok=True)
     del np
+    return rows
+
+
+def _command_on_fleet(pending: list[dict[str, Any]], workdir: Path, keep: bool) -> list[dict[str, Any]]:
+    """The ``command`` rows of scenes generated on Ray: every scene's MCAP
+    through ``velcontact.fleet.localize_logs`` (the fleet runner: one Ray
+    task per log, the command's pipeline, a Parquet partition each), each
+    partition scored against its scene. ``us/step`` is the task's whole
+    time (reading the log, writing the Parquet) over the scene's steps."""
+    import pyarrow.parquet as pq
+
+    import velcontact as vc
+
+    from ..fleet import localize_logs
+    from .files import load
+    from .goals import misses
+    from .score import score
+
+    rows: list[dict[str, Any]] = []
+    for urdf in sorted({p["urdf"] for p in pending}):
+        items = [p for p in pending if p["urdf"] == urdf]
+        model = vc.RobotModel.from_urdf(urdf)
+        out = workdir / "fleet" / items[0]["robot"]
+        mcaps = [str(Path(p["pending"]).with_suffix(".mcap")) for p in items]
+        summaries = localize_logs(mcaps, urdf, "auto", output_dir=out)
+        for item, summ in zip(items, summaries):
+            sc = load(item["pending"])
+            base = {
+                "scene": sc.name,
+                "robot": sc.robot,
+                "link": sc.link,
+                "kind": sc.kind,
+                "shape": sc.shape,
+                "condition": sc.condition.name,
+                "seed": sc.seed,
+            }
+            if summ["status"] == "failed":
+                r: dict[str, Any] = {**base, "error": f"fleet: {summ['error']}"}
+            else:
+                try:
+                    r = score(
+                        pq.read_table(summ["output"]),
+                        sc,
+                        model=model,
+                        seconds_per_step=summ["seconds"] / max(len(sc.t), 1),
+                    )
+                except Exception as e:  # a scoring failure is a row of the table
+                    r = {**base, "error": f"{type(e).__name__}: {e}"}
+            r["method"] = "command"
+            r["joints"] = item["joints"]
+            if "error" not in r:
+                r["misses"] = misses(r, item["joints"] if sc.kind != "free" else None)
+            r.pop("sure_wrong_steps", None)
+            rows.append(r)
+            if not keep:
+                Path(item["pending"]).unlink(missing_ok=True)
+                Path(item["pending"]).with_suffix(".mcap").unlink(missing_ok=True)
+                if summ.get("output"):
+                    Path(summ["output"]).unlink(missing_ok=True)
     return rows
 
 
@@ -166,6 +251,7 @@ def _jobs(args: argparse.Namespace) -> list[dict[str, Any]]:
                     "methods": list(args.methods),
                     "workdir": str(args.workdir),
                     "keep": args.keep,
+                    "command_on_fleet": bool(args.ray),
                 }
             )
     return jobs
@@ -199,6 +285,7 @@ def markdown(rows: list[dict[str, Any]], header: str) -> str:
     for r in scored:
         groups.setdefault((r["robot"], r["method"]), []).append(r)
     for (robot, method), rs in sorted(groups.items()):
+
         def n(prefixes: tuple[str, ...], rs: list[dict[str, Any]] = rs) -> int:
             return sum(any(m.startswith(prefixes) for m in r["misses"]) for r in rs)
 
@@ -206,6 +293,7 @@ def markdown(rows: list[dict[str, Any]], header: str) -> str:
             f"| {robot} | {method} | {len(rs)} | {n(('sure&wrong',))} | {n(('false/min',))} | {n(('detect',))} "
             f"| {n(('release',))} | {n(('right', 'median', 'p95', 'sure '))} |"
         )
+
     def kind_of(r: dict[str, Any]) -> str:
         return str(r["kind"]) + ("" if r["shape"] == "none" else f"-{r['shape']}")
 
@@ -358,6 +446,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         remote = ray.remote(num_cpus=1)(run_job)
         for part in ray.get([remote.remote(j) for j in jobs]):
             rows += part
+        pending = [r for r in rows if "pending" in r]
+        rows = [r for r in rows if "pending" not in r]
+        if pending:
+            rows += _command_on_fleet(pending, args.workdir, args.keep)
     elif args.workers > 1 and len(jobs) > 1:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
