@@ -20,7 +20,12 @@ storage every node reaches, as for the fleet runner). Methods:
   through the fleet runner (``velcontact.fleet.localize_logs``, one Ray
   task per scene's log, each scored from its Parquet partition): the
   command's defaults on the log as a robot's driver wrote it, every joint
-  by name.
+  by name;
+* ``tracker`` / ``particle`` / ``position``: the command's per-link
+  localizers (``--link LINK``: the contact tracker, the particle filter,
+  the position-based twists) on the scene's link, given its true contact
+  flags (``--contact-topic /truth/in_contact``), as the paper evaluates
+  them; not run on free motion.
 
 Writes a Markdown table (``--out``, default ``docs/BENCHMARK.md``) and
 every row as JSON (``--json``)."""
@@ -39,8 +44,13 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-METHODS = ("fused", "velocity", "torque", "command")
+METHODS = ("fused", "velocity", "torque", "command", "tracker", "particle", "position")
 EVIDENCE = {"fused": None, "velocity": ("velocity",), "torque": ("torque", "support")}
+#: The per-link localizers of the command (``--link LINK``), given the
+#: scene's true contact flags as the paper's evaluation gives them: the
+#: contact tracker (Algorithm 1), the particle filter, and the
+#: position-based twists (the paper's baseline), each with its defaults.
+PER_LINK = {"tracker": {"filter": "none"}, "particle": {"filter": "particle"}, "position": {"method": "position"}}
 
 
 def example_robot_data() -> Path:
@@ -126,10 +136,16 @@ def run_job(job: dict[str, Any]) -> list[dict[str, Any]]:
         for method in job["methods"]:
             if method == "command" and on_fleet:
                 continue
+            if method in PER_LINK and not sc.link:
+                continue  # free motion: given the true flags, nothing to localize
             t0 = time.perf_counter()
             try:
                 if method == "command":
                     est: Any = vc.localize_log(p.with_suffix(".mcap"), urdf, "auto")
+                elif method in PER_LINK:
+                    est = vc.localize_log(
+                        p.with_suffix(".mcap"), urdf, sc.link, contact_topic="/truth/in_contact", **PER_LINK[method]
+                    )
                 else:
                     evidence = EVIDENCE[method]
                     if evidence is None:
