@@ -50,7 +50,11 @@ EVIDENCE = {"fused": None, "velocity": ("velocity",), "torque": ("torque", "supp
 #: scene's true contact flags as the paper's evaluation gives them: the
 #: contact tracker (Algorithm 1), the particle filter, and the
 #: position-based twists (the paper's baseline), each with its defaults.
-PER_LINK = {"tracker": {"filter": "none"}, "particle": {"filter": "particle"}, "position": {"method": "position"}}
+PER_LINK: dict[str, dict[str, Any]] = {
+    "tracker": {"filter": "none"},
+    "particle": {"filter": "particle"},
+    "position": {"method": "position"},
+}
 
 
 def example_robot_data() -> Path:
