@@ -161,6 +161,20 @@ def _bridged(on: np.ndarray, gap: int) -> np.ndarray:
     return out
 
 
+def identity(sc: Scene) -> dict[str, Any]:
+    """The fields that name a scene's row of the table (a score's first
+    fields, and a failed method's whole row but its error)."""
+    return {
+        "scene": sc.name,
+        "robot": sc.robot,
+        "link": sc.link,
+        "kind": sc.kind,
+        "shape": sc.shape,
+        "condition": sc.condition.name,
+        "seed": sc.seed,
+    }
+
+
 def score(
     estimate: Any,
     scene: Scene | str | os.PathLike[str],
@@ -313,13 +327,7 @@ def score(
     err_a = np.array(err)
     reported_touch = reported & any_touch
     out: dict[str, Any] = {
-        "scene": sc.name,
-        "robot": sc.robot,
-        "link": sc.link,
-        "kind": sc.kind,
-        "shape": sc.shape,
-        "condition": sc.condition.name,
-        "seed": sc.seed,
+        **identity(sc),
         "force_level": sc.force_level,
         "steps": T,
         "contact_steps": int(any_touch.sum()),

@@ -92,7 +92,7 @@ def run_job(job: dict[str, Any]) -> list[dict[str, Any]]:
     from .files import load
     from .generator import generate
     from .goals import joints_moving, misses
-    from .score import score
+    from .score import identity, score
 
     urdf = Path(job["urdf"])
     model = vc.RobotModel.from_urdf(urdf)
@@ -160,16 +160,7 @@ def run_job(job: dict[str, Any]) -> list[dict[str, Any]]:
                 seconds = (time.perf_counter() - t0) / len(sc.t)
                 r = score(est, sc, model=model, seconds_per_step=seconds)
             except Exception as e:  # a method's failure is a row of the table
-                r = {
-                    "scene": sc.name,
-                    "robot": sc.robot,
-                    "link": sc.link,
-                    "kind": sc.kind,
-                    "shape": sc.shape,
-                    "condition": sc.condition.name,
-                    "seed": sc.seed,
-                    "error": f"{type(e).__name__}: {e}",
-                }
+                r = {**identity(sc), "error": f"{type(e).__name__}: {e}"}
             r["method"] = method
             r["joints"] = joints
             if "error" not in r:
@@ -196,7 +187,7 @@ def _command_on_fleet(pending: list[dict[str, Any]], workdir: Path, keep: bool) 
     from ..fleet import localize_logs
     from .files import load
     from .goals import misses
-    from .score import score
+    from .score import identity, score
 
     rows: list[dict[str, Any]] = []
     for urdf in sorted({p["urdf"] for p in pending}):
@@ -207,15 +198,7 @@ def _command_on_fleet(pending: list[dict[str, Any]], workdir: Path, keep: bool) 
         summaries = localize_logs(mcaps, urdf, "auto", output_dir=out)
         for item, summ in zip(items, summaries):
             sc = load(item["pending"])
-            base = {
-                "scene": sc.name,
-                "robot": sc.robot,
-                "link": sc.link,
-                "kind": sc.kind,
-                "shape": sc.shape,
-                "condition": sc.condition.name,
-                "seed": sc.seed,
-            }
+            base = identity(sc)
             if summ["status"] == "failed":
                 r: dict[str, Any] = {**base, "error": f"fleet: {summ['error']}"}
             else:
