@@ -426,3 +426,52 @@ def test_every_obstacle_shape_touches(panda, shape, tmp_path) -> None:
     assert not made.skipped, made.skipped
     sc = scenes.load(made[0])
     assert sc.shape == shape and (sc.truth_link[:, 0] == LINK).sum() > 1500
+
+
+def _planned(press: np.ndarray, window: tuple[float, float]):
+    """A one-target script of ``len(press)`` steps with that press force
+    and planned span, and its ideal simulation: in contact over the span
+    at the press's force."""
+    from velcontact.scenes.simulate import Raw, Script
+
+    n = len(press)
+    t = np.arange(n) * DT
+    touch = (t >= window[0]) & (t <= window[1])
+    link = np.where(touch, LINK, "").astype(object)[:, None]
+    force = np.zeros((n, 1, 3))
+    force[:, 0, 2] = np.where(touch, press, 0.0)
+    z = np.zeros((n, 1))
+    script = Script(z, z, [], [], press[:, None], windows=[window])
+    raw = Raw(["j"], z, z, z, link, np.zeros((n, 1, 3)), np.zeros((n, 1, 3)), force)
+    return script, raw
+
+
+def test_a_jammed_or_stray_contact_is_refused() -> None:
+    """The generator keeps a simulation only if it is the scene planned:
+    contact within the planned span (plus a margin for the approach) and a
+    press at its planned force, not a link jammed into an obstacle its
+    path runs through."""
+    from velcontact.scenes.generator import STRAY_MARGIN, STRAY_TIME, fault
+
+    n = 3000
+    press = np.where((np.arange(n) * DT >= 0.6) & (np.arange(n) * DT <= 2.4), 5.0, 0.0)
+    script, raw = _planned(press, (0.6, 2.4))
+    assert fault(raw, script) is None
+    # Touching within the margin is the approach; beyond it is a stray.
+    early = raw.truth_link.copy()
+    a = int(round((0.6 - STRAY_MARGIN) / DT))
+    early[a : a + 100, 0] = LINK
+    raw.truth_link = early
+    assert fault(raw, script) is None
+    late = early.copy()
+    b = int(round((2.4 + STRAY_MARGIN + 0.01) / DT))
+    late[b : b + int(round(2 * STRAY_TIME / DT)), 0] = LINK
+    raw.truth_link = late
+    assert "outside the planned span" in (fault(raw, script) or "")
+    # A link pushed into the obstacle at 16 times the planned force.
+    script, raw = _planned(press, (0.6, 2.4))
+    raw.truth_force *= 16.0
+    assert "against the planned 5.0 N" in (fault(raw, script) or "")
+    script, raw = _planned(press, (0.6, 2.4))
+    raw.truth_force *= 0.4
+    assert fault(raw, script) is not None

@@ -56,6 +56,12 @@ ATTEMPTS = 4
 #: Share of the planned contact span that the truth must show on the
 #: target's body for a scene to be kept.
 COVERAGE = 0.8
+#: Contact outside the planned span (widened by ``STRAY_MARGIN`` s at each
+#: end) that a kept scene may hold, s.
+STRAY_TIME = 0.05
+STRAY_MARGIN = 0.1
+#: How far a press's median force in its span may be off its level.
+FORCE_FACTOR = 2.0
 
 
 class Written(list):
@@ -84,10 +90,39 @@ def coverage(raw: Raw, script: Script, same: Callable[[str, str], bool]) -> floa
     return worst
 
 
+def fault(raw: Raw, script: Script) -> str | None:
+    """Why a simulation is not the scene its script plans, or None: a
+    slot in contact for more than :data:`STRAY_TIME` outside its planned
+    span (widened by :data:`STRAY_MARGIN` for the approach and retreat),
+    or a press whose force in its span is off the planned level by more
+    than a factor :data:`FORCE_FACTOR` (the servo pushing the link into an
+    obstacle its path runs through)."""
+    t = np.arange(len(raw.q)) * DT
+    for i in range(raw.truth_link.shape[1]):
+        touch = raw.truth_link[:, i] != ""
+        planned = np.zeros(len(t), dtype=bool)
+        if i < len(script.windows):
+            a, b = script.windows[i]
+            planned = (t >= a - STRAY_MARGIN) & (t <= b + STRAY_MARGIN)
+        stray = float((touch & ~planned).sum()) * DT
+        if stray > STRAY_TIME:
+            return f"contact {stray:.2f} s outside the planned span"
+        if i < len(script.windows) and script.press.shape[1] > i and script.press[:, i].max() > 0.0:
+            a, b = script.windows[i]
+            sel = touch & (t >= a + 0.02) & (t <= b - 0.02)
+            if sel.any():
+                level = float(script.press[:, i].max())
+                f = float(np.median(np.linalg.norm(raw.truth_force[sel, i], axis=1)))
+                if not level / FORCE_FACTOR <= f <= level * FORCE_FACTOR:
+                    return f"a median force of {f:.1f} N against the planned {level:.1f} N"
+    return None
+
+
 def _play_checked(kd, model, nominal, worlds, j, lk, sh, force, rng, same, other) -> dict | str:
     """Each world's simulation of one scene whose contact holds in all of
-    them (:func:`coverage` at least :data:`COVERAGE`), trying up to
-    :data:`ATTEMPTS` poses and points; else the reason it failed."""
+    them (:func:`coverage` at least :data:`COVERAGE`) and nowhere else,
+    at the planned force (:func:`fault`), trying up to :data:`ATTEMPTS`
+    poses and points; else the reason it failed."""
     why = ""
     for _ in range(ATTEMPTS):
         try:
@@ -96,9 +131,14 @@ def _play_checked(kd, model, nominal, worlds, j, lk, sh, force, rng, same, other
             return str(e)
         played = {me: w.play(sc) for me, w in worlds.items()}
         cov = min(coverage(r, sc, same) for r in played.values())
-        if cov >= COVERAGE:
+        bad = next((f for f in (fault(r, sc) for r in played.values()) if f), None)
+        if cov >= COVERAGE and bad is None:
             return played
-        why = f"the simulated contact held for {100 * cov:.0f}% of the planned span in the best of {ATTEMPTS} attempts"
+        why = (
+            f"the simulated contact held for {100 * cov:.0f}% of the planned span"
+            + (f", with {bad}" if bad else "")
+            + f", in the last of {ATTEMPTS} attempts"
+        )
     return why
 
 
