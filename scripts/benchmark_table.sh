@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The scene benchmark's full table (docs/BENCHMARK.md), as published: four
+# The scene benchmark's full table (docs/BENCHMARK.md), as published: five
 # runs, merged. Not part of CI (about 70 minutes on two cores); each run's
 # rows are kept as JSON under target/ so one run can be redone alone
 # (`RUNS="modes" ./scripts/benchmark_table.sh`), then merged again.
@@ -12,6 +12,8 @@
 #           command's per-link localizers given the true contact flags
 #   soft    a soft obstacle on press, slide, tap and a held push
 #   others  the UR5 and the xArm 7, robots no test here uses
+#   mujoco  the Panda and the iiwa played in MuJoCo (the second contact
+#           model), seven kinds, exact and with model error
 #
 # Options: SEEDS (default 0), WORKERS (default: the cores).
 set -euo pipefail
@@ -21,7 +23,7 @@ cd "$root"
 py=.venv/bin/python
 seeds=${SEEDS:-0}
 workers=${WORKERS:-$(nproc)}
-runs=${RUNS:-main modes soft others}
+runs=${RUNS:-main modes soft others mujoco}
 table() { "$py" -m velcontact.scenes.table --seeds "$seeds" --workers "$workers" "$@"; }
 erd=$("$py" -c 'from velcontact.scenes.table import example_robot_data; print(example_robot_data())')
 mkdir -p target
@@ -37,7 +39,10 @@ for run in $runs; do
     others) table --robots ur5 --urdf "$erd/xarm_description/urdf/xarm7.urdf" --name xarm7 \
       --kinds press,slide,tap,push_held,start_in_contact,two,free --shapes sphere --conditions exact,model \
       --methods fused,command --out target/bench-others.md --json target/bench-others.json ;;
-    *) echo "unknown run '$run' (expected main, modes, soft, others)" >&2; exit 2 ;;
+    mujoco) table --robots panda,iiwa --simulators mujoco \
+      --kinds press,slide,tap,push_held,start_in_contact,two,free --shapes sphere --conditions exact,model \
+      --methods fused --out target/bench-mujoco.md --json target/bench-mujoco.json ;;
+    *) echo "unknown run '$run' (expected main, modes, soft, others, mujoco)" >&2; exit 2 ;;
   esac
 done
-"$py" -m velcontact.scenes.table --from-json target/bench-{main,modes,soft,others}.json --out docs/BENCHMARK.md
+"$py" -m velcontact.scenes.table --from-json target/bench-{main,modes,soft,others,mujoco}.json --out docs/BENCHMARK.md

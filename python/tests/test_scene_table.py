@@ -74,6 +74,8 @@ def _check(rows: list[dict], text: str) -> None:
         assert a["median_mm"] == pytest.approx(b["median_mm"], abs=0.01), k
     assert "| panda | panda_link6 (6) | press-sphere | exact | fused |" in text
     assert "6 rows scored" in text
+    # The defaults' summary: one line per robot, kind and condition.
+    assert "| panda | press-sphere | exact | 1 | 100 |" in text
 
 
 def test_subset_on_ray(local_ray, tmp_path) -> None:
@@ -95,6 +97,7 @@ def test_subset_in_process(tmp_path) -> None:
     assert table.main(["--from-json", js, js, "--out", str(merged)]) == 0
     text2 = merged.read_text()
     assert "12 rows scored" in text2 and text2.count("--kinds press,push_held,free") == 2
+    assert "| panda | press-sphere | exact | 2 | 100 |" in text2
     (tmp_path / "bad.json").write_text("[]")
     with pytest.raises(SystemExit):
         table.main(["--from-json", str(tmp_path / "bad.json"), "--out", str(merged)])

@@ -71,35 +71,96 @@ def test_truth_is_the_dynamics_residual(panda, made) -> None:
     """With no model error and exact sensors, the logged effort minus the
     model's torque is ``J_c^T f`` of the truth within 1% of its size, at
     every contact step from 10 ms after a touch begins (the impact's first
-    steps, while PyBullet's solver settles, are off by up to 0.03 N m at
+    steps, while PyBullet's solver settles, are off by up to 0.12 N m at
     0.5-4 N), within 0.2% over the whole contact; in free motion it is
-    zero. On the arm's joints: the fingers are two servoed joints in the
+    zero (within 5 mN m for 10 ms after a lift-off). On the arm's joints: the fingers are two servoed joints in the
     simulator, whose mimic coupling (the model's one finger coordinate)
     gives way by up to 0.7 N for the millisecond of a tap's impact."""
     urdf, model = panda
     arm = joints_of(model, urdf.read_text()).movable
     assert arm.sum() == 7
     for key in ("slide/exact", "tap/exact", "free/exact", "slide/soft", "tap/soft"):
-        sc = made[key]
-        res, jtf = _residual(model, sc)
-        res, jtf = res[:, arm], jtf[:, arm]
-        touch = sc.in_contact[:-1]
-        if key == "tap/exact":
-            assert 80 <= touch.sum() < 200  # a tap: under 200 ms
-        elif key == "slide/exact":
-            assert touch.sum() > 1500
-        size = np.linalg.norm(jtf, axis=1)
-        err = np.linalg.norm(res - jtf, axis=1)
-        settled = touch & (np.convolve(touch, np.ones(10), "full")[: len(touch)] >= 10)
-        worst = float(np.max(err[settled] - 0.01 * size[settled], initial=0.0))
-        assert worst <= 5e-3, (key, worst)  # N m: at lift-off the force itself goes to zero
-        if touch.any():
-            assert err[touch].sum() <= 0.002 * size[touch].sum(), (key, err[touch].sum() / size[touch].sum())
-        # Free steps: zero, but for the one just after a lift-off (a soft
-        # contact's last push, under PyBullet's reporting threshold).
-        after = np.r_[False, touch[:-1]] & ~touch
-        assert np.all(err[~touch & ~after] <= 1e-3), (key, float(err[~touch & ~after].max()))
-        assert np.all(err[after] <= 5e-3), (key, float(err[after].max(initial=0.0)))
+        _check_residual(model, arm, key, made[key])
+
+
+def _check_residual(model: vc.RobotModel, arm: np.ndarray, key: str, sc: scenes.Scene) -> None:
+    """The checks of :func:`test_truth_is_the_dynamics_residual` on one scene."""
+    res, jtf = _residual(model, sc)
+    res, jtf = res[:, arm], jtf[:, arm]
+    touch = sc.in_contact[:-1]
+    if key.startswith("tap/"):
+        assert 80 <= touch.sum() < 200, (key, touch.sum())  # a tap: under 200 ms
+    elif key.startswith("slide/"):
+        assert touch.sum() > 1500, (key, touch.sum())
+    size = np.linalg.norm(jtf, axis=1)
+    err = np.linalg.norm(res - jtf, axis=1)
+    settled = touch & (np.convolve(touch, np.ones(10), "full")[: len(touch)] >= 10)
+    worst = float(np.max(err[settled] - 0.01 * size[settled], initial=0.0))
+    assert worst <= 5e-3, (key, worst)  # N m: at lift-off the force itself goes to zero
+    if touch.any():
+        assert err[touch].sum() <= 0.002 * size[touch].sum(), (key, err[touch].sum() / size[touch].sum())
+    # Free steps: zero, but for the 10 ms after a lift-off (a soft
+    # contact's last pull as it parts, a few mN m, which PyBullet reports
+    # as no contact).
+    ended = np.r_[False, touch[:-1]] & ~touch
+    after = (np.convolve(ended, np.ones(10), "full")[: len(touch)] > 0) & ~touch
+    assert np.all(err[~touch & ~after] <= 1e-3), (key, float(err[~touch & ~after].max()))
+    assert np.all(err[after] <= 5e-3), (key, float(err[after].max(initial=0.0)))
+
+
+@pytest.fixture(scope="module")
+def in_mujoco(panda, tmp_path_factory) -> dict[str, scenes.Scene]:
+    """The slide and tap of ``files``, and a held push, played in MuJoCo
+    under the same conditions (so the same attempts are kept)."""
+    pytest.importorskip("mujoco")
+    urdf, _ = panda
+    out = tmp_path_factory.mktemp("mujoco")
+    paths = scenes.generate(
+        urdf, out, links=[LINK], kinds=["slide", "tap", "push_held"], conditions=["exact", "model", "soft"],
+        simulator="mujoco", mcap=False,
+    )
+    assert not paths.skipped, paths.skipped
+    return {f"{s.kind}/{s.condition.name}": s for s in map(scenes.load, paths)}
+
+
+def test_mujoco_truth_is_the_dynamics_residual(panda, in_mujoco) -> None:
+    """MuJoCo's scenes meet the residual checks of PyBullet's: its contact
+    forces (``mj_contactForce``, signed onto the link) at its points are
+    what the logged effort leaves over the model's torque, and free
+    steps leave nothing."""
+    urdf, model = panda
+    arm = joints_of(model, urdf.read_text()).movable
+    for key in ("slide/exact", "tap/exact", "push_held/exact", "slide/soft"):
+        sc = in_mujoco[key]
+        assert sc.simulator == "mujoco" and sc.name.endswith("__mujoco"), sc.name
+        _check_residual(model, arm, key, sc)
+    soft, rigid = in_mujoco["slide/soft"], in_mujoco["slide/exact"]
+    k = scenes.CONDITIONS["soft"].contact_stiffness
+    assert k is not None
+    # MuJoCo's rigid contact holds within 0.3 mm; the soft one sinks about f/k.
+    assert rigid.notes["depth_m"] <= 3e-4 and 0.5 * 10.0 / k <= soft.notes["depth_m"] <= 3.0 * 10.0 / k
+
+
+def test_two_simulators_agree(panda, made, in_mujoco) -> None:
+    """The same script in PyBullet and MuJoCo (planned alike, played in
+    each): the contact holds over the same steps, at the same point of the
+    link within 2 mm in median, and at the same force within 10%; the two
+    contact models differ (friction 0.25 effective in PyBullet, 0.5 in
+    MuJoCo), so this is the tolerance of a truth, not of a copy."""
+    _, model = panda
+    for key in ("slide/exact", "tap/exact"):
+        a, b = made[key], in_mujoco[key]
+        assert a.notes["attempt"] == b.notes["attempt"], key  # the same pose and point
+        ta, tb = a.truth_link[:, 0] != "", b.truth_link[:, 0] != ""
+        # PyBullet collides a mesh 1 mm out (its margin): a tap's 0.11 m/s
+        # approach touches 9 ms sooner there.
+        assert abs(int(ta.sum()) - int(tb.sum())) <= max(0.05 * ta.sum(), 15), (key, ta.sum(), tb.sum())
+        both = ta & tb
+        d = np.linalg.norm(a.truth_point[both, 0] - b.truth_point[both, 0], axis=1)
+        assert np.median(d) <= 2e-3, (key, float(np.median(d)))
+        fa = np.median(np.linalg.norm(a.truth_force[both, 0], axis=1))
+        fb = np.median(np.linalg.norm(b.truth_force[both, 0], axis=1))
+        assert abs(fa - fb) <= 0.1 * fa, (key, fa, fb)
 
 
 def test_a_soft_obstacle_gives_way(made) -> None:
@@ -471,7 +532,11 @@ def test_a_jammed_or_stray_contact_is_refused() -> None:
     # A link pushed into the obstacle at 16 times the planned force.
     script, raw = _planned(press, (0.6, 2.4))
     raw.truth_force *= 16.0
-    assert "against the planned 5.0 N" in (fault(raw, script) or "")
+    assert "off the planned 5.0 N" in (fault(raw, script) or "")
+    # A jam at the end of the span (a fifth of it) is a fault too.
+    script, raw = _planned(press, (0.6, 2.4))
+    raw.truth_force[2000:2400] *= 16.0
+    assert "at 22% of the span" in (fault(raw, script) or "")
     script, raw = _planned(press, (0.6, 2.4))
     raw.truth_force *= 0.4
     assert fault(raw, script) is not None

@@ -26,7 +26,7 @@ def _listed(s: str) -> list[str]:
 def scenes_main(argv: Sequence[str]) -> int:
     """``velcontact scenes``: :func:`velcontact.scenes.generate` from the
     command line."""
-    from .spec import CONDITIONS, KINDS, SHAPES
+    from .spec import CONDITIONS, KINDS, SHAPES, SIMULATORS
 
     ap = argparse.ArgumentParser(
         prog="velcontact scenes",
@@ -46,6 +46,9 @@ def scenes_main(argv: Sequence[str]) -> int:
     ap.add_argument("--robot", help="the robot's name in the scene names (default: the URDF's)")
     ap.add_argument("--package-dir", action="append", default=[], help="a folder that holds package:// meshes")
     ap.add_argument("--no-mcap", action="store_true", help="write the .npz files only")
+    ap.add_argument(
+        "--simulator", default="pybullet", help=f"what plays the scenes ({', '.join(SIMULATORS)}); planned in PyBullet"
+    )
     args = ap.parse_args(argv)
     if not args.urdf.is_file():
         print(f"velcontact scenes: {args.urdf}: no such URDF file", file=sys.stderr)
@@ -65,6 +68,7 @@ def scenes_main(argv: Sequence[str]) -> int:
             robot=args.robot,
             package_dirs=args.package_dir,
             mcap=not args.no_mcap,
+            simulator=args.simulator,
             progress=True,
         )
     except (ValueError, OSError, RuntimeError) as e:

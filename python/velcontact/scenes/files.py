@@ -54,7 +54,19 @@ VECTOR3_STAMPED = (
     "MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n"
 )
 
-_META = ("urdf", "robot", "kind", "link", "shape", "seed", "force_level", "moving_object", "t0_ns", "notes")
+_META = (
+    "urdf",
+    "robot",
+    "kind",
+    "link",
+    "shape",
+    "seed",
+    "force_level",
+    "moving_object",
+    "simulator",
+    "t0_ns",
+    "notes",
+)
 
 
 def _describe(scene: Scene) -> dict[str, Any]:
@@ -126,6 +138,7 @@ def load(path: str | os.PathLike[str]) -> Scene:
         truth_normal=a["truth_normal"],
         truth_force=a["truth_force"],
         moving_object=bool(meta["moving_object"]),
+        simulator=str(meta.get("simulator", "pybullet")),  # scenes written before MuJoCo: PyBullet's
         t0_ns=int(meta["t0_ns"]),
         notes=meta.get("notes", {}),
     )

@@ -7,6 +7,7 @@ import os
 import zlib
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -16,7 +17,7 @@ from .files import T0_NS, save
 from .plan import DT, joints_of
 from .sensors import sense
 from .simulate import Raw, Script, World, same_body_map
-from .spec import KINDS, SHAPES, Condition, Scene, condition
+from .spec import KINDS, SHAPES, SIMULATORS, Condition, Scene, condition
 
 #: Kinds that touch through an obstacle (they take a shape).
 OBSTACLE_KINDS = ("press", "slide", "gentle", "tap", "start_in_contact", "two")
@@ -60,8 +61,12 @@ COVERAGE = 0.8
 #: end) that a kept scene may hold, s.
 STRAY_TIME = 0.05
 STRAY_MARGIN = 0.1
-#: How far a press's median force in its span may be off its level.
+#: How far a press's force may be off its level, and at what share of
+#: its span at most.
 FORCE_FACTOR = 2.0
+FORCE_OFF = 0.1
+#: From first touch, how long an impact's transient is left out of that.
+IMPACT_TIME = 0.05
 
 
 class Written(list):
@@ -90,13 +95,17 @@ def coverage(raw: Raw, script: Script, same: Callable[[str, str], bool]) -> floa
     return worst
 
 
-def fault(raw: Raw, script: Script) -> str | None:
+def fault(raw: Raw, script: Script, force: bool = True) -> str | None:
     """Why a simulation is not the scene its script plans, or None: a
     slot in contact for more than :data:`STRAY_TIME` outside its planned
     span (widened by :data:`STRAY_MARGIN` for the approach and retreat),
-    or a press whose force in its span is off the planned level by more
-    than a factor :data:`FORCE_FACTOR` (the servo pushing the link into an
-    obstacle its path runs through)."""
+    or a press whose force is off the planned level by more than a factor
+    :data:`FORCE_FACTOR` at over :data:`FORCE_OFF` of its span, from
+    :data:`IMPACT_TIME` after its first touch (the servo
+    pushing the link into an obstacle its path runs through). ``force``
+    False leaves the force alone: under model error the joints' friction
+    is between the press and the contact (0.4 N m on a wrist joint is
+    several N at the link), as on a real arm."""
     t = np.arange(len(raw.q)) * DT
     for i in range(raw.truth_link.shape[1]):
         touch = raw.truth_link[:, i] != ""
@@ -107,14 +116,21 @@ def fault(raw: Raw, script: Script) -> str | None:
         stray = float((touch & ~planned).sum()) * DT
         if stray > STRAY_TIME:
             return f"contact {stray:.2f} s outside the planned span"
-        if i < len(script.windows) and script.press.shape[1] > i and script.press[:, i].max() > 0.0:
+        if force and i < len(script.windows) and script.press.shape[1] > i and script.press[:, i].max() > 0.0:
             a, b = script.windows[i]
-            sel = touch & (t >= a + 0.02) & (t <= b - 0.02)
+            # After the impact's transient (a fast tap into a soft obstacle
+            # overshoots to 2.5 times its level for 40 ms).
+            first = float(t[np.argmax(touch)]) if touch.any() else a
+            sel = touch & (t >= max(a + 0.02, first + IMPACT_TIME)) & (t <= b - 0.02)
             if sel.any():
                 level = float(script.press[:, i].max())
-                f = float(np.median(np.linalg.norm(raw.truth_force[sel, i], axis=1)))
-                if not level / FORCE_FACTOR <= f <= level * FORCE_FACTOR:
-                    return f"a median force of {f:.1f} N against the planned {level:.1f} N"
+                f = np.linalg.norm(raw.truth_force[sel, i], axis=1)
+                off = float(np.mean((f < level / FORCE_FACTOR) | (f > level * FORCE_FACTOR)))
+                if off > FORCE_OFF:
+                    return (
+                        f"the force off the planned {level:.1f} N by over a factor {FORCE_FACTOR:g} at "
+                        f"{100 * off:.0f}% of the span (median {float(np.median(f)):.1f} N)"
+                    )
     return None
 
 
@@ -124,15 +140,18 @@ def _play_checked(kd, model, nominal, worlds, j, lk, sh, force, rng, same, other
     at the planned force (:func:`fault`), trying up to :data:`ATTEMPTS`
     poses and points; else the reason it failed."""
     why = ""
-    for _ in range(ATTEMPTS):
+    for attempt in range(ATTEMPTS):
         try:
             sc = _kinds.script(kd, model, nominal, j, lk, sh if sh != "none" else "sphere", force, rng, same, other)
         except ValueError as e:
             return str(e)
         played = {me: w.play(sc) for me, w in worlds.items()}
         cov = min(coverage(r, sc, same) for r in played.values())
-        bad = next((f for f in (fault(r, sc) for r in played.values()) if f), None)
+        # The force is checked where the press is exact: no model error.
+        bad = next((f for f in (fault(r, sc, force=me[0] is None) for me, r in played.items()) if f), None)
         if cov >= COVERAGE and bad is None:
+            for r in played.values():
+                r.notes["attempt"] = attempt  # which pose and point (the same in any simulator)
             return played
         why = (
             f"the simulated contact held for {100 * cov:.0f}% of the planned span"
@@ -166,11 +185,14 @@ def generate(
     ``force`` is the press or push in N. Conditions that differ only in
     their sensors share one simulation. A scene is kept only if its
     simulated contact holds on the target link where the plan put it
-    (:func:`coverage`); one that no attempt makes is left out and listed in
-    the result's ``skipped``. Deterministic for a seed: the same
-    arguments write the same arrays."""
-    if simulator != "pybullet":
-        raise ValueError(f"simulator {simulator!r}: scenes are generated in 'pybullet' (MuJoCo is not yet supported)")
+    (:func:`coverage`, :func:`fault`); one that no attempt makes is left
+    out and listed in the result's ``skipped``. ``simulator`` plays the
+    scenes (one of :data:`SIMULATORS`: ``pybullet``, or ``mujoco`` for a
+    second contact model); they are planned in PyBullet either way, so a
+    seed gives both the same poses and points. Deterministic for a seed:
+    the same arguments write the same arrays."""
+    if simulator not in SIMULATORS:
+        raise ValueError(f"unknown simulator {simulator!r}: expected one of {', '.join(SIMULATORS)}")
     path = Path(urdf)
     model = RobotModel.from_urdf(path, package_dirs=list(package_dirs))
     if model.floating_base:
@@ -201,10 +223,17 @@ def generate(
         return a in body and b in body and body[a] == body[b]
 
     # One world per distinct physics (model error, contact softness); the
-    # nominal one (the URDF's own robot, rigid contact) plans the scripts.
+    # nominal PyBullet world (the URDF's own robot, rigid contact) plans
+    # the scripts, in whichever simulator they are played.
     physics = {c.physics for c in conds}
+    if simulator == "mujoco":
+        from .simulate_mujoco import MujocoWorld
+
+        make: Callable[..., Any] = MujocoWorld
+    else:
+        make = World
     worlds = {
-        ph: World(
+        ph: make(
             model,
             path,
             ph[0],
@@ -213,7 +242,10 @@ def generate(
         )
         for ph in physics
     }
-    nominal = worlds.get((None, None, None)) or next(iter(worlds.values()))
+    nominal = worlds.get((None, None, None)) if simulator == "pybullet" else None
+    planner = nominal or (World(model, path, None, np.random.default_rng(0)) if simulator != "pybullet" else None)
+    if planner is None:
+        planner = next(iter(worlds.values()))
     out = Path(out_dir)
     written = Written()
     try:
@@ -227,7 +259,7 @@ def generate(
                     if kd == "two" and other is None:
                         written.skipped.append((f"{name}/{lk}/{kd}-{sh}", "no second touchable link on another body"))
                         continue
-                    played = _play_checked(kd, model, nominal, worlds, j, lk, sh, force, rng, same, other)
+                    played = _play_checked(kd, model, planner, worlds, j, lk, sh, force, rng, same, other)
                     if isinstance(played, str):
                         written.skipped.append((f"{name}/{lk}/{kd}-{sh}", played))
                         if progress:
@@ -249,6 +281,7 @@ def generate(
                                 shape=sh,
                                 condition=c,
                                 seed=seed,
+                                simulator=simulator,
                                 force_level=0.0 if kd == "free" else (3.0 if kd == "gentle" else force),
                                 t=s["t"],
                                 joint_names=list(model.joint_names),
@@ -269,6 +302,6 @@ def generate(
                             if progress:
                                 print(f"wrote {written[-1].name}", flush=True)
     finally:
-        for w in worlds.values():
+        for w in {id(w): w for w in [*worlds.values(), planner]}.values():
             w.close()
     return written

@@ -117,7 +117,9 @@ def script(
         level = 3.0 if kind == "gentle" else force
         press = np.stack([_ramp(t, 0.6, 2.4, level)] * len(targets), axis=1)
         windows = [(0.6, 2.4)] * len(targets)
-        return Script(Q, QD, targets, obstacles, press, remove_at=2.55, windows=windows)  # type: ignore[arg-type]
+        return Script(
+            Q, QD, targets, obstacles, press, remove_at=2.55, windows=windows, touch_rise=0.02  # type: ignore[arg-type]
+        )
     if kind == "tap":
         q0, tg, ob = pick(model, world, j, link, shape, GAP, rng, same_body)
         v = (GAP + INTO) / 0.05
@@ -131,7 +133,9 @@ def script(
         Q, QD = references(model, [tg], q0, j, phases, 1.6, rng)
         t = np.arange(len(Q)) * DT
         press = _ramp(t, 0.45, 0.55, force, 0.01)[:, None]
-        return Script(Q, QD, [tg], [ob], press, remove_at=0.65, windows=[(0.45, 0.55)])  # type: ignore[list-item]
+        return Script(
+            Q, QD, [tg], [ob], press, remove_at=0.65, windows=[(0.45, 0.55)], touch_rise=0.01  # type: ignore[list-item]
+        )
     if kind == "start_in_contact":
         q0, tg, ob = pick(model, world, j, link, shape, -INTO, rng, same_body)
         phases = [Phase(0.0, "still"), Phase(0.1, "point"), Phase(0.6, "point", -RETRACT), Phase(0.7, "free")]

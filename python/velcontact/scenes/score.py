@@ -172,6 +172,7 @@ def identity(sc: Scene) -> dict[str, Any]:
         "shape": sc.shape,
         "condition": sc.condition.name,
         "seed": sc.seed,
+        "simulator": sc.simulator,
     }
 
 

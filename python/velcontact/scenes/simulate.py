@@ -7,7 +7,11 @@ Control: computed torque on the simulated robot's own dynamics
 damped, so any robot tracks without tuning), plus ``J_c^T n f`` to press
 each target into its obstacle with ``f`` N; while a target presses, the
 servo's acceleration is projected off its normal (``J_n a = 0``), so the
-contact force is the press and not the servo fighting the surface. The log's effort is that
+contact force is the press and not the servo fighting the surface. The
+press acts where the link touches (the last step's contact on it: in a
+slide the contact moves over the link) and, for the kinds that approach
+their obstacle, from the first touch (a force controller's switch on
+contact), so the servo never drives the link into it. The log's effort is that
 motor torque; joint friction of the condition's model error acts besides
 it and is not logged. A pusher is a force applied at a point fixed to the
 link (a hand that moves with it), along the link's inward normal.
@@ -56,6 +60,11 @@ class Script:
     remove_at: float | None = None
     preroll: float = 0.0
     windows: list[tuple[float, float]] = field(default_factory=list)
+    #: Rise time (s) of a press that starts at first touch: a target that
+    #: touches while its approach still drives it in is pressed from that
+    #: step at its level (reached over ``touch_rise``), not pushed by the
+    #: servo until its planned press begins (26 N for a 10 N press).
+    touch_rise: float | None = None
 
 
 @dataclass
@@ -83,7 +92,151 @@ def _quat(axes: np.ndarray) -> list[float]:
     return list(Rotation.from_matrix(axes).as_quat())
 
 
-class World:
+class Simulator:
+    """What every simulator's world shares: the joint maps between the
+    simulated joints (``names``, as a driver publishes them) and the
+    velcontact model's coordinates, and the control law of a script (see
+    the module doc). A subclass loads the robot and sets ``names`` and
+    ``prismatic`` before :meth:`_map_joints`."""
+
+    model: RobotModel
+    names: list[str]
+    prismatic: list[bool]
+    _hulls: dict[str, list[np.ndarray]]
+
+    def _map_joints(self, mimic: dict[str, tuple[str, float, float]]) -> None:
+        """Each simulated joint from the model's q: a model joint, or a
+        mimic follower (multiplier and offset on its leader)."""
+        model = self.model
+        mnames = model.joint_names
+        self.src = np.zeros(len(self.names), dtype=int)
+        self.mult = np.ones(len(self.names))
+        self.off = np.zeros(len(self.names))
+        for i, n in enumerate(self.names):
+            if n in mnames:
+                self.src[i] = mnames.index(n)
+            elif n in mimic and mimic[n][0] in mnames:
+                lead, m, o = mimic[n]
+                self.src[i], self.mult[i], self.off[i] = mnames.index(lead), m, o
+            else:
+                raise ValueError(f"joint {n!r} moves in the simulator but is not in the model")
+        # 1 for a simulated joint that is a model coordinate, 0 for a mimic
+        # follower (a press's torque acts on the leader's motor).
+        self.is_model = np.array([1.0 if nm in mnames else 0.0 for nm in self.names])
+        # Prismatic joints (a gripper's fingers, held still) servo at 60 Hz:
+        # a mimic follower is its own joint here, and the model's coupling
+        # (the follower moves as its leader) holds only as well as both
+        # track the reference.
+        pr = np.array(self.prismatic, dtype=bool)
+        self.kp = np.where(pr, 100 * KP, KP)
+        self.kd = np.where(pr, 10 * KD, KD)
+        self._hulls = {}
+        self.touch: list[tuple[np.ndarray, np.ndarray] | None] = []
+        self.first_touch: list[int | None] = []
+
+    def _touched(self, script: Script, k: int, tl: np.ndarray, tp: np.ndarray, tn: np.ndarray) -> None:
+        """Keeps each target's last contact on its own link (point and
+        normal, link frame) from step ``k``'s truth, for :meth:`_servo`."""
+        if not self.touch:
+            self.touch = [None] * len(script.targets)
+            self.first_touch = [None] * len(script.targets)
+        for i, tg in enumerate(script.targets):
+            if i < tl.shape[1] and tl[k, i] == tg.link and script.pusher is None:
+                self.touch[i] = (tp[k, i].copy(), tn[k, i].copy())
+                if self.first_touch[i] is None:
+                    self.first_touch[i] = k
+
+    def to_sim(self, q: np.ndarray) -> np.ndarray:
+        return self.mult * q[self.src] + self.off
+
+    def to_sim_velocity(self, qd: np.ndarray) -> np.ndarray:
+        return self.mult * qd[self.src]
+
+    def fold_torque(self, tau_sim: np.ndarray) -> np.ndarray:
+        """Simulated joints' torques as generalized forces on the model's
+        coordinates (a follower's enters its leader's times the multiplier)."""
+        out = np.zeros(tau_sim.shape[:-1] + (self.model.nv,))
+        for i in range(len(self.names)):
+            out[..., self.src[i]] += self.mult[i] * tau_sim[..., i]
+        return out
+
+    def from_sim(self, q_sim: np.ndarray) -> np.ndarray:
+        """The model's coordinates from the simulated joints (a model
+        joint's own value; followers are dropped)."""
+        idx = [self.names.index(n) for n in self.model.joint_names]
+        return q_sim[..., idx]
+
+    def _servo(self, script: Script, kk: int, k: int, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The servo's acceleration (simulated joints, rad/s^2) and the
+        presses' feedforward torque (N m) at log step ``k`` (``kk`` the
+        reference's step: the first during the preroll), from the
+        simulated state ``q``, ``qd``."""
+        m = self.model
+        ref = self.to_sim(script.q_ref[kk])
+        vref = self.to_sim_velocity(script.qd_ref[kk] if k >= 0 else np.zeros(m.nv))
+        acc = self.kp * (ref - q) + self.kd * (vref - qd)
+        qm = self.from_sim(q)
+        ff = np.zeros(len(q))
+        for i, tg in enumerate(script.targets):
+            f = script.press[kk, i]
+            first = self.first_touch[i] if i < len(self.first_touch) else None
+            if script.touch_rise is not None and first is not None:
+                level = float(script.press[:, i].max())
+                if kk < int(np.argmax(script.press[:, i] >= level)):  # before the planned press is at its level
+                    f = max(f, level * min(1.0, (k - first + 1) * DT / script.touch_rise))
+            if f != 0.0:
+                # Pressed where the link touches (the last step's contact
+                # on it, else the planned point): in a slide the contact
+                # moves over the link, and a press at the planned point
+                # would leave the servo pushing into the obstacle (a slide
+                # ending at 140 N for a planned 10 N).
+                last = self.touch[i] if i < len(self.touch) else None
+                point, normal = last if last is not None else (tg.point, tg.normal)
+                h = m.link_pose(tg.link, qm)
+                J = m.point_jacobian(tg.link, point, qm, frame="world")
+                jn = (J.T @ (h[:3, :3] @ normal))[self.src] * self.is_model
+                ff += jn * f
+                # While pressing, the servo leaves the normal alone
+                # (J_n acc = 0: it adds no normal force), so the press
+                # is the feedforward's f N however far the surface is.
+                acc -= jn * (jn @ acc) / max(float(jn @ jn), 1e-12)
+        return acc, ff
+
+    def _pusher(self, script: Script, kk: int, qm: np.ndarray) -> tuple[Target, np.ndarray, np.ndarray] | None:
+        """The pusher at step ``kk``: its target, the world point it acts
+        at (fixed to the link) and its force on the link (world, N,
+        along the link's inward normal); None when it does not push."""
+        if script.pusher is None or script.pusher[kk] <= 0.0:
+            return None
+        tg = script.targets[0]
+        h = self.model.link_pose(tg.link, qm)
+        pw, nw = h[:3, :3] @ tg.point + h[:3, 3], h[:3, :3] @ tg.normal
+        return tg, pw, -nw * script.pusher[kk]
+
+    def _off_hull(self, link: str, p: np.ndarray) -> float:
+        """How far the link-frame point ``p`` is from the link's collision
+        hull (m; the nearest element's), from the model's surface samples."""
+        if link not in self._hulls:
+            from scipy.spatial import ConvexHull, QhullError
+
+            from .._velcontact import Surface
+
+            s = Surface.from_link(self.model, link)
+            pts, el = np.asarray(s.points), np.asarray(s.elements)
+            eqs = []
+            for e in np.unique(el):
+                try:
+                    eqs.append(ConvexHull(pts[el == e]).equations)
+                except (QhullError, ValueError):
+                    continue  # flat: its points are on it
+            self._hulls[link] = eqs
+        eqs = self._hulls[link]
+        if not eqs:
+            return 0.0
+        return float(min(abs(float((eq[:, :3] @ p + eq[:, 3]).max())) for eq in eqs))
+
+
+class World(Simulator):
     """The robot loaded in a PyBullet client, with the joint maps between
     the simulator and the velcontact model."""
 
@@ -132,57 +285,13 @@ class World:
         pb.setJointMotorControlArray(
             self.robot, self.joints, pb.VELOCITY_CONTROL, forces=[0.0] * len(self.joints), physicsClientId=self.c
         )
-        # Each simulated joint from the model's q: a model joint, or a
-        # mimic follower (multiplier and offset on its leader).
-        mnames = model.joint_names
-        self.src = np.zeros(len(self.names), dtype=int)
-        self.mult = np.ones(len(self.names))
-        self.off = np.zeros(len(self.names))
-        for i, n in enumerate(self.names):
-            if n in mnames:
-                self.src[i] = mnames.index(n)
-            elif n in sim.mimic and sim.mimic[n][0] in mnames:
-                lead, m, o = sim.mimic[n]
-                self.src[i], self.mult[i], self.off[i] = mnames.index(lead), m, o
-            else:
-                raise ValueError(f"joint {n!r} moves in the simulator but is not in the model")
-        # 1 for a simulated joint that is a model coordinate, 0 for a mimic
-        # follower (a press's torque acts on the leader's motor).
-        self.is_model = np.array([1.0 if nm in mnames else 0.0 for nm in self.names])
-        # Prismatic joints (a gripper's fingers, held still) servo at 60 Hz:
-        # a mimic follower is its own joint here, and the model's coupling
-        # (the follower moves as its leader) holds only as well as both
-        # track the reference.
-        pr = np.array(self.prismatic, dtype=bool)
-        self.kp = np.where(pr, 100 * KP, KP)
-        self.kd = np.where(pr, 10 * KD, KD)
+        self._map_joints(sim.mimic)
         self.obstacles: list[int] = []
-        self._hulls: dict[str, list[np.ndarray]] = {}
         self._check_frames()
         self.margin = self._margins()
 
     def close(self) -> None:
         self.pb.disconnect(self.c)
-
-    def to_sim(self, q: np.ndarray) -> np.ndarray:
-        return self.mult * q[self.src] + self.off
-
-    def to_sim_velocity(self, qd: np.ndarray) -> np.ndarray:
-        return self.mult * qd[self.src]
-
-    def fold_torque(self, tau_sim: np.ndarray) -> np.ndarray:
-        """Simulated joints' torques as generalized forces on the model's
-        coordinates (a follower's enters its leader's times the multiplier)."""
-        out = np.zeros(tau_sim.shape[:-1] + (self.model.nv,))
-        for i in range(len(self.names)):
-            out[..., self.src[i]] += self.mult[i] * tau_sim[..., i]
-        return out
-
-    def from_sim(self, q_sim: np.ndarray) -> np.ndarray:
-        """The model's coordinates from the simulated joints (a model
-        joint's own value; followers are dropped)."""
-        idx = [self.names.index(n) for n in self.model.joint_names]
-        return q_sim[..., idx]
 
     def reset(self, q: np.ndarray, qd: np.ndarray) -> None:
         for j, x, v in zip(self.joints, self.to_sim(q), self.to_sim_velocity(qd)):
@@ -276,7 +385,7 @@ class World:
     def play(self, script: Script) -> Raw:
         """Runs the script (see :class:`Script`); the log starts after its
         preroll."""
-        pb, m, c = self.pb, self.model, self.c
+        pb, c = self.pb, self.c
         me = self.model_error
         steps = len(script.q_ref)
         K = max(len(script.targets), 1)
@@ -289,6 +398,7 @@ class World:
         split = np.zeros((steps, K), dtype=bool)
         self.reset(script.q_ref[0], script.qd_ref[0])
         self.depth = 0.0
+        self.touch, self.first_touch = [], []
         bodies = [self.add_obstacle(ob) for ob in script.obstacles]
         pre = int(round(script.preroll / DT))
         removed = False
@@ -300,41 +410,21 @@ class World:
             st = pb.getJointStates(self.robot, self.joints, physicsClientId=c)
             q = np.array([s[0] for s in st])
             qd = np.array([s[1] for s in st])
-            ref = self.to_sim(script.q_ref[kk])
-            vref = self.to_sim_velocity(script.qd_ref[kk] if k >= 0 else np.zeros(m.nv))
-            acc = self.kp * (ref - q) + self.kd * (vref - qd)
+            acc, ff = self._servo(script, kk, k, q, qd)
             qm = self.from_sim(q)
-            ff = np.zeros(len(q))
-            for i, tg in enumerate(script.targets):
-                f = script.press[kk, i]
-                if f != 0.0:
-                    h = m.link_pose(tg.link, qm)
-                    J = m.point_jacobian(tg.link, tg.point, qm, frame="world")
-                    jn = (J.T @ (h[:3, :3] @ tg.normal))[self.src] * self.is_model
-                    ff += jn * f
-                    # While pressing, the servo leaves the normal alone
-                    # (J_n acc = 0: it adds no normal force), so the press
-                    # is the feedforward's f N however far the surface is.
-                    acc -= jn * (jn @ acc) / max(float(jn @ jn), 1e-12)
             tau = np.array(
                 pb.calculateInverseDynamics(self.robot, list(q), list(qd), list(acc), physicsClientId=c)
             )
             tau += ff
-            if script.pusher is not None and script.pusher[kk] > 0.0:
-                tg = script.targets[0]
-                h = m.link_pose(tg.link, qm)
-                pw, nw = h[:3, :3] @ tg.point + h[:3, 3], h[:3, :3] @ tg.normal
+            push = self._pusher(script, kk, qm)
+            if push is not None:
+                tg, pw, fw = push
                 pb.applyExternalForce(
-                    self.robot,
-                    self.link_index[tg.link],
-                    list(-nw * script.pusher[kk]),
-                    list(pw),
-                    pb.WORLD_FRAME,
-                    physicsClientId=c,
+                    self.robot, self.link_index[tg.link], list(fw), list(pw), pb.WORLD_FRAME, physicsClientId=c
                 )
                 if k >= 0:
                     tl[k, 0] = tg.link
-                    tp[k, 0], tn[k, 0], tf[k, 0] = tg.point, tg.normal, -nw * script.pusher[kk]
+                    tp[k, 0], tn[k, 0], tf[k, 0] = tg.point, tg.normal, fw
             applied = tau.copy()
             if me is not None:
                 applied -= me.coulomb * np.tanh(qd / 5e-3) + me.viscous * qd
@@ -349,31 +439,10 @@ class World:
             for slot, body in enumerate(bodies):
                 if self._contact_truth(body, qm, k, slot, tl, tp, tn, tf):
                     split[k, slot] = True
+            self._touched(script, k, tl, tp, tn)
         self.remove_obstacles()
         notes = {"flange": self.flange, "split_steps": int(split.sum()), "depth_m": self.depth}
         return Raw(list(self.names), Q, QD, TAU, tl, tp, tn, tf, notes, split)
-
-    def _off_hull(self, link: str, p: np.ndarray) -> float:
-        """How far the link-frame point ``p`` is from the link's collision
-        hull (m; the nearest element's), from the model's surface samples."""
-        if link not in self._hulls:
-            from scipy.spatial import ConvexHull, QhullError
-
-            from .._velcontact import Surface
-
-            s = Surface.from_link(self.model, link)
-            pts, el = np.asarray(s.points), np.asarray(s.elements)
-            eqs = []
-            for e in np.unique(el):
-                try:
-                    eqs.append(ConvexHull(pts[el == e]).equations)
-                except (QhullError, ValueError):
-                    continue  # flat: its points are on it
-            self._hulls[link] = eqs
-        eqs = self._hulls[link]
-        if not eqs:
-            return 0.0
-        return float(min(abs(float((eq[:, :3] @ p + eq[:, 3]).max())) for eq in eqs))
 
     def _contact_truth(self, body, qm, k, slot, tl, tp, tn, tf) -> bool:
         """Writes step ``k``'s truth of one obstacle; returns whether its

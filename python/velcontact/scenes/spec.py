@@ -36,6 +36,10 @@ KINDS = ("press", "slide", "gentle", "tap", "push_held", "push_moving", "start_i
 #: ``cylinder`` (a bar whose axis lies in the contact plane: rolling).
 SHAPES = ("sphere", "edge", "face", "cylinder")
 
+#: The simulators a scene is played in (the scripts are planned in
+#: PyBullet either way).
+SIMULATORS = ("pybullet", "mujoco")
+
 
 @dataclass(frozen=True)
 class ModelError:
@@ -154,6 +158,7 @@ class Scene:
     truth_normal: np.ndarray  # (T, K, 3) link frame
     truth_force: np.ndarray  # (T, K, 3) world, N
     moving_object: bool = False  # the object moves with the link (a pusher)
+    simulator: str = "pybullet"  # which of SIMULATORS played it
     t0_ns: int = 0  # the log's first stamp (ns)
     notes: dict[str, Any] = field(default_factory=dict)
 
@@ -164,9 +169,11 @@ class Scene:
 
     @property
     def name(self) -> str:
-        return scene_name(self.robot, self.link, self.kind, self.shape, self.condition.name, self.seed)
+        return scene_name(self.robot, self.link, self.kind, self.shape, self.condition.name, self.seed, self.simulator)
 
 
-def scene_name(robot: str, link: str, kind: str, shape: str, cond: str, seed: int) -> str:
-    """The scene's file stem: ``ROBOT__LINK__KIND-SHAPE__CONDITION__sSEED``."""
-    return f"{robot}__{link}__{kind}-{shape}__{cond}__s{seed}"
+def scene_name(robot: str, link: str, kind: str, shape: str, cond: str, seed: int, simulator: str = "pybullet") -> str:
+    """The scene's file stem: ``ROBOT__LINK__KIND-SHAPE__CONDITION__sSEED``,
+    and ``__SIMULATOR`` after it for any simulator but PyBullet."""
+    tail = "" if simulator == "pybullet" else f"__{simulator}"
+    return f"{robot}__{link}__{kind}-{shape}__{cond}__s{seed}{tail}"

@@ -40,7 +40,7 @@ import os
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -99,36 +99,47 @@ def run_job(job: dict[str, Any]) -> list[dict[str, Any]]:
     out_dir = Path(job["workdir"]) / job["robot"]
     rows: list[dict[str, Any]] = []
     paths: list[Path] = []
-    for seed in job["seeds"]:
-        for kind in job["kinds"]:
-            # Every shape for the kinds that exercise the contact modes,
-            # the first for the others.
-            shapes = job["shapes"] if kind in job.get("shape_kinds", job["kinds"]) else job["shapes"][:1]
-            try:
-                made = generate(
-                    urdf,
-                    out_dir,
-                    links=[job["link"]],
-                    kinds=[kind],
-                    conditions=job["conditions"],
-                    shapes=shapes,
-                    seed=seed,
-                    robot=job["robot"],
-                )
-            except (ValueError, RuntimeError) as e:  # one kind's failure is a row; the others go on
-                rows.append({"robot": job["robot"], "link": job["link"], "seed": seed, "scene": kind, "error": str(e)})
-                continue
-            paths += made
-            for what, why in made.skipped:
-                rows.append(
-                    {
-                        "robot": job["robot"],
-                        "link": job["link"],
-                        "seed": seed,
-                        "scene": what,
-                        "error": f"not generated: {why}",
-                    }
-                )
+    simulators = job.get("simulators", ["pybullet"])
+    for seed, simulator, kind in ((s, sim, k) for s in job["seeds"] for sim in simulators for k in job["kinds"]):
+        # Every shape for the kinds that exercise the contact modes,
+        # the first for the others.
+        shapes = job["shapes"] if kind in job.get("shape_kinds", job["kinds"]) else job["shapes"][:1]
+        try:
+            made = generate(
+                urdf,
+                out_dir,
+                links=[job["link"]],
+                kinds=[kind],
+                conditions=job["conditions"],
+                shapes=shapes,
+                seed=seed,
+                robot=job["robot"],
+                simulator=simulator,
+            )
+        except (ValueError, RuntimeError) as e:  # one kind's failure is a row; the others go on
+            rows.append(
+                {
+                    "robot": job["robot"],
+                    "link": job["link"],
+                    "seed": seed,
+                    "simulator": simulator,
+                    "scene": kind,
+                    "error": str(e),
+                }
+            )
+            continue
+        paths += made
+        for what, why in made.skipped:
+            rows.append(
+                {
+                    "robot": job["robot"],
+                    "link": job["link"],
+                    "seed": seed,
+                    "simulator": simulator,
+                    "scene": what + ("" if simulator == "pybullet" else f" ({simulator})"),
+                    "error": f"not generated: {why}",
+                }
+            )
     joints = joints_moving(model, job["link"])
     # On Ray the command's rows come from the fleet runner over every
     # job's logs at once (`_command_on_fleet`): the scenes stay for it.
@@ -252,6 +263,7 @@ def _jobs(args: argparse.Namespace) -> list[dict[str, Any]]:
                     "shape_kinds": list(args.shape_kinds),
                     "seeds": list(args.seeds),
                     "methods": list(args.methods),
+                    "simulators": list(args.simulators),
                     "workdir": str(args.workdir),
                     "keep": args.keep,
                     "command_on_fleet": bool(args.ray),
@@ -269,8 +281,63 @@ def _fmt(v: Any, scale: float = 1.0, digits: int = 1, pct: bool = False) -> str:
     return f"{x:.{digits}f}"
 
 
+def _median(values: list[float]) -> float:
+    """The median of the values that are not NaN (an ``inf``, an event
+    that never came, counts as the largest; NaN when none are left)."""
+    v = sorted(x for x in values if x is not None and not math.isnan(x))
+    if not v:
+        return math.nan
+    return v[len(v) // 2] if len(v) % 2 else 0.5 * (v[len(v) // 2 - 1] + v[len(v) // 2])
+
+
+def _by_kind(
+    scored: list[dict[str, Any]], method: str, kind_of: Callable[[dict[str, Any]], str], conds: list[str]
+) -> list[str]:
+    """One line per robot, kind and condition of one method's rows: the
+    median over the links of the right-link share, the error, the
+    detection delay at level and the false contacts, and the worst link's
+    sure-and-wrong share (the figure a user meets on the link that does
+    worst)."""
+    rs = [r for r in scored if r["method"] == method]
+    if not rs:
+        return []
+    lines = [
+        "",
+        f"## `{method}` per robot, kind and condition",
+        "",
+        "Medians over the links (`links`: rows); `sure&wrong` the worst link's, with that link; delays in ms.",
+        "",
+        "| robot | kind | condition | links | right | median mm | sure | sure&wrong (worst link) | detect ms "
+        "| release ms | false/min |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
+    for r in rs:
+        groups.setdefault((r["robot"], kind_of(r), r["condition"]), []).append(r)
+    order = {c: i for i, c in enumerate(conds)}
+    for (robot, kd, c), g in sorted(groups.items(), key=lambda x: (x[0][0], x[0][1], order.get(x[0][2], 99))):
+        worst = max(g, key=lambda r: r["sure_wrong"] if math.isfinite(r["sure_wrong"]) else -1.0)
+        sure = _median([1 - r["ambiguous"] for r in g if r["ambiguous"] is not None])
+        link = f" ({worst['link']})" if worst["link"] and worst["sure_wrong"] > 0 else ""
+        lines.append(
+            f"| {robot} | {kd} | {c} | {len(g)} | {_fmt(_median([r['right_link'] for r in g]), pct=True, digits=0)} "
+            f"| {_fmt(_median([r['median_mm'] for r in g]))} | {_fmt(sure, pct=True, digits=0)} "
+            f"| {_fmt(worst['sure_wrong'], pct=True, digits=1)}{link} "
+            f"| {_fmt(_median([r.get('detection_delay_at_level', math.nan) for r in g]), 1e3, 0)} "
+            f"| {_fmt(_median([r['release_delay'] for r in g]), 1e3, 0)} "
+            f"| {_fmt(_median([r['false_per_minute'] for r in g]))} |"
+        )
+    return lines
+
+
 def markdown(rows: list[dict[str, Any]], header: str) -> str:
     """The table as Markdown: a summary of the goals missed, then every row."""
+    # A simulator other than PyBullet is named beside the robot: its rows
+    # are another robot's as far as the table's groups go.
+    rows = [
+        {**r, "robot": f"{r['robot']} ({r['simulator']})"} if r.get("simulator", "pybullet") != "pybullet" else r
+        for r in rows
+    ]
     lines = [header, ""]
     scored = [r for r in rows if "error" not in r]
     failed = [r for r in rows if "error" in r]
@@ -317,6 +384,7 @@ def markdown(rows: list[dict[str, Any]], header: str) -> str:
             rs = [r for r in scored if r["condition"] == c and kind_of(r) == kd]
             cells.append(f"{sum(bool(r['misses']) for r in rs)}/{len(rs)}" if rs else "-")
         lines.append(f"| {kd} | " + " | ".join(cells) + " |")
+    lines += _by_kind(scored, "fused", kind_of, conds)
     lines += [
         "",
         "## Every row",
@@ -367,7 +435,7 @@ def _build() -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from .spec import CONDITIONS, KINDS, SHAPES
+    from .spec import CONDITIONS, KINDS, SHAPES, SIMULATORS
 
     def listed(s: str) -> list[str]:
         return [x for x in s.split(",") if x]
@@ -399,6 +467,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         "rolling on a cylinder)",
     )
     ap.add_argument("--seeds", type=lambda s: [int(x) for x in listed(s)], default=[0])
+    ap.add_argument(
+        "--simulators",
+        type=listed,
+        default=["pybullet"],
+        help=f"what plays the scenes ({', '.join(SIMULATORS)}); each simulator's rows name it beside the robot",
+    )
     ap.add_argument("--methods", type=listed, default=list(METHODS), help=f"({', '.join(METHODS)})")
     ap.add_argument("--workdir", type=Path, default=Path("target/scenes"), help="where scenes are written")
     ap.add_argument("--keep", action="store_true", help="keep the scene files")
@@ -437,6 +511,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     for m in args.methods:
         if m not in METHODS:
             ap.error(f"--methods: unknown method {m!r} (expected {', '.join(METHODS)})")
+    for sim in args.simulators:
+        if sim not in SIMULATORS:
+            ap.error(f"--simulators: unknown simulator {sim!r} (expected {', '.join(SIMULATORS)})")
     jobs = _jobs(args)
     build = _build()  # before the run: files edited while it runs are not its build
     start = time.time()
