@@ -36,7 +36,7 @@ from .._velcontact import RobotModel
 from . import plan
 from .plan import DT, Obstacle, Phase, Target
 from .spec import ModelError
-from .urdf import simulator_urdf
+from .urdf import SimUrdf, simulator_urdf
 
 KP = (2 * np.pi * 6.0) ** 2
 KD = 2 * (2 * np.pi * 6.0)
@@ -103,6 +103,79 @@ class Simulator:
     names: list[str]
     prismatic: list[bool]
     _hulls: dict[str, list[np.ndarray]]
+
+    def _load(
+        self,
+        model: RobotModel,
+        urdf_path: Path,
+        model_error: ModelError | None,
+        rng,
+        soft: tuple[float, float] | None,
+    ) -> SimUrdf:
+        """Keeps what every world is made of and returns the simulator's
+        URDF (:func:`.urdf.simulator_urdf`)."""
+        self.model = model
+        self.model_error = model_error
+        self.soft = soft  # the obstacles' contact (stiffness N/m, damping N s/m); None: rigid
+        self.depth = 0.0  # the deepest contact point of the last play, m
+        sim = simulator_urdf(model, urdf_path, model_error, rng)
+        self.flange = sim.flange
+        return sim
+
+    @staticmethod
+    def _arrays(steps: int, n: int, k: int) -> tuple[np.ndarray, ...]:
+        """A play's empty log (q, qd, tau: ``(steps, n)``) and truth (link
+        ``(steps, k)``, point, normal, force ``(steps, k, 3)`` NaN, split)."""
+        return (
+            np.zeros((steps, n)),
+            np.zeros((steps, n)),
+            np.zeros((steps, n)),
+            np.full((steps, k), "", dtype=object),
+            np.full((steps, k, 3), np.nan),
+            np.full((steps, k, 3), np.nan),
+            np.full((steps, k, 3), np.nan),
+            np.zeros((steps, k), dtype=bool),
+        )
+
+    def _record(
+        self,
+        link: str,
+        w: np.ndarray,
+        pos: np.ndarray,
+        out: np.ndarray,
+        f: np.ndarray,
+        qm: np.ndarray,
+        at: tuple[int, int],
+        truth: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+        inset: float = 0.0,
+    ) -> bool:
+        """Writes one obstacle's truth at step and slot ``at`` from its
+        contact points on ``link``: their normal forces ``w`` (N), world
+        points ``pos`` and outward normals ``out`` (``(m, 3)``), the summed
+        force ``f`` on the link; the normal-force-weighted mean point taken
+        ``inset`` m in along the mean normal (a collision margin). Where the
+        mean falls off the link's hull the points form two patches: the
+        strongest point's is kept (the force stays the whole contact's) and
+        True is returned (see ``Raw.split``)."""
+        h = self.model.link_pose(link, qm)
+        R, x = h[:3, :3], h[:3, 3]
+        split = False
+        for attempt in range(2):
+            nrm = (w[:, None] * out).sum(axis=0)
+            nrm /= max(float(np.linalg.norm(nrm)), 1e-12)
+            p = (w[:, None] * pos).sum(axis=0) / w.sum() - inset * nrm
+            if attempt or len(w) < 2 or self._off_hull(link, R.T @ (p - x)) <= 1e-3:
+                break
+            near = np.linalg.norm(pos - pos[int(np.argmax(w))], axis=1) <= 0.01
+            w, pos, out = w[near], pos[near], out[near]
+            split = True
+        k, slot = at
+        tl, tp, tn, tf = truth
+        tl[k, slot] = link
+        tp[k, slot] = R.T @ (p - x)
+        tn[k, slot] = R.T @ nrm
+        tf[k, slot] = f
+        return split
 
     def _map_joints(self, mimic: dict[str, tuple[str, float, float]]) -> None:
         """Each simulated joint from the model's q: a model joint, or a
@@ -251,12 +324,7 @@ class World(Simulator):
         import pybullet as pb
 
         self.pb = pb
-        self.model = model
-        self.model_error = model_error
-        self.soft = soft  # the obstacles' contact (stiffness N/m, damping N s/m); None: rigid
-        self.depth = 0.0  # the deepest contact point of the last play, m
-        sim = simulator_urdf(model, urdf_path, model_error, rng)
-        self.flange = sim.flange
+        sim = self._load(model, urdf_path, model_error, rng, soft)
         self.c = pb.connect(pb.DIRECT)
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / "robot.urdf"
@@ -389,13 +457,7 @@ class World(Simulator):
         me = self.model_error
         steps = len(script.q_ref)
         K = max(len(script.targets), 1)
-        n = len(self.joints)
-        Q, QD, TAU = np.zeros((steps, n)), np.zeros((steps, n)), np.zeros((steps, n))
-        tl = np.full((steps, K), "", dtype=object)
-        tp = np.full((steps, K, 3), np.nan)
-        tn = np.full((steps, K, 3), np.nan)
-        tf = np.full((steps, K, 3), np.nan)
-        split = np.zeros((steps, K), dtype=bool)
+        Q, QD, TAU, tl, tp, tn, tf, split = self._arrays(steps, len(self.joints), K)
         self.reset(script.q_ref[0], script.qd_ref[0])
         self.depth = 0.0
         self.touch, self.first_touch = [], []
@@ -447,7 +509,7 @@ class World(Simulator):
     def _contact_truth(self, body, qm, k, slot, tl, tp, tn, tf) -> bool:
         """Writes step ``k``'s truth of one obstacle; returns whether its
         contact was split into patches (see ``Raw.split``)."""
-        pb, m = self.pb, self.model
+        pb = self.pb
         per: dict[str, list] = {}
         for cp in pb.getContactPoints(self.robot, body, physicsClientId=self.c):
             if cp[9] <= 0.0:
@@ -460,32 +522,21 @@ class World(Simulator):
         # How far the obstacle sinks into the link's true surface (the
         # contact distance less the link's collision margin).
         self.depth = max(self.depth, -min(cp[8] for cp in cps) - self.margin.get(link, 0.0))
-        f = sum(
-            np.array(cp[7]) * cp[9] + np.array(cp[11]) * cp[10] + np.array(cp[13]) * cp[12] for cp in cps
+        f = np.asarray(
+            sum(np.array(cp[7]) * cp[9] + np.array(cp[11]) * cp[10] + np.array(cp[13]) * cp[12] for cp in cps),
+            dtype=float,
         )
-        name = link
-        h = m.link_pose(name, qm)
-        R, x = h[:3, :3], h[:3, 3]
-        split = False
-        for attempt in range(2):
-            w = np.array([cp[9] for cp in cps])
-            pos = np.array([cp[5] for cp in cps])
-            nb = np.array([cp[7] for cp in cps])
-            nrm = -(w[:, None] * nb).sum(axis=0)
-            nrm /= max(float(np.linalg.norm(nrm)), 1e-12)
-            p = (w[:, None] * pos).sum(axis=0) / w.sum() - self.margin.get(name, 0.0) * nrm
-            if attempt or len(cps) < 2 or self._off_hull(name, R.T @ (p - x)) <= 1e-3:
-                break
-            # Two patches: their mean is inside the link. Keep the patch
-            # of the strongest point (the force stays the whole contact's).
-            top = np.array(cps[int(np.argmax(w))][5])
-            cps = [cp for cp in cps if np.linalg.norm(np.array(cp[5]) - top) <= 0.01]
-            split = True
-        tl[k, slot] = name
-        tp[k, slot] = R.T @ (p - x)
-        tn[k, slot] = R.T @ nrm
-        tf[k, slot] = f
-        return split
+        return self._record(
+            link,
+            np.array([cp[9] for cp in cps]),
+            np.array([cp[5] for cp in cps]),
+            -np.array([cp[7] for cp in cps]),  # PyBullet's normal on the obstacle points to the link
+            f,
+            qm,
+            (k, slot),
+            (tl, tp, tn, tf),
+            inset=self.margin.get(link, 0.0),
+        )
 
 
 def same_body_map(model: RobotModel) -> dict[str, int]:

@@ -37,7 +37,6 @@ from .._velcontact import RobotModel
 from .plan import DT, Obstacle
 from .simulate import Raw, Script, Simulator
 from .spec import ModelError
-from .urdf import simulator_urdf
 
 #: Rigid contact: MuJoCo's reference time constant (s) and damping ratio,
 #: and an impedance that grows from 0 at first touch to 0.95 at 1 mm in
@@ -90,12 +89,7 @@ class MujocoWorld(Simulator):
         import mujoco
 
         self.mj = mujoco
-        self.model = model
-        self.model_error = model_error
-        self.soft = soft
-        self.depth = 0.0
-        sim = simulator_urdf(model, urdf_path, model_error, rng)
-        self.flange = sim.flange
+        sim = self._load(model, urdf_path, model_error, rng, soft)
         try:
             self.spec_text = mujoco_urdf(sim.text)
             self.mm = self._compile([], None)
@@ -210,13 +204,7 @@ class MujocoWorld(Simulator):
         me = self.model_error
         steps = len(script.q_ref)
         K = max(len(script.targets), 1)
-        n = len(self.names)
-        Q, QD, TAU = np.zeros((steps, n)), np.zeros((steps, n)), np.zeros((steps, n))
-        tl = np.full((steps, K), "", dtype=object)
-        tp = np.full((steps, K, 3), np.nan)
-        tn = np.full((steps, K, 3), np.nan)
-        tf = np.full((steps, K, 3), np.nan)
-        split = np.zeros((steps, K), dtype=bool)
+        Q, QD, TAU, tl, tp, tn, tf, split = self._arrays(steps, len(self.names), K)
         self.reset(script.q_ref[0], script.qd_ref[0])
         self.depth = 0.0
         self.touch, self.first_touch = [], []
@@ -299,28 +287,16 @@ class MujocoWorld(Simulator):
         link = max(per, key=lambda lk: sum(c[0] for c in per[lk]))
         cps = per[link]
         self.depth = max(self.depth, -min(c[4] for c in cps))
-        f = sum(c[3] for c in cps)
-        h = self.model.link_pose(link, qm)
-        R, x = h[:3, :3], h[:3, 3]
-        split = False
-        for attempt in range(2):
-            w = np.array([c[0] for c in cps])
-            pos = np.array([c[1] for c in cps])
-            nrm = (w[:, None] * np.array([c[2] for c in cps])).sum(axis=0)
-            nrm /= max(float(np.linalg.norm(nrm)), 1e-12)
-            p = (w[:, None] * pos).sum(axis=0) / w.sum()
-            if attempt or len(cps) < 2 or self._off_hull(link, R.T @ (p - x)) <= 1e-3:
-                break
-            # Two patches: keep the strongest point's (the force stays the
-            # whole contact's).
-            top = cps[int(np.argmax(w))][1]
-            cps = [c for c in cps if np.linalg.norm(c[1] - top) <= 0.01]
-            split = True
-        tl[k, slot] = link
-        tp[k, slot] = R.T @ (p - x)
-        tn[k, slot] = R.T @ nrm
-        tf[k, slot] = f
-        return split
+        return self._record(
+            link,
+            np.array([c[0] for c in cps]),
+            np.array([c[1] for c in cps]),
+            np.array([c[2] for c in cps]),
+            np.asarray(sum(c[3] for c in cps), dtype=float),
+            qm,
+            (k, slot),
+            (tl, tp, tn, tf),
+        )
 
 
 __all__ = ["MujocoWorld", "mujoco_urdf"]
