@@ -7,9 +7,10 @@
 #   main    the Panda and the iiwa: every link, kind and condition but
 #           soft, with the sphere; the run-time estimator, each kind of evidence
 #           alone, and the command
-#   modes   the same robots, press and slide on an edge, a face and a
-#           cylinder (the contact modes), exact sensors; also the
-#           command's per-link localizers given the true contact flags
+#   modes   the same robots, press and slide on an edge, a face, a
+#           cylinder and across a link edge (the contact modes), and the
+#           tilt (a switch of mode in one contact), exact sensors; also
+#           the command's per-link localizers given the true flags
 #   soft    a soft obstacle on press, slide, tap and a held push
 #   others  the UR5 and the xArm 7, robots no test here uses
 #   mujoco  the Panda and the iiwa played in MuJoCo (the second contact
@@ -32,7 +33,7 @@ for run in $runs; do
   case $run in
     main) table --robots panda,iiwa --shapes sphere --conditions exact,noisy,rate250,delay,model,all --methods fused,velocity,torque,command \
       --out target/bench-main.md --json target/bench-main.json ;;
-    modes) table --robots panda,iiwa --kinds press,slide --shapes edge,face,cylinder --conditions exact \
+    modes) table --robots panda,iiwa --kinds press,slide,tilt --shapes edge,face,cylinder,crossed --conditions exact \
       --methods fused,command,tracker,particle,position --out target/bench-modes.md --json target/bench-modes.json ;;
     soft) table --robots panda,iiwa --kinds press,slide,tap,push_held --shapes sphere --conditions soft \
       --methods fused,command --out target/bench-soft.md --json target/bench-soft.json ;;

@@ -540,3 +540,58 @@ def test_a_jammed_or_stray_contact_is_refused() -> None:
     script, raw = _planned(press, (0.6, 2.4))
     raw.truth_force *= 0.4
     assert fault(raw, script) is not None
+
+
+BOX_URDF = """<robot name="box"><link name="base"/>
+<link name="box"><inertial><mass value="1"/>
+<inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>
+<collision><geometry><box size="0.1 0.1 0.1"/></geometry></collision></link>
+<joint name="j" type="revolute"><parent link="base"/><child link="box"/><axis xyz="0 0 1"/>
+<limit lower="-1" upper="1" effort="10" velocity="1"/></joint></robot>"""
+
+
+def test_a_tilt_lands_a_cube_face_at_45_degrees(tmp_path) -> None:
+    """Pivoting a cube on the middle of an edge (its normal the bisector
+    of the two faces) lands either face after a quarter of a right angle
+    turned the other way: 45 degrees, within the surface's sampling."""
+    from velcontact.scenes.plan import Target, tilt_angle
+
+    urdf = tmp_path / "box.urdf"
+    urdf.write_text(BOX_URDF)
+    model = vc.RobotModel.from_urdf(urdf)
+    n = np.array([1.0, 0.0, 1.0]) / np.sqrt(2)
+    tg = Target("box", np.array([0.05, 0.0, 0.05]), n, np.array([0.0, 1.0, 0.0]))
+    angle, sign = tilt_angle(model, tg)
+    assert angle == pytest.approx(np.pi / 4, abs=0.05) and sign in (1.0, -1.0)
+    with pytest.raises(ValueError, match="needs a target on an edge"):
+        tilt_angle(model, Target("box", tg.point, n))
+
+
+def test_edge_on_edge_and_a_tilt(panda, tmp_path) -> None:
+    """``crossed`` presses a box's edge on one of the link's edges (the
+    truth on the link's edge samples); ``tilt`` pivots a link edge on a
+    face until the face beside it lands: the contact's normal in the link
+    frame turns by the planned landing angle within one contact."""
+    urdf, model = panda
+    link = "panda_hand"
+    made = scenes.generate(urdf, tmp_path, links=[link], kinds=["press", "tilt"], shapes=["crossed"],
+                           conditions=["exact"], mcap=False)
+    assert not made.skipped, made.skipped
+    by = {s.kind: s for s in map(scenes.load, made)}
+    assert by["press"].shape == "crossed" and by["tilt"].shape == "face"
+    s = vc.Surface.from_link(model, link)
+    edges = np.asarray(s.points)[np.asarray(s.kinds) == 1]
+    sc = by["press"]
+    on = sc.truth_link[:, 0] == link
+    d = [np.min(np.linalg.norm(edges - p, axis=1)) for p in sc.truth_point[on, 0][::25]]
+    assert on.sum() > 1500 and np.median(d) <= 3e-3, (on.sum(), float(np.median(d)))
+    sc = by["tilt"]
+    on = sc.truth_link[:, 0] == link
+    a, b = int(sc.notes["tilt_start"] / DT), int(sc.notes["tilt_end"] / DT)
+    assert on[a - 50 : b + 50].all()
+    n = sc.truth_normal[:, 0]
+    turned = float(np.arccos(np.clip(n[a - 50] @ n[b + 50], -1.0, 1.0)))
+    planned = float(sc.notes["tilt_rad"])
+    assert 0.05 <= planned <= 0.8 and abs(turned - planned) <= max(0.5 * planned, np.radians(3)), (turned, planned)
+    f = np.linalg.norm(sc.truth_force[on, 0], axis=1)
+    assert 8.0 <= np.median(f) <= 12.0

@@ -20,7 +20,7 @@ from .simulate import Raw, Script, World, same_body_map
 from .spec import KINDS, SHAPES, SIMULATORS, Condition, Scene, condition
 
 #: Kinds that touch through an obstacle (they take a shape).
-OBSTACLE_KINDS = ("press", "slide", "gentle", "tap", "start_in_contact", "two")
+OBSTACLE_KINDS = ("press", "slide", "gentle", "tap", "start_in_contact", "two", "tilt")
 
 
 def _key(*parts: object) -> int:
@@ -251,7 +251,7 @@ def generate(
     try:
         for lk in chosen:
             for kd in kinds:
-                for sh in shapes if kd in OBSTACLE_KINDS else ["none"]:
+                for sh in (["face"] if kd == "tilt" else shapes) if kd in OBSTACLE_KINDS else ["none"]:
                     if kd == "free" and lk != chosen[0]:
                         continue  # free motion touches no link: once per robot
                     rng = np.random.default_rng([seed, _key(lk, kd, sh)])

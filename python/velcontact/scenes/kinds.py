@@ -21,12 +21,19 @@ from .plan import (
     obstacle_for,
     pose,
     references,
+    tilt_angle,
 )
 from .simulate import Script, World
 
 GAP = 0.005  # m between the obstacle and the point at the start
 INTO = 5e-4  # m the reference goes past the obstacle's surface
 RETRACT = 0.3  # m/s
+# A tilt: turned from TILT_START to TILT_END s, TILT_OVER rad past where
+# the face lands (the press holds it there), on edges whose face lands
+# within TILT_MIN to TILT_MAX rad.
+TILT_START, TILT_END = 1.0, 1.8
+TILT_OVER = 0.02
+TILT_MIN, TILT_MAX = 0.05, 0.8
 
 
 def _ramp(t: np.ndarray, on: float, off: float, level: float, rise: float = 0.02) -> np.ndarray:
@@ -47,12 +54,18 @@ def pick(
     same_body: Callable[[str, str], bool],
     q0: np.ndarray | None = None,
     obstacle: bool = True,
+    target_shape: str | None = None,
+    accept: Callable[[Target], bool] | None = None,
 ) -> tuple[np.ndarray, Target, Obstacle | None]:
     """A pose and a point of ``link`` whose obstacle no other link comes
-    within 1 cm of: up to 6 poses, 30 points each."""
+    within 1 cm of: up to 6 poses, 30 points each (points as for
+    ``target_shape``, default ``shape``, that ``accept`` takes)."""
     for _ in range(6):
         q = pose(j, rng) if q0 is None else q0
-        for tg in candidate_targets(model, link, q, j, rng, shape)[:30]:
+        cands = candidate_targets(model, link, q, j, rng, target_shape or shape)
+        if accept is not None:
+            cands = [tg for tg in cands if accept(tg)]
+        for tg in cands[:30]:
             if not obstacle:
                 return q, tg, None
             ob = obstacle_for(model, tg, q, shape, gap, rng)
@@ -119,6 +132,40 @@ def script(
         windows = [(0.6, 2.4)] * len(targets)
         return Script(
             Q, QD, targets, obstacles, press, remove_at=2.55, windows=windows, touch_rise=0.02  # type: ignore[arg-type]
+        )
+    if kind == "tilt":
+        # A link edge pressed on a face, then the link turned about that
+        # edge until the face beside it lands: edge on face, then face on
+        # face, within one contact.
+        def reachable(tg: Target) -> bool:
+            return TILT_MIN <= tilt_angle(model, tg)[0] <= TILT_MAX
+
+        q0, tg, ob = pick(model, world, j, link, "face", GAP, rng, same_body, target_shape="crossed", accept=reachable)
+        angle, sign = tilt_angle(model, tg)
+        v = (GAP + INTO) / 0.2
+        turn = sign * (angle + TILT_OVER) / (TILT_END - TILT_START)
+        phases = [
+            Phase(0.0, "point"),
+            Phase(0.4, "point", v),
+            Phase(0.6, "point"),
+            Phase(TILT_START, "tilt", turn),
+            Phase(TILT_END, "point"),
+            Phase(2.4, "point", -RETRACT),
+            Phase(2.5, "free"),
+        ]
+        Q, QD = references(model, [tg], q0, j, phases, 2.9, rng)
+        t = np.arange(len(Q)) * DT
+        press = _ramp(t, 0.6, 2.4, force)[:, None]
+        return Script(
+            Q,
+            QD,
+            [tg],
+            [ob],  # type: ignore[list-item]
+            press,
+            remove_at=2.55,
+            windows=[(0.6, 2.4)],
+            touch_rise=0.02,
+            notes={"tilt_rad": angle, "tilt_start": TILT_START, "tilt_end": TILT_END},
         )
     if kind == "tap":
         q0, tg, ob = pick(model, world, j, link, shape, GAP, rng, same_body)

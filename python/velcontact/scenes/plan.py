@@ -22,11 +22,27 @@ DT = 1e-3
 
 @dataclass
 class Target:
-    """A point of ``link`` (link frame, m) with its outward normal."""
+    """A point of ``link`` (link frame, m) with its outward normal and, on
+    a link edge, the edge's direction (link frame, unit; None elsewhere)."""
 
     link: str
     point: np.ndarray
     normal: np.ndarray
+    edge: np.ndarray | None = None
+
+
+def _edge_direction(pts: np.ndarray, kinds: np.ndarray, i: int, radius: float = 0.01) -> np.ndarray | None:
+    """The direction of the link edge through edge sample ``i``: the
+    principal axis of the edge samples within ``radius`` m (None with fewer
+    than 3, or no clear axis: a corner, or scattered samples)."""
+    near = np.where((kinds == 1) & (np.linalg.norm(pts - pts[i], axis=1) <= radius))[0]
+    if len(near) < 3:
+        return None
+    d = pts[near] - pts[near].mean(axis=0)
+    _, sv, vt = np.linalg.svd(d, full_matrices=False)
+    if sv[0] < 3.0 * (sv[1] if len(sv) > 1 else 0.0):
+        return None
+    return vt[0] / np.linalg.norm(vt[0])
 
 
 @dataclass
@@ -110,6 +126,10 @@ def candidate_targets(
     kinds = np.asarray(s.kinds)
     if shape == "face" and (kinds[ok] != 0).any():
         ok &= kinds != 0  # a link edge or corner on the object's face
+    if shape == "crossed":
+        ok &= kinds == 1  # a link edge, crossed by the object's
+        if not ok.any():
+            raise ValueError(f"link {link!r} has no edge on its collision hull for an edge to cross")
     h = model.link_pose(link, q0)
     R = h[:3, :3]
     push = np.zeros(len(pts))
@@ -121,15 +141,51 @@ def candidate_targets(
         push[i] = np.linalg.norm(J.T @ (R @ nrm[i]))
     good = np.where(push >= 0.5 * push.max())[0] if push.max() > 0 else np.array([], dtype=int)
     rng.shuffle(good)
-    return [Target(link, pts[i].copy(), nrm[i] / np.linalg.norm(nrm[i])) for i in good]
+    out = []
+    for i in good:
+        n = nrm[i] / np.linalg.norm(nrm[i])
+        edge = _edge_direction(pts, kinds, i) if shape == "crossed" else None
+        if shape == "crossed":
+            if edge is None:
+                continue
+            edge = edge - n * (edge @ n)
+            edge /= max(float(np.linalg.norm(edge)), 1e-12)
+        out.append(Target(link, pts[i].copy(), n, edge))
+    return out
+
+
+def tilt_angle(model: RobotModel, target: Target, reach: float = 0.03) -> tuple[float, float]:
+    """How far (rad) the link turns about the target's edge, pivoting on
+    the target point against a plane through it (the obstacle's face),
+    before the face beside the edge lands on that plane, and which way
+    (+1 or -1 about ``target.edge``): the smaller of the two sides. Face
+    samples within ``reach`` m: a sample at height ``h`` below the plane and
+    ``u`` across the edge lands at ``atan2(-h, u)``."""
+    if target.edge is None:
+        raise ValueError(f"link {target.link!r}: a tilt needs a target on an edge")
+    s = Surface.from_link(model, target.link)
+    x = np.asarray(s.points) - target.point
+    face = (np.asarray(s.kinds) == 0) & (np.linalg.norm(x, axis=1) <= reach)
+    t = np.cross(target.normal, target.edge)
+    u, h = x[face] @ t, x[face] @ target.normal
+    best = (np.inf, 1.0)
+    for sign in (1.0, -1.0):
+        side = sign * u > 2e-3
+        if side.any():
+            best = min(best, (float(np.min(np.arctan2(-h[side], sign * u[side]))), sign))
+    return best
 
 
 def obstacle_for(model: RobotModel, target: Target, q0: np.ndarray, shape: str, gap: float, rng) -> Obstacle:
     """The obstacle ``gap`` m off the target along its normal at ``q0``."""
     h = model.link_pose(target.link, q0)
     p, n = h[:3, :3] @ target.point + h[:3, 3], h[:3, :3] @ target.normal
-    # A tangent direction: the edge or the bar's axis.
-    e = np.cross(n, rng.normal(size=3))
+    # A tangent direction: the edge or the bar's axis; across the link's
+    # own edge for ``crossed``.
+    if shape == "crossed" and target.edge is not None:
+        e = np.cross(n, h[:3, :3] @ target.edge)
+    else:
+        e = np.cross(n, rng.normal(size=3))
     e /= np.linalg.norm(e)
     f = np.cross(n, e)
     if shape == "sphere":
@@ -142,7 +198,7 @@ def obstacle_for(model: RobotModel, target: Target, q0: np.ndarray, shape: str, 
     if shape == "face":
         t = 0.02
         return Obstacle(shape, p + n * (t + gap), np.c_[f, e, -n], np.array([0.12, 0.12, t]))
-    if shape == "edge":
+    if shape in ("edge", "crossed"):
         t = 0.02
         # A box turned 45 degrees about e so that one edge faces the link.
         a, b = (f - n) / np.sqrt(2), (-f - n) / np.sqrt(2)
@@ -162,7 +218,9 @@ class Phase:
     """From ``start`` s: ``hold`` the targets still (``"point"``), their
     normal velocity only (``"normal"``), nothing (``"free"``), or the
     whole arm (``"still"``), moving
-    each along its normal at ``speed`` m/s (positive: into the obstacle)."""
+    each along its normal at ``speed`` m/s (positive: into the obstacle);
+    or (``"tilt"``) each target's point still while its link turns about
+    the target's edge at ``speed`` rad/s."""
 
     start: float
     hold: str
@@ -213,6 +271,11 @@ def references(
                 if cur.hold == "normal":
                     rows.append(nw[None, :] @ J)
                     rhs.append(np.array([cur.speed]))
+                elif cur.hold == "tilt":
+                    if tg.edge is None:
+                        raise ValueError(f"link {tg.link!r}: a tilt needs a target on an edge")
+                    rows += [J, model.link_jacobian(tg.link, q)[3:, mv]]
+                    rhs += [np.zeros(3), cur.speed * tg.edge]
                 else:
                     rows.append(J)
                     rhs.append(cur.speed * nw)

@@ -65,6 +65,8 @@ class Script:
     #: step at its level (reached over ``touch_rise``), not pushed by the
     #: servo until its planned press begins (26 N for a 10 N press).
     touch_rise: float | None = None
+    #: What the plan wants the scene's notes to say (``Scene.notes``).
+    notes: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -503,7 +505,7 @@ class World(Simulator):
                     split[k, slot] = True
             self._touched(script, k, tl, tp, tn)
         self.remove_obstacles()
-        notes = {"flange": self.flange, "split_steps": int(split.sum()), "depth_m": self.depth}
+        notes = {**script.notes, "flange": self.flange, "split_steps": int(split.sum()), "depth_m": self.depth}
         return Raw(list(self.names), Q, QD, TAU, tl, tp, tn, tf, notes, split)
 
     def _contact_truth(self, body, qm, k, slot, tl, tp, tn, tf) -> bool:

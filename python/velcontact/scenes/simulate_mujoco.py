@@ -254,7 +254,13 @@ class MujocoWorld(Simulator):
                     if self._contact_truth(d, slot_of, link_of, qm, k, slot, tl, tp, tn, tf):
                         split[k, slot] = True
                 self._touched(script, k, tl, tp, tn)
-        notes = {"flange": self.flange, "split_steps": int(split.sum()), "depth_m": self.depth, "simulator": "mujoco"}
+        notes = {
+            **script.notes,
+            "flange": self.flange,
+            "split_steps": int(split.sum()),
+            "depth_m": self.depth,
+            "simulator": "mujoco",
+        }
         return Raw(list(self.names), Q, QD, TAU, tl, tp, tn, tf, notes, split)
 
     def _contact_truth(self, d, slot_of, link_of, qm, k, slot, tl, tp, tn, tf) -> bool:

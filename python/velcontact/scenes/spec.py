@@ -26,15 +26,20 @@ import numpy as np
 #: * ``start_in_contact``: the log starts with the arm pressed on the
 #:   obstacle; it moves in the null space, lifts off, then moves freely;
 #: * ``two``: two presses at once, on the link and on another one;
+#: * ``tilt``: a link edge pressed on a large face, then the link turned
+#:   about that edge until the face beside it lands (edge on face, then
+#:   face on face, in one contact);
 #: * ``free``: free motion only, fast, with excursions to within 5% of
 #:   the joint limits.
-KINDS = ("press", "slide", "gentle", "tap", "push_held", "push_moving", "start_in_contact", "two", "free")
+KINDS = ("press", "slide", "gentle", "tap", "push_held", "push_moving", "start_in_contact", "two", "tilt", "free")
 
 #: Obstacle shapes: ``sphere`` (3 cm; a link face or edge on a round
 #: object), ``edge`` (a box's edge across the link's face), ``face`` (a
 #: large box's face: a link edge or corner on an object face),
-#: ``cylinder`` (a bar whose axis lies in the contact plane: rolling).
-SHAPES = ("sphere", "edge", "face", "cylinder")
+#: ``cylinder`` (a bar whose axis lies in the contact plane: rolling),
+#: ``crossed`` (a box's edge across one of the link's edges, at right
+#: angles: edge on edge).
+SHAPES = ("sphere", "edge", "face", "cylinder", "crossed")
 
 #: The simulators a scene is played in (the scripts are planned in
 #: PyBullet either way).
