@@ -384,7 +384,9 @@ def markdown(rows: list[dict[str, Any]], header: str) -> str:
             rs = [r for r in scored if r["condition"] == c and kind_of(r) == kd]
             cells.append(f"{sum(bool(r['misses']) for r in rs)}/{len(rs)}" if rs else "-")
         lines.append(f"| {kd} | " + " | ".join(cells) + " |")
-    lines += _by_kind(scored, "fused", kind_of, conds)
+    # The defaults first, then each other method (the paper's comparison).
+    for method in sorted({r["method"] for r in scored}, key=lambda m: (m != "fused", m)):
+        lines += _by_kind(scored, method, kind_of, conds)
     lines += [
         "",
         "## Every row",
