@@ -595,3 +595,26 @@ def test_edge_on_edge_and_a_tilt(panda, tmp_path) -> None:
     assert 0.05 <= planned <= 0.8 and abs(turned - planned) <= max(0.5 * planned, np.radians(3)), (turned, planned)
     f = np.linalg.norm(sc.truth_force[on, 0], axis=1)
     assert 8.0 <= np.median(f) <= 12.0
+
+
+def test_a_link_without_an_inertial_is_massless_in_both_simulators(tmp_path) -> None:
+    """A URDF link with no ``<inertial>`` has no mass (as the model reads
+    it); PyBullet alone would give it 1 kg and a unit inertia, an error the
+    estimator would be scored against (the xArm 7's ``link_eef``)."""
+    from velcontact.scenes.simulate import World
+    from velcontact.scenes.simulate_mujoco import MujocoWorld
+
+    urdf = tmp_path / "tipped.urdf"
+    urdf.write_text(BOX_URDF.replace(
+        "</robot>",
+        '<link name="tip"/><joint name="t" type="fixed"><parent link="box"/><child link="tip"/>'
+        '<origin xyz="0 0 0.2"/></joint></robot>',
+    ))
+    model = vc.RobotModel.from_urdf(urdf)
+    w = World(model, urdf, None, np.random.default_rng(0))
+    try:
+        assert w.pb.getDynamicsInfo(w.robot, w.link_index["tip"], physicsClientId=w.c)[0] == 0.0
+    finally:
+        w.close()
+    pytest.importorskip("mujoco")
+    assert MujocoWorld(model, urdf, None, np.random.default_rng(0)).mm.body("tip").mass[0] == 0.0

@@ -89,6 +89,13 @@ def simulator_urdf(
         name = link.get("name", "")
         for v in link.findall("visual"):
             link.remove(v)
+        if link.find("inertial") is None:
+            # A link without an inertial has no mass in the URDF (and in the
+            # model); PyBullet would give it 1 kg and a unit inertia (the
+            # xArm 7's link_eef: 1.2-5.9 N m of residual in free motion).
+            inertial = ET.SubElement(link, "inertial")
+            ET.SubElement(inertial, "mass", value="0")
+            ET.SubElement(inertial, "inertia", ixx="0", iyy="0", izz="0", ixy="0", ixz="0", iyz="0")
         for c in link.findall("collision"):
             for mesh in c.iter("mesh"):
                 fn = mesh.get("filename")
