@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The scene benchmark's full table (docs/BENCHMARK.md), as published: five
-# runs, merged. Not part of CI (about 70 minutes on two cores); each run's
+# runs, merged. Not part of CI (about an hour on two cores); each run's
 # rows are kept as JSON under target/ so one run can be redone alone
 # (`RUNS="modes" ./scripts/benchmark_table.sh`), then merged again.
 #
