@@ -362,6 +362,7 @@ fn a_floating_base_streams_as_in_memory() {
 
 /// The most joint states the stream held at once over `path`.
 fn peak_held(path: &Path, argv: &[&str]) -> usize {
+    use velcontact_cli::pipeline::ModelJoints;
     use velcontact_cli::pipeline::steps::StepSource;
     use velcontact_cli::pipeline::stream::{StreamSteps, survey};
     let args =
@@ -369,9 +370,9 @@ fn peak_held(path: &Path, argv: &[&str]) -> usize {
     let s = Settings::resolve(&args).unwrap();
     let p = prepare(&s).unwrap();
     let name = path.display().to_string();
-    let joints = p.model.joint_names();
-    let sv = survey(path, &name, &s, joints).unwrap();
-    let mut steps = StreamSteps::new(path, &name, &s, joints, sv);
+    let joints = ModelJoints::of(&p.model);
+    let sv = survey(path, &name, &s, &joints).unwrap();
+    let mut steps = StreamSteps::new(path, &name, &s, &joints, sv);
     let mut n = 0usize;
     steps
         .run(&mut |_| {
