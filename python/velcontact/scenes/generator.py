@@ -109,15 +109,11 @@ def fault(raw: Raw, script: Script, force: bool = True) -> str | None:
     t = np.arange(len(raw.q)) * DT
     for i in range(raw.truth_link.shape[1]):
         touch = raw.truth_link[:, i] != ""
-        planned = np.zeros(len(t), dtype=bool)
-        if i < len(script.windows):
-            a, b = script.windows[i]
-            planned = (t >= a - STRAY_MARGIN) & (t <= b + STRAY_MARGIN)
-        stray = float((touch & ~planned).sum()) * DT
+        a, b = script.windows[i] if i < len(script.windows) else (np.inf, -np.inf)  # none planned: all stray
+        stray = float((touch & ((t < a - STRAY_MARGIN) | (t > b + STRAY_MARGIN))).sum()) * DT
         if stray > STRAY_TIME:
             return f"contact {stray:.2f} s outside the planned span"
         if force and i < len(script.windows) and script.press.shape[1] > i and script.press[:, i].max() > 0.0:
-            a, b = script.windows[i]
             # After the impact's transient (a fast tap into a soft obstacle
             # overshoots to 2.5 times its level for 40 ms).
             first = float(t[np.argmax(touch)]) if touch.any() else a
@@ -242,10 +238,10 @@ def generate(
         )
         for ph in physics
     }
-    nominal = worlds.get((None, None, None)) if simulator == "pybullet" else None
-    planner = nominal or (World(model, path, None, np.random.default_rng(0)) if simulator != "pybullet" else None)
-    if planner is None:
-        planner = next(iter(worlds.values()))
+    if simulator == "pybullet":
+        planner = worlds.get((None, None, None)) or next(iter(worlds.values()))
+    else:
+        planner = World(model, path, None, np.random.default_rng(0))
     out = Path(out_dir)
     written = Written()
     try:
@@ -302,6 +298,6 @@ def generate(
                             if progress:
                                 print(f"wrote {written[-1].name}", flush=True)
     finally:
-        for w in {id(w): w for w in [*worlds.values(), planner]}.values():
+        for w in {*worlds.values(), planner}:
             w.close()
     return written

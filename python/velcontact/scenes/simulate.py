@@ -88,7 +88,7 @@ class Raw:
     split: np.ndarray | None = None
 
 
-def _quat(axes: np.ndarray) -> list[float]:
+def quat_xyzw(axes: np.ndarray) -> list[float]:
     from scipy.spatial.transform import Rotation
 
     return list(Rotation.from_matrix(axes).as_quat())
@@ -98,31 +98,58 @@ class Simulator:
     """What every simulator's world shares: the joint maps between the
     simulated joints (``names``, as a driver publishes them) and the
     velcontact model's coordinates, and the control law of a script (see
-    the module doc). A subclass loads the robot and sets ``names`` and
-    ``prismatic`` before :meth:`_map_joints`."""
+    the module doc). A subclass loads the robot in :meth:`_open`, setting
+    ``names`` and ``prismatic`` before :meth:`_map_joints`."""
 
     model: RobotModel
     names: list[str]
     prismatic: list[bool]
     _hulls: dict[str, list[np.ndarray]]
+    #: Per target of the play: its last contact on its link (point and
+    #: normal, link frame), the step of its first touch, and its press's
+    #: level with the step the plan reaches it.
+    touch: list[tuple[np.ndarray, np.ndarray] | None]
+    first_touch: list[int | None]
+    _full: list[tuple[float, int]]
 
-    def _load(
+    def __init__(
         self,
         model: RobotModel,
         urdf_path: Path,
         model_error: ModelError | None,
         rng,
-        soft: tuple[float, float] | None,
-    ) -> SimUrdf:
-        """Keeps what every world is made of and returns the simulator's
-        URDF (:func:`.urdf.simulator_urdf`)."""
+        soft: tuple[float, float] | None = None,
+    ) -> None:
         self.model = model
         self.model_error = model_error
         self.soft = soft  # the obstacles' contact (stiffness N/m, damping N s/m); None: rigid
         self.depth = 0.0  # the deepest contact point of the last play, m
         sim = simulator_urdf(model, urdf_path, model_error, rng)
         self.flange = sim.flange
-        return sim
+        self._open(sim, urdf_path)
+
+    def _open(self, sim: SimUrdf, urdf_path: Path) -> None:
+        """Loads the simulator's URDF (:func:`.urdf.simulator_urdf`)."""
+        raise NotImplementedError
+
+    def _begin(self, script: Script, n: int) -> tuple[np.ndarray, ...]:
+        """Resets the world for a play of ``script`` and returns its empty
+        arrays (:meth:`_arrays`, ``n`` simulated joints): the robot at the
+        first reference, no contact yet, and per target the step at which
+        its planned press reaches its level (for a press from first touch)."""
+        self.reset(script.q_ref[0], script.qd_ref[0])
+        self.depth = 0.0
+        self.touch = [None] * len(script.targets)
+        self.first_touch = [None] * len(script.targets)
+        self._full = []
+        for i in range(len(script.targets)):
+            level = float(script.press[:, i].max()) if i < script.press.shape[1] else 0.0
+            self._full.append((level, int(np.argmax(script.press[:, i] >= level)) if level > 0 else 0))
+        return self._arrays(len(script.q_ref), n, max(len(script.targets), 1))
+
+    def reset(self, q: np.ndarray, qd: np.ndarray) -> None:
+        """Puts the robot at the model's ``q``, ``qd``."""
+        raise NotImplementedError
 
     @staticmethod
     def _arrays(steps: int, n: int, k: int) -> tuple[np.ndarray, ...]:
@@ -206,15 +233,12 @@ class Simulator:
         self.kp = np.where(pr, 100 * KP, KP)
         self.kd = np.where(pr, 10 * KD, KD)
         self._hulls = {}
-        self.touch: list[tuple[np.ndarray, np.ndarray] | None] = []
-        self.first_touch: list[int | None] = []
+        self._model_index = [self.names.index(n) for n in mnames]
+        self.touch, self.first_touch, self._full = [], [], []
 
     def _touched(self, script: Script, k: int, tl: np.ndarray, tp: np.ndarray, tn: np.ndarray) -> None:
         """Keeps each target's last contact on its own link (point and
         normal, link frame) from step ``k``'s truth, for :meth:`_servo`."""
-        if not self.touch:
-            self.touch = [None] * len(script.targets)
-            self.first_touch = [None] * len(script.targets)
         for i, tg in enumerate(script.targets):
             if i < tl.shape[1] and tl[k, i] == tg.link and script.pusher is None:
                 self.touch[i] = (tp[k, i].copy(), tn[k, i].copy())
@@ -238,26 +262,26 @@ class Simulator:
     def from_sim(self, q_sim: np.ndarray) -> np.ndarray:
         """The model's coordinates from the simulated joints (a model
         joint's own value; followers are dropped)."""
-        idx = [self.names.index(n) for n in self.model.joint_names]
-        return q_sim[..., idx]
+        return q_sim[..., self._model_index]
 
-    def _servo(self, script: Script, kk: int, k: int, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _servo(
+        self, script: Script, kk: int, k: int, q: np.ndarray, qd: np.ndarray, qm: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """The servo's acceleration (simulated joints, rad/s^2) and the
         presses' feedforward torque (N m) at log step ``k`` (``kk`` the
         reference's step: the first during the preroll), from the
-        simulated state ``q``, ``qd``."""
+        simulated state ``q``, ``qd`` (``qm``: the model's ``q``)."""
         m = self.model
         ref = self.to_sim(script.q_ref[kk])
         vref = self.to_sim_velocity(script.qd_ref[kk] if k >= 0 else np.zeros(m.nv))
         acc = self.kp * (ref - q) + self.kd * (vref - qd)
-        qm = self.from_sim(q)
         ff = np.zeros(len(q))
         for i, tg in enumerate(script.targets):
             f = script.press[kk, i]
-            first = self.first_touch[i] if i < len(self.first_touch) else None
+            first = self.first_touch[i]
             if script.touch_rise is not None and first is not None:
-                level = float(script.press[:, i].max())
-                if kk < int(np.argmax(script.press[:, i] >= level)):  # before the planned press is at its level
+                level, full = self._full[i]
+                if kk < full:  # before the planned press is at its level
                     f = max(f, level * min(1.0, (k - first + 1) * DT / script.touch_rise))
             if f != 0.0:
                 # Pressed where the link touches (the last step's contact
@@ -265,7 +289,7 @@ class Simulator:
                 # moves over the link, and a press at the planned point
                 # would leave the servo pushing into the obstacle (a slide
                 # ending at 140 N for a planned 10 N).
-                last = self.touch[i] if i < len(self.touch) else None
+                last = self.touch[i]
                 point, normal = last if last is not None else (tg.point, tg.normal)
                 h = m.link_pose(tg.link, qm)
                 J = m.point_jacobian(tg.link, point, qm, frame="world")
@@ -315,18 +339,10 @@ class World(Simulator):
     """The robot loaded in a PyBullet client, with the joint maps between
     the simulator and the velcontact model."""
 
-    def __init__(
-        self,
-        model: RobotModel,
-        urdf_path: Path,
-        model_error: ModelError | None,
-        rng,
-        soft: tuple[float, float] | None = None,
-    ) -> None:
+    def _open(self, sim: SimUrdf, urdf_path: Path) -> None:
         import pybullet as pb
 
         self.pb = pb
-        sim = self._load(model, urdf_path, model_error, rng, soft)
         self.c = pb.connect(pb.DIRECT)
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / "robot.urdf"
@@ -427,7 +443,7 @@ class World(Simulator):
         else:
             shape = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=list(ob.half), physicsClientId=self.c)
         body = pb.createMultiBody(
-            0, shape, basePosition=list(ob.center), baseOrientation=_quat(ob.axes), physicsClientId=self.c
+            0, shape, basePosition=list(ob.center), baseOrientation=quat_xyzw(ob.axes), physicsClientId=self.c
         )
         pb.changeDynamics(body, -1, lateralFriction=0.5, physicsClientId=self.c)
         if self.soft is not None:
@@ -458,11 +474,7 @@ class World(Simulator):
         pb, c = self.pb, self.c
         me = self.model_error
         steps = len(script.q_ref)
-        K = max(len(script.targets), 1)
-        Q, QD, TAU, tl, tp, tn, tf, split = self._arrays(steps, len(self.joints), K)
-        self.reset(script.q_ref[0], script.qd_ref[0])
-        self.depth = 0.0
-        self.touch, self.first_touch = [], []
+        Q, QD, TAU, tl, tp, tn, tf, split = self._begin(script, len(self.joints))
         bodies = [self.add_obstacle(ob) for ob in script.obstacles]
         pre = int(round(script.preroll / DT))
         removed = False
@@ -474,8 +486,8 @@ class World(Simulator):
             st = pb.getJointStates(self.robot, self.joints, physicsClientId=c)
             q = np.array([s[0] for s in st])
             qd = np.array([s[1] for s in st])
-            acc, ff = self._servo(script, kk, k, q, qd)
             qm = self.from_sim(q)
+            acc, ff = self._servo(script, kk, k, q, qd, qm)
             tau = np.array(
                 pb.calculateInverseDynamics(self.robot, list(q), list(qd), list(acc), physicsClientId=c)
             )

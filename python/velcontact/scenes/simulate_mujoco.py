@@ -33,10 +33,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .._velcontact import RobotModel
 from .plan import DT, Obstacle
-from .simulate import Raw, Script, Simulator
-from .spec import ModelError
+from .simulate import Raw, Script, Simulator, quat_xyzw
+from .urdf import SimUrdf
 
 #: Rigid contact: MuJoCo's reference time constant (s) and damping ratio,
 #: and an impedance that grows from 0 at first touch to 0.95 at 1 mm in
@@ -78,18 +77,10 @@ class MujocoWorld(Simulator):
     the velcontact model; obstacles are compiled into the model for each
     play."""
 
-    def __init__(
-        self,
-        model: RobotModel,
-        urdf_path: Path,
-        model_error: ModelError | None,
-        rng,
-        soft: tuple[float, float] | None = None,
-    ) -> None:
+    def _open(self, sim: SimUrdf, urdf_path: Path) -> None:
         import mujoco
 
         self.mj = mujoco
-        sim = self._load(model, urdf_path, model_error, rng, soft)
         try:
             self.spec_text = mujoco_urdf(sim.text)
             self.mm = self._compile([], None)
@@ -108,7 +99,6 @@ class MujocoWorld(Simulator):
         if mm.nv != len(self.names):
             raise ValueError(f"{urdf_path}: MuJoCo's model has {mm.nv} dofs for {len(self.names)} joints")
         self._map_joints(sim.mimic)
-        self.obstacles: list[Obstacle] = []
         self.d = mujoco.MjData(mm)
         self._check_frames()
 
@@ -125,10 +115,8 @@ class MujocoWorld(Simulator):
             g.contype, g.conaffinity = 1, OBSTACLE_GROUP  # obstacles, not each other
             g.friction = [FRICTION, 0.0, 0.0]
             g.condim = 3
-        from scipy.spatial.transform import Rotation
-
         for i, ob in enumerate(obstacles):
-            x, y, z, w = Rotation.from_matrix(ob.axes).as_quat()
+            x, y, z, w = quat_xyzw(ob.axes)
             kind = {
                 "sphere": mujoco.mjtGeom.mjGEOM_SPHERE,
                 "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER,
@@ -203,11 +191,7 @@ class MujocoWorld(Simulator):
         self.mm, self.d = mm, d
         me = self.model_error
         steps = len(script.q_ref)
-        K = max(len(script.targets), 1)
-        Q, QD, TAU, tl, tp, tn, tf, split = self._arrays(steps, len(self.names), K)
-        self.reset(script.q_ref[0], script.qd_ref[0])
-        self.depth = 0.0
-        self.touch, self.first_touch = [], []
+        Q, QD, TAU, tl, tp, tn, tf, split = self._begin(script, len(self.names))
         slot_of = {mm.geom(f"velcontact_obstacle{i}").id: i for i in range(len(script.obstacles))}
         link_of = [mm.body(mm.geom_bodyid[g]).name for g in range(mm.ngeom)]
         body_id = {mm.body(b).name: b for b in range(mm.nbody)}
@@ -224,8 +208,8 @@ class MujocoWorld(Simulator):
             # processed (mass matrix, bias, contacts), forces not yet.
             mujoco.mj_step1(mm, d)
             q, qd = d.qpos[self.qadr].copy(), d.qvel[self.dadr].copy()
-            acc, ff = self._servo(script, kk, k, q, qd)
             qm = self.from_sim(q)
+            acc, ff = self._servo(script, kk, k, q, qd, qm)
             # Computed torque on MuJoCo's own dynamics: M a + c(q, qd).
             full = np.zeros(mm.nv)
             full[self.dadr] = acc
