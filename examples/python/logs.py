@@ -16,7 +16,7 @@ import velcontact as vc
 t, names, Q, QD, TAU = vc.read_joint_states("arm.mcap", topic="/joint_states")  # numpy, NaN where absent
 table = vc.localize_log("arm.mcap", "arm.urdf", ["fore"], contact_topic="/contact")  # a pyarrow.Table
 df = table.to_pandas()  # the CSV's columns
-batches = vc.localize_log("arm.mcap", "arm.urdf", "auto", batch_size=100_000)  # for big logs
+batches = vc.localize_log("arm.mcap", "arm.urdf", "auto", contact_topic="/contact", batch_size=100_000)  # big logs
 rows = sum(b.num_rows for b in batches)  # pyarrow.RecordBatch, one at a time
 # --- end ---
 

@@ -272,7 +272,11 @@ def test_command_isolates_the_link_from_efforts(scene, binary: Path, tmp_path: P
     np.testing.assert_allclose(cli_pts, py["point"], atol=2e-9)
     truth = np.array([lk != "" for lk in run.link])
     onset = int(np.argmax(truth))
-    sustained = [row["link"] for row, k in zip(rows, py["step"]) if truth[k] and k > onset + 150]
+    # The retract fades the force to zero over its last 30 ms: a release
+    # as it gets there (0.05 N) is right, so steps under 0.5 N are not
+    # sustained contact.
+    pressing = np.linalg.norm(np.nan_to_num(run.force[:, 0]), axis=1) > 0.5
+    sustained = [row["link"] for row, k in zip(rows, py["step"]) if truth[k] and pressing[k] and k > onset + 150]
     assert sustained and all(lk == "panda_link6" for lk in sustained)
 
     # Asked for what the log cannot give.

@@ -115,7 +115,8 @@ def test_read_joint_states_of_a_rosbag2_folder(tmp_path: Path) -> None:
     [
         (["fore", "upper"], ["--contact-topic", "/contact"]),
         (["fore"], ["--contact-topic", "/contact", "--filter", "particle"]),
-        (["auto"], []),
+        (["auto"], ["--contact-topic", "/contact"]),
+        (["auto"], ["--detect", "always"]),
     ],
 )
 def test_localize_log_is_the_command_csv_and_parquet(
@@ -127,6 +128,8 @@ def test_localize_log_is_the_command_csv_and_parquet(
     opts: dict[str, Any] = {"contact_topic": "/contact"} if "--contact-topic" in args else {}
     if "--filter" in args:
         opts["filter"] = "particle"
+    if "--detect" in args:
+        opts["detect"] = args[args.index("--detect") + 1]
     table = vc.localize_log(LOG, URDF, links if links != ["auto"] else "auto", progress=False, **opts)
     assert_table_is_the_csv(table, csv_frame(csv))
     written = pq.read_table(parquet)
@@ -136,6 +139,22 @@ def test_localize_log_is_the_command_csv_and_parquet(
     # Nulls where the CSV says nan, never NaN.
     x = written.column("x")
     assert pa.compute.sum(pa.compute.is_nan(x.drop_null())).as_py() == 0
+
+
+def test_auto_without_flags_or_efforts_is_refused(binary: Path, tmp_path: Path) -> None:
+    """The bundled log has no efforts: with no contact topic the estimator
+    cannot detect, and `always` (a contact at every step) is named, not
+    chosen."""
+    r = subprocess.run(
+        [binary, "localize", LOG, "--urdf", URDF, "--link", "auto", "--csv", tmp_path / "o.csv"],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode != 0
+    assert "--detect always" in r.stderr and "no efforts" in r.stderr, r.stderr
+    assert not (tmp_path / "o.csv").exists()
+    with pytest.raises(vc.LogError, match="--detect always"):
+        vc.localize_log(LOG, URDF, "auto", progress=False)
 
 
 def test_parquet_alone_writes_no_csv(binary: Path, tmp_path: Path) -> None:
@@ -172,8 +191,8 @@ def test_batches_make_the_table_and_report_progress() -> None:
 
 def test_a_loaded_model_gives_the_same_rows() -> None:
     model = vc.RobotModel.from_urdf(URDF)
-    a = vc.localize_log(LOG, URDF, "auto", progress=False)
-    b = vc.localize_log(LOG, model, "auto", progress=False)
+    a = vc.localize_log(LOG, URDF, "auto", contact_topic="/contact", progress=False)
+    b = vc.localize_log(LOG, model, "auto", contact_topic="/contact", progress=False)
     assert a.equals(b)
 
 

@@ -433,12 +433,15 @@ class ContactEstimator:
     fitted in the friction cone, and the residual's support, fused over
     the surface samples of every link.
 
-    ``detect``: ``"flags"`` (give ``in_contact``), ``"effort"`` (the
+    ``detect``: ``"auto"`` (the default: flags when the first step has
+    ``in_contact``, else effort when it has ``tau``, else an error naming
+    ``"always"``), ``"flags"`` (give ``in_contact``), ``"effort"`` (the
     momentum observer on ``tau``; fixed base) or ``"always"``. ``options``:
     ``spacing`` (m), ``evidence`` (a subset of ``("velocity", "torque",
     "support")``) and the Rust ``EstimatorOptions`` by name
     (``observer_gain``, ``calibration_time``, ``threshold_sigma``,
-    ``effort_thresholds``, ``torque_floor``, ``release_fraction``,
+    ``effort_thresholds``, ``torque_floor``, ``torque_delay``,
+    ``effort_timing`` (1 measured, -1 commanded, ``None`` fitted), ``release_fraction``,
     ``release_time``, ``torque_relative``, ``velocity_noise``,
     ``velocity_floor``, ``lookback``, ``settle_time``, ``correlation_time``,
     ``memory``, ``max_slide_speed``, ``outlier``, ``ambiguity_ratio``,
@@ -450,12 +453,20 @@ class ContactEstimator:
         model: RobotModel,
         links: Sequence[str] | None = None,
         *,
-        detect: Literal["flags", "effort", "always"] = "flags",
+        detect: Literal["auto", "flags", "effort", "always"] = "auto",
         friction: float = 0.5,
         **options: Any,
     ) -> ContactEstimator: ...
     @property
     def links(self) -> list[str]: ...
+    @property
+    def detection(self) -> Literal["auto", "flags", "effort", "always"]:
+        """The detection in effect (``"auto"`` is chosen at the first step)."""
+        ...
+    @property
+    def effort_timing(self) -> tuple[float, float]:
+        """The efforts' fitted timing ``(s, sd)``: 1 measured at the sample, -1 commanded from it."""
+        ...
     def reset(self) -> None: ...
     def step(
         self,

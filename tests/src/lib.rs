@@ -80,3 +80,31 @@ pub fn fivebar_closed() -> Model {
         )
         .expect("valid closure")
 }
+
+/// A seven-joint arm of boxes (joints `j1`..`j7` alternating about z and
+/// y, links `l1`..`l7` of 2.0 down to 0.8 kg), the estimator tests' robot.
+pub fn box_arm7() -> Model {
+    let mut xml = String::from(r#"<robot name="arm7"><link name="base"/>"#);
+    let axes = [
+        "0 0 1", "0 1 0", "0 0 1", "0 1 0", "0 0 1", "0 1 0", "0 0 1",
+    ];
+    let mut parent = "base".to_string();
+    for (i, ax) in axes.iter().enumerate() {
+        let name = format!("l{}", i + 1);
+        xml += &format!(
+            r#"<link name="{name}">
+              <inertial><origin xyz="0 0 0.07"/><mass value="{m}"/>
+                <inertia ixx="0.01" iyy="0.01" izz="0.004" ixy="0" ixz="0" iyz="0"/></inertial>
+              <collision><origin xyz="0 0 0.07"/><geometry><box size="0.06 0.05 0.14"/></geometry></collision>
+            </link>
+            <joint name="j{k}" type="revolute"><parent link="{parent}"/><child link="{name}"/>
+              <origin xyz="0 0 {z}"/><axis xyz="{ax}"/><limit lower="-3" upper="3" effort="100" velocity="3"/></joint>"#,
+            m = 2.0 - 0.2 * i as f64,
+            k = i + 1,
+            z = if i == 0 { 0.1 } else { 0.15 },
+        );
+        parent = name;
+    }
+    xml += "</robot>";
+    Model::from_urdf_str(&xml, &LoadOptions::default()).unwrap()
+}

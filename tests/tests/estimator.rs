@@ -12,34 +12,9 @@ use velcontact_core::estimator::{
 use velcontact_core::geometry::{SamplingOptions, Surface};
 use velcontact_core::kinematics::{Data, ReferenceFrame, forward_kinematics, link_point_jacobian};
 use velcontact_core::model::{LoadOptions, Model};
+use velcontact_tests::box_arm7 as arm;
 
 const DT: f64 = 1e-3;
-
-fn arm() -> Model {
-    let mut xml = String::from(r#"<robot name="arm7"><link name="base"/>"#);
-    let axes = [
-        "0 0 1", "0 1 0", "0 0 1", "0 1 0", "0 0 1", "0 1 0", "0 0 1",
-    ];
-    let mut parent = "base".to_string();
-    for (i, ax) in axes.iter().enumerate() {
-        let name = format!("l{}", i + 1);
-        xml += &format!(
-            r#"<link name="{name}">
-              <inertial><origin xyz="0 0 0.07"/><mass value="{m}"/>
-                <inertia ixx="0.01" iyy="0.01" izz="0.004" ixy="0" ixz="0" iyz="0"/></inertial>
-              <collision><origin xyz="0 0 0.07"/><geometry><box size="0.06 0.05 0.14"/></geometry></collision>
-            </link>
-            <joint name="j{k}" type="revolute"><parent link="{parent}"/><child link="{name}"/>
-              <origin xyz="0 0 {z}"/><axis xyz="{ax}"/><limit lower="-3" upper="3" effort="100" velocity="3"/></joint>"#,
-            m = 2.0 - 0.2 * i as f64,
-            k = i + 1,
-            z = if i == 0 { 0.1 } else { 0.15 },
-        );
-        parent = name;
-    }
-    xml += "</robot>";
-    Model::from_urdf_str(&xml, &LoadOptions::default()).unwrap()
-}
 
 struct Log {
     t: Vec<f64>,
@@ -195,6 +170,8 @@ fn fused_evidence_finds_link_point_and_force_from_effort() {
     let log = simulate(&model, "l5", 150);
     let opts = EstimatorOptions {
         detect: Detection::Effort,
+        // The log's torques are the measured kind (backward differences).
+        effort_timing: Some(1.0),
         ..Default::default()
     };
     let mut est = ContactEstimator::new(&model, None, opts).unwrap();
@@ -256,6 +233,8 @@ fn step_by_step_equals_run() {
     let log = simulate(&model, "l6", 40);
     let opts = EstimatorOptions {
         detect: Detection::Effort,
+        // The log's torques are the measured kind (backward differences).
+        effort_timing: Some(1.0),
         ..Default::default()
     };
     let mut a = ContactEstimator::new(&model, None, opts.clone()).unwrap();
@@ -386,6 +365,8 @@ fn a_contact_that_jumps_far_is_found_again() {
     assert!((c1 - c2).norm() > 0.05, "{c1} {c2}");
     let opts = EstimatorOptions {
         detect: Detection::Effort,
+        // The log's torques are the measured kind (backward differences).
+        effort_timing: Some(1.0),
         ..Default::default()
     };
     let mut est = ContactEstimator::new(&model, None, opts).unwrap();
@@ -539,6 +520,8 @@ fn a_second_contact_opens_and_closes_from_the_torque_left() {
     let l7 = model.link_id("l7").unwrap();
     let opts = EstimatorOptions {
         detect: Detection::Effort,
+        // The log's torques are the measured kind (backward differences).
+        effort_timing: Some(1.0),
         ..Default::default()
     };
     let mut est = ContactEstimator::new(&model, None, opts).unwrap();

@@ -145,7 +145,7 @@ fn the_bundled_log_streams_as_it_decodes_in_memory() {
         ],
         &["--link", "fore", "--contact-topic", "/contact", "--sampled"],
         &["--link", "fore", "--window", "0.2:0.5", "--window", "7:8"],
-        &["--link", "auto"],
+        &["--link", "auto", "--detect", "always"],
         &["--link", "auto", "--contact-topic", "/contact"],
     ] {
         let rows = same(&log, &with_arm(&urdf, extra));

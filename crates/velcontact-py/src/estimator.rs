@@ -19,7 +19,7 @@ use crate::robot::RobotModel;
 use crate::state;
 
 const OPTION_NAMES: &str = "spacing, evidence, observer_gain, calibration_time, threshold_sigma, \
-    effort_thresholds, torque_floor, release_fraction, release_time, torque_relative, \
+    effort_thresholds, torque_floor, torque_delay, effort_timing, release_fraction, release_time, torque_relative, \
     velocity_noise, velocity_floor, lookback, settle_time, correlation_time, memory, \
     max_slide_speed, outlier, ambiguity_ratio, ambiguity_distance, ambiguity_std, max_unexplained or max_contacts";
 
@@ -178,14 +178,16 @@ impl ContactEstimator {
 #[pymethods]
 impl ContactEstimator {
     /// ``links``: link names (default: every link with collision geometry
-    /// that a joint moves). ``detect``: ``"flags"`` (give ``in_contact``),
-    /// ``"effort"`` (the momentum observer on ``tau``; fixed base) or
-    /// ``"always"``. ``friction``: the friction coefficient of the force's
+    /// that a joint moves). ``detect``: ``"auto"`` (the default: flags when
+    /// the first step has ``in_contact``, else effort when it has ``tau``,
+    /// else an error naming ``"always"``, as the command chooses),
+    /// ``"flags"`` (give ``in_contact``), ``"effort"`` (the momentum
+    /// observer on ``tau``; fixed base) or ``"always"``. ``friction``: the friction coefficient of the force's
     /// cone. ``options``: ``spacing`` (m, of the link surfaces),
     /// ``evidence`` (a subset of ``("velocity", "torque", "support")``),
     /// and the Rust ``EstimatorOptions`` by name.
     #[new]
-    #[pyo3(signature = (model, links = None, *, detect = "flags", friction = 0.5, **options))]
+    #[pyo3(signature = (model, links = None, *, detect = "auto", friction = 0.5, **options))]
     fn new(
         model: &RobotModel,
         links: Option<Vec<String>>,
@@ -211,6 +213,8 @@ impl ContactEstimator {
                     "threshold_sigma" => o.threshold_sigma = v.extract()?,
                     "effort_thresholds" => o.effort_thresholds = v.extract()?,
                     "torque_floor" => o.torque_floor = v.extract()?,
+                    "torque_delay" => o.torque_delay = v.extract()?,
+                    "effort_timing" => o.effort_timing = v.extract()?,
                     "release_fraction" => o.release_fraction = v.extract()?,
                     "release_time" => o.release_time = v.extract()?,
                     "torque_relative" => o.torque_relative = v.extract()?,
@@ -268,6 +272,23 @@ impl ContactEstimator {
     #[getter]
     fn links(&self) -> Vec<String> {
         self.links.clone()
+    }
+
+    /// The detection in effect: ``detect``, with ``"auto"`` chosen at the
+    /// first step (``"flags"`` or ``"effort"``).
+    #[getter]
+    fn detection(&self, py: Python<'_>) -> &'static str {
+        state::with(py, &self.inner, |e| e.detection().name())
+    }
+
+    /// The efforts' timing fitted in contact-free motion, ``(s, sd)``: the
+    /// share of the observer's half-step error the residual carried (1:
+    /// efforts measured at their sample, -1: commanded from it, as a
+    /// simulator logs) and its standard error (``inf`` before any
+    /// contact-free motion with torque changes).
+    #[getter]
+    fn effort_timing(&self, py: Python<'_>) -> (f64, f64) {
+        state::with(py, &self.inner, |e| e.effort_timing())
     }
 
     /// The robot-level contact's log posterior over the surface samples:

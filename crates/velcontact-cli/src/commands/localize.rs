@@ -57,13 +57,14 @@ pub struct Args {
     /// column names it).
     #[arg(long = "link")]
     pub links: Vec<String>,
-    /// How the run-time estimator detects contact: `flags` (the contact
-    /// topic or the windows), `effort` (the momentum observer on the joint
-    /// states' efforts, calibrated on the first 0.2 s, which must be free
-    /// of contact; fixed base) or `always` [default with `--link auto`:
-    /// flags when a contact topic or windows are given, else effort when
-    /// the log has efforts, else always; the summary says which ran].
-    #[arg(long, value_parser = ["flags", "effort", "always"])]
+    /// How the run-time estimator detects contact: `auto` [default with
+    /// `--link auto`: flags when a contact topic or windows are given, else
+    /// effort when the log has efforts, else an error; the summary says
+    /// which ran], `flags` (the contact topic or the windows), `effort` (the
+    /// momentum observer on the joint states' efforts, calibrated on the
+    /// first 0.2 s, which must be free of contact; fixed base) or `always`
+    /// (a contact at every step: a probe held against the world).
+    #[arg(long, value_parser = ["auto", "flags", "effort", "always"])]
     pub detect: Option<String>,
     /// Output MCAP, per link: the estimate as `geometry_msgs/msg/PointStamped`
     /// (link frame) on `/velcontact/<link>/contact`; the candidate set as
@@ -301,10 +302,10 @@ impl Settings {
             estimator_spacing: args.spacing.or(cfg.spacing),
         };
         if let Some(d) = &s.detect
-            && !["flags", "effort", "always"].contains(&d.as_str())
+            && !["auto", "flags", "effort", "always"].contains(&d.as_str())
         {
             return Err(usage(format!(
-                "detect: expected flags, effort or always, got '{d}'"
+                "detect: expected auto, flags, effort or always, got '{d}'"
             )));
         }
         if s.estimator() && (args.filter.is_some() || args.method.is_some() || s.sampled) {

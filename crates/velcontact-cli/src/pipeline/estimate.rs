@@ -69,10 +69,21 @@ pub fn choose_detection(s: &Settings, log: &LogInfo, model: &Model) -> Result<(D
     let flags = s.contact_topic.is_some() || !s.windows.is_empty();
     let efforts = log.have_effort && log.steps > 0;
     let detect = match s.detect.as_deref() {
-        Some(d) => Detection::parse(d).map_err(|e| anyhow::anyhow!("--detect: {e}"))?,
-        None if flags => Detection::Flags,
-        None if efforts && !model.is_floating_base() => Detection::Effort,
-        None => Detection::Always,
+        Some(d) if d != "auto" => {
+            Detection::parse(d).map_err(|e| anyhow::anyhow!("--detect: {e}"))?
+        }
+        _ if flags => Detection::Flags,
+        _ if efforts && !model.is_floating_base() => Detection::Effort,
+        // Detecting `always` reports a contact at every step: never
+        // chosen for the user.
+        _ if efforts => bail!(
+            "no contact flags, and a floating base has no momentum observer for the efforts on {}: pass --contact-topic or --window, or --detect always (a contact at every step)",
+            s.joint_topic
+        ),
+        _ => bail!(
+            "no contact flags and no efforts: the joint states on {} carry no finite effort for every model joint; pass --contact-topic or --window, or --detect always (a contact at every step)",
+            s.joint_topic
+        ),
     };
     let why = match detect {
         Detection::Flags if !flags => {
@@ -95,19 +106,14 @@ pub fn choose_detection(s: &Settings, log: &LogInfo, model: &Model) -> Result<(D
         Detection::Effort => format!(
             "the momentum observer on {} efforts{}",
             s.joint_topic,
-            if s.detect.is_none() {
+            if s.detect.as_deref().is_none_or(|d| d == "auto") {
                 " (the log has efforts and no contact topic)"
             } else {
                 ""
             }
         ),
-        Detection::Always => {
-            if s.detect.is_none() {
-                "every step (no contact topic, no windows, no efforts)".to_string()
-            } else {
-                "every step".to_string()
-            }
-        }
+        Detection::Always => "every step".to_string(),
+        Detection::Auto => unreachable!("auto is resolved above"),
     };
     Ok((detect, format!("detection: {} ({why})", detect.name())))
 }

@@ -6,7 +6,14 @@
 //! `r(t) = K (p(t) - p(0) - int_0^t (tau_m - h + M_dot qd + r) ds)`
 //! obeys `r_dot = K (tau_ext - r)`: a first-order filter of `tau_ext` with
 //! time constant `1/K`. In discrete time `M_dot qd dt` is taken as
-//! `(M_k - M_{k-1}) qd_k`, exact to first order in the step.
+//! `(M_k - M_{k-1}) qd_k`, exact to first order in the step, and the motor
+//! torque over a step as the mean of its two ends (trapezoidal): a log
+//! may hold the torque measured at the sample (applied over the step
+//! before it) or the one commanded from it (applied over the step after),
+//! and either rule alone is off by the whole change of a step's torque
+//! when the other is true, the trapezoid by half of it. That error, `K dt
+//! |tau_k - tau_{k-1}| / 2` after a jump, decaying with `1/K`, is what
+//! the estimator's timing band allows for.
 
 use nalgebra::{DMatrix, DVector};
 
@@ -25,6 +32,7 @@ pub struct MomentumObserver {
     mdot_qd: DVector<f64>,
     m_prev: DMatrix<f64>,
     r: DVector<f64>,
+    tau_prev: DVector<f64>,
     started: bool,
     t_prev: f64,
 }
@@ -57,6 +65,7 @@ impl MomentumObserver {
             mdot_qd: DVector::zeros(n),
             m_prev: DMatrix::zeros(n, n),
             r: DVector::zeros(n),
+            tau_prev: DVector::zeros(n),
             started: false,
             t_prev: 0.0,
         })
@@ -106,6 +115,7 @@ impl MomentumObserver {
             self.p0.copy_from(&self.p);
             self.integral.fill(0.0);
             self.r.fill(0.0);
+            self.tau_prev.copy_from_slice(tau_m);
             self.started = true;
             self.t_prev = t;
             return Ok(self.r.as_slice());
@@ -113,9 +123,12 @@ impl MomentumObserver {
         let dt = t - self.t_prev;
         let h = bias_forces(model, &mut self.data, q, qd, None, &GRAVITY)?;
         for i in 0..n {
-            // The M_dot qd term enters as (M_k - M_{k-1}) qd_k.
-            self.integral[i] += (tau_m[i] - h[i] + self.r[i]) * dt + self.mdot_qd[i];
+            // The M_dot qd term enters as (M_k - M_{k-1}) qd_k; the motor
+            // torque as the step's trapezoid.
+            let tau = 0.5 * (tau_m[i] + self.tau_prev[i]);
+            self.integral[i] += (tau - h[i] + self.r[i]) * dt + self.mdot_qd[i];
         }
+        self.tau_prev.copy_from_slice(tau_m);
         for i in 0..n {
             self.r[i] = self.gain * (self.p[i] - self.p0[i] - self.integral[i]);
         }

@@ -2,6 +2,7 @@
 
 use nalgebra::{Matrix6, Matrix6xX, Vector3, Vector6};
 
+use super::TIME_SLACK;
 use super::belief::Belief;
 use super::detect::Detector;
 use super::evidence::{LinkEvidence, MAX_JOINT, Mixture, Mixtures, TorqueFit, fit_jointly};
@@ -19,6 +20,10 @@ use crate::{Error, Result};
 /// The torque density's outlier level (nats below a perfect fit): a
 /// residual beyond five standard deviations is as likely as any other.
 const TORQUE_FLOOR: f64 = -12.5;
+
+/// How far (in observer time constants) the effort detection's onset may
+/// lead the detection itself.
+const ONSET_LEAD: f64 = 5.0;
 
 /// A link whose best wrench leaves this whitened squared residual is at
 /// the torque density's floor to within `e^-10` of it at every sample.
@@ -43,6 +48,9 @@ const REFRESH_TIME: f64 = 0.2;
 pub struct ContactEstimator {
     model: Model,
     opts: EstimatorOptions,
+    /// The detection in effect: `opts.detect`, with `Auto` chosen at the
+    /// first step.
+    detect: Detection,
     links: Vec<LinkId>,
     surfaces: Vec<Surface>,
     /// Start of each link's face samples in the concatenated arrays, and
@@ -282,6 +290,7 @@ impl ContactEstimator {
         Ok(Self {
             detector: Detector::new(nv, &opts)?,
             model: model.clone(),
+            detect: opts.detect,
             opts,
             links: ids,
             surfaces,
@@ -319,6 +328,12 @@ impl ContactEstimator {
         &self.opts
     }
 
+    /// The detection in effect: the options', with [`Detection::Auto`]
+    /// chosen at the first step (and `Auto` again after a reset).
+    pub fn detection(&self) -> Detection {
+        self.detect
+    }
+
     /// The model.
     pub fn model(&self) -> &Model {
         &self.model
@@ -346,12 +361,23 @@ impl ContactEstimator {
         self.detector.calibrated()
     }
 
+    /// The efforts' timing fitted in contact-free motion: the share `s` of
+    /// the observer's half-step error the residual carried (1: efforts
+    /// measured at their sample, as a torque sensor reads; -1: commanded
+    /// from it, as a simulator logs; 0: in between) and its standard
+    /// error, infinite before any contact-free motion was seen.
+    pub fn effort_timing(&self) -> (f64, f64) {
+        self.detector.timing_fit()
+    }
+
     /// Forgets every contact, the observer and the calibration.
     pub fn reset(&mut self) {
         if let Some(o) = &mut self.observer {
             o.reset();
         }
-        self.detector.reset();
+        self.detector.reset(&self.opts);
+        self.detect = self.opts.detect;
+        self.detector.set_mode(self.detect);
         for s in &mut self.slots {
             s.active = false;
             s.last = None;
@@ -375,6 +401,10 @@ impl ContactEstimator {
     /// steps.
     pub fn step(&mut self, input: &StepInput<'_>) -> Result<&[ContactEstimate]> {
         self.check(input)?;
+        if self.detect == Detection::Auto {
+            self.detect = self.choose_detection(input)?;
+            self.detector.set_mode(self.detect);
+        }
         let dt = self
             .last_t
             .map_or(self.opts.correlation_time, |t0| input.t - t0);
@@ -394,15 +424,26 @@ impl ContactEstimator {
         let on = self.detector.update(
             &self.opts,
             input.t,
-            have_tau.then_some(&self.ws.residual[..]),
+            input
+                .tau
+                .filter(|_| have_tau)
+                .map(|tau| (&mut self.ws.residual[..], tau)),
             robot_flag,
         )?;
-        let robot = on && !(per_link && self.opts.detect == Detection::Flags);
+        if have_tau {
+            let off = self.detector.offset();
+            if self.detector.calibrated() {
+                for (r, o) in self.ws.residual.iter_mut().zip(off) {
+                    *r -= o;
+                }
+            }
+        }
+        let robot = on && !(per_link && self.detect == Detection::Flags);
         self.pool_flags(robot, input.t, have_tau);
         let pool = self.pool;
         for k in 0..nl {
             self.ws.flags[pool + k] = per_link
-                && self.opts.detect == Detection::Flags
+                && self.detect == Detection::Flags
                 && input.in_contact.is_some_and(|f| f[k]);
         }
         self.out.clear();
@@ -452,6 +493,27 @@ impl ContactEstimator {
             .into_iter()
             .map(|i| self.step(&i).map(|e| e.to_vec()))
             .collect()
+    }
+
+    /// [`Detection::Auto`]'s choice from the first step: its flags, else
+    /// its torques (fixed base).
+    fn choose_detection(&self, input: &StepInput<'_>) -> Result<Detection> {
+        if input.in_contact.is_some() {
+            Ok(Detection::Flags)
+        } else if input.tau.is_some() && self.observer.is_some() {
+            Ok(Detection::Effort)
+        } else {
+            let what = if self.observer.is_some() {
+                "contact flags (in_contact) or motor torques (tau) at the first step, or detect=always for a probe held against the world (a contact at every step)"
+            } else {
+                "contact flags (in_contact) at the first step (a floating base has no momentum observer), or detect=always for a probe held against the world"
+            };
+            Err(Error::invalid(
+                "detect",
+                what,
+                "auto, and a step with neither",
+            ))
+        }
     }
 
     fn check(&self, input: &StepInput<'_>) -> Result<()> {
@@ -513,16 +575,15 @@ impl ContactEstimator {
         }
     }
 
-    /// The observer's residual less its offset, when torques are given.
+    /// The observer's raw residual, when torques are given; the step less
+    /// its calibrated offset once the detector has seen it (the detector
+    /// calibrates on the raw residual).
     fn torques(&mut self, input: &StepInput<'_>) -> Result<bool> {
         let (Some(tau), Some(obs)) = (input.tau, self.observer.as_mut()) else {
             return Ok(false);
         };
         let r = obs.update(&self.model, input.t, input.q, input.qd, tau)?;
-        let off = self.detector.offset();
-        for j in 0..r.len() {
-            self.ws.residual[j] = r[j] - off[j];
-        }
+        self.ws.residual.copy_from_slice(r);
         Ok(true)
     }
 
@@ -530,8 +591,11 @@ impl ContactEstimator {
         let ws = &mut self.ws;
         ws.hist_t.push_back(t);
         ws.hist_v.extend(ws.twists.iter().copied());
-        // Keep the newest entry at or before t - lookback, and all after.
-        while ws.hist_t.len() >= 2 && ws.hist_t[1] <= t - self.opts.lookback {
+        // Keep the newest entry at or before t - lookback - ONSET_LEAD,
+        // and all after: the approach is looked up from the estimated
+        // onset, up to ONSET_LEAD before the detection.
+        let keep = self.opts.lookback + ONSET_LEAD / self.opts.observer_gain;
+        while ws.hist_t.len() >= 2 && ws.hist_t[1] <= t - keep + TIME_SLACK {
             ws.hist_t.pop_front();
             for _ in 0..ws.twists.len() {
                 ws.hist_v.pop_front();
@@ -561,10 +625,32 @@ impl ContactEstimator {
         slot.cursor = 0;
         slot.reach.fill(0.0);
         slot.approach_pending = alone && self.opts.evidence.velocity && !self.ws.hist_t.is_empty();
+        // The approach is the twist `lookback` before the onset: the
+        // detection's, or with effort detection the torque's, which leads
+        // the detection by up to ONSET_LEAD observer time constants (9 ms
+        // after a servo's torque jump widened the band).
+        let onset = if self.detect == Detection::Effort {
+            let lead = ONSET_LEAD / self.opts.observer_gain;
+            self.detector.rise_since().unwrap_or(t).clamp(t - lead, t)
+        } else {
+            t
+        };
+        let target = onset - self.opts.lookback;
+        let nl = self.ws.twists.len();
+        let at = self
+            .ws
+            .hist_t
+            .iter()
+            .rposition(|&h| h <= target + TIME_SLACK)
+            .unwrap_or(0);
         for (i, k) in slot.links.clone().enumerate() {
-            // The oldest twists kept (link k's is the k-th): the step at or
-            // before t - lookback.
-            slot.before[i] = self.ws.hist_v.get(k).copied().unwrap_or_else(Twist::zero);
+            // Link k's twist is the k-th of each entry.
+            slot.before[i] = self
+                .ws
+                .hist_v
+                .get(at * nl + k)
+                .copied()
+                .unwrap_or_else(Twist::zero);
         }
     }
 
@@ -623,7 +709,7 @@ impl ContactEstimator {
         let far2 = opts.ambiguity_distance.powi(2);
         let slot = &mut self.slots[s];
         let decay = (-dt / opts.memory).exp();
-        let settled = t - slot.onset >= opts.settle_time;
+        let settled = t - slot.onset + TIME_SLACK >= opts.settle_time;
         let approach = settled && slot.approach_pending;
         if approach {
             slot.approach_pending = false;
@@ -954,7 +1040,7 @@ impl ContactEstimator {
                     continue;
                 }
                 let since = *slot.quiet_since.get_or_insert(t);
-                if t - since >= self.opts.release_time && count >= 2 {
+                if t - since + TIME_SLACK >= self.opts.release_time && count >= 2 {
                     self.ws.flags[s] = false;
                     count -= 1;
                 }
@@ -965,7 +1051,7 @@ impl ContactEstimator {
             let settled = self.slots[..pool]
                 .iter()
                 .filter(|s| s.active)
-                .all(|s| t - s.onset >= self.opts.settle_time);
+                .all(|s| t - s.onset + TIME_SLACK >= self.opts.settle_time);
             let significant = self
                 .ws
                 .left

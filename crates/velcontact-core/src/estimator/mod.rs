@@ -30,11 +30,13 @@
 //! estimate is [`EstimateFlag::Ambiguous`] while one of them is within
 //! [`EstimatorOptions::ambiguity_ratio`] of it.
 //!
-//! Detection ([`Detection`]): the given flags (one for the robot, or one
-//! per link, which opens one contact per flagged link: simultaneous
-//! contacts on different links, each fitting the torque the others leave),
-//! the momentum observer against per-joint bands calibrated on a
-//! contact-free start (fixed base only), or always. Without per-link flags
+//! Detection ([`Detection`]; by default chosen from the first step): the
+//! given flags (one for the robot, or one per link, which opens one
+//! contact per flagged link: simultaneous contacts on different links,
+//! each fitting the torque the others leave), the momentum observer
+//! against per-joint bands calibrated on a contact-free start and widened
+//! by the efforts' timing error (fixed base only; see `detect.rs`), or
+//! always. Without per-link flags
 //! a second contact opens when the first leaves too much of the external
 //! torque unexplained ([`EstimatorOptions::max_contacts`]); the contacts'
 //! forces are fitted jointly, each in its cone, and each contact's
@@ -48,6 +50,12 @@
 //! root (a point and a force are five unknowns); a torque-sensing arm should
 //! use both, a floating-base robot or one without torques the velocities
 //! with flags.
+
+/// Times closer than this (s) are the same instant when a window's edge
+/// is decided: a log's nanosecond stamps, read as seconds, land a rounding
+/// error either side of a rate's multiples, and the command and Python's
+/// `run` on the same log must keep the same samples.
+const TIME_SLACK: f64 = 1e-6;
 
 mod belief;
 mod contact_estimator;

@@ -9,9 +9,16 @@ use crate::{Error, Result};
 /// is in contact.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum Detection {
+    /// Chosen at the first step from what it carries, as the command
+    /// chooses from what a log holds: [`Detection::Flags`] when it has
+    /// contact flags, else [`Detection::Effort`] when it has torques (fixed
+    /// base), else an error naming [`Detection::Always`] (which reports a
+    /// contact at every step, so it is never chosen silently). Reset
+    /// chooses again.
+    #[default]
+    Auto,
     /// The contact flags of [`StepInput::in_contact`](super::StepInput)
     /// (required at every step).
-    #[default]
     Flags,
     /// The momentum observer on the measured motor torques: contact while
     /// some joint's external torque estimate leaves its calibrated band.
@@ -25,19 +32,25 @@ impl Detection {
     /// The name the CLI and the Python bindings use.
     pub fn name(self) -> &'static str {
         match self {
+            Detection::Auto => "auto",
             Detection::Flags => "flags",
             Detection::Effort => "effort",
             Detection::Always => "always",
         }
     }
 
-    /// Parses `flags`, `effort` or `always`.
+    /// Parses `auto`, `flags`, `effort` or `always`.
     pub fn parse(s: &str) -> Result<Self> {
         match s {
+            "auto" => Ok(Detection::Auto),
             "flags" => Ok(Detection::Flags),
             "effort" => Ok(Detection::Effort),
             "always" => Ok(Detection::Always),
-            _ => Err(Error::invalid("detect", "one of flags, effort, always", s)),
+            _ => Err(Error::invalid(
+                "detect",
+                "one of auto, flags, effort, always",
+                s,
+            )),
         }
     }
 }
@@ -72,7 +85,8 @@ impl Default for Evidence {
 /// Options of a [`ContactEstimator`](super::ContactEstimator).
 #[derive(Clone, Debug, PartialEq)]
 pub struct EstimatorOptions {
-    /// How contact is detected. Default [`Detection::Flags`].
+    /// How contact is detected. Default [`Detection::Auto`]: flags when the
+    /// steps carry them, else the efforts.
     pub detect: Detection,
     /// Which evidence is used. Default: all.
     pub evidence: Evidence,
@@ -83,7 +97,9 @@ pub struct EstimatorOptions {
     /// external torque with time constant `1/K`. Default 100 (10 ms).
     pub observer_gain: f64,
     /// Length (s) of the contact-free stretch at the start of the log over
-    /// which the observer's noise is calibrated, per joint. Default 0.2.
+    /// which the observer's noise is calibrated, per joint; it starts once
+    /// the observer has settled, five time constants after the first
+    /// torque (50 ms at the default gain). Default 0.2.
     pub calibration_time: f64,
     /// Effort detection: contact when some joint's estimate leaves its
     /// calibrated mean by this many standard deviations. Default 6.
@@ -95,9 +111,29 @@ pub struct EstimatorOptions {
     /// observer that reads exact zeros (simulation) still has a band.
     /// Default 0.05.
     pub torque_floor: f64,
-    /// Hysteresis: contact ends when every joint is back within this
-    /// fraction of its threshold for [`EstimatorOptions::release_time`].
-    /// Default 0.5.
+    /// How far ahead of the joint states (s) the efforts may be sampled,
+    /// beyond the skew the detector fits (one step either way, and a
+    /// fitted delay): after a torque change the detection band widens by
+    /// the error that change makes in the observer over this time,
+    /// decaying with the observer. It covers a change the log shows as it
+    /// happens; efforts that lag the states show the motion's change
+    /// before the torque's, which no band drawn from the torque covers (the
+    /// benchmark's 3 ms delay still reads each jump of a servo's torque as
+    /// a contact of about 20 ms). Default 0.
+    pub torque_delay: f64,
+    /// How the efforts are timed against the joint states, when known:
+    /// `1` measured at their sample (a torque sensor's reading, applied
+    /// over the step before it), `-1` commanded from it (applied over the
+    /// step after, as a simulator logs), `s` beyond one a lag of `(|s| -
+    /// 1) dt / 2` more. `None` fits it in contact-free motion
+    /// ([`ContactEstimator::effort_timing`](super::ContactEstimator::effort_timing)),
+    /// which leaves the observer half a step's torque change uncertain
+    /// until the motion has shown it. Default `None`.
+    pub effort_timing: Option<f64>,
+    /// Hysteresis: contact ends when every joint's external torque (the
+    /// observer's estimate, or that estimate undone of its lag over one
+    /// time constant) is back within this fraction of its threshold for
+    /// [`EstimatorOptions::release_time`]. Default 0.5.
     pub release_fraction: f64,
     /// How long (s) the estimate must stay inside the release band before
     /// the contact ends. Default 0.02.
@@ -166,7 +202,7 @@ pub struct EstimatorOptions {
 impl Default for EstimatorOptions {
     fn default() -> Self {
         Self {
-            detect: Detection::Flags,
+            detect: Detection::Auto,
             evidence: Evidence::default(),
             friction: 0.5,
             observer_gain: 100.0,
@@ -174,6 +210,8 @@ impl Default for EstimatorOptions {
             threshold_sigma: 6.0,
             effort_thresholds: None,
             torque_floor: 0.05,
+            torque_delay: 0.0,
+            effort_timing: None,
             release_fraction: 0.5,
             release_time: 0.02,
             torque_relative: 0.05,
@@ -216,6 +254,16 @@ impl EstimatorOptions {
         nonneg("calibration_time", self.calibration_time)?;
         pos("threshold_sigma", self.threshold_sigma)?;
         pos("torque_floor", self.torque_floor)?;
+        nonneg("torque_delay", self.torque_delay)?;
+        if let Some(s) = self.effort_timing {
+            if !s.is_finite() {
+                return Err(Error::invalid(
+                    "effort_timing",
+                    "a finite share (1 measured, -1 commanded)",
+                    s,
+                ));
+            }
+        }
         nonneg("release_time", self.release_time)?;
         nonneg("torque_relative", self.torque_relative)?;
         nonneg("velocity_noise", self.velocity_noise)?;
