@@ -24,3 +24,12 @@ def example_robot_data_dir() -> Path:
 @pytest.fixture(scope="session")
 def erd() -> Path:
     return example_robot_data_dir()
+
+
+@pytest.fixture(scope="session")
+def panda(erd: Path):  # -> tuple[Path, velcontact.RobotModel]
+    """example-robot-data's Panda: its URDF and the model loaded from it."""
+    import velcontact as vc
+
+    urdf = erd / "panda_description" / "urdf" / "panda.urdf"
+    return urdf, vc.RobotModel.from_urdf(urdf)

@@ -8,8 +8,6 @@ were logged."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 import velcontact as vc
@@ -24,16 +22,10 @@ LINK = "panda_link6"
 
 
 @pytest.fixture(scope="module")
-def panda(erd: Path) -> tuple[Path, vc.RobotModel]:
-    urdf = erd / "panda_description" / "urdf" / "panda.urdf"
-    return urdf, vc.RobotModel.from_urdf(urdf)
-
-
-@pytest.fixture(scope="module")
 def made(panda, tmp_path_factory) -> dict[str, scenes.Scene]:
     urdf, _ = panda
     out = tmp_path_factory.mktemp("effort")
-    paths = scenes.generate(urdf, out, links=[LINK], kinds=["press", "free"], conditions=["exact"])
+    paths = scenes.generate(urdf, out, links=[LINK], kinds=["press", "free", "start_in_contact"], conditions=["exact"])
     assert not paths.skipped, paths.skipped
     return {s.kind: s for s in (scenes.load(p) for p in paths)}
 
@@ -100,3 +92,17 @@ def test_the_default_detection_follows_the_inputs(panda, made) -> None:
     assert e.detection == "auto"
     with pytest.raises(vc.InvalidInputError, match="always"):
         vc.ContactEstimator(model).run(sc.t, sc.q, sc.qd)
+
+
+def test_a_log_that_starts_in_contact_is_not_mirrored_at_lift_off(panda, made) -> None:
+    """The calibration takes the contact the log starts in for the model's
+    offset; at lift-off that offset goes away, and what is left is no
+    contact (it read as one on another link, sure, to the end)."""
+    _, model = panda
+    sc = made["start_in_contact"]
+    e, est = _run(model, sc)
+    assert e.started_in_contact
+    lift = sc.t[np.nonzero(sc.truth_link[:, 0] != "")[0][-1]]
+    late = np.asarray(est["t"]) > lift + 0.05
+    assert not np.any(np.asarray(est["link"])[late] != ""), "a contact after the lift-off"
+    assert score(est, sc, model=model)["sure_wrong"] == 0.0

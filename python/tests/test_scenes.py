@@ -27,12 +27,6 @@ LINK = "panda_link5"
 
 
 @pytest.fixture(scope="module")
-def panda(erd: Path) -> tuple[Path, vc.RobotModel]:
-    urdf = erd / "panda_description" / "urdf" / "panda.urdf"
-    return urdf, vc.RobotModel.from_urdf(urdf)
-
-
-@pytest.fixture(scope="module")
 def files(panda, tmp_path_factory) -> dict[str, Path]:
     """A slide (press, then slide with friction), a tap and free motion on
     the Panda, exact, with model error and on a soft obstacle: each

@@ -464,6 +464,10 @@ class ContactEstimator:
         """The detection in effect (``"auto"`` is chosen at the first step)."""
         ...
     @property
+    def started_in_contact(self) -> bool:
+        """Whether the calibrated offset was a contact the log began in, dropped at lift-off."""
+        ...
+    @property
     def effort_timing(self) -> tuple[float, float]:
         """The efforts' fitted timing ``(s, sd)``: 1 measured at the sample, -1 commanded from it."""
         ...

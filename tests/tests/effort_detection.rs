@@ -225,3 +225,28 @@ fn a_given_timing_is_used_and_not_fitted() {
         .to_string();
     assert!(err.contains("effort_timing"), "{err}");
 }
+
+/// A log that begins in contact: the calibration takes the contact's
+/// torque for the model's offset. When the link lifts off, the torque the
+/// model explains with no contact is back, and that is no contact (it read
+/// as one of the offset's opposite, sure, to the end of the log). While in
+/// contact the arm moves and the contact's torque changes with the pose:
+/// that change is detected, and released with the lift-off.
+#[test]
+fn a_contact_the_log_starts_in_is_dropped_at_lift_off_not_mirrored() {
+    let model = box_arm7();
+    let log = simulate(&model, 1500, Some(0..500));
+    let mut est = ContactEstimator::new(&model, None, effort()).unwrap();
+    let rep = reported(&mut est, &log, &log.tau);
+    // Released within 50 ms of the lift-off, the estimator's goal.
+    let after = rep[550..].iter().filter(|&&x| x).count();
+    assert_eq!(
+        after, 0,
+        "{after} steps 50 ms after the lift-off report a contact"
+    );
+    assert!(est.started_in_contact());
+    let mut free = ContactEstimator::new(&model, None, effort()).unwrap();
+    let free_log = simulate(&model, 1500, None);
+    reported(&mut free, &free_log, &free_log.tau);
+    assert!(!free.started_in_contact());
+}

@@ -281,6 +281,14 @@ impl ContactEstimator {
         state::with(py, &self.inner, |e| e.detection().name())
     }
 
+    /// Whether effort detection found its calibrated offset to be a contact
+    /// the log began in (it went away, leaving the torque the model
+    /// explains with none) and dropped it; that contact was not reported.
+    #[getter]
+    fn started_in_contact(&self, py: Python<'_>) -> bool {
+        state::with(py, &self.inner, |e| e.started_in_contact())
+    }
+
     /// The efforts' timing fitted in contact-free motion, ``(s, sd)``: the
     /// share of the observer's half-step error the residual carried (1:
     /// efforts measured at their sample, -1: commanded from it, as a

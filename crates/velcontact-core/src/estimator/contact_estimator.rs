@@ -370,6 +370,14 @@ impl ContactEstimator {
         self.detector.timing_fit()
     }
 
+    /// Whether effort detection found its calibrated offset to be a
+    /// contact the log began in (the offset went away, leaving the torque
+    /// the model explains with no contact) and dropped it. That contact,
+    /// absorbed by the calibration, was not reported.
+    pub fn started_in_contact(&self) -> bool {
+        self.detector.rebased()
+    }
+
     /// Forgets every contact, the observer and the calibration.
     pub fn reset(&mut self) {
         if let Some(o) = &mut self.observer {

@@ -56,6 +56,10 @@ const MAX_SKEW: f64 = 0.02;
 /// with the servo's answer to it, read as a 20 ms skew.
 const FIT_HORIZON: f64 = 0.1;
 
+/// How fast (s) a lift-off unloads a contact the log began in: its torque
+/// falls from the calibrated offset to the model's within this time.
+const LIFT_TIME: f64 = 0.05;
+
 /// The timing fit before any data: the given timing, exact, or none.
 fn given_timing(opts: &EstimatorOptions) -> (f64, f64) {
     opts.effort_timing
@@ -94,6 +98,10 @@ pub(super) struct Detector {
     /// deconvolution.
     hist_t: VecDeque<f64>,
     hist_r: VecDeque<f64>,
+    /// The deconvolved torque over the last LIFT_TIME (oldest first, `nv`
+    /// values per entry) and its times.
+    hist_ct: VecDeque<f64>,
+    hist_c: VecDeque<f64>,
     /// The deconvolved external torque (N m, raw, per joint).
     deconv: Vec<f64>,
     /// Calibrated (or given) thresholds, N m.
@@ -104,6 +112,8 @@ pub(super) struct Detector {
     /// Since when the deconvolved torque has been above the detection
     /// band: the contact's estimated onset once it is detected.
     rise_since: Option<f64>,
+    /// The offset was dropped as a contact the log began in.
+    rebased: bool,
     on: bool,
     below_since: Option<f64>,
 }
@@ -138,11 +148,14 @@ impl Detector {
             t_prev: None,
             hist_t: VecDeque::new(),
             hist_r: VecDeque::new(),
+            hist_ct: VecDeque::new(),
+            hist_c: VecDeque::new(),
             deconv: vec![0.0; nv],
             thresholds,
             sigma: vec![opts.torque_floor; nv],
             calibrated: false,
             rise_since: None,
+            rebased: false,
             on: false,
             below_since: None,
         })
@@ -167,8 +180,11 @@ impl Detector {
         self.t_prev = None;
         self.hist_t.clear();
         self.hist_r.clear();
+        self.hist_ct.clear();
+        self.hist_c.clear();
         self.calibrated = false;
         self.rise_since = None;
+        self.rebased = false;
         self.on = false;
         self.below_since = None;
     }
@@ -294,14 +310,28 @@ impl Detector {
                 } else {
                     self.rise_since = None;
                 }
+                // The calibration's offset may be a contact the log began
+                // in: once it has left, the model explains the torque with
+                // none. Without this the lift-off read as a contact of the
+                // offset's opposite, sure, to the end.
+                let gone = self.started_in_contact(opts, r);
+                if !self.on && above && gone {
+                    self.mean.fill(0.0);
+                    self.rebased = true;
+                    return Ok(false);
+                }
                 if !self.on {
                     self.on = above;
                     self.below_since = None;
-                } else if inside {
+                } else if inside || gone {
                     let since = *self.below_since.get_or_insert(t);
                     if t - since + TIME_SLACK >= opts.release_time {
                         self.on = false;
                         self.below_since = None;
+                        if gone && !inside {
+                            self.mean.fill(0.0);
+                            self.rebased = true;
+                        }
                     }
                 } else {
                     self.below_since = None;
@@ -309,6 +339,34 @@ impl Detector {
                 Ok(self.on)
             }
         }
+    }
+
+    /// Whether a departure from the calibrated offset is that offset
+    /// going away: some joint's offset is beyond its threshold and every
+    /// joint's torque (deconvolved, without the offset) is back within
+    /// its band of zero.
+    /// A lift-off unloads within LIFT_TIME: the torque fell there by half
+    /// the offset or more on a joint whose offset is beyond its threshold,
+    /// where a model's error drifts with the pose (on the Panda with the
+    /// benchmark's model error, a slow drift through zero read as a
+    /// lift-off and dropped the model's offset).
+    fn started_in_contact(&self, opts: &EstimatorOptions, r: &[f64]) -> bool {
+        let n = r.len();
+        if self.hist_c.len() < n {
+            return false;
+        }
+        let fell = (0..n).any(|j| {
+            let m = self.mean[j];
+            m.abs() > self.thresholds[j] + self.band(j, opts)
+                && (self.hist_c[j] - self.deconv[j]) * m.signum() > 0.5 * m.abs()
+        });
+        fell && (0..n).all(|j| self.deconv[j].abs() < self.thresholds[j] + self.band(j, opts))
+    }
+
+    /// Whether the calibrated offset was found to be a contact that left
+    /// (and was dropped).
+    pub(super) fn rebased(&self) -> bool {
+        self.rebased
     }
 
     /// Joint `j`'s timing band (N m): the trapezoid's error the fit
@@ -415,6 +473,14 @@ impl Detector {
         let a = (-k * span).exp();
         for j in 0..n {
             self.deconv[j] = (r[j] - a * self.hist_r[j]) / (1.0 - a);
+        }
+        // The deconvolved torque over the last LIFT_TIME: how fast it came
+        // to where it is.
+        self.hist_ct.push_back(t);
+        self.hist_c.extend(self.deconv.iter().copied());
+        while self.hist_ct.len() >= 2 && self.hist_ct[1] <= t - LIFT_TIME + TIME_SLACK {
+            self.hist_ct.pop_front();
+            self.hist_c.drain(..n);
         }
     }
 
