@@ -113,7 +113,8 @@ pub fn choose_detection(s: &Settings, log: &LogInfo, model: &Model) -> Result<(D
             }
         ),
         Detection::Always => "every step".to_string(),
-        Detection::Auto => unreachable!("auto is resolved above"),
+        // `auto` is resolved above; never a panic if that changes.
+        Detection::Auto => bail!("--detect auto: no detection was chosen"),
     };
     Ok((detect, format!("detection: {} ({why})", detect.name())))
 }

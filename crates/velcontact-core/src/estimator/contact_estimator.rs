@@ -6,6 +6,7 @@ use super::TIME_SLACK;
 use super::belief::Belief;
 use super::detect::Detector;
 use super::evidence::{LinkEvidence, MAX_JOINT, Mixture, Mixtures, TorqueFit, fit_jointly};
+use super::history::History;
 use super::options::{Detection, EstimatorOptions};
 use super::types::{
     ContactEstimate, EstimateAlternative, EstimateFlag, MAX_ESTIMATE_ALTERNATIVES, StepInput,
@@ -131,8 +132,7 @@ struct Workspace {
     /// link's index in the slot).
     evidence: Vec<LinkEvidence>,
     /// Twist history for eq. 9: times, and `links` twists per time.
-    hist_t: std::collections::VecDeque<f64>,
-    hist_v: std::collections::VecDeque<Twist>,
+    history: History<Twist>,
     flags: Vec<bool>,
 }
 
@@ -283,8 +283,7 @@ impl ContactEstimator {
             beyond: vec![0.0; nl],
             wrench_floor: vec![0.0; nl],
             evidence: vec![LinkEvidence::default(); nl],
-            hist_t: Default::default(),
-            hist_v: Default::default(),
+            history: History::default(),
             flags: vec![false; nl + pool],
         };
         Ok(Self {
@@ -397,8 +396,7 @@ impl ContactEstimator {
         self.misfit_fast = 0.0;
         self.last_open = f64::NEG_INFINITY;
         self.ws.left.fill(0.0);
-        self.ws.hist_t.clear();
-        self.ws.hist_v.clear();
+        self.ws.history.clear();
         self.out.clear();
         self.last_t = None;
     }
@@ -597,18 +595,12 @@ impl ContactEstimator {
 
     fn remember(&mut self, t: f64) {
         let ws = &mut self.ws;
-        ws.hist_t.push_back(t);
-        ws.hist_v.extend(ws.twists.iter().copied());
+        ws.history.push(t, &ws.twists);
         // Keep the newest entry at or before t - lookback - ONSET_LEAD,
         // and all after: the approach is looked up from the estimated
         // onset, up to ONSET_LEAD before the detection.
         let keep = self.opts.lookback + ONSET_LEAD / self.opts.observer_gain;
-        while ws.hist_t.len() >= 2 && ws.hist_t[1] <= t - keep + TIME_SLACK {
-            ws.hist_t.pop_front();
-            for _ in 0..ws.twists.len() {
-                ws.hist_v.pop_front();
-            }
-        }
+        ws.history.keep_from(t - keep, ws.twists.len());
     }
 
     fn start(&mut self, s: usize, t: f64) {
@@ -632,7 +624,7 @@ impl ContactEstimator {
         slot.top = 0.0;
         slot.cursor = 0;
         slot.reach.fill(0.0);
-        slot.approach_pending = alone && self.opts.evidence.velocity && !self.ws.hist_t.is_empty();
+        slot.approach_pending = alone && self.opts.evidence.velocity && !self.ws.history.is_empty();
         // The approach is the twist `lookback` before the onset: the
         // detection's, or with effort detection the torque's, which leads
         // the detection by up to ONSET_LEAD observer time constants (9 ms
@@ -645,20 +637,10 @@ impl ContactEstimator {
         };
         let target = onset - self.opts.lookback;
         let nl = self.ws.twists.len();
-        let at = self
-            .ws
-            .hist_t
-            .iter()
-            .rposition(|&h| h <= target + TIME_SLACK)
-            .unwrap_or(0);
+        let at = self.ws.history.index_at(target);
         for (i, k) in slot.links.clone().enumerate() {
             // Link k's twist is the k-th of each entry.
-            slot.before[i] = self
-                .ws
-                .hist_v
-                .get(at * nl + k)
-                .copied()
-                .unwrap_or_else(Twist::zero);
+            slot.before[i] = self.ws.history.get(at, k, nl).unwrap_or_else(Twist::zero);
         }
     }
 

@@ -43,6 +43,7 @@
 use std::collections::VecDeque;
 
 use super::TIME_SLACK;
+use super::history::History;
 use super::options::{Detection, EstimatorOptions};
 use crate::{Error, Result};
 
@@ -93,17 +94,15 @@ pub(super) struct Detector {
     dt: f64,
     tau_prev: Vec<f64>,
     t_prev: Option<f64>,
-    /// The raw residual over the last observer time constant (oldest
-    /// first, `nv` values per entry) and its times: the release's
+    /// The residual over the last observer time constant: the release's
     /// deconvolution.
-    hist_t: VecDeque<f64>,
-    hist_r: VecDeque<f64>,
-    /// The deconvolved torque over the last LIFT_TIME (oldest first, `nv`
-    /// values per entry) and its times.
-    hist_ct: VecDeque<f64>,
-    hist_c: VecDeque<f64>,
+    hist_r: History<f64>,
+    /// The deconvolved torque over the last LIFT_TIME.
+    hist_c: History<f64>,
     /// The deconvolved external torque (N m, raw, per joint).
     deconv: Vec<f64>,
+    /// Each joint's timing band this step (N m), scratch.
+    bands: Vec<f64>,
     /// Calibrated (or given) thresholds, N m.
     thresholds: Vec<f64>,
     /// Standard deviation of each joint's residual (N m), floored.
@@ -146,11 +145,10 @@ impl Detector {
             dt: 0.0,
             tau_prev: vec![0.0; nv],
             t_prev: None,
-            hist_t: VecDeque::new(),
-            hist_r: VecDeque::new(),
-            hist_ct: VecDeque::new(),
-            hist_c: VecDeque::new(),
+            hist_r: History::default(),
+            hist_c: History::default(),
             deconv: vec![0.0; nv],
+            bands: vec![0.0; nv],
             thresholds,
             sigma: vec![opts.torque_floor; nv],
             calibrated: false,
@@ -178,9 +176,7 @@ impl Detector {
         self.pending.clear();
         self.timing_fit = given_timing(opts);
         self.t_prev = None;
-        self.hist_t.clear();
         self.hist_r.clear();
-        self.hist_ct.clear();
         self.hist_c.clear();
         self.calibrated = false;
         self.rise_since = None;
@@ -291,13 +287,16 @@ impl Detector {
                 if !self.calibrated {
                     return Ok(false);
                 }
+                for j in 0..r.len() {
+                    self.bands[j] = self.band(j, opts);
+                }
                 let mut above = false;
                 let mut rising = false;
                 let mut inside = true;
                 for (j, &x) in r.iter().enumerate() {
                     let d = (x - self.mean[j]).abs();
                     let c = (self.deconv[j] - self.mean[j]).abs();
-                    let u = self.band(j, opts);
+                    let u = self.bands[j];
                     let band = opts.release_fraction * self.thresholds[j] + u;
                     // Both the estimate and the torque undone of its lag:
                     // after a release the estimate's decay is no contact.
@@ -314,7 +313,7 @@ impl Detector {
                 // in: once it has left, the model explains the torque with
                 // none. Without this the lift-off read as a contact of the
                 // offset's opposite, sure, to the end.
-                let gone = self.started_in_contact(opts, r);
+                let gone = self.started_in_contact();
                 if !self.on && above && gone {
                     self.mean.fill(0.0);
                     self.rebased = true;
@@ -342,25 +341,25 @@ impl Detector {
     }
 
     /// Whether a departure from the calibrated offset is that offset
-    /// going away: some joint's offset is beyond its threshold and every
-    /// joint's torque (deconvolved, without the offset) is back within
-    /// its band of zero.
-    /// A lift-off unloads within LIFT_TIME: the torque fell there by half
-    /// the offset or more on a joint whose offset is beyond its threshold,
-    /// where a model's error drifts with the pose (on the Panda with the
-    /// benchmark's model error, a slow drift through zero read as a
-    /// lift-off and dropped the model's offset).
-    fn started_in_contact(&self, opts: &EstimatorOptions, r: &[f64]) -> bool {
-        let n = r.len();
-        if self.hist_c.len() < n {
+    /// going away, as a lift-off unloads: within LIFT_TIME the torque fell
+    /// by half the offset or more on a joint whose offset is beyond its
+    /// band, and every joint's torque (deconvolved, without the offset) is
+    /// back within its band of zero. A model's error drifts with the pose
+    /// instead (on the Panda with the benchmark's model error, a slow
+    /// drift through zero read as a lift-off and dropped the model's
+    /// offset). Uses this step's bands.
+    fn started_in_contact(&self) -> bool {
+        let n = self.deconv.len();
+        let band = |j: usize| self.thresholds[j] + self.bands[j];
+        if self.hist_c.is_empty() {
             return false;
         }
         let fell = (0..n).any(|j| {
             let m = self.mean[j];
-            m.abs() > self.thresholds[j] + self.band(j, opts)
-                && (self.hist_c[j] - self.deconv[j]) * m.signum() > 0.5 * m.abs()
+            let was = self.hist_c.get(0, j, n).unwrap_or(self.deconv[j]);
+            m.abs() > band(j) && (was - self.deconv[j]) * m.signum() > 0.5 * m.abs()
         });
-        fell && (0..n).all(|j| self.deconv[j].abs() < self.thresholds[j] + self.band(j, opts))
+        fell && (0..n).all(|j| self.deconv[j].abs() < band(j))
     }
 
     /// Whether the calibrated offset was found to be a contact that left
@@ -458,30 +457,23 @@ impl Detector {
             }
         }
         // Keep the newest entry at or before t - 1/K, and all after.
-        self.hist_t.push_back(t);
-        self.hist_r.extend(r.iter().copied());
-        let w = 1.0 / k;
-        while self.hist_t.len() >= 2 && self.hist_t[1] <= t - w + TIME_SLACK {
-            self.hist_t.pop_front();
-            self.hist_r.drain(..n);
-        }
-        let span = t - self.hist_t[0];
+        self.hist_r.push(t, r);
+        self.hist_r.keep_from(t - 1.0 / k, n);
+        let start = self.hist_r.oldest_time().unwrap_or(t);
+        let span = t - start;
         if span <= 0.0 {
             self.deconv.copy_from_slice(r);
             return;
         }
         let a = (-k * span).exp();
         for j in 0..n {
-            self.deconv[j] = (r[j] - a * self.hist_r[j]) / (1.0 - a);
+            let old = self.hist_r.get(0, j, n).unwrap_or(r[j]);
+            self.deconv[j] = (r[j] - a * old) / (1.0 - a);
         }
         // The deconvolved torque over the last LIFT_TIME: how fast it came
         // to where it is.
-        self.hist_ct.push_back(t);
-        self.hist_c.extend(self.deconv.iter().copied());
-        while self.hist_ct.len() >= 2 && self.hist_ct[1] <= t - LIFT_TIME + TIME_SLACK {
-            self.hist_ct.pop_front();
-            self.hist_c.drain(..n);
-        }
+        self.hist_c.push(t, &self.deconv);
+        self.hist_c.keep_from(t - LIFT_TIME, n);
     }
 
     fn finish_calibration(&mut self, opts: &EstimatorOptions) {

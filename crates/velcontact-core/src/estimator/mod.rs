@@ -61,6 +61,7 @@ mod belief;
 mod contact_estimator;
 mod detect;
 mod evidence;
+mod history;
 mod options;
 mod types;
 
