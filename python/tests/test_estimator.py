@@ -260,6 +260,7 @@ def test_command_isolates_the_link_from_efforts(scene, binary: Path, tmp_path: P
     )
     assert r.returncode == 0, r.stderr
     assert "detection: effort" in r.stderr and "panda_link6" in r.stderr, r.stderr
+    assert "no --contact-topic given; the log has efforts and no std_msgs/msg/Bool topic" in r.stderr, r.stderr
     with open(out_csv) as f:
         rows = list(csv.DictReader(f))
     # The command counts time from the log's first message, in whole ns.

@@ -41,9 +41,10 @@ enum Command {
     Localize(Box<commands::localize::Args>),
     /// Topics, types, counts, time range and joint names of a log.
     Info(commands::info::Args),
-    /// Many logs on a Ray cluster: run by the Python package (`pip install
-    /// 'velcontact[ray]'`, then its `velcontact fleet` or `python -m
-    /// velcontact.fleet`), since Ray runs in Python.
+    /// Many logs on a Ray cluster: run by the Python package, since Ray
+    /// runs in Python (install it from the checkout with `pip install
+    /// '.[ray]'`, then its `velcontact fleet` or `python -m
+    /// velcontact.fleet`); this binary prints how and exits 2.
     #[command(disable_help_flag = true)]
     Fleet {
         /// The fleet runner's arguments.
@@ -51,6 +52,13 @@ enum Command {
         args: Vec<String>,
     },
 }
+
+/// What the native binary says of `fleet`: Ray runs in Python, so the
+/// Python package's console script runs it. The package is not on the
+/// package index: it installs from the checkout.
+const FLEET_HELP: &str = "runs many logs on a Ray cluster, in Python: from the velcontact \
+checkout, `pip install '.[ray]'` (or `./scripts/setup.sh`, which installs it into .venv), \
+then `velcontact fleet --help` from that environment, or `python -m velcontact.fleet --help`";
 
 /// Parses `args` (the program's name first, as `std::env::args_os` gives
 /// them) and runs the subcommand; returns the exit code. Help, the version
@@ -71,15 +79,14 @@ where
     };
     let result = match cli.command {
         Command::Demo(a) => commands::demo::run(&a).map(|()| false),
-        Command::Inspect(a) => commands::inspect::run(&a).map(|()| false),
+        Command::Inspect(a) => commands::inspect::run(&a),
         Command::Localize(a) => commands::localize::run(&a),
         Command::Info(a) => commands::info::run(&a),
-        Command::Fleet { .. } => Err(commands::UsageError(
-            "fleet: runs on Ray, in Python: `pip install 'velcontact[ray]'`, then `velcontact \
-             fleet ...` from that install or `python -m velcontact.fleet ...`"
-                .into(),
-        )
-        .into()),
+        Command::Fleet { args } if args.iter().any(|a| a == "--help" || a == "-h") => {
+            println!("{FLEET_HELP}");
+            Ok(false)
+        }
+        Command::Fleet { .. } => Err(commands::UsageError(format!("fleet: {FLEET_HELP}")).into()),
     };
     match result {
         Ok(false) => 0,

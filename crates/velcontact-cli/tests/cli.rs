@@ -33,8 +33,13 @@ fn demo_runs_and_agrees_with_the_closed_form() {
         "{stdout}"
     );
     assert!(
-        stdout.contains("example log the bundled examples/arm/arm.mcap")
+        stdout.contains("the bundled example log examples/arm/arm.mcap")
             && stdout.contains("ok: the contacts in the example log agree with MuJoCo's"),
+        "{stdout}"
+    );
+    // The errors the table shows are explained: the impacts, marked.
+    assert!(
+        stdout.contains("(impact)") && stdout.contains("ms of one of the 3 impacts"),
         "{stdout}"
     );
 }
@@ -55,7 +60,15 @@ fn inspect_prints_joints_and_a_link_state() {
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "{stdout}");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    // The fixture's meshes are not shipped: the summary is printed, the
+    // meshes are listed as unusable, and the exit code says so.
+    assert_eq!(out.status.code(), Some(3), "{stdout}{stderr}");
+    assert!(
+        stderr.contains("17 of 17 collision meshes cannot be loaded")
+            && stderr.contains("solo_foot.stl"),
+        "{stderr}"
+    );
     assert!(
         stdout.contains("nq = 12")
             && stdout.contains("FL_HAA")
@@ -223,6 +236,32 @@ fn info_lists_topics_and_joints() {
         s.contains("sensor_msgs/msg/JointState") && s.contains("shoulder, elbow, gripper"),
         "{s}"
     );
+    // What detection the log allows: its efforts (none here) and its
+    // Bool topics, with the flag that uses them.
+    assert!(s.contains("efforts: none"), "{s}");
+    assert!(
+        s.contains(
+            "contact flags: /contact (std_msgs/msg/Bool; use with --contact-topic /contact)"
+        ),
+        "{s}"
+    );
+}
+
+/// The native binary cannot run the fleet (Ray is Python): its help says
+/// how to install and run it, and exits 0; a run exits 2 saying the same.
+#[test]
+fn the_native_fleet_explains_where_it_runs() {
+    let out = bin().args(["fleet", "--help"]).output().unwrap();
+    let s = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{s}");
+    assert!(
+        s.contains("pip install '.[ray]'") && s.contains("python -m velcontact.fleet"),
+        "{s}"
+    );
+    let out = bin().args(["fleet", "logs/*.mcap"]).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("pip install '.[ray]'"), "{err}");
 }
 
 #[test]
@@ -322,6 +361,21 @@ fn a_urdf_whose_collision_mesh_is_missing_is_a_clear_error() {
         "{err}"
     );
     assert!(out.stdout.is_empty(), "no half output on standard output");
+    // `inspect` loads every mesh too: a URDF it passes gives every link a
+    // surface.
+    let out = bin()
+        .arg("inspect")
+        .arg(dir.join("arm.urdf"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{err}");
+    assert!(
+        err.contains("1 of 1 collision meshes")
+            && err.contains("link 'fore'")
+            && err.contains("fore_link.stl"),
+        "{err}"
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -58,6 +58,25 @@ pub fn run(args: &Args) -> Result<bool> {
                 "present"
             }
         );
+        let finite = !js.effort.is_empty() && js.effort.iter().all(|e| e.is_finite());
+        println!(
+            "efforts: {}",
+            if finite {
+                "present (`localize --link auto` can detect contacts by them)"
+            } else if js.effort.is_empty() {
+                "none (detect by contact flags: --contact-topic or --window)"
+            } else {
+                "not finite for every joint (detect by contact flags: --contact-topic or --window)"
+            }
+        );
+    }
+    let flags = crate::pipeline::steps::flag_topics(&log);
+    if flags.is_empty() {
+        println!("contact flags: no std_msgs/msg/Bool topic");
+    } else {
+        for t in flags {
+            println!("contact flags: {t} (std_msgs/msg/Bool; use with --contact-topic {t})");
+        }
     }
     for s in &log.skipped {
         println!("skipped: {s}");

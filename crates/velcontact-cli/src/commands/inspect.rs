@@ -44,8 +44,44 @@ fn shape(s: &CollisionShape) -> String {
     }
 }
 
-/// Prints the summary.
-pub fn run(args: &Args) -> Result<()> {
+/// Resolves and loads every collision mesh, so that a URDF that
+/// `inspect` passes also gives every link a surface in `localize`: each
+/// mesh that fails is listed on standard error with its link and why, and
+/// the command exits 3 (done, some input unusable), after the summary,
+/// which needs no mesh. Returns whether one failed.
+fn check_meshes(model: &Model) -> bool {
+    let mut count = 0;
+    let mut failed = Vec::new();
+    for l in model.links() {
+        for c in &l.collisions {
+            if let CollisionShape::Mesh { filename, scale } = &c.shape {
+                count += 1;
+                let loaded = model
+                    .resolve_mesh(&l.name, filename)
+                    .and_then(|path| velcontact_core::geometry::load_mesh(&path, scale));
+                if let Err(e) = loaded {
+                    failed.push(format!("  {e}"));
+                }
+            }
+        }
+    }
+    if !failed.is_empty() {
+        eprintln!(
+            "velcontact: {} of {count} collision meshes cannot be loaded, so those links have no surface to localize on (pass --package-dir for `package://` paths):\n{}",
+            failed.len(),
+            failed.join("\n")
+        );
+        return true;
+    }
+    if count > 0 {
+        println!("meshes: all {count} collision meshes found and loaded");
+    }
+    false
+}
+
+/// Prints the summary; returns whether a collision mesh could not be
+/// loaded (exit code 3).
+pub fn run(args: &Args) -> Result<bool> {
     let opts = LoadOptions {
         floating_base: args.floating_base,
         package_dirs: args.package_dirs.clone(),
@@ -111,5 +147,5 @@ pub fn run(args: &Args) -> Result<()> {
             v[0], v[1], v[2], v[3], v[4], v[5]
         );
     }
-    Ok(())
+    Ok(check_meshes(&model))
 }

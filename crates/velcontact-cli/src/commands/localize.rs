@@ -38,8 +38,9 @@ pub use crate::pipeline::{
 /// `--config` file, then to the defaults shown.
 #[derive(clap::Args, Clone, Debug, Default)]
 pub struct Args {
-    /// MCAP files recorded by ROS 2; each gets its own outputs, and several
-    /// run in parallel.
+    /// ROS 2 logs: MCAP files, rosbag2 folders (with their
+    /// `metadata.yaml`) or rosbag2 `.db3` files; each gets its own outputs,
+    /// and several run in parallel.
     #[arg(required = true)]
     pub inputs: Vec<PathBuf>,
     /// The robot's URDF.

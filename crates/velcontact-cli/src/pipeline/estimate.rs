@@ -64,6 +64,24 @@ pub fn prepare_estimator(s: &Settings, model: &Model) -> Result<ContactEstimator
     Ok(ContactEstimator::with_surfaces(model, pairs, opts)?)
 }
 
+/// Why `auto` chose the efforts: no contact topic was given; the log's
+/// Bool topics, if any, are named so a user whose log has its flags sees
+/// how to use them.
+fn auto_effort_why(flag_topics: &[String]) -> String {
+    match flag_topics {
+        [] => {
+            " (no --contact-topic given; the log has efforts and no std_msgs/msg/Bool topic)".into()
+        }
+        [t] => format!(
+            " (no --contact-topic given; the log's Bool topic {t} is used with --contact-topic {t})"
+        ),
+        ts => format!(
+            " (no --contact-topic given; the log's Bool topics {} are used with --contact-topic NAME)",
+            ts.join(", ")
+        ),
+    }
+}
+
 /// Which detection runs on this series, and why (for the summary).
 pub fn choose_detection(s: &Settings, log: &LogInfo, model: &Model) -> Result<(Detection, String)> {
     let flags = s.contact_topic.is_some() || !s.windows.is_empty();
@@ -107,9 +125,9 @@ pub fn choose_detection(s: &Settings, log: &LogInfo, model: &Model) -> Result<(D
             "the momentum observer on {} efforts{}",
             s.joint_topic,
             if s.detect.as_deref().is_none_or(|d| d == "auto") {
-                " (the log has efforts and no contact topic)"
+                auto_effort_why(&log.flag_topics)
             } else {
-                ""
+                String::new()
             }
         ),
         Detection::Always => "every step".to_string(),

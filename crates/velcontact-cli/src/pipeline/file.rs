@@ -109,7 +109,7 @@ fn process_steps(
     if let Some(pb) = progress {
         pb.set_style(
             indicatif::ProgressStyle::with_template(
-                "{prefix:>20} [{bar:30}] {pos}/{len} steps ({eta})",
+                "{prefix:>20} [{bar:30}] {pos}/{len} steps, {eta} left",
             )
             .expect("template")
             .progress_chars("=> "),

@@ -2,7 +2,7 @@
 //! skipped: one rule for the in-memory decoding, the streaming survey and
 //! the streaming pass, so that they keep and skip the same messages.
 
-use anyhow::{Result, bail};
+use anyhow::Result;
 use velcontact_core::model::{JointCoordinate, Model};
 
 use crate::io::mcap_scan::JointState;
@@ -109,8 +109,8 @@ impl<'a> JointRows<'a> {
     /// Appends message `index`'s positions, velocities (NaN where it has
     /// none) and efforts (NaN unless finite for every column) to `q`, `qd`
     /// and `tau`, or says why it is skipped (arrays that do not match its
-    /// names, non-finite positions or velocities). A message that lacks a
-    /// column's joint is an error: the log does not fit the columns. For
+    /// names, non-finite positions or velocities, a column's joint missing
+    /// from its names). For
     /// [`Columns::Model`], a mimic follower's effort is added to its
     /// leader's, times the multiplier ([`ModelJoints`]).
     pub(crate) fn push(
@@ -142,12 +142,16 @@ impl<'a> JointRows<'a> {
                     Columns::Given(_) => "joints asked for",
                     Columns::First => "first message's joints",
                 };
-                bail!(
+                // Skipped, not fatal: one message with another name set
+                // (a corrupted byte, another publisher on the topic) is
+                // that message's fault, not the log's; a log whose every
+                // message lacks them fails as having no usable joint
+                // states, with this reason.
+                self.idx.clear();
+                return Ok(Kept::Skipped(format!(
                     "{}: topic {}, message {index}: the joint states lack the {whose} {missing:?} (they have {:?})",
-                    self.file,
-                    self.topic,
-                    js.name
-                );
+                    self.file, self.topic, js.name
+                )));
             }
             self.fidx.clear();
             if let Columns::Model(m) = self.columns {

@@ -39,6 +39,18 @@ pub struct LogInfo {
     pub have_effort: bool,
     /// Names in the messages that the model does not have.
     pub extra_names: Vec<String>,
+    /// The log's `std_msgs/msg/Bool` topics: contact flags that
+    /// `--contact-topic` could name, for the summary's hint.
+    pub flag_topics: Vec<String>,
+}
+
+/// The topics of `scan` that carry `std_msgs/msg/Bool`.
+pub fn flag_topics(scan: &crate::io::mcap_scan::Scan) -> Vec<String> {
+    scan.topics
+        .iter()
+        .filter(|(_, s)| s.schema == "std_msgs/msg/Bool")
+        .map(|(t, _)| t.clone())
+        .collect()
 }
 
 /// A log's steps, handed over one at a time.
@@ -69,6 +81,7 @@ impl<'a> SeriesSteps<'a> {
                 steps: series.stamps.len(),
                 have_effort: series.have_effort,
                 extra_names: series.extra_names.clone(),
+                flag_topics: flag_topics(&series.scan),
             },
             series,
             floating_base,

@@ -136,12 +136,13 @@ pub fn survey(path: &Path, name: &str, s: &Settings, joints: &ModelJoints) -> Re
         return Err(anyhow!("no base poses on the base topics")).context(name.to_string());
     }
     Ok(Survey {
-        scan,
         info: LogInfo {
             steps: kept,
             have_effort,
             extra_names: rows.extra_names,
+            flag_topics: super::steps::flag_topics(&scan),
         },
+        scan,
         have_velocity,
         poses,
         twists,
