@@ -192,3 +192,24 @@ def test_frames_by_name(solo: vc.RobotModel) -> None:
     np.testing.assert_allclose(local, jl[:3] - hat @ jl[3:], atol=1e-12)
     with pytest.raises(vc.InvalidInputError, match="frame"):
         solo.point_jacobian("FL_FOOT", c, q, frame="body")  # type: ignore[arg-type]
+
+
+def test_alternatives_are_objects_with_the_old_keys(panda) -> None:
+    # At rest with a contact at every step, no evidence singles a link
+    # out: the contact comes with alternatives.
+    _, model = panda
+    e = vc.ContactEstimator(model, detect="always")
+    contacts = e.step(np.zeros(model.nq), np.zeros(model.nv), t=0.0)
+    alts = [a for c in contacts for a in c.alternatives]
+    assert alts, contacts
+    a = alts[0]
+    assert isinstance(a, vc.Alternative)
+    assert a.link in model.link_names and a.point.shape == (3,) and a.point_world.shape == (3,)
+    assert 0.0 <= a.probability <= 1.0
+    assert repr(a).startswith(f'Alternative(link="{a.link}"')
+    with pytest.warns(DeprecationWarning, match=r"use \.link"):
+        assert a["link"] == a.link
+    with pytest.warns(DeprecationWarning):
+        np.testing.assert_array_equal(a["point_world"], a.point_world)
+    with pytest.warns(DeprecationWarning), pytest.raises(KeyError, match="nope"):
+        a["nope"]

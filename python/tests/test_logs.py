@@ -224,3 +224,58 @@ def test_options_are_checked_and_skips_reported() -> None:
     flags = t.column("in_contact").to_numpy()
     secs = t.column("t").to_numpy() - t.column("t").to_numpy()[0]
     assert flags.any() and not flags[(secs < 0.19) | (secs > 0.41)].any()
+
+
+def test_read_joint_states_in_the_models_order() -> None:
+    # The log holds shoulder, elbow and a gripper the URDF lacks; with the
+    # model, the columns are its q: ready for the estimator.
+    model = vc.RobotModel.from_urdf(URDF)
+    t, names, q, qd, tau = vc.read_joint_states(LOG, model=model)
+    assert names == model.joint_names and q.shape == (len(t), model.nq)
+    _, logged, q_all, qd_all, _ = vc.read_joint_states(LOG)
+    cols = [logged.index(n) for n in names]
+    np.testing.assert_array_equal(q, q_all[:, cols])
+    np.testing.assert_array_equal(qd, qd_all[:, cols])
+    est = vc.ContactEstimator(model, detect="always").run(t, q, qd)
+    assert len(est["step"]) >= len(t)
+    with pytest.raises(vc.InvalidInputError, match="joint_names or model"):
+        vc.read_joint_states(LOG, joint_names=["elbow"], model=model)
+
+
+def test_a_message_with_another_name_set_is_skipped_not_fatal(binary: Path, tmp_path: Path) -> None:
+    # One corrupted name byte in one message (the 101st: messages count
+    # from 1): that message is skipped and
+    # reported; the log's other steps are kept (the command exits 3).
+    sys.path.insert(0, str(ARM))
+    import make_log
+    from mcap_ros2.writer import Writer
+
+    msgs = list(read_ros2_messages(LOG, topics=["/joint_states"]))
+    bad = tmp_path / "one_bad_name.mcap"
+    with bad.open("wb") as f:
+        w = Writer(f)
+        js = w.register_msgdef("sensor_msgs/msg/JointState", make_log.JOINT_STATE)
+        for k, m in enumerate(msgs):
+            r = m.ros_msg
+            names = list(r.name)
+            if k == 100:
+                names[1] = "elbo\ufffd"
+            msg = {
+                "header": {"stamp": {"sec": r.header.stamp.sec, "nanosec": r.header.stamp.nanosec}, "frame_id": ""},
+                "name": names,
+                "position": list(r.position),
+                "velocity": list(r.velocity),
+                "effort": list(r.effort),
+            }
+            w.write_message("/joint_states", js, msg, log_time=m.log_time_ns, sequence=k)
+        w.finish()
+    with pytest.warns(vc.SkippedInputWarning, match=r'message 101: the joint states lack the joints asked for \["elbow"\]'):
+        t, names, q, _, _ = vc.read_joint_states(bad, joint_names=["shoulder", "elbow"])
+    assert len(t) == len(msgs) - 1
+    r = subprocess.run(
+        [binary, "localize", bad, "--urdf", URDF, "--link", "auto", "--detect", "always", "--csv", tmp_path / "out.csv"],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 3, r.stderr
+    assert "message 101" in r.stderr and "elbow" in r.stderr, r.stderr

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from . import errors, logs, signal, types
 from ._velcontact import (
+    Alternative,
     Candidates,
     Cluster,
     Contact,
@@ -51,6 +52,7 @@ __all__ = [
     "Candidates",
     "Cluster",
     "Contact",
+    "Alternative",
     "ContactEstimator",
     "MomentumObserver",
     "TorqueLocalizer",

@@ -422,9 +422,26 @@ class Contact:
     @property
     def probability(self) -> float: ...
     @property
-    def alternatives(self) -> list[dict[str, Any]]:
-        """Other hypotheses: dicts with ``link``, ``point``, ``point_world``
-        and ``probability``, most probable first."""
+    def alternatives(self) -> list[Alternative]:
+        """Other hypotheses, most probable first."""
+
+@final
+class Alternative:
+    """Another hypothesis of a ``Contact``: where else it may be."""
+
+    @property
+    def link(self) -> str: ...
+    @property
+    def point(self) -> _F64:
+        """``(3,)`` point, link frame (m)."""
+    @property
+    def point_world(self) -> _F64:
+        """``(3,)`` point, world (m)."""
+    @property
+    def probability(self) -> float: ...
+    def __getitem__(self, key: Literal["link", "point", "point_world", "probability"]) -> Any:
+        """Deprecated (one release): the dict keys alternatives had; use the
+        attributes."""
 
 @final
 class ContactEstimator:
@@ -594,7 +611,10 @@ def run_cli(args: list[str]) -> int:
     ...
 
 def read_joint_states(
-    path: str | PathLike[str], topic: str = "/joint_states", joint_names: Sequence[str] | None = None
+    path: str | PathLike[str],
+    topic: str = "/joint_states",
+    joint_names: Sequence[str] | None = None,
+    model: RobotModel | None = None,
 ) -> tuple[_F64, list[str], _F64, _F64, _F64, list[str]]:
     """A log's joint states: ``(t, names, Q, QD, TAU, skipped)``; the GIL is
     released while reading. ``velcontact.read_joint_states`` wraps it."""

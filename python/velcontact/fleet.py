@@ -19,14 +19,18 @@ dies for another reason (a lost worker, an I/O error) is retried by Ray
 is dropped silently.
 
 On a cluster: ``address="ray://HEAD:10001"`` (or ``--address``), with
-velcontact installed on every node (the same wheel, or
-``runtime_env={"pip": ["velcontact[ray]"]}`` through ``ray_init_kwargs``)
+velcontact installed on every node (velcontact is not on the package
+index: build a wheel from the checkout with ``maturin build --release``
+and install it on each node, or pass it as
+``runtime_env={"pip": ["/shared/velcontact-0.1.0-....whl"]}`` through
+``ray_init_kwargs``)
 and the logs, URDF and output directory on storage every node reaches
 (a shared file system, or an object store mounted as one).
 
 From the command line: ``python -m velcontact.fleet GLOB --urdf URDF --link
 LINK --output-dir DIR [--address ray://...]``, or ``velcontact fleet ...``
-with the console script that ``pip install velcontact`` installs.
+with the console script that installing the package (``pip install
+'.[ray]'`` from the checkout) puts on the path.
 """
 
 from __future__ import annotations

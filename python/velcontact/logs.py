@@ -57,21 +57,26 @@ def read_joint_states(
     *,
     topic: str = "/joint_states",
     joint_names: Sequence[str] | None = None,
+    model: _velcontact.RobotModel | None = None,
 ) -> tuple[np.ndarray, list[str], np.ndarray, np.ndarray, np.ndarray]:
     """The ``sensor_msgs/msg/JointState`` messages on ``topic`` of a log.
 
     Returns ``(t, names, Q, QD, TAU)``: header stamps in seconds ``(T,)``,
-    the joints of the columns (``joint_names``, by default the first
-    message's, in its order), and positions, velocities and efforts
+    the joints of the columns, and positions, velocities and efforts
     ``(T, len(names))``, with NaN rows where a message carries no velocity
-    or effort. Steps are in stamp order; a repeated stamp, a message whose
-    arrays do not match its names or with non-finite values is skipped,
-    with a :class:`~velcontact.errors.SkippedInputWarning`. A message that
-    lacks one of ``joint_names`` raises :class:`~velcontact.errors.LogError`
-    naming it.
+    or effort. The columns are ``joint_names``, or with ``model`` the
+    model's movable joints in ``q`` order (``model.joint_names``: mimic
+    joints left out, their efforts folded into their leaders', as the
+    command does), ready for ``ContactEstimator.run``; by default the first
+    message's, in its order. Steps are in stamp order; a repeated stamp, a
+    message whose arrays do not match its names, with non-finite values or
+    without one of the columns' joints is skipped, with a
+    :class:`~velcontact.errors.SkippedInputWarning`; a log whose every
+    message is skipped raises :class:`~velcontact.errors.LogError` with
+    the reasons.
     """
     names = None if joint_names is None else [str(n) for n in joint_names]
-    t, cols, q, qd, tau, skipped = _velcontact.read_joint_states(os.fspath(path), topic, names)
+    t, cols, q, qd, tau, skipped = _velcontact.read_joint_states(os.fspath(path), topic, names, model)
     _warn_skipped(path, skipped)
     return t, cols, q, qd, tau
 
@@ -111,7 +116,7 @@ def _pyarrow() -> Any:
     try:
         import pyarrow as pa
     except ImportError as e:  # pragma: no cover - depends on the install
-        raise ImportError("localize_log returns pyarrow tables: pip install 'velcontact[arrow]' (or pyarrow)") from e
+        raise ImportError("localize_log returns pyarrow tables: pip install pyarrow (or, from the velcontact checkout, pip install '.[arrow]')") from e
     return pa
 
 

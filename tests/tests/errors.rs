@@ -72,6 +72,15 @@ fn unknown_names_suggest_close_ones() {
 }
 
 #[test]
+fn a_links_name_is_the_inverse_of_its_id() {
+    let model = Model::from_urdf_file(fixture("solo12.urdf"), &LoadOptions::default()).unwrap();
+    for name in model.link_names() {
+        let id = model.link_id(name).unwrap();
+        assert_eq!(model.link_name(id), name);
+    }
+}
+
+#[test]
 fn wrong_lengths_and_non_finite_values_are_named() {
     let model = Model::from_urdf_file(fixture("solo12.urdf"), &LoadOptions::default()).unwrap();
     let mut data = Data::new(&model);

@@ -19,6 +19,9 @@
 //!   sets, clusters, tracking, the planar closed forms, and the position-
 //!   and torque-based baselines;
 //! * [`filter`]: the particle filter of Sec. VI-B;
+//! * [`estimator`]: the run-time contact estimator for a control loop:
+//!   detection (flags or the momentum observer on the efforts), which link
+//!   is touched, where and how hard, every tick;
 //! * [`dynamics`]: mass matrix, bias forces, RNEA, momentum observer;
 //! * [`signal`]: finite differences, low-pass filters, quantization.
 //!

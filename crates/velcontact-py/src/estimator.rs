@@ -57,22 +57,82 @@ pub struct Contact {
     /// Posterior probability among itself and the alternatives.
     #[pyo3(get)]
     probability: f64,
-    /// The next hypotheses: dicts with ``link``, ``point``,
-    /// ``point_world`` and ``probability``, most probable first.
+    /// The next hypotheses (:class:`Alternative`), most probable first.
     #[pyo3(get)]
     alternatives: Py<PyList>,
+}
+
+/// Another hypothesis of a :class:`Contact`: where else it may be.
+#[pyclass(module = "velcontact", frozen)]
+pub struct Alternative {
+    /// The link.
+    #[pyo3(get)]
+    link: String,
+    /// ``(3,)`` point, link frame (m).
+    #[pyo3(get)]
+    point: Py<PyArray1<f64>>,
+    /// ``(3,)`` point, world (m).
+    #[pyo3(get)]
+    point_world: Py<PyArray1<f64>>,
+    /// Posterior probability among the contact and its alternatives.
+    #[pyo3(get)]
+    probability: f64,
+}
+
+/// `[x, y, z]` to four decimals, for the reprs.
+fn xyz(py: Python<'_>, v: &Py<PyArray1<f64>>) -> String {
+    let p = v.bind(py).to_vec().unwrap_or_default();
+    let at = |i: usize| p.get(i).copied().unwrap_or(f64::NAN);
+    format!("[{:.4}, {:.4}, {:.4}]", at(0), at(1), at(2))
+}
+
+#[pymethods]
+impl Alternative {
+    fn __repr__(&self, py: Python<'_>) -> String {
+        format!(
+            "Alternative(link={:?}, point_world={}, probability={:.3})",
+            self.link,
+            xyz(py, &self.point_world),
+            self.probability
+        )
+    }
+
+    /// The dict keys alternatives had (``link``, ``point``,
+    /// ``point_world``, ``probability``), kept for one release: use the
+    /// attributes.
+    fn __getitem__(&self, py: Python<'_>, key: &str) -> PyResult<Py<PyAny>> {
+        let warnings = py.import("warnings")?;
+        warnings.call_method1(
+            "warn",
+            (
+                format!(
+                    "Alternative[{key:?}] is deprecated and goes in the next release: use .{key}"
+                ),
+                py.get_type::<pyo3::exceptions::PyDeprecationWarning>(),
+                2,
+            ),
+        )?;
+        Ok(match key {
+            "link" => self.link.clone().into_pyobject(py)?.into_any().unbind(),
+            "point" => self.point.clone_ref(py).into_any(),
+            "point_world" => self.point_world.clone_ref(py).into_any(),
+            "probability" => self.probability.into_pyobject(py)?.into_any().unbind(),
+            other => {
+                return Err(pyo3::exceptions::PyKeyError::new_err(format!(
+                    "{other:?}: an Alternative has link, point, point_world and probability"
+                )));
+            }
+        })
+    }
 }
 
 #[pymethods]
 impl Contact {
     fn __repr__(&self, py: Python<'_>) -> String {
-        let p = self.point_world.bind(py).to_vec().unwrap_or_default();
         format!(
-            "Contact(link={:?}, point_world=[{:.4}, {:.4}, {:.4}], flag={:?}, probability={:.3})",
+            "Contact(link={:?}, point_world={}, flag={:?}, probability={:.3})",
             self.link,
-            p.first().unwrap_or(&f64::NAN),
-            p.get(1).unwrap_or(&f64::NAN),
-            p.get(2).unwrap_or(&f64::NAN),
+            xyz(py, &self.point_world),
             self.flag,
             self.probability
         )
@@ -86,15 +146,13 @@ fn vec3<'py>(py: Python<'py>, v: &nalgebra::Vector3<f64>) -> Py<PyArray1<f64>> {
 fn contact(py: Python<'_>, m: &Model, e: &ContactEstimate) -> PyResult<Contact> {
     let alts = PyList::empty(py);
     for a in e.alternatives.iter().flatten() {
-        let d = PyDict::new(py);
-        d.set_item("link", &m.link(a.link).name)?;
-        d.set_item("point", PyArray1::from_slice(py, a.point.as_slice()))?;
-        d.set_item(
-            "point_world",
-            PyArray1::from_slice(py, a.point_world.as_slice()),
-        )?;
-        d.set_item("probability", a.probability)?;
-        alts.append(d)?;
+        let alt = Alternative {
+            link: m.link_name(a.link).to_string(),
+            point: vec3(py, &a.point),
+            point_world: vec3(py, &a.point_world),
+            probability: a.probability,
+        };
+        alts.append(Py::new(py, alt)?)?;
     }
     let c = e.covariance.transpose();
     Ok(Contact {

@@ -34,6 +34,7 @@ fn _velcontact(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<filter::SpatialLocalizer>()?;
     m.add_class::<estimator::ContactEstimator>()?;
     m.add_class::<estimator::Contact>()?;
+    m.add_class::<estimator::Alternative>()?;
     m.add_class::<signal::LowPass>()?;
     m.add_class::<signal::FiniteDifference>()?;
     m.add_function(wrap_pyfunction!(signal::quantize, m)?)?;

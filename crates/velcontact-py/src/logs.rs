@@ -65,15 +65,19 @@ fn log_error(e: &anyhow::Error) -> PyErr {
 /// skipped)``: header stamps (s), the joints of the columns (``joint_names``,
 /// by default the first message's), positions, velocities and efforts
 /// ``(T, len(names))`` (NaN rows where a message has none), and the skipped
-/// messages with their reasons. The GIL is released while reading.
+/// messages with their reasons. With ``model``, the columns are the
+/// model's movable joints in ``q`` order (mimic joints' efforts folded into
+/// their leaders'), as the estimator takes them. The GIL is released while
+/// reading.
 #[pyfunction]
-#[pyo3(signature = (path, topic = "/joint_states", joint_names = None))]
+#[pyo3(signature = (path, topic = "/joint_states", joint_names = None, model = None))]
 #[allow(clippy::type_complexity)]
 pub fn read_joint_states<'py>(
     py: Python<'py>,
     path: PathBuf,
     topic: &str,
     joint_names: Option<Vec<String>>,
+    model: Option<PyRef<'py, crate::robot::RobotModel>>,
 ) -> PyResult<(
     Bound<'py, PyArray1<f64>>,
     Vec<String>,
@@ -82,9 +86,20 @@ pub fn read_joint_states<'py>(
     Bound<'py, PyAny>,
     Vec<String>,
 )> {
+    if joint_names.is_some() && model.is_some() {
+        return Err(crate::errors::invalid(
+            "joint_names",
+            "joint_names or model, not both",
+            "both".to_string(),
+        ));
+    }
+    let model = model.map(|m| m.model());
     let series = py
-        .detach(|| {
-            velcontact_cli::pipeline::read_joint_states(&path, topic, joint_names.as_deref())
+        .detach(|| match &model {
+            Some(m) => velcontact_cli::pipeline::read_model_joint_states(&path, topic, m),
+            None => {
+                velcontact_cli::pipeline::read_joint_states(&path, topic, joint_names.as_deref())
+            }
         })
         .map_err(|e| log_error(&e))?;
     let n = series.names.len();

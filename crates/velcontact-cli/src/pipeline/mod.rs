@@ -18,5 +18,8 @@ pub mod stream;
 
 pub use joints::ModelJoints;
 pub use run::{Outcome, Prepared, Row, Sink, StepCandidates, localize, prepare, prepare_model};
-pub use series::{Series, decode, decode_path, read_joint_states, reasons, unused_joint_notes};
+pub use series::{
+    Series, decode, decode_path, read_joint_states, read_model_joint_states, reasons,
+    unused_joint_notes,
+};
 pub use settings::Settings;

@@ -158,6 +158,22 @@ pub fn read_joint_states(path: &Path, topic: &str, joints: Option<&[String]>) ->
     })
 }
 
+/// [`read_joint_states`] in the columns the estimator and `localize` use:
+/// `model`'s movable joints in `q` order, mimic joints left out (their
+/// efforts folded into their leaders'), so the rows feed
+/// [`velcontact_core::estimator::ContactEstimator`] as they are.
+pub fn read_model_joint_states(path: &Path, topic: &str, model: &Model) -> Result<Series> {
+    let name = path.display().to_string();
+    let s = Settings {
+        joint_topic: topic.to_string(),
+        ..Settings::default()
+    };
+    let joints = ModelJoints::of(model);
+    velcontact_core::on_pool(|| {
+        decode_on_pool(LogSource::Path(path), &name, &s, Columns::Model(&joints))
+    })
+}
+
 /// Where a log's messages come from.
 #[derive(Clone, Copy)]
 enum LogSource<'a> {

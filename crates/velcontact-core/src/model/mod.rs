@@ -199,9 +199,16 @@ impl Model {
             })
     }
 
-    /// The link of an id.
+    /// The link of an id. An id is only valid for the model that gave it
+    /// (it indexes [`Model::links`]); another model's may panic.
     pub fn link(&self, id: LinkId) -> &Link {
         &self.links[id.0]
+    }
+
+    /// The name of the link of an id: the inverse of [`Model::link_id`],
+    /// for the link a [`crate::estimator::ContactEstimate`] names by id.
+    pub fn link_name(&self, id: LinkId) -> &str {
+        &self.links[id.0].name
     }
 
     /// Looks a movable joint (mimics included) up by name;
