@@ -71,26 +71,43 @@ fn example_log(dir: &std::path::Path, shown: &str) -> Result<()> {
         truth.into_iter().map(|(t, _, p)| (t, p)).collect();
     println!();
     println!(
-        "example log {shown}: a planar arm's fore link pressed into a fixed edge and sliding along it (MuJoCo)"
+        "the bundled example log {shown}: a planar arm's fore link pressed into a fixed edge and sliding along it (MuJoCo)"
     );
     println!(
-        "{:>9} {:>28} {:>28} {:>9}",
+        "{:>9} {:>28} {:>28} {:>9}  flag",
         "t (s)", "estimate (link frame, mm)", "MuJoCo contact (mm)", "error mm"
     );
     let t0 = rows.first().map_or(0, |r| r.t_ns);
     let mut errs = Vec::new();
     let mut shown = 0;
+    // Each contact's first estimate (after a step without one): an impact.
+    let mut impact: Option<i64> = None;
+    let mut had = false;
+    // The latest time after an impact (s) with an error over 1 mm.
+    let mut settle = 0.0f64;
+    let mut impacts = 0;
     for r in &rows {
         let (Some(e), Some(g)) = (r.local, truth.get(&r.t_ns)) else {
+            had = false;
             continue;
         };
+        if !had {
+            impact = Some(r.t_ns);
+            impacts += 1;
+        }
+        had = true;
+        let since = impact.map_or(0.0, |i| (r.t_ns - i) as f64 * 1e-9);
         // In the plane of motion: the estimate sits on the link's mid-plane.
         let err = ((e.x - g[0]).powi(2) + (e.y - g[1]).powi(2)).sqrt();
+        if err > 1e-3 {
+            settle = settle.max(since);
+        }
         errs.push(err);
-        if errs.len() % 40 == 1 {
+        // Every 40th estimate, and each impact's first.
+        if errs.len() % 40 == 1 || since == 0.0 {
             shown += 1;
             println!(
-                "{:>9.3} {:>9.2} {:>8.2} {:>8.2} {:>9.2} {:>8.2} {:>8.2} {:>9.3}",
+                "{:>9.3} {:>9.2} {:>8.2} {:>8.2} {:>9.2} {:>8.2} {:>8.2} {:>9.3}  {}{}",
                 (r.t_ns - t0) as f64 * 1e-9,
                 e.x * 1e3,
                 e.y * 1e3,
@@ -98,7 +115,9 @@ fn example_log(dir: &std::path::Path, shown: &str) -> Result<()> {
                 g[0] * 1e3,
                 g[1] * 1e3,
                 g[2] * 1e3,
-                err * 1e3
+                err * 1e3,
+                r.flag.name(),
+                if since == 0.0 { " (impact)" } else { "" }
             );
         }
     }
@@ -108,11 +127,17 @@ fn example_log(dir: &std::path::Path, shown: &str) -> Result<()> {
     errs.sort_by(f64::total_cmp);
     let median = errs[errs.len() / 2];
     println!(
-        "{} steps, {} estimates; median error {:.3} mm, 90th percentile {:.3} mm (the impact transient)",
+        "{} steps, {} estimates; median error {:.3} mm, 90th percentile {:.3} mm",
         outcome.steps,
         errs.len(),
         median * 1e3,
         errs[errs.len() * 9 / 10] * 1e3
+    );
+    println!(
+        "the errors over 1 mm all fall within {:.0} ms of one of the {impacts} impacts: MuJoCo's soft contact \
+         is still sinking in, so the touching point's normal velocity is not yet zero (the velocity constraint \
+         holds in sustained contact)",
+        settle * 1e3
     );
     if median > 1e-3 {
         bail!(
@@ -235,7 +260,7 @@ pub fn run(args: &Args) -> Result<()> {
             std::fs::write(dir.path().join("arm.urdf"), EXAMPLE_URDF)
                 .and_then(|()| std::fs::write(dir.path().join("arm.mcap"), EXAMPLE_MCAP))
                 .context("writing the bundled example to a temporary folder")?;
-            example_log(dir.path(), "the bundled examples/arm/arm.mcap")?;
+            example_log(dir.path(), "examples/arm/arm.mcap")?;
         }
     }
     Ok(())
