@@ -250,3 +250,76 @@ fn a_contact_the_log_starts_in_is_dropped_at_lift_off_not_mirrored() {
     reported(&mut free, &free_log, &free_log.tau);
     assert!(!free.started_in_contact());
 }
+
+/// Free motion whose torque ramps steadily (a constant jerk: the
+/// efforts' timing error is a constant through the calibration), turning
+/// a little from 0.3 s on, logged with the efforts 3 ms late (a driver's filter
+/// or bus): measured torques, three steps behind the states.
+fn delayed_smooth_log(model: &Model, steps: usize) -> (Log, Vec<Vec<f64>>) {
+    let nv = model.nv();
+    let mut dd = DynamicsData::new(model);
+    let mut q = vec![0.2, -0.5, 0.3, 1.2, -0.4, 0.9, 0.1];
+    let mut qd = vec![0.0; nv];
+    let (mut qs, mut qds, mut tau) = (vec![], vec![], vec![]);
+    for k in 0..steps {
+        let t = k as f64 * DT;
+        let acc: Vec<f64> = (0..nv)
+            .map(|i| {
+                let ramp = 2.0 * t * (1.0 + 0.2 * i as f64);
+                let turn = if t > 0.3 {
+                    0.4 * ((6.0 * (t - 0.3) + i as f64).sin() - (i as f64).sin())
+                } else {
+                    0.0
+                };
+                ramp + turn - 0.5 * qd[i]
+            })
+            .collect();
+        let prev = qd.clone();
+        for i in 0..nv {
+            qd[i] += acc[i] * DT;
+            q[i] += qd[i] * DT;
+        }
+        let qdd: Vec<f64> = (0..nv).map(|i| (qd[i] - prev[i]) / DT).collect();
+        tau.push(
+            rnea(model, &mut dd, &q, &qd, &qdd, None, &GRAVITY)
+                .unwrap()
+                .to_vec(),
+        );
+        qs.push(q.clone());
+        qds.push(qd.clone());
+    }
+    let late: Vec<Vec<f64>> = (0..steps)
+        .map(|k| tau[k.saturating_sub(3)].clone())
+        .collect();
+    let log = Log {
+        t: (0..steps).map(|k| k as f64 * DT).collect(),
+        q: qs,
+        qd: qds,
+        tau,
+        on: vec![false; steps],
+    };
+    (log, late)
+}
+
+/// Efforts late by more than a step are fitted (the skew and the
+/// trapezoid's half step: `s = 7`), and the steady motion through the
+/// calibration, whose timing error the offset takes in, is no contact
+/// once it turns.
+#[test]
+fn efforts_late_by_3_ms_are_fitted_after_a_steady_calibration() {
+    let model = box_arm7();
+    let (log, late) = delayed_smooth_log(&model, 1500);
+    let mut est = ContactEstimator::new(&model, None, effort()).unwrap();
+    let rep = reported(&mut est, &log, &late);
+    let n = rep.iter().filter(|&&x| x).count();
+    let (s, sd) = est.effort_timing();
+    assert_eq!(
+        n, 0,
+        "{n} free-motion steps report a contact (timing {s} +- {sd})"
+    );
+    // Measured (1) and three steps late (2 x 3 half steps).
+    assert!(
+        (s - 7.0).abs() < 1.0 && sd < 1.0,
+        "the efforts' timing fitted as {s} +- {sd}"
+    );
+}

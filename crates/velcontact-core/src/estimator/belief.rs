@@ -75,6 +75,9 @@ pub(super) struct Belief {
     /// Whether the step's estimate is ambiguous by its posterior alone
     /// (a rival mode, a ridge), before the joint torque fit.
     pub ambiguous: bool,
+    /// Until when (s) the estimate stays flagged ambiguous after it last
+    /// was: see [`Belief::flag`].
+    pub ambiguous_until: f64,
     /// The torque the slot's last estimate explains, `J_c^T f` (nv, N m),
     /// in the joint fit of every active slot.
     pub explained: Vec<f64>,
@@ -125,6 +128,7 @@ impl Belief {
             last: None,
             best: None,
             ambiguous: false,
+            ambiguous_until: f64::NEG_INFINITY,
             explained: vec![0.0; nv],
             quiet_since: None,
             redundant: false,
@@ -316,9 +320,18 @@ impl Belief {
         self.sources = src;
     }
 
-    /// The flag of the estimate at this step.
-    pub(super) fn flag(&self, ambiguous: bool) -> EstimateFlag {
+    /// The flag of the estimate at step time `t`, ambiguous or not by this
+    /// step's evidence. An ambiguity holds for `hold` s (the evidence's
+    /// correlation time: steps closer than it are one observation, so no
+    /// fewer can resolve it) after it was last seen: a rival that dips
+    /// under the ratio for a step is no resolution (on the Panda sliding
+    /// across links 7 and 6 in PyBullet, one step at p = 0.91 read
+    /// `tracked` between ambiguous ones at 0.95, on the wrong link).
+    pub(super) fn flag(&mut self, ambiguous: bool, t: f64, hold: f64) -> EstimateFlag {
         if ambiguous {
+            self.ambiguous_until = t + hold;
+        }
+        if ambiguous || t + super::TIME_SLACK < self.ambiguous_until {
             EstimateFlag::Ambiguous
         } else if self.last.is_none() {
             EstimateFlag::Acquired

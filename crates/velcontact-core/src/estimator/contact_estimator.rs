@@ -484,7 +484,7 @@ impl ContactEstimator {
             self.ws.reported.push((s, self.out.len(), k, gi));
             self.out.push(est);
         }
-        self.joint_fit(have_tau, dt);
+        self.joint_fit(have_tau, dt, input.t);
         self.remember(input.t);
         self.last_t = Some(input.t);
         Ok(&self.out)
@@ -620,6 +620,7 @@ impl ContactEstimator {
         slot.best = None;
         slot.quiet_since = None;
         slot.redundant = false;
+        slot.ambiguous_until = f64::NEG_INFINITY;
         slot.clear();
         slot.top = 0.0;
         slot.cursor = 0;
@@ -1074,8 +1075,8 @@ impl ContactEstimator {
 
     /// The forces of the step's contacts, fitted jointly (each in its
     /// friction cone, at its estimate's sample; [`fit_jointly`]), the
-    /// torque they leave, and each estimate's flag.
-    fn joint_fit(&mut self, have_tau: bool, dt: f64) {
+    /// torque they leave, and each estimate's flag at step time `t`.
+    fn joint_fit(&mut self, have_tau: bool, dt: f64, t: f64) {
         let m = self.ws.reported.len();
         let torque = have_tau && self.opts.evidence.torque;
         let nv = self.model.nv();
@@ -1210,7 +1211,8 @@ impl ContactEstimator {
         }
         for &(s, oi, ..) in &self.ws.reported {
             let slot = &mut self.slots[s];
-            self.out[oi].flag = slot.flag(slot.ambiguous);
+            let ambiguous = slot.ambiguous;
+            self.out[oi].flag = slot.flag(ambiguous, t, self.opts.correlation_time);
             slot.last = Some(self.out[oi]);
         }
     }

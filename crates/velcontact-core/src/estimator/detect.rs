@@ -12,7 +12,13 @@
 //! contact-free motion after the calibration, by least squares of the
 //! residual on `e` (`s`, with its standard error from the fit's scatter,
 //! at least the calibrated noise, counted once per observer time
-//! constant), and the residual is taken as `r - s e`. `s` beyond one is a
+//! constant), and the residual is taken as `r - s (e - e0)`, with `e0` the
+//! calibration's mean of `e` (both the fit's `e` and its residual are
+//! centered by the calibration's means): a smooth motion's timing error
+//! is near constant through the calibration and lands in the offset as
+//! `s e0`, and fitted against the uncentered `e` that share pulled `s`
+//! toward zero (the benchmark's 3 ms torque delay read 0.6 +- 1.7 where
+//! the same steps centered read 5.5). `s` beyond one is a
 //! skew of more than a step, `(|s| - 1) dt / 2` s (the benchmark's 3 ms
 //! torque delay reads about 5), up to 20 ms. The band keeps what the fit
 //! leaves, `2 sd(s)` of `|e|`'s bound (all of it before the fit), plus
@@ -51,6 +57,14 @@ use crate::{Error, Result};
 /// timing fit may find: a driver's is a few control cycles.
 const MAX_SKEW: f64 = 0.02;
 
+/// The share of the contact-free residual's variance the timing fit must
+/// explain for a skew beyond a step to be believed. On the benchmark's
+/// presses it explains 0.9 of it with exact efforts and 0.8 with a 3 ms
+/// torque delay, and 0.001-0.02 with its model error (masses, a payload,
+/// friction), where the fit, with the torque's change standing in for
+/// the error, read an 18 ms skew.
+const MIN_EXPLAINED: f64 = 0.5;
+
 /// How long (s) a contact-free step waits before it enters the timing
 /// fit: a contact's torque rises below the detection band for a while
 /// (10 ms for a push rising at 200 N/s), and those steps, correlated
@@ -74,6 +88,9 @@ pub(super) struct Detector {
     /// Welford's running mean and sum of squares over the calibration.
     mean: Vec<f64>,
     m2: Vec<f64>,
+    /// The running mean of the timing error `e` over the calibration: the
+    /// offset holds `s` times it, which the correction takes back.
+    emean: Vec<f64>,
     count: usize,
     /// First time a torque was seen; calibration starts once the observer
     /// has settled after it.
@@ -134,6 +151,7 @@ impl Detector {
             mode: opts.detect,
             mean: vec![0.0; nv],
             m2: vec![0.0; nv],
+            emean: vec![0.0; nv],
             count: 0,
             t_start: None,
             skew: vec![0.0; nv],
@@ -167,6 +185,7 @@ impl Detector {
     pub(super) fn reset(&mut self, opts: &EstimatorOptions) {
         self.mean.fill(0.0);
         self.m2.fill(0.0);
+        self.emean.fill(0.0);
         self.count = 0;
         self.t_start = None;
         self.skew.fill(0.0);
@@ -256,6 +275,7 @@ impl Detector {
                         let d = x - self.mean[j];
                         self.mean[j] += d / k;
                         self.m2[j] += d * (x - self.mean[j]);
+                        self.emean[j] += (self.skew[j] - self.emean[j]) / k;
                     }
                 }
             } else if !self.calibrated && (t - t0 > end || !quiet) {
@@ -316,6 +336,7 @@ impl Detector {
                 let gone = self.started_in_contact();
                 if !self.on && above && gone {
                     self.mean.fill(0.0);
+                    self.emean.fill(0.0);
                     self.rebased = true;
                     return Ok(false);
                 }
@@ -329,6 +350,7 @@ impl Detector {
                         self.below_since = None;
                         if gone && !inside {
                             self.mean.fill(0.0);
+                            self.emean.fill(0.0);
                             self.rebased = true;
                         }
                     }
@@ -380,7 +402,7 @@ impl Detector {
         // puts its error where an impulse would be, the delay spreads it
         // over that time.
         let skew = (s.abs() - 1.0).max(0.0) * 0.5 * self.dt;
-        left * self.half[j] + (skew + opts.torque_delay) * self.lag[j]
+        left * (self.half[j] + self.emean[j].abs()) + (skew + opts.torque_delay) * self.lag[j]
     }
 
     /// The timing error and bands, the timing fit on a contact-free step,
@@ -415,7 +437,8 @@ impl Detector {
                 let mut step = [0.0, 0.0, 0.0, n as f64, t];
                 for j in 0..n {
                     let scale = 1.0 / self.sigma[j];
-                    let (x, e) = ((r[j] - self.mean[j]) * scale, self.skew[j] * scale);
+                    let x = (r[j] - self.mean[j]) * scale;
+                    let e = (self.skew[j] - self.emean[j]) * scale;
                     step[0] += x * e;
                     step[1] += e * e;
                     step[2] += x * x;
@@ -445,6 +468,19 @@ impl Detector {
                 let v = ((rr - s * re) / count).max(1.0);
                 let sd = (v / ee / (k * dt).min(1.0)).sqrt();
                 let most = 1.0 + 2.0 * MAX_SKEW / dt;
+                // A timing error is a function of the torque's change
+                // alone: where the fit explains under MIN_EXPLAINED of the
+                // residual's variance, a skew beyond a step is more likely
+                // the model's error (friction, masses) following the
+                // torque's change, and correcting by it adds that error
+                // back; the fit is then held to the two ways a log is
+                // timed, measured or commanded (-1 to 1).
+                let explained = if rr > 0.0 { re * re / (ee * rr) } else { 0.0 };
+                let most = if explained >= MIN_EXPLAINED {
+                    most
+                } else {
+                    1.0
+                };
                 self.timing_fit = (s.clamp(-most, most), sd);
             }
         }
@@ -453,7 +489,7 @@ impl Detector {
         let s = self.timing_fit.0;
         if s != 0.0 {
             for j in 0..n {
-                r[j] -= s * self.skew[j];
+                r[j] -= s * (self.skew[j] - self.emean[j]);
             }
         }
         // Keep the newest entry at or before t - 1/K, and all after.

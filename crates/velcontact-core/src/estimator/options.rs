@@ -169,7 +169,9 @@ pub struct EstimatorOptions {
     /// step costs a bounded amount. Default 0.05.
     pub outlier: f64,
     /// A runner-up whose posterior is at least the best's divided by this
-    /// makes the estimate ambiguous. Default 20.
+    /// makes the estimate ambiguous, and it stays so for
+    /// `correlation_time` after the last such step (one observation's
+    /// worth of evidence resolves it, not one step's). Default 20.
     pub ambiguity_ratio: f64,
     /// Hypotheses closer than this (m) on one link are the same contact.
     /// Default 0.03.
