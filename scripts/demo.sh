@@ -5,7 +5,7 @@
 # checked against the closed form; then the bundled MCAP robot log
 # localized beside its ground truth) and the Python quick start. Each
 # build shows cargo's progress. On a fresh clone on two cores it takes
-# about the time docs/README states (the two release builds).
+# about 4.5 minutes, nearly all of it the two release builds (README).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"

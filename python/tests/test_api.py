@@ -212,4 +212,4 @@ def test_alternatives_are_objects_with_the_old_keys(panda) -> None:
     with pytest.warns(DeprecationWarning):
         np.testing.assert_array_equal(a["point_world"], a.point_world)
     with pytest.warns(DeprecationWarning), pytest.raises(KeyError, match="nope"):
-        a["nope"]
+        a["nope"]  # type: ignore[index]

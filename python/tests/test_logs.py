@@ -269,11 +269,12 @@ def test_a_message_with_another_name_set_is_skipped_not_fatal(binary: Path, tmp_
             }
             w.write_message("/joint_states", js, msg, log_time=m.log_time_ns, sequence=k)
         w.finish()
-    with pytest.warns(vc.SkippedInputWarning, match=r'message 101: the joint states lack the joints asked for \["elbow"\]'):
+    lacks = r'message 101: the joint states lack the joints asked for \["elbow"\]'
+    with pytest.warns(vc.SkippedInputWarning, match=lacks):
         t, names, q, _, _ = vc.read_joint_states(bad, joint_names=["shoulder", "elbow"])
     assert len(t) == len(msgs) - 1
     r = subprocess.run(
-        [binary, "localize", bad, "--urdf", URDF, "--link", "auto", "--detect", "always", "--csv", tmp_path / "out.csv"],
+        [binary, "localize", bad, "--urdf", URDF, "--link", "auto", "--detect", "always", "--csv", tmp_path / "o.csv"],
         capture_output=True,
         text=True,
     )

@@ -116,7 +116,10 @@ def _pyarrow() -> Any:
     try:
         import pyarrow as pa
     except ImportError as e:  # pragma: no cover - depends on the install
-        raise ImportError("localize_log returns pyarrow tables: pip install pyarrow (or, from the velcontact checkout, pip install '.[arrow]')") from e
+        raise ImportError(
+            "localize_log returns pyarrow tables: pip install pyarrow (or, from the velcontact checkout, "
+            "pip install '.[arrow]')"
+        ) from e
     return pa
 
 
