@@ -17,6 +17,8 @@
 #                          # sanitized targets about 4.5 min, fuzzing 1.5)
 #   scripts/fuzz.sh 3600   # an hour a target, before a release
 #   scripts/fuzz.sh 20 --no-install   # only where cargo-fuzz is installed
+#   scripts/fuzz.sh build  # build the sanitized targets, fuzz nothing (CI
+#                          # builds them in the background meanwhile)
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
@@ -33,6 +35,11 @@ if ! cargo +nightly fuzz --version >/dev/null 2>&1; then
     exit 0
   fi
   cargo install cargo-fuzz --locked
+fi
+if [ "$secs" = build ]; then
+  echo "== fuzz: building the sanitized targets"
+  cargo +nightly fuzz build --fuzz-dir fuzz
+  exit 0
 fi
 for target in mcap_scan payloads urdf mesh; do
   work=$(mktemp -d)
