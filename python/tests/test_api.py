@@ -213,3 +213,18 @@ def test_alternatives_are_objects_with_the_old_keys(panda) -> None:
         np.testing.assert_array_equal(a["point_world"], a.point_world)
     with pytest.warns(DeprecationWarning), pytest.raises(KeyError, match="nope"):
         a["nope"]  # type: ignore[index]
+
+
+def test_time_that_goes_back_is_refused_naming_t(panda) -> None:
+    # t = 1.0 then 0.5: an error that names t and the time it must pass,
+    # in a step and in a whole run, and the estimator keeps its state.
+    _, model = panda
+    e = vc.ContactEstimator(model, detect="always")
+    q, qd = np.zeros(model.nq), np.zeros(model.nv)
+    e.step(q, qd, t=1.0)
+    with pytest.raises(vc.InvalidInputError, match=r"t: expected a time after 1, got 0\.5"):
+        e.step(q, qd, t=0.5)
+    e.step(q, qd, t=1.001)
+    fresh = vc.ContactEstimator(model, detect="always")
+    with pytest.raises(vc.InvalidInputError, match=r"t: expected a time after 0\.002"):
+        fresh.run(np.array([0.0, 0.002, 0.001]), np.zeros((3, model.nq)), np.zeros((3, model.nv)))
