@@ -21,6 +21,7 @@ from .types import (
 )
 
 __all__ = [
+    "Alternative",
     "Candidates",
     "Cluster",
     "Contact",
@@ -439,7 +440,7 @@ class Alternative:
         """``(3,)`` point, world (m)."""
     @property
     def probability(self) -> float: ...
-    def __getitem__(self, key: Literal["link", "point", "point_world", "probability"]) -> Any:
+    def __getitem__(self, key: Literal["link", "point", "point_world", "probability"], /) -> Any:
         """Deprecated (one release): the dict keys alternatives had; use the
         attributes."""
 
