@@ -25,6 +25,27 @@ struct Log {
     on: Vec<bool>,
 }
 
+/// One step of `acc` (semi-implicit Euler) from `q`, `qd`, and the motor
+/// torque that made it: backward differences, the torque that took the
+/// previous velocity to this one, as the observer integrates.
+fn advance(
+    model: &Model,
+    dd: &mut DynamicsData,
+    q: &mut [f64],
+    qd: &mut [f64],
+    acc: &[f64],
+) -> Vec<f64> {
+    let prev = qd.to_vec();
+    for i in 0..qd.len() {
+        qd[i] += acc[i] * DT;
+        q[i] += qd[i] * DT;
+    }
+    let qdd: Vec<f64> = (0..qd.len()).map(|i| (qd[i] - prev[i]) / DT).collect();
+    rnea(model, dd, q, qd, &qdd, None, &GRAVITY)
+        .unwrap()
+        .to_vec()
+}
+
 /// Free motion with joint accelerations that step every 0.1 s (up to 4
 /// rad/s^2: torque jumps of several N m), and from `contact` (a step
 /// range) a 15 N force on `l6`.
@@ -45,17 +66,7 @@ fn simulate(model: &Model, steps: usize, contact: Option<std::ops::Range<usize>>
         let acc: Vec<f64> = (0..nv)
             .map(|i| 4.0 * ((seg * 1.7 + i as f64 * 0.9).sin()) - 2.0 * qd[i])
             .collect();
-        let prev = qd.clone();
-        for i in 0..nv {
-            qd[i] += acc[i] * DT;
-            q[i] += qd[i] * DT;
-        }
-        // Backward differences: the torque that took the previous
-        // velocity to this one, as the observer integrates.
-        let qdd: Vec<f64> = (0..nv).map(|i| (qd[i] - prev[i]) / DT).collect();
-        let mut tm = rnea(model, &mut dd, &q, &qd, &qdd, None, &GRAVITY)
-            .unwrap()
-            .to_vec();
+        let mut tm = advance(model, &mut dd, &mut q, &mut qd, &acc);
         let touching = contact.as_ref().is_some_and(|r| r.contains(&k));
         if touching {
             forward_kinematics(model, &mut data, &q, None).unwrap();
@@ -274,17 +285,7 @@ fn delayed_smooth_log(model: &Model, steps: usize) -> (Log, Vec<Vec<f64>>) {
                 ramp + turn - 0.5 * qd[i]
             })
             .collect();
-        let prev = qd.clone();
-        for i in 0..nv {
-            qd[i] += acc[i] * DT;
-            q[i] += qd[i] * DT;
-        }
-        let qdd: Vec<f64> = (0..nv).map(|i| (qd[i] - prev[i]) / DT).collect();
-        tau.push(
-            rnea(model, &mut dd, &q, &qd, &qdd, None, &GRAVITY)
-                .unwrap()
-                .to_vec(),
-        );
+        tau.push(advance(model, &mut dd, &mut q, &mut qd, &acc));
         qs.push(q.clone());
         qds.push(qd.clone());
     }
